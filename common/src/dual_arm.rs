@@ -1,0 +1,330 @@
+//! The paper's dual arm: two planar 3-link arms rigidly holding one payload (Table 1), with the
+//! conventions of DESIGN.md "Paper scenario":
+//!
+//! - vertical plane, gravity along `-y`; arm bases at `(-b0, 0)` (left) and `(+b0, 0)` (right);
+//! - payload: uniform rod of length `Lo`, mass `mo`, inertia `mo Lo^2 / 12`, centre at
+//!   `X = (x, y, phi)`; grasp points at centre `-/+ (Lo/2)(cos phi, sin phi)`, left arm on the
+//!   minus side;
+//! - link 3 of each arm is collinear with the payload axis: the left arm's points along `+axis`
+//!   into the left grasp (absolute angle `phi`), the right arm's along `-axis` (angle
+//!   `phi + pi`), so each arm's kinematic tool point at `L3 + Lo/2` along link 3 is the payload
+//!   centre;
+//! - `q1` absolute from `+x`, `q2, q3` relative; elbows outward (`q2 < 0` left, `q2 > 0` right).
+//!
+//! Generalized coordinates are the payload pose `X` (the system has 3 degrees of freedom, 6
+//! actuators). With `J_a` the 3x3 Jacobian of arm `a`'s tool pose, `q_a' = J_a^-1 X'` and by
+//! the chain rule of Lagrange's equations for `q_a = IK_a(X)`:
+//!
+//! `Mo Xdd + Go + sum_a J_a^-T ID_a(q_a, qd_a, qdd_a) = [J_L^-T, J_R^-T] tau`,
+//!
+//! so `B(X) = [J_L^-T, J_R^-T]` (3x6) and the generalized inverse dynamics is the left side.
+//! Fixed-size nalgebra matrices throughout; nothing allocates.
+
+use crate::chain::{Chain, Link, MAX_LINKS};
+use crate::robot::{KinematicsError, MAX_DOF, PathCoeffs, two_link_ik, wrap_angle};
+use nalgebra::{Matrix3, Vector3};
+
+/// Physical parameters of the dual arm (SI units).
+#[derive(Debug, Clone, PartialEq)]
+pub struct DualArmParams {
+    /// Link lengths `L1, L2, L3` of each arm, m.
+    pub lengths: [f64; 3],
+    /// Link masses `m1, m2, m3` of each arm, kg.
+    pub masses: [f64; 3],
+    /// Scale on each link's inertia about its centre (1 = uniform rod).
+    pub inertia_scale: f64,
+    /// Payload length `Lo`, m.
+    pub payload_length: f64,
+    /// Payload mass `mo`, kg.
+    pub payload_mass: f64,
+    /// Distance of each base from the origin `b0`, m.
+    pub base_offset: f64,
+    /// Torque limits `+-tau_max` per arm joint, N m.
+    pub tau_max: [f64; 3],
+    /// Gravity, m/s^2 (along `-y`).
+    pub gravity: f64,
+}
+
+impl DualArmParams {
+    /// Table 1 of the paper.
+    pub fn paper() -> Self {
+        Self {
+            lengths: [0.5, 0.6, 0.3],
+            masses: [1.0, 1.0, 0.3],
+            inertia_scale: 1.0,
+            payload_length: 0.2,
+            payload_mass: 1.0,
+            base_offset: 0.7,
+            tau_max: [70.0, 50.0, 20.0],
+            gravity: 9.81,
+        }
+    }
+}
+
+/// The dual-arm model.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DualArm {
+    /// Parameters it was built from.
+    pub params: DualArmParams,
+    /// Left and right arm chains (tool point = payload centre).
+    pub arms: [Chain; 2],
+    /// `theta3 = phi + offset[a]`.
+    pub theta_offset: [f64; 2],
+    /// Elbow sign of each arm.
+    pub elbow: [f64; 2],
+    /// Lower torque limits (left arm joints 1-3, then right arm).
+    pub tau_min: [f64; 6],
+    /// Upper torque limits.
+    pub tau_max: [f64; 6],
+    payload_inertia: f64,
+}
+
+/// Per-arm kinematic state at a pose.
+#[derive(Debug, Clone, Copy)]
+struct ArmState {
+    q: [f64; MAX_LINKS],
+    /// `J^-1`.
+    jinv: Matrix3<f64>,
+}
+
+const ARM_NAMES: [&str; 2] = ["left", "right"];
+
+impl DualArm {
+    /// Build the model.
+    pub fn new(params: DualArmParams) -> Self {
+        let [l1, l2, l3] = params.lengths;
+        let [m1, m2, m3] = params.masses;
+        let scale = params.inertia_scale;
+        let rod = |l: f64, m: f64| {
+            let r = Link::rod(l, m);
+            Link { inertia: r.inertia * scale, ..r }
+        };
+        let links = [rod(l1, m1), rod(l2, m2), rod(l3, m3)];
+        let tool = l3 + 0.5 * params.payload_length;
+        let b0 = params.base_offset;
+        let g = params.gravity;
+        // Chain::new only fails for 0 or > MAX_LINKS links; 3 is always fine.
+        let left = Chain { n: 3, links: pad(&links), base: [-b0, 0.0], tool, gravity: g };
+        let right = Chain { base: [b0, 0.0], ..left };
+        let t = params.tau_max;
+        let tau_max = [t[0], t[1], t[2], t[0], t[1], t[2]];
+        let tau_min = tau_max.map(|v| -v);
+        let payload_inertia = params.payload_mass * params.payload_length * params.payload_length / 12.0;
+        Self {
+            params,
+            arms: [left, right],
+            theta_offset: [0.0, std::f64::consts::PI],
+            elbow: [-1.0, 1.0],
+            tau_min,
+            tau_max,
+            payload_inertia,
+        }
+    }
+
+    /// The paper's system (Table 1).
+    pub fn paper() -> Self {
+        Self::new(DualArmParams::paper())
+    }
+
+    /// Inverse kinematics of one arm for payload pose `x`.
+    fn arm_ik(&self, a: usize, x: &[f64], s: f64) -> Result<[f64; MAX_LINKS], KinematicsError> {
+        let ch = &self.arms[a];
+        let th3 = x[2] + self.theta_offset[a];
+        let (st, ct) = th3.sin_cos();
+        let wrist = [x[0] - ch.tool * ct, x[1] - ch.tool * st];
+        let (q1, q2) = two_link_ik(ch.base, wrist, ch.links[0].length, ch.links[1].length, self.elbow[a])
+            .map_err(|f| f.at(ARM_NAMES[a], [x[0], x[1], x[2]], s))?;
+        let mut q = [0.0; MAX_LINKS];
+        q[0] = q1;
+        q[1] = q2;
+        q[2] = wrap_angle(th3 - q1 - q2);
+        Ok(q)
+    }
+
+    fn arm_state(&self, a: usize, x: &[f64], s: f64) -> Result<ArmState, KinematicsError> {
+        let q = self.arm_ik(a, x, s)?;
+        let mut jac = [[0.0; MAX_LINKS]; 3];
+        self.arms[a].tool_jacobian(&q, &mut jac);
+        let j = Matrix3::from_fn(|r, c| jac[r][c]);
+        match j.try_inverse() {
+            Some(jinv) => Ok(ArmState { q, jinv }),
+            None => Err(KinematicsError::Singular { arm: ARM_NAMES[a], pose: [x[0], x[1], x[2]], s, sin_q2: q[1].sin() }),
+        }
+    }
+
+    /// Both arms' joint angles (left `q1..q3`, right `q1..q3`) for payload pose `x`.
+    pub fn inverse_kinematics(&self, x: &[f64], s: f64, q: &mut [f64]) -> Result<(), KinematicsError> {
+        for a in 0..2 {
+            let qa = self.arm_ik(a, x, s)?;
+            q[3 * a..3 * a + 3].copy_from_slice(&qa[..3]);
+        }
+        Ok(())
+    }
+
+    /// Joint positions and rates of both arms for pose `x` and pose rate `xd`.
+    pub fn joints_from_pose(&self, x: &[f64], xd: &[f64], q: &mut [f64], qd: &mut [f64]) -> Result<(), KinematicsError> {
+        let v = Vector3::new(xd[0], xd[1], xd[2]);
+        for a in 0..2 {
+            let st = self.arm_state(a, x, f64::NAN)?;
+            let w = st.jinv * v;
+            q[3 * a..3 * a + 3].copy_from_slice(&st.q[..3]);
+            qd[3 * a..3 * a + 3].copy_from_slice(w.as_slice());
+        }
+        Ok(())
+    }
+
+    /// Payload pose and rate from the measured joints, by forward kinematics of the left arm's
+    /// grasp (with the rigid grasp both arms agree; a real system might average them).
+    pub fn pose_from_joints(&self, q: &[f64], qd: &[f64], x: &mut [f64], xd: &mut [f64]) {
+        let ch = &self.arms[0];
+        let pose = ch.tool_pose(&q[..3]);
+        let (v, _) = ch.tool_rates(&q[..3], &qd[..3]);
+        x[0] = pose.p[0];
+        x[1] = pose.p[1];
+        x[2] = wrap_angle(pose.theta - self.theta_offset[0]);
+        xd[..3].copy_from_slice(&v);
+    }
+
+    /// Generalized inverse dynamics `Mo xdd + gs Go + sum_a J_a^-T ID_a` at pose `x`.
+    pub fn inverse_dynamics(
+        &self,
+        x: &[f64],
+        xd: &[f64],
+        xdd: &[f64],
+        gravity_scale: f64,
+        s: f64,
+        out: &mut [f64],
+    ) -> Result<(), KinematicsError> {
+        let states = [self.arm_state(0, x, s)?, self.arm_state(1, x, s)?];
+        let r = self.inverse_dynamics_with(&states, x, xd, xdd, gravity_scale);
+        out[..3].copy_from_slice(r.as_slice());
+        Ok(())
+    }
+
+    fn inverse_dynamics_with(
+        &self,
+        states: &[ArmState; 2],
+        _x: &[f64],
+        xd: &[f64],
+        xdd: &[f64],
+        gravity_scale: f64,
+    ) -> Vector3<f64> {
+        let mo = self.params.payload_mass;
+        let mut total = Vector3::new(
+            mo * xdd[0],
+            mo * xdd[1] + gravity_scale * mo * self.params.gravity,
+            self.payload_inertia * xdd[2],
+        );
+        let v = Vector3::new(xd[0], xd[1], xd[2]);
+        let acc = Vector3::new(xdd[0], xdd[1], xdd[2]);
+        for (a, st) in states.iter().enumerate() {
+            let qd = st.jinv * v;
+            let qd_arr = [qd[0], qd[1], qd[2]];
+            let (_, bias) = self.arms[a].tool_rates(&st.q, &qd_arr);
+            let qdd = st.jinv * (acc - Vector3::from(bias));
+            let mut tau = [0.0; MAX_LINKS];
+            self.arms[a].rnea(&st.q, &qd_arr, &[qdd[0], qdd[1], qdd[2]], gravity_scale, &mut tau);
+            total += st.jinv.transpose() * Vector3::new(tau[0], tau[1], tau[2]);
+        }
+        total
+    }
+
+    fn fill_input_matrix(states: &[ArmState; 2], b: &mut [[f64; MAX_DOF]; MAX_DOF]) {
+        for (a, st) in states.iter().enumerate() {
+            let g = st.jinv.transpose();
+            for r in 0..3 {
+                for c in 0..3 {
+                    b[r][3 * a + c] = g[(r, c)];
+                }
+            }
+        }
+    }
+
+    /// `B(X) = [J_L^-T, J_R^-T]`.
+    pub fn input_matrix(&self, x: &[f64], s: f64, b: &mut [[f64; MAX_DOF]; MAX_DOF]) -> Result<(), KinematicsError> {
+        let states = [self.arm_state(0, x, s)?, self.arm_state(1, x, s)?];
+        Self::fill_input_matrix(&states, b);
+        Ok(())
+    }
+
+    /// `c, d, e, B` of equation (7) for path point `x = f(s)`, `dx = f'`, `ddx = f''`, with
+    /// one inverse kinematics per arm shared by the three inverse-dynamics calls.
+    pub fn path_coeffs(&self, x: &[f64], dx: &[f64], ddx: &[f64], s: f64, out: &mut PathCoeffs) -> Result<(), KinematicsError> {
+        let states = [self.arm_state(0, x, s)?, self.arm_state(1, x, s)?];
+        let z = [0.0; 3];
+        let c = self.inverse_dynamics_with(&states, x, &z, dx, 0.0);
+        let d = self.inverse_dynamics_with(&states, x, dx, ddx, 0.0);
+        let e = self.inverse_dynamics_with(&states, x, &z, &z, 1.0);
+        out.n = 3;
+        out.m = 6;
+        out.c[..3].copy_from_slice(c.as_slice());
+        out.d[..3].copy_from_slice(d.as_slice());
+        out.e[..3].copy_from_slice(e.as_slice());
+        Self::fill_input_matrix(&states, &mut out.b);
+        Ok(())
+    }
+
+    /// Forward dynamics of the payload pose: `xdd = M(X)^-1 (B tau - h(X, Xd))`.
+    pub fn forward_dynamics(&self, x: &[f64], xd: &[f64], tau: &[f64], xdd: &mut [f64]) -> Result<(), KinematicsError> {
+        let states = [self.arm_state(0, x, f64::NAN)?, self.arm_state(1, x, f64::NAN)?];
+        let z = [0.0; 3];
+        let bias = self.inverse_dynamics_with(&states, x, xd, &z, 1.0);
+        let mut m = Matrix3::zeros();
+        for j in 0..3 {
+            let mut e = [0.0; 3];
+            e[j] = 1.0;
+            let col = self.inverse_dynamics_with(&states, x, &z, &e, 0.0);
+            m.set_column(j, &col);
+        }
+        let mut b = [[0.0; MAX_DOF]; MAX_DOF];
+        Self::fill_input_matrix(&states, &mut b);
+        let mut rhs = -bias;
+        for r in 0..3 {
+            for c in 0..6 {
+                rhs[r] += b[r][c] * tau[c];
+            }
+        }
+        let sol = m
+            .cholesky()
+            .map(|ch| ch.solve(&rhs))
+            .ok_or(KinematicsError::NotFinite { what: "dual-arm mass matrix", s: f64::NAN })?;
+        if !sol.iter().all(|v| v.is_finite()) {
+            return Err(KinematicsError::NotFinite { what: "dual-arm acceleration", s: f64::NAN });
+        }
+        xdd[..3].copy_from_slice(sol.as_slice());
+        Ok(())
+    }
+
+    /// Total mechanical energy (J): payload plus both arms, from link velocities directly (an
+    /// independent check of the generalized dynamics).
+    pub fn energy(&self, x: &[f64], xd: &[f64]) -> Result<f64, KinematicsError> {
+        let mo = self.params.payload_mass;
+        let mut e = 0.5 * mo * (xd[0] * xd[0] + xd[1] * xd[1])
+            + 0.5 * self.payload_inertia * xd[2] * xd[2]
+            + mo * self.params.gravity * x[1];
+        let mut q = [0.0; 6];
+        let mut qd = [0.0; 6];
+        self.joints_from_pose(x, xd, &mut q, &mut qd)?;
+        for a in 0..2 {
+            let (k, p) = self.arms[a].energy(&q[3 * a..3 * a + 3], &qd[3 * a..3 * a + 3]);
+            e += k + p;
+        }
+        Ok(e)
+    }
+
+    /// Segment end points of both arms (base, elbow, wrist, grasp) for drawing.
+    pub fn arm_points(&self, q: &[f64]) -> [[[f64; 2]; 4]; 2] {
+        let mut out = [[[0.0; 2]; 4]; 2];
+        for a in 0..2 {
+            let (pts, _) = self.arms[a].joint_points(&q[3 * a..3 * a + 3]);
+            out[a].copy_from_slice(&pts[..4]);
+        }
+        out
+    }
+}
+
+fn pad(links: &[Link; 3]) -> [Link; MAX_LINKS] {
+    let mut arr = [Link { length: 0.0, mass: 0.0, com: 0.0, inertia: 0.0 }; MAX_LINKS];
+    arr[..3].copy_from_slice(links);
+    arr
+}

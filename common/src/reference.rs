@@ -1,0 +1,371 @@
+//! The reference optimum: the exact time-optimal, rest-to-rest profile along the path on a grid,
+//! by reachability analysis (TOPP-RA, Pham & Pham 2018) on the canonical constraint rows.
+//!
+//! Discretization (the "interpolation" scheme of toppra): grid `s_0 < .. < s_N`, `x_i = sdot^2`
+//! at `s_i`, one constant `u_i = sddot` per interval, `x_{i+1} = x_i + 2 Delta_i u_i` (exact for
+//! constant `sddot`), and the rows of *both* ends of the interval imposed on the interval:
+//! rows at `s_i` on `(u_i, x_i)` and rows at `s_{i+1}` on `(u_i, x_i + 2 Delta_i u_i)`. This keeps
+//! the torque inside the limits at the grid points on both sides of every interval.
+//!
+//! 1. Backward pass: controllable sets `K_N = {0}`, `K_i = {x_i : exists u_i, stage rows, x_i +
+//!    2 Delta u_i in K_{i+1}}`; each is the `x`-projection of a polygon in `(u, x)`, computed
+//!    exactly by [`Rows::velocity_range`] (a closed-form two-variable LP, no allocation).
+//! 2. Forward greedy pass from `x_0 = 0`: the largest `u_i` that keeps `x_{i+1}` in `K_{i+1}`.
+//!
+//! The greedy profile is pointwise the largest feasible one, so it minimizes the time
+//! `T = sum_i 2 Delta_i / (sqrt(x_i) + sqrt(x_{i+1}))`. [`crate::socp`] solves the same discrete
+//! problem as a second-order cone program with clarabel as an independent check.
+
+use crate::constraints::{ConstraintError, Constraints, QpTorque, Rows, TorqueQp};
+use crate::robot::MAX_DOF;
+use serde::Serialize;
+use thiserror::Error;
+
+/// Default grid size (intervals).
+pub const DEFAULT_GRID: usize = 1000;
+
+/// Errors of the reference solvers.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum ReferenceError {
+    /// Constraint rows could not be built.
+    #[error(transparent)]
+    Constraints(#[from] ConstraintError),
+    /// Grid too small.
+    #[error("grid must have at least 2 intervals, got {0}")]
+    Grid(usize),
+    /// No rest-to-rest motion exists.
+    #[error("no feasible rest-to-rest motion: the controllable set is empty at s = {s}")]
+    Infeasible { s: f64 },
+    /// The SOCP solver did not converge.
+    #[error("SOCP solver failed: {0}")]
+    Socp(String),
+}
+
+/// What `sddot` does on an interval of the optimal profile.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Arc {
+    /// At its upper bound (maximum acceleration).
+    Accel,
+    /// At its lower bound (maximum deceleration).
+    Decel,
+    /// Strictly between the bounds: held back by the boundary of the non-feasible region.
+    Boundary,
+}
+
+/// The time-optimal profile on the grid.
+#[derive(Debug, Clone, Serialize)]
+pub struct Profile {
+    /// Grid points `s_i` (N + 1).
+    pub s: Vec<f64>,
+    /// `sdot` at the grid points.
+    pub sdot: Vec<f64>,
+    /// `sddot` on each interval (N).
+    pub sddot: Vec<f64>,
+    /// Time at each grid point, s.
+    pub t: Vec<f64>,
+    /// `MVC(s_i)`.
+    pub mvc: Vec<f64>,
+    /// Kind of each interval.
+    pub arcs: Vec<Arc>,
+    /// Optimal time, s.
+    pub time: f64,
+    /// `s` where `sddot` switches between its bounds (interval boundaries where the arc kind
+    /// changes).
+    pub switch_points: Vec<f64>,
+    /// `s` where the profile touches the MVC (one per contact region: its closest point).
+    pub mvc_contacts: Vec<f64>,
+}
+
+/// Relative closeness to the MVC counted as a contact.
+pub const MVC_CONTACT_TOL: f64 = 2e-3;
+
+/// Precomputed rows on a grid, reusable by both solvers.
+#[derive(Debug, Clone)]
+pub struct GridRows {
+    /// Grid points.
+    pub s: Vec<f64>,
+    /// Rows at each grid point.
+    pub rows: Vec<Rows>,
+    /// `MVC(s_i)`.
+    pub mvc: Vec<f64>,
+}
+
+impl GridRows {
+    /// Rows at `n + 1` evenly spaced points of the path.
+    pub fn new(cons: &mut Constraints, n: usize) -> Result<Self, ReferenceError> {
+        if n < 2 {
+            return Err(ReferenceError::Grid(n));
+        }
+        let (s0, sf) = (cons.path().s0(), cons.path().sf());
+        let s: Vec<f64> = (0..=n).map(|i| s0 + (sf - s0) * i as f64 / n as f64).collect();
+        let mut rows = vec![Rows::default(); n + 1];
+        let mut mvc = vec![0.0; n + 1];
+        for i in 0..=n {
+            cons.rows(s[i], &mut rows[i])?;
+            mvc[i] = rows[i].velocity_range().mvc();
+        }
+        Ok(Self { s, rows, mvc })
+    }
+
+    /// Number of intervals.
+    pub fn n(&self) -> usize {
+        self.s.len() - 1
+    }
+
+    /// Stage rows of interval `i` on `(u_i, x_i)`: rows at `s_i`, rows at `s_{i+1}` shifted
+    /// by `x_{i+1} = x + 2 Delta u`, and `lo <= x + 2 Delta u <= hi` (the next set).
+    pub fn stage(&self, i: usize, next: (f64, f64), out: &mut Rows) {
+        let delta = self.s[i + 1] - self.s[i];
+        *out = self.rows[i];
+        let r = &self.rows[i + 1];
+        for k in 0..r.count {
+            out.push(r.a[k] + 2.0 * delta * r.b[k], r.b[k], r.g[k]);
+        }
+        out.push(2.0 * delta, 1.0, next.1);
+        out.push(-2.0 * delta, -1.0, -next.0);
+    }
+}
+
+/// Time of a profile `x_i` on grid `s_i`: `sum 2 Delta / (sqrt(x_i) + sqrt(x_{i+1}))`.
+pub fn profile_time(s: &[f64], x: &[f64]) -> f64 {
+    let mut t = 0.0;
+    for i in 0..s.len().saturating_sub(1) {
+        let den = x[i].max(0.0).sqrt() + x[i + 1].max(0.0).sqrt();
+        t += 2.0 * (s[i + 1] - s[i]) / den;
+    }
+    t
+}
+
+/// Reachability solver.
+#[derive(Debug, Clone)]
+pub struct Reachability {
+    grid: GridRows,
+    /// Controllable sets `[lo_i, hi_i]`.
+    sets: Vec<(f64, f64)>,
+    stage: Rows,
+}
+
+impl Reachability {
+    /// A solver on `grid`.
+    pub fn new(grid: GridRows) -> Self {
+        let n = grid.n();
+        Self { grid, sets: vec![(0.0, 0.0); n + 1], stage: Rows::default() }
+    }
+
+    /// The rows it works on.
+    pub fn grid(&self) -> &GridRows {
+        &self.grid
+    }
+
+    /// Controllable sets from the last solve.
+    pub fn controllable_sets(&self) -> &[(f64, f64)] {
+        &self.sets
+    }
+
+    /// Solve: returns `x_i = sdot_i^2` and `u_i`, rest to rest. Allocation-free (writes into
+    /// the given vectors, which must have lengths N + 1 and N).
+    pub fn solve_into(&mut self, x: &mut [f64], u: &mut [f64]) -> Result<(), ReferenceError> {
+        let n = self.grid.n();
+        self.sets[n] = (0.0, 0.0);
+        for i in (0..n).rev() {
+            self.grid.stage(i, self.sets[i + 1], &mut self.stage);
+            let vr = self.stage.velocity_range();
+            if !vr.feasible() {
+                return Err(ReferenceError::Infeasible { s: self.grid.s[i] });
+            }
+            self.sets[i] = (vr.x_lo, vr.x_hi);
+        }
+        if self.sets[0].0 > 0.0 {
+            return Err(ReferenceError::Infeasible { s: self.grid.s[0] });
+        }
+        x[0] = 0.0;
+        for i in 0..n {
+            self.grid.stage(i, self.sets[i + 1], &mut self.stage);
+            let b = self.stage.accel_bounds(x[i]);
+            // x_i is in K_i, so the interval is non-empty up to rounding: take its top, and
+            // keep x_{i+1} inside K_{i+1}.
+            let delta = self.grid.s[i + 1] - self.grid.s[i];
+            let ui = if b.hi.is_finite() { b.hi } else { b.lo };
+            if !ui.is_finite() {
+                return Err(ReferenceError::Infeasible { s: self.grid.s[i] });
+            }
+            let (lo, hi) = self.sets[i + 1];
+            let next = (x[i] + 2.0 * delta * ui).clamp(lo, hi);
+            u[i] = (next - x[i]) / (2.0 * delta);
+            x[i + 1] = next;
+        }
+        Ok(())
+    }
+
+    /// Solve and build the full profile.
+    pub fn solve(&mut self) -> Result<Profile, ReferenceError> {
+        let n = self.grid.n();
+        let mut x = vec![0.0; n + 1];
+        let mut u = vec![0.0; n];
+        self.solve_into(&mut x, &mut u)?;
+        Ok(build_profile(&self.grid, &x, &u))
+    }
+}
+
+/// Classify intervals, find switch points and MVC contacts.
+pub fn build_profile(grid: &GridRows, x: &[f64], u: &[f64]) -> Profile {
+    let n = grid.n();
+    let sdot: Vec<f64> = x.iter().map(|v| v.max(0.0).sqrt()).collect();
+    let mut t = vec![0.0; n + 1];
+    for i in 0..n {
+        t[i + 1] = t[i] + profile_time(&grid.s[i..i + 2], &x[i..i + 2]);
+    }
+    let mut arcs = Vec::with_capacity(n);
+    for i in 0..n {
+        // Bounds of u_i from the point rows only (not the next controllable set).
+        let delta = grid.s[i + 1] - grid.s[i];
+        let mut st = grid.rows[i];
+        let r = &grid.rows[i + 1];
+        for k in 0..r.count {
+            st.push(r.a[k] + 2.0 * delta * r.b[k], r.b[k], r.g[k]);
+        }
+        let b = st.accel_bounds(x[i]);
+        let scale = b.hi.abs().max(b.lo.abs()).max(1.0);
+        let tol = 1e-6 * scale;
+        arcs.push(if (u[i] - b.hi).abs() <= tol {
+            Arc::Accel
+        } else if (u[i] - b.lo).abs() <= tol {
+            Arc::Decel
+        } else {
+            Arc::Boundary
+        });
+    }
+    let mut switch_points = Vec::new();
+    for i in 1..n {
+        if arcs[i] != arcs[i - 1] {
+            switch_points.push(grid.s[i]);
+        }
+    }
+    // Contacts: maximal runs of grid points within MVC_CONTACT_TOL of the MVC (interior points
+    // only: both ends are at rest), reported at their closest approach.
+    let mut mvc_contacts = Vec::new();
+    let mut i = 1;
+    while i < n {
+        let close = |k: usize| grid.mvc[k].is_finite() && sdot[k] >= (1.0 - MVC_CONTACT_TOL) * grid.mvc[k];
+        if close(i) {
+            let start = i;
+            while i < n && close(i) {
+                i += 1;
+            }
+            let best = (start..i)
+                .min_by(|&a, &b| {
+                    let ra = 1.0 - sdot[a] / grid.mvc[a];
+                    let rb = 1.0 - sdot[b] / grid.mvc[b];
+                    ra.total_cmp(&rb)
+                })
+                .unwrap_or(start);
+            mvc_contacts.push(grid.s[best]);
+        }
+        i += 1;
+    }
+    Profile {
+        s: grid.s.clone(),
+        sdot,
+        sddot: u.to_vec(),
+        t: t.clone(),
+        mvc: grid.mvc.clone(),
+        arcs,
+        time: t[n],
+        switch_points,
+        mvc_contacts,
+    }
+}
+
+/// Torques along a profile and the largest limit violation, at the grid points and at
+/// `inner` points inside every interval (x linear in s: constant sddot on the interval).
+#[derive(Debug, Clone, Serialize)]
+pub struct TorqueCheck {
+    /// Torques at the grid points (first `m` entries used; the interval's `sddot` on its left
+    /// end, the last point with the last interval's).
+    pub tau: Vec<Vec<f64>>,
+    /// Largest violation of a torque limit (N m, 0 when all within).
+    pub max_violation: f64,
+    /// Largest violation relative to the limit.
+    pub max_relative_violation: f64,
+    /// Where the largest violation happens.
+    pub worst_s: f64,
+}
+
+/// Recompute torques along `profile` (square `B`: exact solve; redundant: the torque QP) and
+/// measure the largest limit violation at the grid points and `inner` points inside every
+/// interval.
+pub fn check_torques(cons: &mut Constraints, profile: &Profile, inner: usize) -> Result<TorqueCheck, ReferenceError> {
+    let m = cons.model().m();
+    let (tmin, tmax) = {
+        let (a, b) = cons.box_limits();
+        (a.to_vec(), b.to_vec())
+    };
+    let mut qp = if cons.is_square() { None } else { Some(TorqueQp::new(&tmin, &tmax)?) };
+    let n = profile.s.len() - 1;
+    let mut out = TorqueCheck { tau: Vec::with_capacity(n + 1), max_violation: 0.0, max_relative_violation: 0.0, worst_s: profile.s[0] };
+    let mut torque_at = |cons: &mut Constraints, s: f64, u: f64, x: f64| -> Result<[f64; MAX_DOF], ReferenceError> {
+        cons.eval_coeffs(s)?;
+        let w = cons.required_force(u, x);
+        let mut tau = [0.0; MAX_DOF];
+        match qp.as_mut() {
+            None => cons.square_torque(&w, s, &mut tau)?,
+            Some(q) => {
+                let QpTorque { tau: t, .. } = q.solve(cons.coeffs(), &w, s)?;
+                tau = t;
+                // The QP keeps tau in the box and moves any excess into its slack; measure the
+                // excess as the generalized-force residual mapped back to torque units.
+            }
+        }
+        Ok(tau)
+    };
+    for i in 0..=n {
+        let seg = i.min(n - 1);
+        for j in 0..=inner {
+            if i == n && j > 0 {
+                break;
+            }
+            let (s, x) = if i == n {
+                (profile.s[n], profile.sdot[n] * profile.sdot[n])
+            } else {
+                let f = j as f64 / (inner + 1) as f64;
+                let s = profile.s[i] + f * (profile.s[i + 1] - profile.s[i]);
+                let x0 = profile.sdot[i] * profile.sdot[i];
+                (s, x0 + 2.0 * (s - profile.s[i]) * profile.sddot[seg])
+            };
+            let u = profile.sddot[seg];
+            let tau = torque_at(cons, s, u, x)?;
+            // Violation: for square B directly from the box; for the zonotope from the rows
+            // (the QP cannot show it: it stays in the box), in units of generalized force.
+            let mut viol: f64 = 0.0;
+            let mut rel: f64 = 0.0;
+            if cons.is_square() {
+                for k in 0..m {
+                    let v = (tau[k] - tmax[k]).max(tmin[k] - tau[k]).max(0.0);
+                    viol = viol.max(v);
+                    rel = rel.max(v / tmax[k].abs().max(tmin[k].abs()));
+                }
+            } else {
+                let mut rows = Rows::default();
+                cons.rows(s, &mut rows)?;
+                for k in 0..rows.count {
+                    let v = (rows.a[k] * u + rows.b[k] * x - rows.g[k]).max(0.0);
+                    viol = viol.max(v);
+                    // Facet normals are unit vectors: relative to the facet's distance from the
+                    // zonotope centre.
+                    let span = (rows.g[k] + rows.g[k ^ 1]).abs().max(1e-12) * 0.5;
+                    rel = rel.max(v / span);
+                }
+            }
+            if viol > out.max_violation {
+                out.max_violation = viol;
+                out.worst_s = s;
+            }
+            out.max_relative_violation = out.max_relative_violation.max(rel);
+            if j == 0 {
+                out.tau.push(tau[..m].to_vec());
+            }
+        }
+    }
+    Ok(out)
+}

@@ -1,0 +1,3 @@
+//! controller
+
+pub mod telemetry;
