@@ -126,12 +126,17 @@ impl DualArm {
         Self::new(DualArmParams::paper())
     }
 
+    /// Wrist (joint 3) position of arm `a` (0 left, 1 right) for payload pose `x`.
+    pub fn wrist(&self, a: usize, x: &[f64]) -> [f64; 2] {
+        let (st, ct) = (x[2] + self.theta_offset[a]).sin_cos();
+        [x[0] - self.arms[a].tool * ct, x[1] - self.arms[a].tool * st]
+    }
+
     /// Inverse kinematics of one arm for payload pose `x`.
     fn arm_ik(&self, a: usize, x: &[f64], s: f64) -> Result<[f64; MAX_LINKS], KinematicsError> {
         let ch = &self.arms[a];
         let th3 = x[2] + self.theta_offset[a];
-        let (st, ct) = th3.sin_cos();
-        let wrist = [x[0] - ch.tool * ct, x[1] - ch.tool * st];
+        let wrist = self.wrist(a, x);
         let (q1, q2) = two_link_ik(ch.base, wrist, ch.links[0].length, ch.links[1].length, self.elbow[a])
             .map_err(|f| f.at(ARM_NAMES[a], [x[0], x[1], x[2]], s))?;
         let mut q = [0.0; MAX_LINKS];

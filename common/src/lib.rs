@@ -8,10 +8,12 @@
 pub mod chain;
 pub mod constraints;
 pub mod dual_arm;
+pub mod learning;
 pub mod ipc;
 pub mod messages;
 pub mod path;
 pub mod reference;
 pub mod robot;
 pub mod serial;
+pub mod sim;
 pub mod socp;

@@ -374,9 +374,11 @@ mod tests {
 
     fn fd_check(path: &Path) {
         let h = 1e-5;
-        for i in 0..=40 {
+        // 37 samples: none falls on a spline knot, where f''' jumps and a central difference of
+        // f' has a first-order error (the knots' C2 continuity is checked separately).
+        for i in 0..=37 {
             // Include points beyond the end: a trial may overshoot.
-            let s = path.s0() - 0.05 + (path.sf() - path.s0() + 0.1) * i as f64 / 40.0;
+            let s = path.s0() - 0.05 + (path.sf() - path.s0() + 0.1) * i as f64 / 37.0;
             let p = path.at(s);
             let pp = path.at(s + h);
             let pm = path.at(s - h);

@@ -77,6 +77,9 @@ pub struct Profile {
     pub mvc_contacts: Vec<f64>,
 }
 
+/// Longest run of Boundary intervals read as a switch inside the grid (see [`build_profile`]).
+pub const SWITCH_RUN: usize = 3;
+
 /// Relative closeness to the MVC counted as a contact.
 pub const MVC_CONTACT_TOL: f64 = 2e-3;
 
@@ -235,6 +238,29 @@ pub fn build_profile(grid: &GridRows, x: &[f64], u: &[f64]) -> Profile {
         } else {
             Arc::Boundary
         });
+    }
+    // A switch between the bounds falls inside one grid interval, where the greedy u is held
+    // by the next controllable set rather than by a bound: short Boundary runs (at most
+    // SWITCH_RUN intervals) between two different arcs are the switch itself. Relabel their
+    // first half as the arc before and the rest as the arc after, so the switch is reported
+    // once, at the run's middle. Longer Boundary runs ride the MVC and keep both ends.
+    let mut i = 0;
+    while i < n {
+        if arcs[i] != Arc::Boundary {
+            i += 1;
+            continue;
+        }
+        let start = i;
+        while i < n && arcs[i] == Arc::Boundary {
+            i += 1;
+        }
+        if i - start <= SWITCH_RUN && start > 0 && i < n {
+            let (before, after) = (arcs[start - 1], arcs[i]);
+            let mid = start + (i - start).div_ceil(2);
+            for (k, arc) in arcs.iter_mut().enumerate().take(i).skip(start) {
+                *arc = if k < mid { before } else { after };
+            }
+        }
     }
     let mut switch_points = Vec::new();
     for i in 1..n {

@@ -95,6 +95,18 @@ pub fn two_link_ik(base: [f64; 2], target: [f64; 2], l1: f64, l2: f64, elbow: f6
     Ok((q1, q2))
 }
 
+/// `|sin q2|` of a two-link arm reaching from `base` to `target` (`None` when out of reach):
+/// the distance from a stretched or folded elbow, without the singularity check.
+pub fn two_link_sin_q2(base: [f64; 2], target: [f64; 2], l1: f64, l2: f64) -> Option<f64> {
+    let (dx, dy) = (target[0] - base[0], target[1] - base[1]);
+    let c2 = (dx * dx + dy * dy - l1 * l1 - l2 * l2) / (2.0 * l1 * l2);
+    if !c2.is_finite() || !(-1.0 - 1e-12..=1.0 + 1e-12).contains(&c2) {
+        return None;
+    }
+    let c2 = c2.clamp(-1.0, 1.0);
+    Some((1.0 - c2 * c2).sqrt())
+}
+
 /// Wrap an angle to `(-pi, pi]`.
 pub fn wrap_angle(a: f64) -> f64 {
     let two_pi = std::f64::consts::TAU;
@@ -393,12 +405,23 @@ pub fn singularity_margin(model: &Model, path: &Path, s: f64) -> Option<f64> {
     match model {
         Model::Serial { space: PathSpace::Joint, .. } => None,
         Model::Serial { arm, space: PathSpace::Task } => {
-            let mut q = [0.0; MAX_DOF];
-            arm.inverse_kinematics(&p.x, s, &mut q).ok().map(|_| q[1].sin().abs())
+            let ch = &arm.chain;
+            let target = if arm.n() == 3 {
+                let (st, ct) = p.x[2].sin_cos();
+                [p.x[0] - ch.tool * ct, p.x[1] - ch.tool * st]
+            } else {
+                [p.x[0], p.x[1]]
+            };
+            two_link_sin_q2(ch.base, target, ch.links[0].length, ch.links[1].length)
         }
         Model::DualArm(d) => {
-            let mut q = [0.0; 6];
-            d.inverse_kinematics(&p.x[..3], s, &mut q).ok().map(|_| q[1].sin().abs().min(q[4].sin().abs()))
+            let mut worst = f64::INFINITY;
+            for a in 0..2 {
+                let ch = &d.arms[a];
+                let m = two_link_sin_q2(ch.base, d.wrist(a, &p.x[..3]), ch.links[0].length, ch.links[1].length)?;
+                worst = worst.min(m);
+            }
+            Some(worst)
         }
     }
 }

@@ -106,7 +106,13 @@ pub fn solve_socp(grid: &GridRows) -> Result<(Profile, f64), ReferenceError> {
     }
     let mut cones = vec![SupportedConeT::ZeroConeT(zero_rows), SupportedConeT::NonnegativeConeT(nonneg_rows)];
     cones.extend(std::iter::repeat_n(SupportedConeT::SecondOrderConeT(3), 2 * n + 1));
-    let settings = DefaultSettings { verbose: false, max_iter: 300, ..DefaultSettings::default() };
+    let settings = DefaultSettings {
+        verbose: false,
+        max_iter: 300,
+        tol_gap_abs: 1e-10,
+        tol_gap_rel: 1e-10,
+        ..DefaultSettings::default()
+    };
     let mut solver =
         DefaultSolver::new(&p, &q, &a, &rhs, &cones, settings).map_err(|e| ReferenceError::Socp(e.to_string()))?;
     solver.solve();

@@ -31,16 +31,17 @@ fn lp_accel(coeffs: &PathCoeffs, tmin: &[f64], tmax: &[f64], x: f64, maximize: b
     for r in 0..n {
         b.push(-(coeffs.d[r] * x + coeffs.e[r]));
     }
+    // Rows n..n+m: tau <= tau_max; rows n+m..n+2m: -tau <= -tau_min.
     for j in 0..m {
         trip_i.push(n + j);
         trip_j.push(1 + j);
         trip_v.push(1.0);
-        b.push(tmax[j]);
         trip_i.push(n + m + j);
         trip_j.push(1 + j);
         trip_v.push(-1.0);
-        b.push(-tmin[j]);
     }
+    b.extend_from_slice(&tmax[..m]);
+    b.extend(tmin[..m].iter().map(|v| -v));
     let a = CscMatrix::new_from_triplets(n + 2 * m, nv, trip_i, trip_j, trip_v);
     let p = CscMatrix::zeros((nv, nv));
     let mut q = vec![0.0; nv];
@@ -48,20 +49,75 @@ fn lp_accel(coeffs: &PathCoeffs, tmin: &[f64], tmax: &[f64], x: f64, maximize: b
     let cones = [SupportedConeT::ZeroConeT(n), SupportedConeT::NonnegativeConeT(2 * m)];
     let settings = DefaultSettings {
         verbose: false,
-        tol_gap_abs: 1e-12,
-        tol_gap_rel: 1e-12,
-        tol_feas: 1e-12,
-        tol_ktratio: 1e-10,
+        tol_gap_abs: 1e-10,
+        tol_gap_rel: 1e-10,
+        tol_feas: 1e-10,
         max_iter: 200,
         ..DefaultSettings::default()
     };
     let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings).expect("LP setup");
     solver.solve();
+    if std::env::var("LPDEBUG").is_ok() {
+        let z = &solver.solution.x;
+        let mut res = 0.0f64;
+        for r in 0..n {
+            let mut v = coeffs.c[r] * z[0] + coeffs.d[r] * x + coeffs.e[r];
+            for j in 0..m { v -= coeffs.b[r][j] * z[1 + j]; }
+            res = res.max(v.abs());
+        }
+        eprintln!("LP status {:?} u={} tau={:?} eq residual {res:e}", solver.solution.status, z[0], &z[1..]);
+    }
     match solver.solution.status {
         SolverStatus::Solved | SolverStatus::AlmostSolved => Some(solver.solution.x[0]),
         SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => None,
         other => panic!("LP status {other:?} at x = {x}"),
     }
+}
+
+/// Largest margin `t` such that some `(u, tau)` with `B tau = c u + d x + e` keeps every torque
+/// at least `t` inside its limits: feasible iff `t >= 0`. Always solvable (t may be negative),
+/// so bisection on its sign does not depend on how the solver reports infeasibility.
+fn lp_margin(coeffs: &PathCoeffs, tmin: &[f64], tmax: &[f64], x: f64) -> f64 {
+    let (n, m) = (coeffs.n, coeffs.m);
+    let nv = 2 + m; // u, tau, t
+    let (mut ti, mut tj, mut tv, mut b) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for r in 0..n {
+        ti.push(r);
+        tj.push(0);
+        tv.push(coeffs.c[r]);
+        for j in 0..m {
+            ti.push(r);
+            tj.push(1 + j);
+            tv.push(-coeffs.b[r][j]);
+        }
+        b.push(-(coeffs.d[r] * x + coeffs.e[r]));
+    }
+    for j in 0..m {
+        for (row, sign) in [(n + j, 1.0), (n + m + j, -1.0)] {
+            ti.push(row);
+            tj.push(1 + j);
+            tv.push(sign);
+            ti.push(row);
+            tj.push(1 + m);
+            tv.push(1.0);
+        }
+    }
+    b.extend_from_slice(&tmax[..m]);
+    b.extend(tmin[..m].iter().map(|v| -v));
+    let a = CscMatrix::new_from_triplets(n + 2 * m, nv, ti, tj, tv);
+    let p = CscMatrix::zeros((nv, nv));
+    let mut q = vec![0.0; nv];
+    q[1 + m] = -1.0;
+    let cones = [SupportedConeT::ZeroConeT(n), SupportedConeT::NonnegativeConeT(2 * m)];
+    let settings = DefaultSettings { verbose: false, tol_gap_abs: 1e-10, tol_gap_rel: 1e-10, tol_feas: 1e-10, ..DefaultSettings::default() };
+    let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings).expect("LP setup");
+    solver.solve();
+    assert!(
+        matches!(solver.solution.status, SolverStatus::Solved | SolverStatus::AlmostSolved),
+        "margin LP status {:?} at x = {x}",
+        solver.solution.status
+    );
+    solver.solution.x[1 + m]
 }
 
 /// Deterministic pseudo-random numbers in [0, 1) (xorshift), so the test is reproducible.
@@ -127,7 +183,7 @@ fn mvc_matches_bisection_on_the_lp() {
             let s = i as f64 / 10.0;
             let mvc = cons.mvc(s).expect("mvc");
             let coeffs = *cons.coeffs();
-            let feasible = |sdot: f64| lp_accel(&coeffs, &tmin, &tmax, sdot * sdot, true).is_some();
+            let feasible = |sdot: f64| lp_margin(&coeffs, &tmin, &tmax, sdot * sdot) >= 0.0;
             let (mut lo, mut hi) = (0.0, 100.0);
             assert!(feasible(lo) && !feasible(hi));
             for _ in 0..50 {

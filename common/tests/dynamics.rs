@@ -277,11 +277,12 @@ fn torque_free_simulation_conserves_energy() {
     println!("dual arm, no gravity: max |dE| = {drift:.3e} J, E0 = {e0:.4e} J, relative {rel:.3e}");
     assert!(rel < 1e-6, "dual-arm energy drift {rel:e}");
 
-    // Dual arm with gravity, thrown upward from a central pose (it rises and falls in 1 s).
+    // Dual arm with gravity: torque-free it falls until the arms stretch downwards (a
+    // singularity) after about 0.45 s, so the window is the first 0.35 s, thrown sideways.
     let dual = paper_model();
-    let (drift, e0) = simulate_energy_drift(&dual, &[0.0, 0.7, 0.0], &[0.0, 0.3, 0.0], 1e-4, 1.0);
+    let (drift, e0) = simulate_energy_drift(&dual, &[0.0, 0.7, 0.0], &[0.4, 0.3, -0.5], 1e-4, 0.35);
     let rel = drift / e0.abs();
-    println!("dual arm, gravity: max |dE| = {drift:.3e} J, E0 = {e0:.4} J, relative {rel:.3e}");
+    println!("dual arm, gravity, 0.35 s: max |dE| = {drift:.3e} J, E0 = {e0:.4} J, relative {rel:.3e}");
     assert!(rel < 1e-6, "dual-arm energy drift {rel:e}");
 }
 
@@ -347,3 +348,4 @@ fn paper_start_configuration_matches_the_design() {
     d.pose_from_joints(&q, &[0.0; 6], &mut x, &mut xd);
     assert!((x[0]).abs() < 1e-12 && (x[1] - 1.02).abs() < 1e-12 && x[2].abs() < 1e-12);
 }
+

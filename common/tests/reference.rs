@@ -26,10 +26,17 @@ fn reachability_and_socp_agree_on_the_paper_paths() {
             ra.time, socp.time, objective
         );
         assert!(rel < 1e-3, "{name}: {} vs {}", ra.time, socp.time);
-        // The SOCP cannot beat the pointwise-largest profile by more than its tolerance.
+        // The reachability profile is pointwise the largest feasible one: the SOCP can exceed it
+        // only by its feasibility tolerance (clarabel's tol_feas = 1e-8 is relative to the norm
+        // of the right-hand side, here ~1e4 N m summed over all rows, so ~1e-4 in sdot^2).
+        let xmax = ra.sdot.iter().fold(0.0f64, |m, v| m.max(v * v));
+        let mut excess: f64 = 0.0;
         for i in 0..ra.sdot.len() {
-            assert!(socp.sdot[i] <= ra.sdot[i] * (1.0 + 1e-4) + 1e-6, "{name}: SOCP above reachability at s={}", ra.s[i]);
+            let (xs, xr) = (socp.sdot[i] * socp.sdot[i], ra.sdot[i] * ra.sdot[i]);
+            excess = excess.max(xs - xr);
         }
+        println!("{name}: largest excess of the SOCP's sdot^2 over reachability: {excess:.2e} (max sdot^2 {xmax:.2})");
+        assert!(excess < 1e-5 * xmax, "{name}: SOCP above reachability by {excess}");
     }
 }
 
