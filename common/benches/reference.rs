@@ -31,7 +31,10 @@ mod shared;
 const GRIDS: [usize; 3] = [250, 1000, 4000];
 
 fn paper_paths() -> [(&'static str, Path); 2] {
-    [("line", Path::paper_line()), ("circle", Path::paper_circle())]
+    [
+        ("line", Path::paper_line()),
+        ("circle", Path::paper_circle()),
+    ]
 }
 
 fn paper_constraints(path: Path) -> Constraints {
@@ -40,7 +43,9 @@ fn paper_constraints(path: Path) -> Constraints {
 
 fn reachability(c: &mut Criterion) {
     let mut group = c.benchmark_group("reachability");
-    group.warm_up_time(Duration::from_millis(500)).measurement_time(Duration::from_secs(2));
+    group
+        .warm_up_time(Duration::from_millis(500))
+        .measurement_time(Duration::from_secs(2));
     for (name, path) in paper_paths() {
         let mut cons = paper_constraints(path);
         for n in GRIDS {
@@ -62,7 +67,10 @@ fn socp(c: &mut Criterion) {
     let mut group = c.benchmark_group("socp");
     // Flat sampling (every sample the same iteration count): with seconds per solve, linear
     // sampling would need 55 solves for 10 samples.
-    group.sample_size(10).sampling_mode(SamplingMode::Flat).warm_up_time(Duration::from_millis(500));
+    group
+        .sample_size(10)
+        .sampling_mode(SamplingMode::Flat)
+        .warm_up_time(Duration::from_millis(500));
     for (name, path) in paper_paths() {
         let mut cons = paper_constraints(path);
         for n in GRIDS {
@@ -80,7 +88,9 @@ fn socp(c: &mut Criterion) {
 
 fn grid_rows(c: &mut Criterion) {
     let mut group = c.benchmark_group("grid_rows");
-    group.warm_up_time(Duration::from_millis(500)).measurement_time(Duration::from_secs(2));
+    group
+        .warm_up_time(Duration::from_millis(500))
+        .measurement_time(Duration::from_secs(2));
     for (name, path) in paper_paths() {
         let mut cons = paper_constraints(path);
         group.bench_function(BenchmarkId::new(name, 1000), |b| {
@@ -101,7 +111,9 @@ fn copp_shared(c: &mut Criterion) {
     let mut u = vec![0.0; n];
 
     let mut group = c.benchmark_group("copp_shared");
-    group.warm_up_time(Duration::from_millis(500)).measurement_time(Duration::from_secs(2));
+    group
+        .warm_up_time(Duration::from_millis(500))
+        .measurement_time(Duration::from_secs(2));
     group.bench_function(BenchmarkId::new("ours_solve", n), |b| {
         b.iter(|| {
             solver.solve_into(&mut x, &mut u).expect("reachability");
@@ -200,9 +212,18 @@ fn report_shared() {
         copp.as_secs_f64() / ours_profile.as_secs_f64()
     );
     eprintln!("median of {REPS} (setup from the model and path, then solve):");
-    eprintln!("  ours GridRows::new + solve_into                   {:9.1} us", us(ours_full));
-    eprintln!("  copp Robot + with_q + with_axial_torque + solve   {:9.1} us", us(copp_full));
-    eprintln!("  ratio copp / ours: {:.2}", copp_full.as_secs_f64() / ours_full.as_secs_f64());
+    eprintln!(
+        "  ours GridRows::new + solve_into                   {:9.1} us",
+        us(ours_full)
+    );
+    eprintln!(
+        "  copp Robot + with_q + with_axial_torque + solve   {:9.1} us",
+        us(copp_full)
+    );
+    eprintln!(
+        "  ratio copp / ours: {:.2}",
+        copp_full.as_secs_f64() / ours_full.as_secs_f64()
+    );
 }
 
 criterion_group!(benches, copp_shared, reachability, grid_rows, socp);

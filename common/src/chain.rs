@@ -29,7 +29,12 @@ pub struct Link {
 impl Link {
     /// A uniform rod: centre of mass at mid-length, `I = m L^2 / 12`.
     pub fn rod(length: f64, mass: f64) -> Self {
-        Self { length, mass, com: 0.5 * length, inertia: mass * length * length / 12.0 }
+        Self {
+            length,
+            mass,
+            com: 0.5 * length,
+            inertia: mass * length * length / 12.0,
+        }
     }
 }
 
@@ -68,9 +73,20 @@ impl Chain {
         if links.is_empty() || links.len() > MAX_LINKS {
             return None;
         }
-        let mut arr = [Link { length: 0.0, mass: 0.0, com: 0.0, inertia: 0.0 }; MAX_LINKS];
+        let mut arr = [Link {
+            length: 0.0,
+            mass: 0.0,
+            com: 0.0,
+            inertia: 0.0,
+        }; MAX_LINKS];
         arr[..links.len()].copy_from_slice(links);
-        Some(Self { n: links.len(), links: arr, base, tool, gravity })
+        Some(Self {
+            n: links.len(),
+            links: arr,
+            base,
+            tool,
+            gravity,
+        })
     }
 
     /// Absolute link angles `theta_k = q1 + .. + qk`.
@@ -92,12 +108,21 @@ impl Chain {
         pts[0] = self.base;
         for k in 0..self.n {
             let (s, c) = th[k].sin_cos();
-            pts[k + 1] = [pts[k][0] + self.links[k].length * c, pts[k][1] + self.links[k].length * s];
+            pts[k + 1] = [
+                pts[k][0] + self.links[k].length * c,
+                pts[k][1] + self.links[k].length * s,
+            ];
         }
         let last = self.n - 1;
         let (s, c) = th[last].sin_cos();
         let tool = [pts[last][0] + self.tool * c, pts[last][1] + self.tool * s];
-        (pts, ToolPose { p: tool, theta: th[last] })
+        (
+            pts,
+            ToolPose {
+                p: tool,
+                theta: th[last],
+            },
+        )
     }
 
     /// Forward kinematics of the tool point.
@@ -108,7 +133,11 @@ impl Chain {
     /// Length used for kinematics of link `k` (the tool distance for the last one).
     #[inline]
     fn kin_length(&self, k: usize) -> f64 {
-        if k + 1 == self.n { self.tool } else { self.links[k].length }
+        if k + 1 == self.n {
+            self.tool
+        } else {
+            self.links[k].length
+        }
     }
 
     /// Tool velocity `(xdot, ydot, thetadot)` and the acceleration bias `Jdot qd`
@@ -172,7 +201,12 @@ impl Chain {
             e[k] = [c, s];
             let perp = [-s, c];
             let link = &self.links[k];
-            let tang = |r: f64| [r * (ak * perp[0] - wk * wk * c), r * (ak * perp[1] - wk * wk * s)];
+            let tang = |r: f64| {
+                [
+                    r * (ak * perp[0] - wk * wk * c),
+                    r * (ak * perp[1] - wk * wk * s),
+                ]
+            };
             let ac = tang(link.com);
             acc_com[k] = [acc_joint[0] + ac[0], acc_joint[1] + ac[1]];
             let aj = tang(link.length);
@@ -223,8 +257,17 @@ mod tests {
     use super::*;
 
     fn arm3() -> Chain {
-        Chain::new(&[Link::rod(0.5, 1.0), Link::rod(0.6, 1.0), Link::rod(0.3, 0.3)], [-0.7, 0.0], 0.4, 9.81)
-            .expect("3 links")
+        Chain::new(
+            &[
+                Link::rod(0.5, 1.0),
+                Link::rod(0.6, 1.0),
+                Link::rod(0.3, 0.3),
+            ],
+            [-0.7, 0.0],
+            0.4,
+            9.81,
+        )
+        .expect("3 links")
     }
 
     /// d/dt of the energy equals the power of the joint torques: tau . qd = dE/dt
@@ -250,7 +293,10 @@ mod tests {
         };
         let de = (state(h) - state(-h)) / (2.0 * h);
         let power: f64 = (0..3).map(|k| tau[k] * qd[k]).sum();
-        assert!((de - power).abs() < 1e-6 * (1.0 + power.abs()), "dE/dt {de} vs power {power}");
+        assert!(
+            (de - power).abs() < 1e-6 * (1.0 + power.abs()),
+            "dE/dt {de} vs power {power}"
+        );
     }
 
     /// The mass matrix from RNEA columns is symmetric and gives the kinetic energy.
@@ -298,7 +344,11 @@ mod tests {
             qp[j] += h;
             qm[j] -= h;
             let dv = (ch.energy(&qp, &[0.0; 3]).1 - ch.energy(&qm, &[0.0; 3]).1) / (2.0 * h);
-            assert!((dv - g[j]).abs() < 1e-7, "joint {j}: dV/dq {dv} vs g {}", g[j]);
+            assert!(
+                (dv - g[j]).abs() < 1e-7,
+                "joint {j}: dV/dq {dv} vs g {}",
+                g[j]
+            );
         }
     }
 
@@ -321,7 +371,11 @@ mod tests {
             let jv: f64 = (0..3).map(|k| jac[r][k] * qd[k]).sum();
             assert!((fd_v - v[r]).abs() < 1e-8 && (jv - v[r]).abs() < 1e-12);
             let fd_a = (pp.p[r] - 2.0 * p0.p[r] + pm.p[r]) / (h * h);
-            assert!((fd_a - bias[r]).abs() < 1e-3, "bias {r}: fd {fd_a} vs {}", bias[r]);
+            assert!(
+                (fd_a - bias[r]).abs() < 1e-3,
+                "bias {r}: fd {fd_a} vs {}",
+                bias[r]
+            );
         }
     }
 }

@@ -45,7 +45,12 @@ pub struct Rows {
 
 impl Default for Rows {
     fn default() -> Self {
-        Self { count: 0, a: [0.0; MAX_ROWS], b: [0.0; MAX_ROWS], g: [0.0; MAX_ROWS] }
+        Self {
+            count: 0,
+            a: [0.0; MAX_ROWS],
+            b: [0.0; MAX_ROWS],
+            g: [0.0; MAX_ROWS],
+        }
     }
 }
 
@@ -56,7 +61,9 @@ pub enum ConstraintError {
     #[error(transparent)]
     Kinematics(#[from] KinematicsError),
     /// The actuation is neither square nor a 3-dimensional zonotope.
-    #[error("unsupported actuation: n = {n} equations, m = {m} actuators (need n = m, or n = 3 < m)")]
+    #[error(
+        "unsupported actuation: n = {n} equations, m = {m} actuators (need n = m, or n = 3 < m)"
+    )]
     Unsupported { n: usize, m: usize },
     /// A square `B` is singular at `s`.
     #[error("input matrix B is singular at s = {s}")]
@@ -105,7 +112,11 @@ impl VelocityRange {
 
     /// `MVC(s) = sqrt(x_hi)` (0 when empty).
     pub fn mvc(&self) -> f64 {
-        if self.feasible() { self.x_hi.max(0.0).sqrt() } else { 0.0 }
+        if self.feasible() {
+            self.x_hi.max(0.0).sqrt()
+        } else {
+            0.0
+        }
     }
 }
 
@@ -136,7 +147,10 @@ impl Rows {
             } else if a < 0.0 {
                 lo = lo.max(r / a);
             } else if r < 0.0 {
-                return AccelBounds { lo: f64::INFINITY, hi: f64::NEG_INFINITY };
+                return AccelBounds {
+                    lo: f64::INFINITY,
+                    hi: f64::NEG_INFINITY,
+                };
             }
         }
         AccelBounds { lo, hi }
@@ -222,14 +236,26 @@ impl Constraints {
         for i in 0..m {
             let (lo, hi) = (model.tau_min()[i], model.tau_max()[i]);
             if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
-                return Err(ConstraintError::BadLimits { index: i, min: lo, max: hi });
+                return Err(ConstraintError::BadLimits {
+                    index: i,
+                    min: lo,
+                    max: hi,
+                });
             }
             tau_min[i] = lo;
             tau_max[i] = hi;
         }
         let point = PathPoint::zeros(path.dim());
         let coeffs = PathCoeffs::zeros(n, m);
-        Ok(Self { model, path, kind, tau_min, tau_max, point, coeffs })
+        Ok(Self {
+            model,
+            path,
+            kind,
+            tau_min,
+            tau_max,
+            point,
+            coeffs,
+        })
     }
 
     /// The model.
@@ -250,14 +276,22 @@ impl Constraints {
     /// Evaluate equation (7) at `s` into the internal buffer and return it.
     pub fn eval_coeffs(&mut self, s: f64) -> Result<&PathCoeffs, ConstraintError> {
         self.path.eval(s, &mut self.point);
-        self.model.path_coeffs_at(&self.point, s, &mut self.coeffs)?;
+        self.model
+            .path_coeffs_at(&self.point, s, &mut self.coeffs)?;
         Ok(&self.coeffs)
     }
 
     /// Constraint rows at `s`.
     pub fn rows(&mut self, s: f64, rows: &mut Rows) -> Result<(), ConstraintError> {
         self.eval_coeffs(s)?;
-        rows_from_coeffs(&self.coeffs, self.kind, &self.tau_min, &self.tau_max, s, rows)
+        rows_from_coeffs(
+            &self.coeffs,
+            self.kind,
+            &self.tau_min,
+            &self.tau_max,
+            s,
+            rows,
+        )
     }
 
     /// `sddot` bounds at `(s, sdot)`.
@@ -297,7 +331,12 @@ impl Constraints {
     }
 
     /// Torque realizing `w` for a square `B` (at the last evaluated `s`).
-    pub fn square_torque(&self, w: &[f64; MAX_DOF], s: f64, tau: &mut [f64]) -> Result<(), ConstraintError> {
+    pub fn square_torque(
+        &self,
+        w: &[f64; MAX_DOF],
+        s: f64,
+        tau: &mut [f64],
+    ) -> Result<(), ConstraintError> {
         let n = self.coeffs.n;
         match self.kind {
             Actuation::Identity => {
@@ -307,12 +346,18 @@ impl Constraints {
             Actuation::Square => {
                 let (bm, _) = padded_square(&self.coeffs);
                 let lu = bm.lu();
-                let rhs = nalgebra::SVector::<f64, MAX_DOF>::from_fn(|i, _| if i < n { w[i] } else { 0.0 });
+                let rhs =
+                    nalgebra::SVector::<f64, MAX_DOF>::from_fn(
+                        |i, _| if i < n { w[i] } else { 0.0 },
+                    );
                 let sol = lu.solve(&rhs).ok_or(ConstraintError::SingularInput { s })?;
                 tau[..n].copy_from_slice(&sol.as_slice()[..n]);
                 Ok(())
             }
-            Actuation::Zonotope => Err(ConstraintError::Unsupported { n, m: self.coeffs.m }),
+            Actuation::Zonotope => Err(ConstraintError::Unsupported {
+                n,
+                m: self.coeffs.m,
+            }),
         }
     }
 }
@@ -356,9 +401,15 @@ fn rows_from_coeffs(
             } else {
                 let (bm, _) = padded_square(c);
                 let lu = bm.lu();
-                let v = |src: &[f64; MAX_DOF]| nalgebra::SVector::<f64, MAX_DOF>::from_fn(|i, _| if i < n { src[i] } else { 0.0 });
+                let v = |src: &[f64; MAX_DOF]| {
+                    nalgebra::SVector::<f64, MAX_DOF>::from_fn(
+                        |i, _| if i < n { src[i] } else { 0.0 },
+                    )
+                };
                 for (src, dst) in [(&c.c, &mut ci), (&c.d, &mut di), (&c.e, &mut ei)] {
-                    let sol = lu.solve(&v(src)).ok_or(ConstraintError::SingularInput { s })?;
+                    let sol = lu
+                        .solve(&v(src))
+                        .ok_or(ConstraintError::SingularInput { s })?;
                     dst[..n].copy_from_slice(&sol.as_slice()[..n]);
                 }
             }
@@ -411,7 +462,11 @@ fn rows_from_coeffs(
 
 #[inline]
 fn cross3(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
 }
 
 #[inline]
@@ -445,7 +500,9 @@ pub struct TorqueQp {
 
 impl std::fmt::Debug for TorqueQp {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("TorqueQp").field("m", &self.m).finish_non_exhaustive()
+        f.debug_struct("TorqueQp")
+            .field("m", &self.m)
+            .finish_non_exhaustive()
     }
 }
 
@@ -505,7 +562,10 @@ impl TorqueQp {
             b[3 + j] = tau_max[j];
             b[3 + m + j] = -tau_min[j];
         }
-        let cones = [SupportedConeT::ZeroConeT(3), SupportedConeT::NonnegativeConeT(2 * m)];
+        let cones = [
+            SupportedConeT::ZeroConeT(3),
+            SupportedConeT::NonnegativeConeT(2 * m),
+        ];
         let settings = DefaultSettings {
             verbose: false,
             presolve_enable: false,
@@ -514,13 +574,28 @@ impl TorqueQp {
             ..DefaultSettings::default()
         };
         let q = vec![0.0; nv];
-        let solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings)
-            .map_err(|e| ConstraintError::Qp { s: f64::NAN, status: e.to_string() })?;
-        Ok(Self { m, solver, a_values: values, b_values: b, b_index })
+        let solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings).map_err(|e| {
+            ConstraintError::Qp {
+                s: f64::NAN,
+                status: e.to_string(),
+            }
+        })?;
+        Ok(Self {
+            m,
+            solver,
+            a_values: values,
+            b_values: b,
+            b_index,
+        })
     }
 
     /// Solve for `B` (3 x m, from `coeffs`) and required force `w`.
-    pub fn solve(&mut self, coeffs: &PathCoeffs, w: &[f64; MAX_DOF], s: f64) -> Result<QpTorque, ConstraintError> {
+    pub fn solve(
+        &mut self,
+        coeffs: &PathCoeffs,
+        w: &[f64; MAX_DOF],
+        s: f64,
+    ) -> Result<QpTorque, ConstraintError> {
         for r in 0..3 {
             for j in 0..self.m {
                 self.a_values[self.b_index[r][j]] = coeffs.b[r][j];
@@ -530,11 +605,17 @@ impl TorqueQp {
         self.solver
             .update_A(&self.a_values)
             .and_then(|_| self.solver.update_b(&self.b_values))
-            .map_err(|e| ConstraintError::Qp { s, status: e.to_string() })?;
+            .map_err(|e| ConstraintError::Qp {
+                s,
+                status: e.to_string(),
+            })?;
         self.solver.solve();
         let status = self.solver.solution.status;
         if !matches!(status, SolverStatus::Solved | SolverStatus::AlmostSolved) {
-            return Err(ConstraintError::Qp { s, status: format!("{status:?}") });
+            return Err(ConstraintError::Qp {
+                s,
+                status: format!("{status:?}"),
+            });
         }
         let x = &self.solver.solution.x;
         let mut tau = [0.0; MAX_DOF];

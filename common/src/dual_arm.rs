@@ -97,19 +97,32 @@ impl DualArm {
         let scale = params.inertia_scale;
         let rod = |l: f64, m: f64| {
             let r = Link::rod(l, m);
-            Link { inertia: r.inertia * scale, ..r }
+            Link {
+                inertia: r.inertia * scale,
+                ..r
+            }
         };
         let links = [rod(l1, m1), rod(l2, m2), rod(l3, m3)];
         let tool = l3 + 0.5 * params.payload_length;
         let b0 = params.base_offset;
         let g = params.gravity;
         // Chain::new only fails for 0 or > MAX_LINKS links; 3 is always fine.
-        let left = Chain { n: 3, links: pad(&links), base: [-b0, 0.0], tool, gravity: g };
-        let right = Chain { base: [b0, 0.0], ..left };
+        let left = Chain {
+            n: 3,
+            links: pad(&links),
+            base: [-b0, 0.0],
+            tool,
+            gravity: g,
+        };
+        let right = Chain {
+            base: [b0, 0.0],
+            ..left
+        };
         let t = params.tau_max;
         let tau_max = [t[0], t[1], t[2], t[0], t[1], t[2]];
         let tau_min = tau_max.map(|v| -v);
-        let payload_inertia = params.payload_mass * params.payload_length * params.payload_length / 12.0;
+        let payload_inertia =
+            params.payload_mass * params.payload_length * params.payload_length / 12.0;
         Self {
             params,
             arms: [left, right],
@@ -137,8 +150,14 @@ impl DualArm {
         let ch = &self.arms[a];
         let th3 = x[2] + self.theta_offset[a];
         let wrist = self.wrist(a, x);
-        let (q1, q2) = two_link_ik(ch.base, wrist, ch.links[0].length, ch.links[1].length, self.elbow[a])
-            .map_err(|f| f.at(ARM_NAMES[a], [x[0], x[1], x[2]], s))?;
+        let (q1, q2) = two_link_ik(
+            ch.base,
+            wrist,
+            ch.links[0].length,
+            ch.links[1].length,
+            self.elbow[a],
+        )
+        .map_err(|f| f.at(ARM_NAMES[a], [x[0], x[1], x[2]], s))?;
         let mut q = [0.0; MAX_LINKS];
         q[0] = q1;
         q[1] = q2;
@@ -153,12 +172,22 @@ impl DualArm {
         let j = Matrix3::from_fn(|r, c| jac[r][c]);
         match j.try_inverse() {
             Some(jinv) => Ok(ArmState { q, jinv }),
-            None => Err(KinematicsError::Singular { arm: ARM_NAMES[a], pose: [x[0], x[1], x[2]], s, sin_q2: q[1].sin() }),
+            None => Err(KinematicsError::Singular {
+                arm: ARM_NAMES[a],
+                pose: [x[0], x[1], x[2]],
+                s,
+                sin_q2: q[1].sin(),
+            }),
         }
     }
 
     /// Both arms' joint angles (left `q1..q3`, right `q1..q3`) for payload pose `x`.
-    pub fn inverse_kinematics(&self, x: &[f64], s: f64, q: &mut [f64]) -> Result<(), KinematicsError> {
+    pub fn inverse_kinematics(
+        &self,
+        x: &[f64],
+        s: f64,
+        q: &mut [f64],
+    ) -> Result<(), KinematicsError> {
         for a in 0..2 {
             let qa = self.arm_ik(a, x, s)?;
             q[3 * a..3 * a + 3].copy_from_slice(&qa[..3]);
@@ -167,7 +196,13 @@ impl DualArm {
     }
 
     /// Joint positions and rates of both arms for pose `x` and pose rate `xd`.
-    pub fn joints_from_pose(&self, x: &[f64], xd: &[f64], q: &mut [f64], qd: &mut [f64]) -> Result<(), KinematicsError> {
+    pub fn joints_from_pose(
+        &self,
+        x: &[f64],
+        xd: &[f64],
+        q: &mut [f64],
+        qd: &mut [f64],
+    ) -> Result<(), KinematicsError> {
         let v = Vector3::new(xd[0], xd[1], xd[2]);
         for a in 0..2 {
             let st = self.arm_state(a, x, f64::NAN)?;
@@ -228,7 +263,13 @@ impl DualArm {
             let (_, bias) = self.arms[a].tool_rates(&st.q, &qd_arr);
             let qdd = st.jinv * (acc - Vector3::from(bias));
             let mut tau = [0.0; MAX_LINKS];
-            self.arms[a].rnea(&st.q, &qd_arr, &[qdd[0], qdd[1], qdd[2]], gravity_scale, &mut tau);
+            self.arms[a].rnea(
+                &st.q,
+                &qd_arr,
+                &[qdd[0], qdd[1], qdd[2]],
+                gravity_scale,
+                &mut tau,
+            );
             total += st.jinv.transpose() * Vector3::new(tau[0], tau[1], tau[2]);
         }
         total
@@ -246,7 +287,12 @@ impl DualArm {
     }
 
     /// `B(X) = [J_L^-T, J_R^-T]`.
-    pub fn input_matrix(&self, x: &[f64], s: f64, b: &mut [[f64; MAX_DOF]; MAX_DOF]) -> Result<(), KinematicsError> {
+    pub fn input_matrix(
+        &self,
+        x: &[f64],
+        s: f64,
+        b: &mut [[f64; MAX_DOF]; MAX_DOF],
+    ) -> Result<(), KinematicsError> {
         let states = [self.arm_state(0, x, s)?, self.arm_state(1, x, s)?];
         Self::fill_input_matrix(&states, b);
         Ok(())
@@ -254,7 +300,14 @@ impl DualArm {
 
     /// `c, d, e, B` of equation (7) for path point `x = f(s)`, `dx = f'`, `ddx = f''`, with
     /// one inverse kinematics per arm shared by the three inverse-dynamics calls.
-    pub fn path_coeffs(&self, x: &[f64], dx: &[f64], ddx: &[f64], s: f64, out: &mut PathCoeffs) -> Result<(), KinematicsError> {
+    pub fn path_coeffs(
+        &self,
+        x: &[f64],
+        dx: &[f64],
+        ddx: &[f64],
+        s: f64,
+        out: &mut PathCoeffs,
+    ) -> Result<(), KinematicsError> {
         let states = [self.arm_state(0, x, s)?, self.arm_state(1, x, s)?];
         let z = [0.0; 3];
         let c = self.inverse_dynamics_with(&states, x, &z, dx, 0.0);
@@ -270,8 +323,17 @@ impl DualArm {
     }
 
     /// Forward dynamics of the payload pose: `xdd = M(X)^-1 (B tau - h(X, Xd))`.
-    pub fn forward_dynamics(&self, x: &[f64], xd: &[f64], tau: &[f64], xdd: &mut [f64]) -> Result<(), KinematicsError> {
-        let states = [self.arm_state(0, x, f64::NAN)?, self.arm_state(1, x, f64::NAN)?];
+    pub fn forward_dynamics(
+        &self,
+        x: &[f64],
+        xd: &[f64],
+        tau: &[f64],
+        xdd: &mut [f64],
+    ) -> Result<(), KinematicsError> {
+        let states = [
+            self.arm_state(0, x, f64::NAN)?,
+            self.arm_state(1, x, f64::NAN)?,
+        ];
         let z = [0.0; 3];
         let bias = self.inverse_dynamics_with(&states, x, xd, &z, 1.0);
         let mut m = Matrix3::zeros();
@@ -292,9 +354,15 @@ impl DualArm {
         let sol = m
             .cholesky()
             .map(|ch| ch.solve(&rhs))
-            .ok_or(KinematicsError::NotFinite { what: "dual-arm mass matrix", s: f64::NAN })?;
+            .ok_or(KinematicsError::NotFinite {
+                what: "dual-arm mass matrix",
+                s: f64::NAN,
+            })?;
         if !sol.iter().all(|v| v.is_finite()) {
-            return Err(KinematicsError::NotFinite { what: "dual-arm acceleration", s: f64::NAN });
+            return Err(KinematicsError::NotFinite {
+                what: "dual-arm acceleration",
+                s: f64::NAN,
+            });
         }
         xdd[..3].copy_from_slice(sol.as_slice());
         Ok(())
@@ -329,7 +397,12 @@ impl DualArm {
 }
 
 fn pad(links: &[Link; 3]) -> [Link; MAX_LINKS] {
-    let mut arr = [Link { length: 0.0, mass: 0.0, com: 0.0, inertia: 0.0 }; MAX_LINKS];
+    let mut arr = [Link {
+        length: 0.0,
+        mass: 0.0,
+        com: 0.0,
+        inertia: 0.0,
+    }; MAX_LINKS];
     arr[..3].copy_from_slice(links);
     arr
 }

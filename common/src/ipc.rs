@@ -48,8 +48,9 @@
 //!   (a few microseconds), burns one core per waiting process; on the two-core target use it
 //!   for one side at most, or when the machine is otherwise idle.
 //! - [`WakeMode::Event`]: block on the wake-up event listener (a Unix datagram socket inside
-//!   iceoryx2) and re-check the subscriber on every wake-up. Costs a context switch (tens of
-//!   microseconds) but no CPU while idle. Correct against lost wake-ups: data is always
+//!   iceoryx2) and re-check the subscriber on every wake-up. Costs a context switch per
+//!   wake-up (a few microseconds more per round trip than spinning) but no CPU while idle.
+//!   The default. Correct against lost wake-ups: data is always
 //!   checked before blocking, and a notification sent after the check is still pending in
 //!   the listener.
 //!
@@ -60,26 +61,36 @@
 //! and must stay on the thread that opened them (the compiler enforces it). Open the port
 //! bundle on the control thread. Use `ipc_threadsafe::Service` if that ever has to change.
 //!
-//! The per-tick calls ([`PlantPorts::publish_state`], [`PlantPorts::try_receive_command`],
-//! [`PlantPorts::wait_command`], [`ControllerPorts::send_command`],
-//! [`ControllerPorts::wait_state`], ...) do not allocate: samples are loaned from shared
-//! memory (`loan_uninit` + `write_payload` + `send`), payloads are copied out of received
-//! samples, and the per-tick error variants of [`IpcError`] hold only `Copy` data. This is
-//! checked by a counting global allocator in `tests/ipc_processes.rs`. Opening services and
-//! ports, trial requests and all setup errors may allocate.
+//! Per-tick heap use, measured by a counting global allocator in `tests/ipc_processes.rs`:
+//! receiving ([`PlantPorts::try_receive_command`], [`ControllerPorts::try_receive_state`]),
+//! waiting in either mode ([`PlantPorts::wait_command`], [`ControllerPorts::wait_state`]) and
+//! notifying allocate nothing; payloads are copied out of received samples, and the
+//! per-tick error variants of [`IpcError`] hold only `Copy` data. Sending
+//! ([`PlantPorts::publish_state`], [`ControllerPorts::send_command`]) makes exactly **one**
+//! small heap allocation per sample, inside iceoryx2 0.10: `Publisher::loan_uninit` wraps
+//! every loaned shared-memory chunk in a fresh `Rc` (`ChunkMutSharedState::new` in
+//! `iceoryx2-0.10.0/src/port/details/chunk_mut_shared_state.rs`), and `send_copy` is only
+//! `loan_uninit` + `write_payload` + `send`, so neither path avoids it. It is a fixed-size
+//! block freed on send (served by the allocator's thread cache: no lock, no syscall); the
+//! test pins the budget at one per send. Opening services and ports, trial
+//! requests and setup errors allocate freely.
 //!
 //! # Node, config, signals
 //! [`make_node`] builds the node with an explicit config ([`ipc_config`]: iceoryx2's defaults,
 //! or the file named by `$TOL_IOX2_CONFIG`), which avoids iceoryx2's "no config file was
-//! loaded" warning without lowering its log level (warnings and errors stay visible; the
-//! log level is `IOX2_LOG_LEVEL` or warn). New nodes remove the stale resources of dead
+//! loaded" warning at its source instead of muting the logger. The log level is set once to
+//! `$IOX2_LOG_LEVEL` or, by default, warn: warnings and errors stay visible, only iceoryx2's
+//! info chatter is hidden. New nodes remove the stale resources of dead
 //! nodes on creation (iceoryx2's default); [`cleanup_dead_nodes`] does it on demand. Never
 //! delete iceoryx2's files in `/dev/shm` by hand.
 //!
-//! iceoryx2 installs its own handler for SIGINT, SIGTERM (and other non-fatal signals) the
-//! first time it zeroes a shared-memory segment, i.e. when the first publisher is created:
-//! from then on Ctrl-C no longer kills the process by itself. Long-running loops must poll
-//! [`termination_requested`] (or an interrupted [`IpcError::Interrupted`] wait) and exit.
+//! Signals: opening ports leaves the signal dispositions alone (checked in
+//! `/proc/PID/status`), but the first `Node::wait` (and so [`termination_requested`])
+//! installs iceoryx2's capturing handler for SIGINT, SIGTERM, SIGTSTP, SIGUSR1 and other
+//! non-fatal signals: from then on they only set a flag and the process keeps running. A
+//! process that calls [`termination_requested`] once must keep polling it (between trials,
+//! or every few hundred ticks) and exit when it returns true; a blocked event wait may
+//! then also end with [`IpcError::Interrupted`].
 
 use core::fmt;
 use core::time::Duration;
@@ -421,9 +432,11 @@ pub fn cleanup_dead_nodes() -> Result<DeadNodeCleanup, IpcError> {
     Ok(report)
 }
 
-/// Whether SIGINT or SIGTERM arrived since the last call (iceoryx2 captures them once a
-/// publisher exists). Reading clears the flag, so latch the answer. Costs a syscall: call it
-/// between trials or every few hundred ticks, not every tick.
+/// Whether SIGINT or SIGTERM arrived since the last call. The first call installs
+/// iceoryx2's capturing signal handlers (see the module docs): after it, those signals no
+/// longer end the process, so keep polling. Reading clears the flag: latch the answer. Costs
+/// a `nanosleep(0)` syscall: call it between trials or every few hundred ticks, not every
+/// tick.
 pub fn termination_requested(node: &IpcNode) -> bool {
     node.wait(Duration::ZERO).is_err()
 }
@@ -697,6 +710,11 @@ pub enum CommandWait {
 
 /// The plant's ports: publishes states and diagnostics, receives commands, serves trial
 /// requests. `!Send`: keep it on the thread that opened it.
+///
+/// ```compile_fail
+/// fn needs_send<T: Send>() {}
+/// needs_send::<common::ipc::PlantPorts>();
+/// ```
 #[derive(Debug)]
 pub struct PlantPorts {
     state: Publisher<ipc::Service, StateSample, ()>,
@@ -990,6 +1008,11 @@ impl TrialClient {
 
 /// The controller's ports: receives states and diagnostics, sends commands, sends trial
 /// requests. `!Send`: keep it on the thread that opened it.
+///
+/// ```compile_fail
+/// fn needs_send<T: Send>() {}
+/// needs_send::<common::ipc::ControllerPorts>();
+/// ```
 #[derive(Debug)]
 pub struct ControllerPorts {
     state: Subscriber<ipc::Service, StateSample, ()>,

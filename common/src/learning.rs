@@ -77,7 +77,11 @@ impl Sequence {
         if spec.is_empty() || spec.len() > MAX_PHASES {
             return Err(SequenceError::Count(spec.len()));
         }
-        let mut seq = Self { count: spec.len(), phases: [Phase::Decel; MAX_PHASES], ends: [f64::INFINITY; MAX_PHASES] };
+        let mut seq = Self {
+            count: spec.len(),
+            phases: [Phase::Decel; MAX_PHASES],
+            ends: [f64::INFINITY; MAX_PHASES],
+        };
         for (i, &(p, e)) in spec.iter().enumerate() {
             seq.phases[i] = p;
             if i + 1 < spec.len() {
@@ -85,7 +89,11 @@ impl Sequence {
                     return Err(SequenceError::NotFinite { index: i, end: e });
                 }
                 if i > 0 && e < seq.ends[i - 1] {
-                    return Err(SequenceError::Unordered { index: i, end: e, prev: seq.ends[i - 1] });
+                    return Err(SequenceError::Unordered {
+                        index: i,
+                        end: e,
+                        prev: seq.ends[i - 1],
+                    });
                 }
                 seq.ends[i] = e;
             }
@@ -99,7 +107,11 @@ impl Sequence {
 
     /// `[Accel to s1, Cruise to s2, Decel]`.
     pub fn single(s1: f64, s2: f64) -> Result<Self, SequenceError> {
-        Self::new(&[(Phase::Accel, s1), (Phase::Cruise, s2), (Phase::Decel, f64::INFINITY)])
+        Self::new(&[
+            (Phase::Accel, s1),
+            (Phase::Cruise, s2),
+            (Phase::Decel, f64::INFINITY),
+        ])
     }
 
     /// Number of phases.
@@ -197,7 +209,13 @@ pub struct PaperParams {
 
 impl Default for PaperParams {
     fn default() -> Self {
-        Self { alpha: 0.1, gamma: 0.85, beta: 0.005, cruise_tol: 0.005, alpha_near: 0.005 }
+        Self {
+            alpha: 0.1,
+            gamma: 0.85,
+            beta: 0.005,
+            cruise_tol: 0.005,
+            alpha_near: 0.005,
+        }
     }
 }
 
@@ -206,7 +224,11 @@ impl Default for PaperParams {
 pub enum LawError {
     /// A parameter is outside its range.
     #[error("learning parameter `{name}` = {value} is outside {range}")]
-    Param { name: &'static str, value: f64, range: &'static str },
+    Param {
+        name: &'static str,
+        value: f64,
+        range: &'static str,
+    },
     /// Sequence error.
     #[error(transparent)]
     Sequence(#[from] SequenceError),
@@ -218,12 +240,43 @@ pub enum LawError {
 impl PaperParams {
     /// Check ranges.
     pub fn validate(&self) -> Result<(), LawError> {
-        let check = |name, value: f64, ok: bool, range| if ok { Ok(()) } else { Err(LawError::Param { name, value, range }) };
-        check("alpha", self.alpha, self.alpha > 0.0 && self.alpha < 0.5, "(0, 0.5)")?;
-        check("gamma", self.gamma, self.gamma > 0.0 && self.gamma <= 1.0, "(0, 1]")?;
-        check("beta", self.beta, self.beta > 0.0 && self.beta.is_finite(), "(0, inf)")?;
-        check("cruise_tol", self.cruise_tol, self.cruise_tol > 0.0 && self.cruise_tol.is_finite(), "(0, inf)")?;
-        check("alpha_near", self.alpha_near, self.alpha_near > 0.0 && self.alpha_near < 0.5, "(0, 0.5)")
+        let check = |name, value: f64, ok: bool, range| {
+            if ok {
+                Ok(())
+            } else {
+                Err(LawError::Param { name, value, range })
+            }
+        };
+        check(
+            "alpha",
+            self.alpha,
+            self.alpha > 0.0 && self.alpha < 0.5,
+            "(0, 0.5)",
+        )?;
+        check(
+            "gamma",
+            self.gamma,
+            self.gamma > 0.0 && self.gamma <= 1.0,
+            "(0, 1]",
+        )?;
+        check(
+            "beta",
+            self.beta,
+            self.beta > 0.0 && self.beta.is_finite(),
+            "(0, inf)",
+        )?;
+        check(
+            "cruise_tol",
+            self.cruise_tol,
+            self.cruise_tol > 0.0 && self.cruise_tol.is_finite(),
+            "(0, inf)",
+        )?;
+        check(
+            "alpha_near",
+            self.alpha_near,
+            self.alpha_near > 0.0 && self.alpha_near < 0.5,
+            "(0, 0.5)",
+        )
     }
 }
 
@@ -253,7 +306,11 @@ pub fn paper_step(ds: f64, delta: f64, step_far: f64, gamma: f64, l: f64) -> f64
         step_far
     } else {
         let den = 2.0 * (l - ds + delta);
-        if den > 1e-12 * l { gamma * ds * l / den } else { 0.5 * gamma * ds }
+        if den > 1e-12 * l {
+            gamma * ds * l / den
+        } else {
+            0.5 * gamma * ds
+        }
     }
 }
 
@@ -295,8 +352,21 @@ impl PaperLaw {
         params.validate()?;
         let l = sf - s0;
         let step = params.alpha * l;
-        let pair = Pair { s1: s0 + step, s2: sf - step, eps: step, step };
-        Ok(Self { params, s0, sf, pairs: vec![pair], split: None, last_good: None, converged: false })
+        let pair = Pair {
+            s1: s0 + step,
+            s2: sf - step,
+            eps: step,
+            step,
+        };
+        Ok(Self {
+            params,
+            s0,
+            sf,
+            pairs: vec![pair],
+            split: None,
+            last_good: None,
+            converged: false,
+        })
     }
 
     /// Parameters.
@@ -334,11 +404,25 @@ impl PaperLaw {
             match self.split {
                 None => {
                     // Split at s_c around the last contact-free trial (or this one's cruise).
-                    let base = self.last_good.as_ref().map(|g| g[0]).unwrap_or(self.pairs[0]);
+                    let base = self
+                        .last_good
+                        .as_ref()
+                        .map(|g| g[0])
+                        .unwrap_or(self.pairs[0]);
                     let step = p.alpha_near * l;
                     let sc = sc.clamp(base.s1 + step, self.sf);
-                    let a = Pair { s1: base.s1, s2: (sc - step).max(base.s1), eps: 0.0, step };
-                    let b = Pair { s1: sc + step, s2: base.s2.max(sc + 2.0 * step), eps: 0.0, step };
+                    let a = Pair {
+                        s1: base.s1,
+                        s2: (sc - step).max(base.s1),
+                        eps: 0.0,
+                        step,
+                    };
+                    let b = Pair {
+                        s1: sc + step,
+                        s2: base.s2.max(sc + 2.0 * step),
+                        eps: 0.0,
+                        step,
+                    };
                     self.pairs = vec![a, b];
                     self.split = Some(sc);
                     self.last_good = None;
@@ -383,7 +467,12 @@ impl PaperLaw {
             if ds >= p.cruise_tol {
                 all_closed = false;
             }
-            *pr = Pair { s1, s2, eps, step: pr.step };
+            *pr = Pair {
+                s1,
+                s2,
+                eps,
+                step: pr.step,
+            };
         }
         self.converged = all_closed && delta.abs() < p.beta;
         let _ = self.split;
@@ -438,7 +527,10 @@ pub fn sequence_from_profile(profile: &Profile) -> Result<Sequence, LawError> {
     }
     // Merge tiny runs (single grid intervals flickering at a contact) into their neighbours.
     if spec.len() > MAX_PHASES {
-        return Err(LawError::Seed(format!("{} phases exceed {MAX_PHASES}", spec.len())));
+        return Err(LawError::Seed(format!(
+            "{} phases exceed {MAX_PHASES}",
+            spec.len()
+        )));
     }
     match spec.last() {
         Some((Phase::Decel, _)) => {}
@@ -469,7 +561,14 @@ impl SeededLearner {
     pub fn new(profile: &Profile, beta: f64, contact_backoff: f64) -> Result<Self, LawError> {
         let seq = sequence_from_profile(profile)?;
         let sf = *profile.s.last().unwrap_or(&1.0);
-        Ok(Self { seq, sf, beta, backoff: contact_backoff, history: None, converged: false })
+        Ok(Self {
+            seq,
+            sf,
+            beta,
+            backoff: contact_backoff,
+            history: None,
+            converged: false,
+        })
     }
 
     /// Sequence of the next trial.
@@ -489,9 +588,11 @@ impl SeededLearner {
         if outcome.contact() {
             // Move the end of the phase that led into the first contact back.
             let sc = outcome.contacts[0];
-            if let Some(i) = (0..n - 1).rev().find(|&i| spec[i].1 <= sc && spec[i].0 == Phase::Accel).or(
-                (0..n - 1).find(|&i| spec[i].1 >= sc),
-            ) {
+            if let Some(i) = (0..n - 1)
+                .rev()
+                .find(|&i| spec[i].1 <= sc && spec[i].0 == Phase::Accel)
+                .or((0..n - 1).find(|&i| spec[i].1 >= sc))
+            {
                 spec[i].1 -= self.backoff;
                 let floor = if i > 0 { spec[i - 1].1 } else { 0.0 };
                 spec[i].1 = spec[i].1.max(floor);

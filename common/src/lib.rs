@@ -6,10 +6,11 @@
 //! iceoryx2 services for the messages defined in [`messages`].
 
 pub mod chain;
+pub mod config;
 pub mod constraints;
 pub mod dual_arm;
-pub mod learning;
 pub mod ipc;
+pub mod learning;
 pub mod messages;
 pub mod path;
 pub mod reference;

@@ -33,7 +33,12 @@ pub struct PathPoint {
 impl PathPoint {
     /// A zeroed point of dimension `dim`.
     pub fn zeros(dim: usize) -> Self {
-        Self { dim, x: [0.0; MAX_PATH_DIM], dx: [0.0; MAX_PATH_DIM], ddx: [0.0; MAX_PATH_DIM] }
+        Self {
+            dim,
+            x: [0.0; MAX_PATH_DIM],
+            dx: [0.0; MAX_PATH_DIM],
+            ddx: [0.0; MAX_PATH_DIM],
+        }
     }
 }
 
@@ -44,8 +49,14 @@ pub enum PathError {
     #[error("path dimension {dim} is outside 1..={MAX_PATH_DIM}")]
     BadDimension { dim: usize },
     /// Coordinates of different lengths.
-    #[error("path coordinate lists differ in length: expected {expected}, got {got} (waypoint {index})")]
-    DimensionMismatch { expected: usize, got: usize, index: usize },
+    #[error(
+        "path coordinate lists differ in length: expected {expected}, got {got} (waypoint {index})"
+    )]
+    DimensionMismatch {
+        expected: usize,
+        got: usize,
+        index: usize,
+    },
     /// A spline needs at least two waypoints.
     #[error("a spline needs at least 2 waypoints, got {got}")]
     TooFewWaypoints { got: usize },
@@ -127,7 +138,11 @@ pub struct Path {
 }
 
 fn check_finite(name: &'static str, value: f64) -> Result<(), PathError> {
-    if value.is_finite() { Ok(()) } else { Err(PathError::NotFinite { name, value }) }
+    if value.is_finite() {
+        Ok(())
+    } else {
+        Err(PathError::NotFinite { name, value })
+    }
 }
 
 impl Spline {
@@ -144,7 +159,11 @@ impl Spline {
         let mut points = Vec::with_capacity(knots * dim);
         for (index, w) in waypoints.iter().enumerate() {
             if w.len() != dim {
-                return Err(PathError::DimensionMismatch { expected: dim, got: w.len(), index });
+                return Err(PathError::DimensionMismatch {
+                    expected: dim,
+                    got: w.len(),
+                    index,
+                });
             }
             for &v in w {
                 check_finite("spline waypoint", v)?;
@@ -167,7 +186,11 @@ impl Spline {
                         * (points[(j + 1) * dim + k] - 2.0 * points[j * dim + k]
                             + points[(j - 1) * dim + k])
                         / (h * h);
-                    let (c_prev, d_prev) = if i == 0 { (0.0, 0.0) } else { (cp[i - 1], dp[i - 1]) };
+                    let (c_prev, d_prev) = if i == 0 {
+                        (0.0, 0.0)
+                    } else {
+                        (cp[i - 1], dp[i - 1])
+                    };
                     let denom = 4.0 - c_prev;
                     cp[i] = 1.0 / denom;
                     dp[i] = (rhs - d_prev) / denom;
@@ -180,7 +203,12 @@ impl Spline {
                 }
             }
         }
-        Ok(Self { dim, points, second, knots })
+        Ok(Self {
+            dim,
+            points,
+            second,
+            knots,
+        })
     }
 
     /// Number of coordinates.
@@ -221,8 +249,10 @@ impl Spline {
             let p1 = self.points[(i + 1) * d + k];
             let m0 = self.second[i * d + k];
             let m1 = self.second[(i + 1) * d + k];
-            out.x[k] = a * p0 + b * p1 + ((a * a * a - a) * m0 + (b * b * b - b) * m1) * h * h / 6.0;
-            out.dx[k] = (p1 - p0) / h + ((1.0 - 3.0 * a * a) * m0 + (3.0 * b * b - 1.0) * m1) * h / 6.0;
+            out.x[k] =
+                a * p0 + b * p1 + ((a * a * a - a) * m0 + (b * b * b - b) * m1) * h * h / 6.0;
+            out.dx[k] =
+                (p1 - p0) / h + ((1.0 - 3.0 * a * a) * m0 + (3.0 * b * b - 1.0) * m1) * h / 6.0;
             out.ddx[k] = a * m0 + b * m1;
         }
     }
@@ -387,8 +417,16 @@ mod tests {
                 let d2 = (pp.dx[k] - pm.dx[k]) / (2.0 * h);
                 let scale1 = 1.0 + p.dx[k].abs();
                 let scale2 = 1.0 + p.ddx[k].abs();
-                assert!((d1 - p.dx[k]).abs() < 1e-7 * scale1, "f' at s={s} k={k}: fd {d1} vs {}", p.dx[k]);
-                assert!((d2 - p.ddx[k]).abs() < 1e-6 * scale2, "f'' at s={s} k={k}: fd {d2} vs {}", p.ddx[k]);
+                assert!(
+                    (d1 - p.dx[k]).abs() < 1e-7 * scale1,
+                    "f' at s={s} k={k}: fd {d1} vs {}",
+                    p.dx[k]
+                );
+                assert!(
+                    (d2 - p.ddx[k]).abs() < 1e-6 * scale2,
+                    "f'' at s={s} k={k}: fd {d2} vs {}",
+                    p.ddx[k]
+                );
             }
         }
     }
@@ -417,7 +455,13 @@ mod tests {
 
     #[test]
     fn spline_interpolates_and_has_consistent_derivatives() {
-        let wps = vec![vec![0.0, 1.0], vec![0.3, 0.5], vec![0.1, -0.2], vec![0.6, 0.4], vec![1.0, 1.0]];
+        let wps = vec![
+            vec![0.0, 1.0],
+            vec![0.3, 0.5],
+            vec![0.1, -0.2],
+            vec![0.6, 0.4],
+            vec![1.0, 1.0],
+        ];
         let sp = Spline::new(&wps).expect("valid spline");
         let path = Path::new(Shape::Spline(sp), 0.0, 2.0).expect("valid path");
         for (i, w) in wps.iter().enumerate() {
@@ -441,14 +485,33 @@ mod tests {
 
     #[test]
     fn bad_paths_are_named_errors() {
-        assert_eq!(Spline::new(&[vec![1.0]]).unwrap_err(), PathError::TooFewWaypoints { got: 1 });
+        assert_eq!(
+            Spline::new(&[vec![1.0]]).unwrap_err(),
+            PathError::TooFewWaypoints { got: 1 }
+        );
         assert!(matches!(
             Spline::new(&[vec![1.0, 2.0], vec![1.0]]),
-            Err(PathError::DimensionMismatch { expected: 2, got: 1, index: 1 })
+            Err(PathError::DimensionMismatch {
+                expected: 2,
+                got: 1,
+                index: 1
+            })
         ));
-        let line = Shape::Line(Line { start: vec![0.0], end: vec![1.0] });
-        assert!(matches!(Path::new(line.clone(), 1.0, 1.0), Err(PathError::BadRange { .. })));
-        let nan = Shape::Line(Line { start: vec![f64::NAN], end: vec![1.0] });
-        assert!(matches!(Path::new(nan, 0.0, 1.0), Err(PathError::NotFinite { .. })));
+        let line = Shape::Line(Line {
+            start: vec![0.0],
+            end: vec![1.0],
+        });
+        assert!(matches!(
+            Path::new(line.clone(), 1.0, 1.0),
+            Err(PathError::BadRange { .. })
+        ));
+        let nan = Shape::Line(Line {
+            start: vec![f64::NAN],
+            end: vec![1.0],
+        });
+        assert!(matches!(
+            Path::new(nan, 0.0, 1.0),
+            Err(PathError::NotFinite { .. })
+        ));
     }
 }

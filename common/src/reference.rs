@@ -101,7 +101,9 @@ impl GridRows {
             return Err(ReferenceError::Grid(n));
         }
         let (s0, sf) = (cons.path().s0(), cons.path().sf());
-        let s: Vec<f64> = (0..=n).map(|i| s0 + (sf - s0) * i as f64 / n as f64).collect();
+        let s: Vec<f64> = (0..=n)
+            .map(|i| s0 + (sf - s0) * i as f64 / n as f64)
+            .collect();
         let mut rows = vec![Rows::default(); n + 1];
         let mut mvc = vec![0.0; n + 1];
         for i in 0..=n {
@@ -153,7 +155,11 @@ impl Reachability {
     /// A solver on `grid`.
     pub fn new(grid: GridRows) -> Self {
         let n = grid.n();
-        Self { grid, sets: vec![(0.0, 0.0); n + 1], stage: Rows::default() }
+        Self {
+            grid,
+            sets: vec![(0.0, 0.0); n + 1],
+            stage: Rows::default(),
+        }
     }
 
     /// The rows it works on.
@@ -273,7 +279,8 @@ pub fn build_profile(grid: &GridRows, x: &[f64], u: &[f64]) -> Profile {
     let mut mvc_contacts = Vec::new();
     let mut i = 1;
     while i < n {
-        let close = |k: usize| grid.mvc[k].is_finite() && sdot[k] >= (1.0 - MVC_CONTACT_TOL) * grid.mvc[k];
+        let close =
+            |k: usize| grid.mvc[k].is_finite() && sdot[k] >= (1.0 - MVC_CONTACT_TOL) * grid.mvc[k];
         if close(i) {
             let start = i;
             while i < n && close(i) {
@@ -321,16 +328,33 @@ pub struct TorqueCheck {
 /// Recompute torques along `profile` (square `B`: exact solve; redundant: the torque QP) and
 /// measure the largest limit violation at the grid points and `inner` points inside every
 /// interval.
-pub fn check_torques(cons: &mut Constraints, profile: &Profile, inner: usize) -> Result<TorqueCheck, ReferenceError> {
+pub fn check_torques(
+    cons: &mut Constraints,
+    profile: &Profile,
+    inner: usize,
+) -> Result<TorqueCheck, ReferenceError> {
     let m = cons.model().m();
     let (tmin, tmax) = {
         let (a, b) = cons.box_limits();
         (a.to_vec(), b.to_vec())
     };
-    let mut qp = if cons.is_square() { None } else { Some(TorqueQp::new(&tmin, &tmax)?) };
+    let mut qp = if cons.is_square() {
+        None
+    } else {
+        Some(TorqueQp::new(&tmin, &tmax)?)
+    };
     let n = profile.s.len() - 1;
-    let mut out = TorqueCheck { tau: Vec::with_capacity(n + 1), max_violation: 0.0, max_relative_violation: 0.0, worst_s: profile.s[0] };
-    let mut torque_at = |cons: &mut Constraints, s: f64, u: f64, x: f64| -> Result<[f64; MAX_DOF], ReferenceError> {
+    let mut out = TorqueCheck {
+        tau: Vec::with_capacity(n + 1),
+        max_violation: 0.0,
+        max_relative_violation: 0.0,
+        worst_s: profile.s[0],
+    };
+    let mut torque_at = |cons: &mut Constraints,
+                         s: f64,
+                         u: f64,
+                         x: f64|
+     -> Result<[f64; MAX_DOF], ReferenceError> {
         cons.eval_coeffs(s)?;
         let w = cons.required_force(u, x);
         let mut tau = [0.0; MAX_DOF];

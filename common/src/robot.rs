@@ -34,14 +34,26 @@ pub enum KinematicsError {
          wrist distance {distance:.4} m outside [{min_reach:.4}, {max_reach:.4}] m",
         pose[0], pose[1], pose[2]
     )]
-    Unreachable { arm: &'static str, pose: [f64; 3], s: f64, distance: f64, min_reach: f64, max_reach: f64 },
+    Unreachable {
+        arm: &'static str,
+        pose: [f64; 3],
+        s: f64,
+        distance: f64,
+        min_reach: f64,
+        max_reach: f64,
+    },
     /// The arm is at a singular configuration (stretched or folded elbow).
     #[error(
         "{arm} arm is singular at pose (x = {:.4} m, y = {:.4} m, phi = {:.4} rad) at s = {s:.6}: \
          |sin q2| = {:.2e} < {SINGULAR_SIN_Q2:e}",
         pose[0], pose[1], pose[2], sin_q2.abs()
     )]
-    Singular { arm: &'static str, pose: [f64; 3], s: f64, sin_q2: f64 },
+    Singular {
+        arm: &'static str,
+        pose: [f64; 3],
+        s: f64,
+        sin_q2: f64,
+    },
     /// Task-space paths need an arm with 2 or 3 links.
     #[error("task-space paths need a serial arm of 2 or 3 links, this one has {links}")]
     TaskSpaceUnsupported { links: usize },
@@ -57,7 +69,11 @@ pub enum KinematicsError {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum IkFail {
     /// Out of reach.
-    Unreachable { distance: f64, min_reach: f64, max_reach: f64 },
+    Unreachable {
+        distance: f64,
+        min_reach: f64,
+        max_reach: f64,
+    },
     /// Singular.
     Singular { sin_q2: f64 },
 }
@@ -66,24 +82,48 @@ impl IkFail {
     /// Attach the arm name, pose and path parameter.
     pub fn at(self, arm: &'static str, pose: [f64; 3], s: f64) -> KinematicsError {
         match self {
-            IkFail::Unreachable { distance, min_reach, max_reach } => {
-                KinematicsError::Unreachable { arm, pose, s, distance, min_reach, max_reach }
-            }
-            IkFail::Singular { sin_q2 } => KinematicsError::Singular { arm, pose, s, sin_q2 },
+            IkFail::Unreachable {
+                distance,
+                min_reach,
+                max_reach,
+            } => KinematicsError::Unreachable {
+                arm,
+                pose,
+                s,
+                distance,
+                min_reach,
+                max_reach,
+            },
+            IkFail::Singular { sin_q2 } => KinematicsError::Singular {
+                arm,
+                pose,
+                s,
+                sin_q2,
+            },
         }
     }
 }
 
 /// Closed-form inverse kinematics of a planar two-link arm from `base` to `target`:
 /// returns `(q1, q2)` with `q1` absolute and `sign(q2) = elbow`.
-pub fn two_link_ik(base: [f64; 2], target: [f64; 2], l1: f64, l2: f64, elbow: f64) -> Result<(f64, f64), IkFail> {
+pub fn two_link_ik(
+    base: [f64; 2],
+    target: [f64; 2],
+    l1: f64,
+    l2: f64,
+    elbow: f64,
+) -> Result<(f64, f64), IkFail> {
     let dx = target[0] - base[0];
     let dy = target[1] - base[1];
     let r2 = dx * dx + dy * dy;
     let c2 = (r2 - l1 * l1 - l2 * l2) / (2.0 * l1 * l2);
     let tol = 1e-12;
     if !c2.is_finite() || !(-1.0 - tol..=1.0 + tol).contains(&c2) {
-        return Err(IkFail::Unreachable { distance: r2.sqrt(), min_reach: (l1 - l2).abs(), max_reach: l1 + l2 });
+        return Err(IkFail::Unreachable {
+            distance: r2.sqrt(),
+            min_reach: (l1 - l2).abs(),
+            max_reach: l1 + l2,
+        });
     }
     let c2 = c2.clamp(-1.0, 1.0);
     let s2 = elbow.signum() * (1.0 - c2 * c2).sqrt();
@@ -137,7 +177,14 @@ pub struct PathCoeffs {
 impl PathCoeffs {
     /// Zeroed coefficients.
     pub fn zeros(n: usize, m: usize) -> Self {
-        Self { n, m, c: [0.0; MAX_DOF], d: [0.0; MAX_DOF], e: [0.0; MAX_DOF], b: [[0.0; MAX_DOF]; MAX_DOF] }
+        Self {
+            n,
+            m,
+            c: [0.0; MAX_DOF],
+            d: [0.0; MAX_DOF],
+            e: [0.0; MAX_DOF],
+            b: [[0.0; MAX_DOF]; MAX_DOF],
+        }
     }
 }
 
@@ -231,9 +278,16 @@ impl Model {
     /// Check that a path fits this model.
     pub fn check_path(&self, path: &Path) -> Result<(), KinematicsError> {
         if path.dim() != self.path_dim() {
-            return Err(KinematicsError::PathDimension { expected: self.path_dim(), got: path.dim() });
+            return Err(KinematicsError::PathDimension {
+                expected: self.path_dim(),
+                got: path.dim(),
+            });
         }
-        if let Model::Serial { arm, space: PathSpace::Task } = self {
+        if let Model::Serial {
+            arm,
+            space: PathSpace::Task,
+        } = self
+        {
             if !(2..=3).contains(&arm.n()) {
                 return Err(KinematicsError::TaskSpaceUnsupported { links: arm.n() });
             }
@@ -245,14 +299,37 @@ impl Model {
     pub fn gen_on_path(&self, p: &PathPoint, s: f64) -> Result<GenPoint, KinematicsError> {
         let n = self.n();
         if p.dim != self.path_dim() {
-            return Err(KinematicsError::PathDimension { expected: self.path_dim(), got: p.dim });
+            return Err(KinematicsError::PathDimension {
+                expected: self.path_dim(),
+                got: p.dim,
+            });
         }
-        let mut out = GenPoint { n, g: [0.0; MAX_DOF], dg: [0.0; MAX_DOF], ddg: [0.0; MAX_DOF] };
+        let mut out = GenPoint {
+            n,
+            g: [0.0; MAX_DOF],
+            dg: [0.0; MAX_DOF],
+            ddg: [0.0; MAX_DOF],
+        };
         match self {
-            Model::Serial { arm, space: PathSpace::Task } => {
-                arm.task_to_joint(&p.x, &p.dx, &p.ddx, s, &mut out.g, &mut out.dg, &mut out.ddg)?;
+            Model::Serial {
+                arm,
+                space: PathSpace::Task,
+            } => {
+                arm.task_to_joint(
+                    &p.x,
+                    &p.dx,
+                    &p.ddx,
+                    s,
+                    &mut out.g,
+                    &mut out.dg,
+                    &mut out.ddg,
+                )?;
             }
-            Model::Serial { space: PathSpace::Joint, .. } | Model::DualArm(_) => {
+            Model::Serial {
+                space: PathSpace::Joint,
+                ..
+            }
+            | Model::DualArm(_) => {
                 out.g[..n].copy_from_slice(&p.x[..n]);
                 out.dg[..n].copy_from_slice(&p.dx[..n]);
                 out.ddg[..n].copy_from_slice(&p.ddx[..n]);
@@ -287,7 +364,12 @@ impl Model {
     }
 
     /// The input matrix `B(g)` (row-major `n x m`).
-    pub fn input_matrix(&self, g: &[f64], s: f64, b: &mut [[f64; MAX_DOF]; MAX_DOF]) -> Result<(), KinematicsError> {
+    pub fn input_matrix(
+        &self,
+        g: &[f64],
+        s: f64,
+        b: &mut [[f64; MAX_DOF]; MAX_DOF],
+    ) -> Result<(), KinematicsError> {
         match self {
             Model::Serial { arm, .. } => {
                 for (i, row) in b.iter_mut().enumerate().take(arm.n()) {
@@ -301,14 +383,24 @@ impl Model {
     }
 
     /// Coefficients `c, d, e, B` of equation (7) at `s`.
-    pub fn path_coeffs(&self, path: &Path, s: f64, out: &mut PathCoeffs) -> Result<(), KinematicsError> {
+    pub fn path_coeffs(
+        &self,
+        path: &Path,
+        s: f64,
+        out: &mut PathCoeffs,
+    ) -> Result<(), KinematicsError> {
         let mut p = PathPoint::zeros(path.dim());
         path.eval(s, &mut p);
         self.path_coeffs_at(&p, s, out)
     }
 
     /// Coefficients of equation (7) for an already evaluated path point.
-    pub fn path_coeffs_at(&self, p: &PathPoint, s: f64, out: &mut PathCoeffs) -> Result<(), KinematicsError> {
+    pub fn path_coeffs_at(
+        &self,
+        p: &PathPoint,
+        s: f64,
+        out: &mut PathCoeffs,
+    ) -> Result<(), KinematicsError> {
         out.n = self.n();
         out.m = self.m();
         match self {
@@ -342,7 +434,10 @@ impl Model {
                 if ok {
                     Ok(())
                 } else {
-                    Err(KinematicsError::NotFinite { what: "serial mass matrix factorization", s: f64::NAN })
+                    Err(KinematicsError::NotFinite {
+                        what: "serial mass matrix factorization",
+                        s: f64::NAN,
+                    })
                 }
             }
             Model::DualArm(d) => d.forward_dynamics(g, gd, tau, gdd),
@@ -358,7 +453,13 @@ impl Model {
     }
 
     /// Joint positions and velocities (what encoders report) from generalized coordinates.
-    pub fn joints_from_gen(&self, g: &[f64], gd: &[f64], q: &mut [f64], qd: &mut [f64]) -> Result<(), KinematicsError> {
+    pub fn joints_from_gen(
+        &self,
+        g: &[f64],
+        gd: &[f64],
+        q: &mut [f64],
+        qd: &mut [f64],
+    ) -> Result<(), KinematicsError> {
         match self {
             Model::Serial { arm, .. } => {
                 let n = arm.n();
@@ -375,12 +476,18 @@ impl Model {
     /// the tip), or the joints themselves for a joint-space path.
     pub fn path_coords_from_joints(&self, q: &[f64], qd: &[f64], x: &mut [f64], xd: &mut [f64]) {
         match self {
-            Model::Serial { arm, space: PathSpace::Joint } => {
+            Model::Serial {
+                arm,
+                space: PathSpace::Joint,
+            } => {
                 let n = arm.n();
                 x[..n].copy_from_slice(&q[..n]);
                 xd[..n].copy_from_slice(&qd[..n]);
             }
-            Model::Serial { arm, space: PathSpace::Task } => {
+            Model::Serial {
+                arm,
+                space: PathSpace::Task,
+            } => {
                 let pose = arm.chain.tool_pose(q);
                 let (v, _) = arm.chain.tool_rates(q, qd);
                 x[0] = pose.p[0];
@@ -403,8 +510,14 @@ pub fn singularity_margin(model: &Model, path: &Path, s: f64) -> Option<f64> {
     let mut p = PathPoint::zeros(path.dim());
     path.eval(s, &mut p);
     match model {
-        Model::Serial { space: PathSpace::Joint, .. } => None,
-        Model::Serial { arm, space: PathSpace::Task } => {
+        Model::Serial {
+            space: PathSpace::Joint,
+            ..
+        } => None,
+        Model::Serial {
+            arm,
+            space: PathSpace::Task,
+        } => {
             let ch = &arm.chain;
             let target = if arm.n() == 3 {
                 let (st, ct) = p.x[2].sin_cos();
@@ -418,7 +531,12 @@ pub fn singularity_margin(model: &Model, path: &Path, s: f64) -> Option<f64> {
             let mut worst = f64::INFINITY;
             for a in 0..2 {
                 let ch = &d.arms[a];
-                let m = two_link_sin_q2(ch.base, d.wrist(a, &p.x[..3]), ch.links[0].length, ch.links[1].length)?;
+                let m = two_link_sin_q2(
+                    ch.base,
+                    d.wrist(a, &p.x[..3]),
+                    ch.links[0].length,
+                    ch.links[1].length,
+                )?;
                 worst = worst.min(m);
             }
             Some(worst)
@@ -429,7 +547,11 @@ pub fn singularity_margin(model: &Model, path: &Path, s: f64) -> Option<f64> {
 /// Scan a path on `samples + 1` evenly spaced points for kinematic errors, and refine every
 /// local minimum of the singularity margin between samples (a path can pass a stretched or
 /// folded elbow between two grid points); returns the first failure, which names the `s`.
-pub fn check_path_kinematics(model: &Model, path: &Path, samples: usize) -> Result<(), KinematicsError> {
+pub fn check_path_kinematics(
+    model: &Model,
+    path: &Path,
+    samples: usize,
+) -> Result<(), KinematicsError> {
     model.check_path(path)?;
     let mut p = PathPoint::zeros(path.dim());
     let mut coeffs = PathCoeffs::zeros(model.n(), model.m());
@@ -440,8 +562,13 @@ pub fn check_path_kinematics(model: &Model, path: &Path, samples: usize) -> Resu
         let s = grid(i);
         path.eval(s, &mut p);
         model.path_coeffs_at(&p, s, &mut coeffs)?;
-        margins = [margins[1], margins[2], singularity_margin(model, path, s).unwrap_or(f64::INFINITY)];
-        if i >= 2 && margins[1] <= margins[0] && margins[1] <= margins[2] && margins[1].is_finite() {
+        margins = [
+            margins[1],
+            margins[2],
+            singularity_margin(model, path, s).unwrap_or(f64::INFINITY),
+        ];
+        if i >= 2 && margins[1] <= margins[0] && margins[1] <= margins[2] && margins[1].is_finite()
+        {
             // Golden-section search for the smallest margin in [s_{i-2}, s_i].
             let (mut lo, mut hi) = (grid(i - 2), s);
             let phi = 0.5 * (5f64.sqrt() - 1.0);
@@ -457,8 +584,17 @@ pub fn check_path_kinematics(model: &Model, path: &Path, samples: usize) -> Resu
                 model.path_coeffs_at(&p, sm, &mut coeffs)?;
                 // Refinement got close but the exact point is between floats: report it anyway.
                 let pose = [p.x[0], p.x[1], if p.dim > 2 { p.x[2] } else { 0.0 }];
-                let arm = if matches!(model, Model::DualArm(_)) { "dual" } else { "arm" };
-                return Err(KinematicsError::Singular { arm, pose, s: sm, sin_q2: f(sm) });
+                let arm = if matches!(model, Model::DualArm(_)) {
+                    "dual"
+                } else {
+                    "arm"
+                };
+                return Err(KinematicsError::Singular {
+                    arm,
+                    pose,
+                    s: sm,
+                    sin_q2: f(sm),
+                });
             }
         }
     }

@@ -43,7 +43,9 @@ pub struct SerialWorkspace {
 
 impl std::fmt::Debug for SerialWorkspace {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("SerialWorkspace").field("n", &self.mass.nrows()).finish_non_exhaustive()
+        f.debug_struct("SerialWorkspace")
+            .field("n", &self.mass.nrows())
+            .finish_non_exhaustive()
     }
 }
 
@@ -52,7 +54,11 @@ impl SerialWorkspace {
     pub fn new(n: usize) -> Self {
         let req = llt::factor::cholesky_in_place_scratch::<f64>(n, Par::Seq, Default::default())
             .or(llt::solve::solve_in_place_scratch::<f64>(n, 1, Par::Seq));
-        Self { mass: Mat::zeros(n, n), rhs: Mat::zeros(n, 1), stack: MemBuffer::new(req) }
+        Self {
+            mass: Mat::zeros(n, n),
+            rhs: Mat::zeros(n, 1),
+            stack: MemBuffer::new(req),
+        }
     }
 }
 
@@ -74,7 +80,12 @@ impl SerialArm {
             tmin[k] = -tau_max[k];
             tmax[k] = tau_max[k];
         }
-        Some(Self { chain, tau_min: tmin, tau_max: tmax, elbow: 1.0 })
+        Some(Self {
+            chain,
+            tau_min: tmin,
+            tau_max: tmax,
+            elbow: 1.0,
+        })
     }
 
     /// Number of joints.
@@ -83,7 +94,12 @@ impl SerialArm {
     }
 
     /// Inverse kinematics of a task-space point: `(x, y)` for 2 links, `(x, y, theta)` for 3.
-    pub fn inverse_kinematics(&self, x: &[f64], s: f64, q: &mut [f64]) -> Result<(), KinematicsError> {
+    pub fn inverse_kinematics(
+        &self,
+        x: &[f64],
+        s: f64,
+        q: &mut [f64],
+    ) -> Result<(), KinematicsError> {
         let n = self.chain.n;
         let l = &self.chain.links;
         match n {
@@ -103,8 +119,9 @@ impl SerialArm {
             3 => {
                 let (st, ct) = x[2].sin_cos();
                 let wrist = [x[0] - self.chain.tool * ct, x[1] - self.chain.tool * st];
-                let (a, b) = two_link_ik(self.chain.base, wrist, l[0].length, l[1].length, self.elbow)
-                    .map_err(|k| k.at("arm", [x[0], x[1], x[2]], s))?;
+                let (a, b) =
+                    two_link_ik(self.chain.base, wrist, l[0].length, l[1].length, self.elbow)
+                        .map_err(|k| k.at("arm", [x[0], x[1], x[2]], s))?;
                 q[0] = a;
                 q[1] = b;
                 q[2] = x[2] - a - b;
@@ -157,7 +174,12 @@ impl SerialArm {
             }
         };
         let pose = [x[0], x[1], if n == 3 { x[2] } else { 0.0 }];
-        let sing = |q2: f64| KinematicsError::Singular { arm: "arm", pose, s, sin_q2: q2.sin() };
+        let sing = |q2: f64| KinematicsError::Singular {
+            arm: "arm",
+            pose,
+            s,
+            sin_q2: q2.sin(),
+        };
         let r1 = [dx[0], dx[1], if n == 3 { dx[2] } else { 0.0 }];
         if !solve(r1, dq) {
             return Err(sing(q[1]));
@@ -175,7 +197,14 @@ impl SerialArm {
     }
 
     /// Generalized force `M qdd + C qd + gravity_scale g` (= joint torques, `B = I`).
-    pub fn inverse_dynamics(&self, q: &[f64], qd: &[f64], qdd: &[f64], gravity_scale: f64, out: &mut [f64]) {
+    pub fn inverse_dynamics(
+        &self,
+        q: &[f64],
+        qd: &[f64],
+        qdd: &[f64],
+        gravity_scale: f64,
+        out: &mut [f64],
+    ) {
         self.chain.rnea(q, qd, qdd, gravity_scale, out);
     }
 
@@ -207,13 +236,25 @@ impl SerialArm {
             ws.rhs[(i, 0)] = tau[i] - col[i];
         }
         let stack = MemStack::new(&mut ws.stack);
-        if llt::factor::cholesky_in_place(ws.mass.as_mut(), Default::default(), Par::Seq, stack, Default::default())
-            .is_err()
+        if llt::factor::cholesky_in_place(
+            ws.mass.as_mut(),
+            Default::default(),
+            Par::Seq,
+            stack,
+            Default::default(),
+        )
+        .is_err()
         {
             return false;
         }
         let stack = MemStack::new(&mut ws.stack);
-        llt::solve::solve_in_place_with_conj(ws.mass.as_ref(), Conj::No, ws.rhs.as_mut(), Par::Seq, stack);
+        llt::solve::solve_in_place_with_conj(
+            ws.mass.as_ref(),
+            Conj::No,
+            ws.rhs.as_mut(),
+            Par::Seq,
+            stack,
+        );
         for i in 0..n {
             qdd[i] = ws.rhs[(i, 0)];
         }

@@ -50,7 +50,12 @@ impl PathProjector {
     pub fn new(path: Path, margin: f64) -> Self {
         let (lo, hi) = (path.s0() - margin, path.sf() + margin);
         let point = PathPoint::zeros(path.dim());
-        Self { path, point, lo, hi }
+        Self {
+            path,
+            point,
+            lo,
+            hi,
+        }
     }
 
     /// The closest `s` to `x` near `guess`, the path rate `sdot = f' . xd / |f'|^2`, and the
@@ -85,6 +90,11 @@ impl PathProjector {
             dist += (p.x[k] - x[k]) * (p.x[k] - x[k]);
         }
         (s, if den > 0.0 { num / den } else { 0.0 }, dist.sqrt())
+    }
+
+    /// The path point of the last projection.
+    pub fn last_point(&self) -> &PathPoint {
+        &self.point
     }
 }
 
@@ -152,7 +162,10 @@ impl PlantSim {
     /// Reset to the path point at `s` at rest, time 0, zero torque, for `trial`.
     pub fn reset_on_path(&mut self, path: &Path, s: f64, trial: u32) -> Result<(), SimError> {
         let p = path.at(s);
-        let gp = self.model.gen_on_path(&p, s).map_err(|e| SimError::Fault { t: 0.0, what: e.to_string() })?;
+        let gp = self.model.gen_on_path(&p, s).map_err(|e| SimError::Fault {
+            t: 0.0,
+            what: e.to_string(),
+        })?;
         let n = self.model.n();
         self.g = [0.0; MAX_DOF];
         self.g[..n].copy_from_slice(&gp.g[..n]);
@@ -169,10 +182,15 @@ impl PlantSim {
     /// torque was saturated. Non-finite or malformed commands are refused (`Err`), keeping
     /// the previous torque.
     pub fn apply(&mut self, cmd: &TorqueCommand) -> Result<bool, SimError> {
-        let tau = cmd.torques().map_err(|e| SimError::Message(e.to_string()))?;
+        let tau = cmd
+            .torques()
+            .map_err(|e| SimError::Message(e.to_string()))?;
         let m = self.model.m();
         if tau.len() != m {
-            return Err(SimError::Message(format!("command has {} torques, the plant has {m} actuators", tau.len())));
+            return Err(SimError::Message(format!(
+                "command has {} torques, the plant has {m} actuators",
+                tau.len()
+            )));
         }
         let (lo, hi) = (self.model.tau_min(), self.model.tau_max());
         let mut sat = false;
@@ -194,13 +212,20 @@ impl PlantSim {
         }
     }
 
-    fn accel(&mut self, g: &[f64; MAX_DOF], gd: &[f64; MAX_DOF]) -> Result<[f64; MAX_DOF], SimError> {
+    fn accel(
+        &mut self,
+        g: &[f64; MAX_DOF],
+        gd: &[f64; MAX_DOF],
+    ) -> Result<[f64; MAX_DOF], SimError> {
         let mut a = [0.0; MAX_DOF];
         let tau = self.tau;
         let t = self.time;
         self.model
             .forward_dynamics(g, gd, &tau[..self.model.m()], &mut self.ws, &mut a)
-            .map_err(|e| SimError::Fault { t, what: e.to_string() })?;
+            .map_err(|e| SimError::Fault {
+                t,
+                what: e.to_string(),
+            })?;
         Ok(a)
     }
 
@@ -251,10 +276,20 @@ impl PlantSim {
         let t = self.time;
         self.model
             .joints_from_gen(&self.g, &self.gd, &mut q, &mut qd)
-            .map_err(|e| SimError::Fault { t, what: e.to_string() })?;
+            .map_err(|e| SimError::Fault {
+                t,
+                what: e.to_string(),
+            })?;
         let m = self.model.m();
-        let mut s = StateSample::new(self.seq, self.trial, self.time, &q[..j], &qd[..j], &self.tau[..m])
-            .map_err(|e| SimError::Message(e.to_string()))?;
+        let mut s = StateSample::new(
+            self.seq,
+            self.trial,
+            self.time,
+            &q[..j],
+            &qd[..j],
+            &self.tau[..m],
+        )
+        .map_err(|e| SimError::Message(e.to_string()))?;
         if self.saturated {
             s.flags |= FLAG_SATURATED;
         }
@@ -268,7 +303,10 @@ impl PlantSim {
         let t = self.time;
         self.model
             .joints_from_gen(&self.g, &self.gd, &mut q, &mut qd)
-            .map_err(|e| SimError::Fault { t, what: e.to_string() })?;
+            .map_err(|e| SimError::Fault {
+                t,
+                what: e.to_string(),
+            })?;
         let mut x = [0.0; MAX_DOF];
         let mut xd = [0.0; MAX_DOF];
         self.model.path_coords_from_joints(&q, &qd, &mut x, &mut xd);
@@ -276,8 +314,8 @@ impl PlantSim {
         let (s, _, dev) = self.projector.project(&x[..d], &xd[..d], self.path_s);
         self.path_s = s;
         self.deviation = dev;
-        let mut diag =
-            Diagnostics::new(self.seq, self.trial, self.time, &x[..d], &xd[..d]).map_err(|e| SimError::Message(e.to_string()))?;
+        let mut diag = Diagnostics::new(self.seq, self.trial, self.time, &x[..d], &xd[..d])
+            .map_err(|e| SimError::Message(e.to_string()))?;
         diag.path_s = s;
         diag.path_deviation = dev;
         diag.energy = self.model.energy(&self.g, &self.gd).unwrap_or(f64::NAN);
@@ -337,7 +375,14 @@ pub struct TrialController {
     sdot_at_switch: f64,
     switch_seen: bool,
     end: Option<(f64, f64)>,
+    /// Path-tracking feedback gains `(kp, kd)` (1/s^2, 1/s), see [`TrialController::set_tracking`].
+    gains: (f64, f64),
+    /// Tick period, s (for sub-tick switching).
+    dt: f64,
 }
+
+/// Default bandwidth of the path-tracking feedback, Hz.
+pub const TRACKING_HZ: f64 = 15.0;
 
 /// Largest number of contact regions recorded per trial (preallocated).
 pub const MAX_CONTACTS: usize = 16;
@@ -376,7 +421,27 @@ impl TrialController {
             sdot_at_switch: 0.0,
             switch_seen: false,
             end: None,
+            gains: tracking_gains(TRACKING_HZ),
+            dt: 1e-3,
         })
+    }
+
+    /// Path-tracking feedback (beyond the paper, which is open loop): the bang-bang law's
+    /// generalized force `w = c u + d sdot^2 + e` is augmented by `M(g) (-kp e - kd edot)`, with
+    /// `e = X - f(s)` the deviation from the path at the projected `s` (perpendicular to `f'`),
+    /// critically damped at `hz` (0 turns it off). Without it the held torque of each tick
+    /// (zero-order hold) lets the off-path error grow over a trial. At a bang-bang bound the
+    /// torque QP trades a little of the path acceleration for the correction. Applies where the
+    /// path coordinates are the generalized ones (dual arm, joint-space paths).
+    pub fn set_tracking(&mut self, hz: f64) {
+        self.gains = tracking_gains(hz);
+    }
+
+    /// Tick period of the plant, s (default 1 ms).
+    pub fn set_tick(&mut self, dt: f64) {
+        if dt.is_finite() && dt > 0.0 {
+            self.dt = dt;
+        }
     }
 
     /// The constraint rows (the controller's model).
@@ -411,11 +476,19 @@ impl TrialController {
 
     /// Answer one state sample with a torque command. No allocation.
     pub fn step(&mut self, sample: &StateSample) -> Result<(TorqueCommand, TickInfo), SimError> {
-        let q = sample.positions().map_err(|e| SimError::Message(e.to_string()))?;
-        let qd = sample.velocities().map_err(|e| SimError::Message(e.to_string()))?;
+        let q = sample
+            .positions()
+            .map_err(|e| SimError::Message(e.to_string()))?;
+        let qd = sample
+            .velocities()
+            .map_err(|e| SimError::Message(e.to_string()))?;
         let model = self.cons.model();
         if q.len() != model.joints() {
-            return Err(SimError::Message(format!("sample has {} joints, the model {}", q.len(), model.joints())));
+            return Err(SimError::Message(format!(
+                "sample has {} joints, the model {}",
+                q.len(),
+                model.joints()
+            )));
         }
         if let Ok(applied) = sample.applied_torques() {
             let hi = model.tau_max();
@@ -436,7 +509,11 @@ impl TrialController {
         // End: sdot <= 0 after the start, interpolated inside the tick.
         let mut done = false;
         if self.ticks > 1 && sdot <= 0.0 && self.end.is_none() {
-            let f = if sdot_prev > sdot { sdot_prev / (sdot_prev - sdot) } else { 1.0 };
+            let f = if sdot_prev > sdot {
+                sdot_prev / (sdot_prev - sdot)
+            } else {
+                1.0
+            };
             self.end = Some((t_prev + f * (self.t - t_prev), s_prev + f * (s - s_prev)));
             done = true;
         }
@@ -455,8 +532,46 @@ impl TrialController {
             self.contacts.push(s);
         }
         self.in_contact = contact;
-        let u = phase_target(phase, b.lo, b.hi);
-        let w = self.cons.required_force(u, x2);
+        let mut u = phase_target(phase, b.lo, b.hi);
+        // Sub-tick switching (beyond the paper): the torque is held for a whole tick, so a
+        // switch point inside the coming tick would otherwise be rounded up to the next tick
+        // (about sdot * dt = 0.012 in s at the line's switch). Blend the two phases' targets
+        // by the fraction of the tick spent in each, which matches the impulse of an exact
+        // switch to first order and makes the outcome depend smoothly on the switch point.
+        let (_, end) = self.seq.phase(self.phase);
+        if self.phase + 1 < self.seq.len() && sdot > 0.0 && end > s {
+            let s_pred = s + sdot * self.dt + 0.5 * u * self.dt * self.dt;
+            if end < s_pred {
+                let f = ((end - s) / (s_pred - s)).clamp(0.0, 1.0);
+                let (next, _) = self.seq.phase(self.phase + 1);
+                u = f * u + (1.0 - f) * phase_target(next, b.lo, b.hi);
+            }
+        }
+        let mut w = self.cons.required_force(u, x2);
+        let (kp, kd) = self.gains;
+        let direct = !matches!(
+            self.cons.model(),
+            Model::Serial {
+                space: crate::serial::PathSpace::Task,
+                ..
+            }
+        );
+        if kp > 0.0 && direct {
+            let p = self.projector.last_point();
+            let mut corr = [0.0; MAX_DOF];
+            for k in 0..d {
+                corr[k] = -kp * (x[k] - p.x[k]) - kd * (xd[k] - p.dx[k] * sdot);
+            }
+            let mut f = [0.0; MAX_DOF];
+            let zero = [0.0; MAX_DOF];
+            self.cons
+                .model()
+                .inverse_dynamics(&x, &zero, &corr, 0.0, s, &mut f)
+                .map_err(|e| SimError::Constraints(e.into()))?;
+            for k in 0..d {
+                w[k] += f[k];
+            }
+        }
         let m = self.cons.model().m();
         let mut tau = [0.0; MAX_ACTUATORS];
         match self.qp.as_mut() {
@@ -474,10 +589,26 @@ impl TrialController {
             }
         }
         self.cmd_seq += 1;
-        let cmd = TorqueCommand::new(self.cmd_seq, self.trial, sample.seq, sample.plant_time, &tau[..m])
-            .map_err(|e| SimError::Message(e.to_string()))?;
+        let cmd = TorqueCommand::new(
+            self.cmd_seq,
+            self.trial,
+            sample.seq,
+            sample.plant_time,
+            &tau[..m],
+        )
+        .map_err(|e| SimError::Message(e.to_string()))?;
         let _ = Phase::Accel;
-        Ok((cmd, TickInfo { s, sdot, u, phase: self.phase, contact, done }))
+        Ok((
+            cmd,
+            TickInfo {
+                s,
+                sdot,
+                u,
+                phase: self.phase,
+                contact,
+                done,
+            },
+        ))
     }
 
     /// The outcome of the trial so far (`aborted` when it has not stopped).
@@ -500,6 +631,11 @@ impl TrialController {
             aborted,
         }
     }
+}
+
+fn tracking_gains(hz: f64) -> (f64, f64) {
+    let w = std::f64::consts::TAU * hz.max(0.0);
+    (w * w, 2.0 * w)
 }
 
 /// Run one trial in process: reset the plant at the path start, then tick until the controller

@@ -36,7 +36,12 @@ pub fn solve_socp(grid: &GridRows) -> Result<(Profile, f64), ReferenceError> {
     let mut tv = Vec::new();
     let mut rhs = Vec::new();
     let mut row = 0usize;
-    let entry = |r: usize, c: usize, v: f64, ti: &mut Vec<usize>, tj: &mut Vec<usize>, tv: &mut Vec<f64>| {
+    let entry = |r: usize,
+                 c: usize,
+                 v: f64,
+                 ti: &mut Vec<usize>,
+                 tj: &mut Vec<usize>,
+                 tv: &mut Vec<f64>| {
         ti.push(r);
         tj.push(c);
         tv.push(v);
@@ -104,8 +109,14 @@ pub fn solve_socp(grid: &GridRows) -> Result<(Profile, f64), ReferenceError> {
     for i in 0..n {
         q[id(i)] = 2.0 * (grid.s[i + 1] - grid.s[i]);
     }
-    let mut cones = vec![SupportedConeT::ZeroConeT(zero_rows), SupportedConeT::NonnegativeConeT(nonneg_rows)];
-    cones.extend(std::iter::repeat_n(SupportedConeT::SecondOrderConeT(3), 2 * n + 1));
+    let mut cones = vec![
+        SupportedConeT::ZeroConeT(zero_rows),
+        SupportedConeT::NonnegativeConeT(nonneg_rows),
+    ];
+    cones.extend(std::iter::repeat_n(
+        SupportedConeT::SecondOrderConeT(3),
+        2 * n + 1,
+    ));
     let settings = DefaultSettings {
         verbose: false,
         max_iter: 300,
@@ -113,11 +124,14 @@ pub fn solve_socp(grid: &GridRows) -> Result<(Profile, f64), ReferenceError> {
         tol_gap_rel: 1e-10,
         ..DefaultSettings::default()
     };
-    let mut solver =
-        DefaultSolver::new(&p, &q, &a, &rhs, &cones, settings).map_err(|e| ReferenceError::Socp(e.to_string()))?;
+    let mut solver = DefaultSolver::new(&p, &q, &a, &rhs, &cones, settings)
+        .map_err(|e| ReferenceError::Socp(e.to_string()))?;
     solver.solve();
     let sol = &solver.solution;
-    if !matches!(sol.status, SolverStatus::Solved | SolverStatus::AlmostSolved) {
+    if !matches!(
+        sol.status,
+        SolverStatus::Solved | SolverStatus::AlmostSolved
+    ) {
         return Err(ReferenceError::Socp(format!("status {:?}", sol.status)));
     }
     let x: Vec<f64> = (0..=n).map(|i| sol.x[ib(i)].max(0.0)).collect();

@@ -11,7 +11,13 @@ use common::serial::{PathSpace, SerialArm};
 
 /// Optimize `sddot` over `(u, tau)`: `c u - B tau = -(d x + e)`, box on tau. `maximize` picks
 /// the sign. Returns `None` when the LP is infeasible.
-fn lp_accel(coeffs: &PathCoeffs, tmin: &[f64], tmax: &[f64], x: f64, maximize: bool) -> Option<f64> {
+fn lp_accel(
+    coeffs: &PathCoeffs,
+    tmin: &[f64],
+    tmax: &[f64],
+    x: f64,
+    maximize: bool,
+) -> Option<f64> {
     let (n, m) = (coeffs.n, coeffs.m);
     let nv = 1 + m;
     let mut trip_i = Vec::new();
@@ -46,7 +52,10 @@ fn lp_accel(coeffs: &PathCoeffs, tmin: &[f64], tmax: &[f64], x: f64, maximize: b
     let p = CscMatrix::zeros((nv, nv));
     let mut q = vec![0.0; nv];
     q[0] = if maximize { -1.0 } else { 1.0 };
-    let cones = [SupportedConeT::ZeroConeT(n), SupportedConeT::NonnegativeConeT(2 * m)];
+    let cones = [
+        SupportedConeT::ZeroConeT(n),
+        SupportedConeT::NonnegativeConeT(2 * m),
+    ];
     let settings = DefaultSettings {
         verbose: false,
         tol_gap_abs: 1e-10,
@@ -62,10 +71,17 @@ fn lp_accel(coeffs: &PathCoeffs, tmin: &[f64], tmax: &[f64], x: f64, maximize: b
         let mut res = 0.0f64;
         for r in 0..n {
             let mut v = coeffs.c[r] * z[0] + coeffs.d[r] * x + coeffs.e[r];
-            for j in 0..m { v -= coeffs.b[r][j] * z[1 + j]; }
+            for j in 0..m {
+                v -= coeffs.b[r][j] * z[1 + j];
+            }
             res = res.max(v.abs());
         }
-        eprintln!("LP status {:?} u={} tau={:?} eq residual {res:e}", solver.solution.status, z[0], &z[1..]);
+        eprintln!(
+            "LP status {:?} u={} tau={:?} eq residual {res:e}",
+            solver.solution.status,
+            z[0],
+            &z[1..]
+        );
     }
     match solver.solution.status {
         SolverStatus::Solved | SolverStatus::AlmostSolved => Some(solver.solution.x[0]),
@@ -108,12 +124,24 @@ fn lp_margin(coeffs: &PathCoeffs, tmin: &[f64], tmax: &[f64], x: f64) -> f64 {
     let p = CscMatrix::zeros((nv, nv));
     let mut q = vec![0.0; nv];
     q[1 + m] = -1.0;
-    let cones = [SupportedConeT::ZeroConeT(n), SupportedConeT::NonnegativeConeT(2 * m)];
-    let settings = DefaultSettings { verbose: false, tol_gap_abs: 1e-10, tol_gap_rel: 1e-10, tol_feas: 1e-10, ..DefaultSettings::default() };
+    let cones = [
+        SupportedConeT::ZeroConeT(n),
+        SupportedConeT::NonnegativeConeT(2 * m),
+    ];
+    let settings = DefaultSettings {
+        verbose: false,
+        tol_gap_abs: 1e-10,
+        tol_gap_rel: 1e-10,
+        tol_feas: 1e-10,
+        ..DefaultSettings::default()
+    };
     let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings).expect("LP setup");
     solver.solve();
     assert!(
-        matches!(solver.solution.status, SolverStatus::Solved | SolverStatus::AlmostSolved),
+        matches!(
+            solver.solution.status,
+            SolverStatus::Solved | SolverStatus::AlmostSolved
+        ),
         "margin LP status {:?} at x = {x}",
         solver.solution.status
     );
@@ -154,23 +182,39 @@ fn zonotope_rows_match_lp_at_random_states() {
             let hi = lp_accel(&coeffs, &tmin, &tmax, x, true);
             match (lo, hi) {
                 (Some(lo), Some(hi)) => {
-                    assert!(bounds.feasible(), "rows infeasible but LP feasible at s={s}, sdot={sdot}");
+                    assert!(
+                        bounds.feasible(),
+                        "rows infeasible but LP feasible at s={s}, sdot={sdot}"
+                    );
                     let e_lo = (bounds.lo - lo).abs() / lo.abs().max(1.0);
                     let e_hi = (bounds.hi - hi).abs() / hi.abs().max(1.0);
                     worst = worst.max(e_lo).max(e_hi);
-                    assert!(e_lo < 1e-7 && e_hi < 1e-7, "s={s} sdot={sdot}: rows [{}, {}] vs LP [{lo}, {hi}]", bounds.lo, bounds.hi);
+                    assert!(
+                        e_lo < 1e-7 && e_hi < 1e-7,
+                        "s={s} sdot={sdot}: rows [{}, {}] vs LP [{lo}, {hi}]",
+                        bounds.lo,
+                        bounds.hi
+                    );
                 }
                 (None, None) => {
                     infeasible += 1;
                     // Within the LP's tolerance of the boundary both may disagree; away from it not.
-                    assert!(!bounds.feasible() || sdot > 0.999 * mvc, "rows feasible, LP infeasible at s={s}, sdot={sdot}");
+                    assert!(
+                        !bounds.feasible() || sdot > 0.999 * mvc,
+                        "rows feasible, LP infeasible at s={s}, sdot={sdot}"
+                    );
                 }
                 other => panic!("LP min/max disagree on feasibility: {other:?}"),
             }
         }
     }
-    println!("1000 states: largest relative difference rows vs LP = {worst:.2e}; {infeasible} beyond the MVC");
-    assert!(infeasible > 0, "the sample must include states beyond the MVC");
+    println!(
+        "1000 states: largest relative difference rows vs LP = {worst:.2e}; {infeasible} beyond the MVC"
+    );
+    assert!(
+        infeasible > 0,
+        "the sample must include states beyond the MVC"
+    );
 }
 
 #[test]
@@ -191,7 +235,10 @@ fn mvc_matches_bisection_on_the_lp() {
                 if feasible(mid) { lo = mid } else { hi = mid }
             }
             let bis = 0.5 * (lo + hi);
-            assert!((bis - mvc).abs() < 1e-6 * mvc, "s={s}: MVC rows {mvc} vs LP bisection {bis}");
+            assert!(
+                (bis - mvc).abs() < 1e-6 * mvc,
+                "s={s}: MVC rows {mvc} vs LP bisection {bis}"
+            );
         }
     }
 }
@@ -206,11 +253,13 @@ fn bang_bang_time(cons: &mut Constraints, steps: usize) -> f64 {
     let mut fwd = vec![0.0; steps + 1];
     let mut bwd = vec![0.0; steps + 1];
     for i in 0..steps {
-        cons.rows(s0 + (i as f64 + 0.5) * h, &mut rows).expect("rows");
+        cons.rows(s0 + (i as f64 + 0.5) * h, &mut rows)
+            .expect("rows");
         fwd[i + 1] = fwd[i] + 2.0 * h * rows.accel_bounds(fwd[i]).hi;
     }
     for i in (0..steps).rev() {
-        cons.rows(s0 + (i as f64 + 0.5) * h, &mut rows).expect("rows");
+        cons.rows(s0 + (i as f64 + 0.5) * h, &mut rows)
+            .expect("rows");
         bwd[i] = bwd[i + 1] - 2.0 * h * rows.accel_bounds(bwd[i + 1]).lo;
     }
     let mut t = 0.0;
@@ -228,8 +277,23 @@ fn one_link_arm_minimum_time_closed_form() {
     // through angle L with |tau| <= tau: T = 2 sqrt(L I / tau).
     let (l, m, tau, big_l) = (0.8, 2.5, 7.0, 1.3);
     let arm = SerialArm::uniform(&[l], &[m], &[tau], 0.0).expect("arm");
-    let path = Path::new(Shape::Line(Line { start: vec![0.2], end: vec![0.2 + big_l] }), 0.0, 1.0).expect("path");
-    let mut cons = Constraints::new(Model::Serial { arm, space: PathSpace::Joint }, path).expect("constraints");
+    let path = Path::new(
+        Shape::Line(Line {
+            start: vec![0.2],
+            end: vec![0.2 + big_l],
+        }),
+        0.0,
+        1.0,
+    )
+    .expect("path");
+    let mut cons = Constraints::new(
+        Model::Serial {
+            arm,
+            space: PathSpace::Joint,
+        },
+        path,
+    )
+    .expect("constraints");
     let inertia = m * l * l / 3.0;
     let exact = 2.0 * (big_l * inertia / tau).sqrt();
     let t = bang_bang_time(&mut cons, 2000);
@@ -257,10 +321,18 @@ fn torque_qp_realizes_the_chosen_acceleration_within_the_box() {
             let c = cons.coeffs();
             for r in 0..3 {
                 let bt: f64 = (0..6).map(|j| c.b[r][j] * sol.tau[j]).sum();
-                assert!((bt - w[r]).abs() < 1e-5 * (1.0 + w[r].abs()), "s={s} u={u}: B tau {bt} vs w {}", w[r]);
+                assert!(
+                    (bt - w[r]).abs() < 1e-5 * (1.0 + w[r].abs()),
+                    "s={s} u={u}: B tau {bt} vs w {}",
+                    w[r]
+                );
             }
             for j in 0..6 {
-                assert!(sol.tau[j] <= tmax[j] + 1e-6 && sol.tau[j] >= tmin[j] - 1e-6, "tau {j} = {}", sol.tau[j]);
+                assert!(
+                    sol.tau[j] <= tmax[j] + 1e-6 && sol.tau[j] >= tmin[j] - 1e-6,
+                    "tau {j} = {}",
+                    sol.tau[j]
+                );
             }
         }
     }

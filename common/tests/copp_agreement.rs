@@ -25,7 +25,9 @@ use common::robot::Model;
 use common::serial::{PathSpace, SerialArm};
 use copp::diag::{CoppError, RobotDynamicsError};
 use copp::robot::{Robot, RobotBasic, RobotTorque};
-use copp::solver::topp2_ra::{ReachSet2Options, ReachSet2OptionsBuilder, Topp2ProblemBuilder, s_to_t_topp2, topp2_ra};
+use copp::solver::topp2_ra::{
+    ReachSet2Options, ReachSet2OptionsBuilder, Topp2ProblemBuilder, s_to_t_topp2, topp2_ra,
+};
 use nalgebra::DMatrix;
 
 /// Grid intervals of the shared problem.
@@ -35,19 +37,34 @@ pub const SHARED_N: usize = 1000;
 /// m/s^2 along `-y`. At rest the worst-case gravity torques (arm horizontal) are about 31, 9
 /// and 1.5 N m, so the path is feasible everywhere and the limits are active.
 pub fn shared_arm() -> SerialArm {
-    SerialArm::uniform(&[0.5, 0.4, 0.3], &[3.0, 2.0, 1.0], &[45.0, 22.0, 8.0], 9.81).expect("valid 3-link arm")
+    SerialArm::uniform(&[0.5, 0.4, 0.3], &[3.0, 2.0, 1.0], &[45.0, 22.0, 8.0], 9.81)
+        .expect("valid 3-link arm")
 }
 
 /// The shared joint-space path: a natural cubic spline through 5 waypoints (rad), `s in [0, 1]`, curved
 /// enough that the optimum touches the MVC (velocity-dependent torques bind) and switches often.
 pub fn shared_path() -> Path {
-    let waypoints = vec![vec![-1.2, 0.4, 0.0], vec![0.3, 1.6, -1.2], vec![-0.4, -0.3, 1.4], vec![0.8, 1.0, -0.8], vec![1.1, -0.2, 0.9]];
-    Path::new(Shape::Spline(Spline::new(&waypoints).expect("spline")), 0.0, 1.0).expect("path")
+    let waypoints = vec![
+        vec![-1.2, 0.4, 0.0],
+        vec![0.3, 1.6, -1.2],
+        vec![-0.4, -0.3, 1.4],
+        vec![0.8, 1.0, -0.8],
+        vec![1.1, -0.2, 0.9],
+    ];
+    Path::new(
+        Shape::Spline(Spline::new(&waypoints).expect("spline")),
+        0.0,
+        1.0,
+    )
+    .expect("path")
 }
 
 /// Our constraint rows of the shared problem on `n` intervals.
 pub fn our_grid(n: usize) -> GridRows {
-    let model = Model::Serial { arm: shared_arm(), space: PathSpace::Joint };
+    let model = Model::Serial {
+        arm: shared_arm(),
+        space: PathSpace::Joint,
+    };
     let mut cons = Constraints::new(model, shared_path()).expect("constraints");
     GridRows::new(&mut cons, n).expect("grid rows")
 }
@@ -63,7 +80,13 @@ impl RobotBasic for CoppArm {
 }
 
 impl RobotTorque for CoppArm {
-    fn inverse_dynamics(&self, q: &[f64], dq: &[f64], ddq: &[f64], tau: &mut [f64]) -> Result<(), RobotDynamicsError> {
+    fn inverse_dynamics(
+        &self,
+        q: &[f64],
+        dq: &[f64],
+        ddq: &[f64],
+        tau: &mut [f64],
+    ) -> Result<(), RobotDynamicsError> {
         self.0.inverse_dynamics(q, dq, ddq, 1.0, tau);
         Ok(())
     }
@@ -100,12 +123,17 @@ pub fn copp_robot(s: &[f64]) -> Result<Robot<CoppArm>, CoppError> {
 
 /// copp's default TOPP2-RA options (silent; feasibility and comparison tolerances 1e-8).
 pub fn copp_options() -> ReachSet2Options {
-    ReachSet2OptionsBuilder::new().build().expect("default copp options")
+    ReachSet2OptionsBuilder::new()
+        .build()
+        .expect("default copp options")
 }
 
 /// Solve the shared problem with copp's TOPP2-RA, rest to rest over all stations: returns
 /// `a = sdot^2` at the stations.
-pub fn copp_solve(robot: &Robot<CoppArm>, options: &ReachSet2Options) -> Result<Vec<f64>, CoppError> {
+pub fn copp_solve(
+    robot: &Robot<CoppArm>,
+    options: &ReachSet2Options,
+) -> Result<Vec<f64>, CoppError> {
     let last = robot.constraints.len() - 1;
     let problem = Topp2ProblemBuilder::new(robot, (0, last), (0.0, 0.0)).build()?;
     topp2_ra(&problem, options)
@@ -140,7 +168,11 @@ pub fn agreement(n: usize) -> Agreement {
     let a = copp_solve(&robot, &copp_options()).expect("copp topp2_ra");
     let (copp, _) = s_to_t_topp2(&s, &a, 0.0).expect("copp time");
     let x_max = x.iter().copied().fold(0.0, f64::max);
-    let diff = x.iter().zip(&a).map(|(p, q)| (p - q).abs()).fold(0.0, f64::max);
+    let diff = x
+        .iter()
+        .zip(&a)
+        .map(|(p, q)| (p - q).abs())
+        .fold(0.0, f64::max);
     Agreement {
         ours,
         copp,
@@ -160,10 +192,23 @@ fn copp_topp2_ra_and_our_reachability_agree_on_a_serial_arm() {
             "3-link arm, joint spline, N = {n}: ours {:.9} s, copp {:.9} s (by our formula {:.9} s), \
              relative difference {rel:.2e}, largest profile difference {:.2e} of max sdot^2 \
              ({} switch points, {} MVC contacts)",
-            r.ours, r.copp, r.copp_by_our_formula, r.profile_rel_diff, r.switch_points, r.mvc_contacts
+            r.ours,
+            r.copp,
+            r.copp_by_our_formula,
+            r.profile_rel_diff,
+            r.switch_points,
+            r.mvc_contacts
         );
-        assert!((r.copp - r.copp_by_our_formula).abs() <= 1e-12 * r.copp, "N = {n}: time formulas differ");
-        assert!(rel < 1e-3, "N = {n}: ours {} s vs copp {} s: relative difference {rel:e}", r.ours, r.copp);
+        assert!(
+            (r.copp - r.copp_by_our_formula).abs() <= 1e-12 * r.copp,
+            "N = {n}: time formulas differ"
+        );
+        assert!(
+            rel < 1e-3,
+            "N = {n}: ours {} s vs copp {} s: relative difference {rel:e}",
+            r.ours,
+            r.copp
+        );
         // Not a trivial problem: the optimum switches and rides the MVC somewhere.
         assert!(r.switch_points >= 1, "N = {n}: no switch point");
     }

@@ -12,13 +12,30 @@ fn paper_model() -> Model {
 }
 
 fn serial3_task() -> Model {
-    let mut arm = SerialArm::uniform(&[0.5, 0.4, 0.2], &[2.0, 1.5, 0.5], &[60.0, 40.0, 15.0], 9.81).expect("arm");
+    let mut arm = SerialArm::uniform(
+        &[0.5, 0.4, 0.2],
+        &[2.0, 1.5, 0.5],
+        &[60.0, 40.0, 15.0],
+        9.81,
+    )
+    .expect("arm");
     arm.elbow = 1.0;
-    Model::Serial { arm, space: PathSpace::Task }
+    Model::Serial {
+        arm,
+        space: PathSpace::Task,
+    }
 }
 
 fn serial_task_path() -> Path {
-    Path::new(Shape::Line(Line { start: vec![0.6, 0.3, 0.4], end: vec![0.3, 0.6, 1.2] }), 0.0, 1.0).expect("path")
+    Path::new(
+        Shape::Line(Line {
+            start: vec![0.6, 0.3, 0.4],
+            end: vec![0.3, 0.6, 1.2],
+        }),
+        0.0,
+        1.0,
+    )
+    .expect("path")
 }
 
 /// Generalized coordinates along a path, as a function of s (for finite differences).
@@ -35,7 +52,9 @@ fn joints_at(model: &Model, path: &Path, s: f64) -> ([f64; 12], [f64; 12]) {
     let gp = model.gen_on_path(&p, s).expect("on path");
     let mut q = [0.0; 12];
     let mut qd = [0.0; 12];
-    model.joints_from_gen(&gp.g, &gp.dg, &mut q, &mut qd).expect("joints");
+    model
+        .joints_from_gen(&gp.g, &gp.dg, &mut q, &mut qd)
+        .expect("joints");
     (q, qd) // qd here is q'(s): joint rates per unit sdot
 }
 
@@ -54,7 +73,11 @@ fn joint_derivatives_through_inverse_kinematics_match_finite_differences() {
             let (qm, _) = joints_at(&model, &path, s - h);
             for k in 0..model.joints() {
                 let fd1 = (qp[k] - qm[k]) / (2.0 * h);
-                assert!((fd1 - dq[k]).abs() < 1e-6 * (1.0 + dq[k].abs()), "q' joint {k} s={s}: fd {fd1} vs {}", dq[k]);
+                assert!(
+                    (fd1 - dq[k]).abs() < 1e-6 * (1.0 + dq[k].abs()),
+                    "q' joint {k} s={s}: fd {fd1} vs {}",
+                    dq[k]
+                );
             }
             if let Model::Serial { .. } = model {
                 let mut p = PathPoint::zeros(path.dim());
@@ -64,7 +87,11 @@ fn joint_derivatives_through_inverse_kinematics_match_finite_differences() {
                 let gpm = gen_at(&model, &path, s - h);
                 for k in 0..model.n() {
                     let fd2 = (gpp[k] - 2.0 * gp.g[k] + gpm[k]) / (h * h);
-                    assert!((fd2 - gp.ddg[k]).abs() < 1e-3 * (1.0 + gp.ddg[k].abs()), "q'' {k} s={s}: fd {fd2} vs {}", gp.ddg[k]);
+                    assert!(
+                        (fd2 - gp.ddg[k]).abs() < 1e-3 * (1.0 + gp.ddg[k].abs()),
+                        "q'' {k} s={s}: fd {fd2} vs {}",
+                        gp.ddg[k]
+                    );
                 }
             }
         }
@@ -76,7 +103,9 @@ fn joint_derivatives_through_inverse_kinematics_match_finite_differences() {
 #[test]
 fn dual_arm_joint_second_derivative_matches_finite_differences() {
     let model = paper_model();
-    let Model::DualArm(d) = &model else { unreachable!() };
+    let Model::DualArm(d) = &model else {
+        unreachable!()
+    };
     let path = Path::paper_circle();
     let h = 1e-5;
     for i in 0..=10 {
@@ -94,11 +123,16 @@ fn dual_arm_joint_second_derivative_matches_finite_differences() {
             let mut jac = [[0.0; MAX_LINKS]; 3];
             ch.tool_jacobian(qa, &mut jac);
             let j = nalgebra::Matrix3::from_fn(|r, c| jac[r][c]);
-            let rhs = nalgebra::Vector3::new(p.ddx[0] - bias[0], p.ddx[1] - bias[1], p.ddx[2] - bias[2]);
+            let rhs =
+                nalgebra::Vector3::new(p.ddx[0] - bias[0], p.ddx[1] - bias[1], p.ddx[2] - bias[2]);
             let ddq = j.try_inverse().expect("regular") * rhs;
             for k in 0..3 {
                 let fd = (dqp[3 * a + k] - dqm[3 * a + k]) / (2.0 * h);
-                assert!((fd - ddq[k]).abs() < 1e-5 * (1.0 + ddq[k].abs()), "arm {a} q''{k} s={s}: fd {fd} vs {}", ddq[k]);
+                assert!(
+                    (fd - ddq[k]).abs() < 1e-5 * (1.0 + ddq[k].abs()),
+                    "arm {a} q''{k} s={s}: fd {fd} vs {}",
+                    ddq[k]
+                );
             }
         }
     }
@@ -120,7 +154,11 @@ fn path_coefficients_match_finite_difference_motion() {
             let (v, acc) = (3.0, -7.0);
             let s_of = |t: f64| s0 + v * t + 0.5 * acc * t * t;
             let h = 1e-5;
-            let (gm, g0, gp) = (gen_at(&model, &path, s_of(-h)), gen_at(&model, &path, s0), gen_at(&model, &path, s_of(h)));
+            let (gm, g0, gp) = (
+                gen_at(&model, &path, s_of(-h)),
+                gen_at(&model, &path, s0),
+                gen_at(&model, &path, s_of(h)),
+            );
             let mut gd = [0.0; MAX_DOF];
             let mut gdd = [0.0; MAX_DOF];
             for k in 0..n {
@@ -128,11 +166,17 @@ fn path_coefficients_match_finite_difference_motion() {
                 gdd[k] = (gp[k] - 2.0 * g0[k] + gm[k]) / (h * h);
             }
             let mut id = [0.0; MAX_DOF];
-            model.inverse_dynamics(&g0, &gd, &gdd, 1.0, s0, &mut id).expect("id");
+            model
+                .inverse_dynamics(&g0, &gd, &gdd, 1.0, s0, &mut id)
+                .expect("id");
             model.path_coeffs(&path, s0, &mut coeffs).expect("coeffs");
             for k in 0..n {
                 let lhs = coeffs.c[k] * acc + coeffs.d[k] * v * v + coeffs.e[k];
-                assert!((lhs - id[k]).abs() < 1e-4 * (1.0 + id[k].abs()), "eq {k} s={s0}: c u + d x + e = {lhs} vs ID {}", id[k]);
+                assert!(
+                    (lhs - id[k]).abs() < 1e-4 * (1.0 + id[k].abs()),
+                    "eq {k} s={s0}: c u + d x + e = {lhs} vs ID {}",
+                    id[k]
+                );
             }
         }
     }
@@ -142,7 +186,10 @@ fn path_coefficients_match_finite_difference_motion() {
 /// velocities (independent of the generalized dynamics).
 #[test]
 fn path_coefficients_satisfy_power_balance() {
-    for (model, path) in [(paper_model(), Path::paper_circle()), (serial3_task(), serial_task_path())] {
+    for (model, path) in [
+        (paper_model(), Path::paper_circle()),
+        (serial3_task(), serial_task_path()),
+    ] {
         let n = model.n();
         let mut coeffs = PathCoeffs::zeros(n, model.m());
         for i in 0..=10 {
@@ -166,8 +213,13 @@ fn path_coefficients_satisfy_power_balance() {
             let mut p = PathPoint::zeros(path.dim());
             path.eval(s0, &mut p);
             let gp = model.gen_on_path(&p, s0).expect("on path");
-            let power: f64 = (0..n).map(|k| (coeffs.c[k] * acc + coeffs.d[k] * v * v + coeffs.e[k]) * gp.dg[k] * v).sum();
-            assert!((de - power).abs() < 1e-5 * (1.0 + power.abs()), "s={s0}: dE/dt {de} vs power {power}");
+            let power: f64 = (0..n)
+                .map(|k| (coeffs.c[k] * acc + coeffs.d[k] * v * v + coeffs.e[k]) * gp.dg[k] * v)
+                .sum();
+            assert!(
+                (de - power).abs() < 1e-5 * (1.0 + power.abs()),
+                "s={s0}: dE/dt {de} vs power {power}"
+            );
         }
     }
 }
@@ -180,14 +232,22 @@ fn inverse_forward_dynamics_round_trip() {
     let xd = [0.3, -0.5, 0.8];
     let tau = [10.0, -5.0, 3.0, -20.0, 15.0, -2.0];
     let mut xdd = [0.0; 3];
-    model.forward_dynamics(&x, &xd, &tau, &mut ws, &mut xdd).expect("fd");
+    model
+        .forward_dynamics(&x, &xd, &tau, &mut ws, &mut xdd)
+        .expect("fd");
     let mut id = [0.0; MAX_DOF];
-    model.inverse_dynamics(&x, &xd, &xdd, 1.0, 0.0, &mut id).expect("id");
+    model
+        .inverse_dynamics(&x, &xd, &xdd, 1.0, 0.0, &mut id)
+        .expect("id");
     let mut b = [[0.0; MAX_DOF]; MAX_DOF];
     model.input_matrix(&x, 0.0, &mut b).expect("B");
     for r in 0..3 {
         let bt: f64 = (0..6).map(|c| b[r][c] * tau[c]).sum();
-        assert!((bt - id[r]).abs() < 1e-9 * (1.0 + bt.abs()), "row {r}: B tau {bt} vs ID {}", id[r]);
+        assert!(
+            (bt - id[r]).abs() < 1e-9 * (1.0 + bt.abs()),
+            "row {r}: B tau {bt} vs ID {}",
+            id[r]
+        );
     }
 
     let model = serial3_task();
@@ -196,16 +256,31 @@ fn inverse_forward_dynamics_round_trip() {
     let qd = [1.0, -2.0, 0.5];
     let tau = [12.0, -3.0, 1.5];
     let mut qdd = [0.0; 3];
-    model.forward_dynamics(&q, &qd, &tau, &mut ws, &mut qdd).expect("fd");
+    model
+        .forward_dynamics(&q, &qd, &tau, &mut ws, &mut qdd)
+        .expect("fd");
     let mut id = [0.0; MAX_DOF];
-    model.inverse_dynamics(&q, &qd, &qdd, 1.0, 0.0, &mut id).expect("id");
+    model
+        .inverse_dynamics(&q, &qd, &qdd, 1.0, 0.0, &mut id)
+        .expect("id");
     for k in 0..3 {
-        assert!((tau[k] - id[k]).abs() < 1e-10 * (1.0 + tau[k].abs()), "joint {k}: {} vs {}", tau[k], id[k]);
+        assert!(
+            (tau[k] - id[k]).abs() < 1e-10 * (1.0 + tau[k].abs()),
+            "joint {k}: {} vs {}",
+            tau[k],
+            id[k]
+        );
     }
 }
 
 /// Classical RK4 on the generalized state, torque-free.
-fn simulate_energy_drift(model: &Model, g0: &[f64], gd0: &[f64], dt: f64, duration: f64) -> (f64, f64) {
+fn simulate_energy_drift(
+    model: &Model,
+    g0: &[f64],
+    gd0: &[f64],
+    dt: f64,
+    duration: f64,
+) -> (f64, f64) {
     let n = model.n();
     let mut ws = model.workspace();
     let tau = [0.0; MAX_DOF];
@@ -217,7 +292,9 @@ fn simulate_energy_drift(model: &Model, g0: &[f64], gd0: &[f64], dt: f64, durati
     let mut worst: f64 = 0.0;
     let mut deriv = |g: &[f64; MAX_DOF], gd: &[f64; MAX_DOF]| {
         let mut a = [0.0; MAX_DOF];
-        model.forward_dynamics(g, gd, &tau, &mut ws, &mut a).expect("regular configuration during the run");
+        model
+            .forward_dynamics(g, gd, &tau, &mut ws, &mut a)
+            .expect("regular configuration during the run");
         a
     };
     let steps = (duration / dt).round() as usize;
@@ -282,7 +359,9 @@ fn torque_free_simulation_conserves_energy() {
     let dual = paper_model();
     let (drift, e0) = simulate_energy_drift(&dual, &[0.0, 0.7, 0.0], &[0.4, 0.3, -0.5], 1e-4, 0.35);
     let rel = drift / e0.abs();
-    println!("dual arm, gravity, 0.35 s: max |dE| = {drift:.3e} J, E0 = {e0:.4} J, relative {rel:.3e}");
+    println!(
+        "dual arm, gravity, 0.35 s: max |dE| = {drift:.3e} J, E0 = {e0:.4} J, relative {rel:.3e}"
+    );
     assert!(rel < 1e-6, "dual-arm energy drift {rel:e}");
 }
 
@@ -290,14 +369,31 @@ fn torque_free_simulation_conserves_energy() {
 fn unreachable_path_names_the_s_where_it_fails() {
     // Straight up from the line's start: the left wrist (-0.4, y) leaves the reach circle
     // of radius L1 + L2 = 1.1 around (-0.7, 0) at y = sqrt(1.21 - 0.09).
-    let path = Path::new(Shape::Line(Line { start: vec![0.0, 1.02, 0.0], end: vec![0.0, 2.0, 0.0] }), 0.0, 1.0)
-        .expect("path");
+    let path = Path::new(
+        Shape::Line(Line {
+            start: vec![0.0, 1.02, 0.0],
+            end: vec![0.0, 2.0, 0.0],
+        }),
+        0.0,
+        1.0,
+    )
+    .expect("path");
     let y_cross = (1.21f64 - 0.09).sqrt();
     let s_cross = (y_cross - 1.02) / 0.98;
     let n = 1000;
     match check_path_kinematics(&paper_model(), &path, n) {
-        Err(KinematicsError::Unreachable { s, pose, arm, distance, max_reach, .. }) => {
-            assert!(s >= s_cross && s <= s_cross + 1.0 / n as f64 + 1e-12, "fails at s={s}, crossing at {s_cross}");
+        Err(KinematicsError::Unreachable {
+            s,
+            pose,
+            arm,
+            distance,
+            max_reach,
+            ..
+        }) => {
+            assert!(
+                s >= s_cross && s <= s_cross + 1.0 / n as f64 + 1e-12,
+                "fails at s={s}, crossing at {s_cross}"
+            );
             assert!(distance > max_reach);
             assert!((pose[1] - (1.02 + 0.98 * s)).abs() < 1e-12);
             assert!(arm == "left" || arm == "right");
@@ -307,7 +403,10 @@ fn unreachable_path_names_the_s_where_it_fails() {
     // The message names the pose and s.
     let err = check_path_kinematics(&paper_model(), &path, n).expect_err("unreachable");
     let text = err.to_string();
-    assert!(text.contains("cannot reach") && text.contains("s = 0.04"), "{text}");
+    assert!(
+        text.contains("cannot reach") && text.contains("s = 0.04"),
+        "{text}"
+    );
 }
 
 #[test]
@@ -315,8 +414,15 @@ fn path_through_singularity_names_the_s_where_it_fails() {
     // Horizontal payload path at y = 0.1, phi = 0: the left wrist (x - 0.4, 0.1) passes at
     // distance |L1 - L2| = 0.1 from its base (-0.7, 0) at x = -0.3, i.e. s = 1/3: the elbow is
     // folded there (q2 = -pi), reachable on both sides. A grid of 1000 does not contain s = 1/3.
-    let path = Path::new(Shape::Line(Line { start: vec![-0.5, 0.1, 0.0], end: vec![0.1, 0.1, 0.0] }), 0.0, 1.0)
-        .expect("path");
+    let path = Path::new(
+        Shape::Line(Line {
+            start: vec![-0.5, 0.1, 0.0],
+            end: vec![0.1, 0.1, 0.0],
+        }),
+        0.0,
+        1.0,
+    )
+    .expect("path");
     match check_path_kinematics(&paper_model(), &path, 1000) {
         Err(KinematicsError::Singular { s, sin_q2, .. }) => {
             assert!((s - 1.0 / 3.0).abs() < 1e-5, "singular at s={s}");
@@ -326,15 +432,23 @@ fn path_through_singularity_names_the_s_where_it_fails() {
     }
     // Evaluating exactly there also fails with the typed error.
     let mut c = PathCoeffs::zeros(3, 6);
-    let err = paper_model().path_coeffs(&path, 1.0 / 3.0, &mut c).expect_err("singular");
-    assert!(matches!(err, KinematicsError::Singular { arm: "left", .. }), "{err:?}");
+    let err = paper_model()
+        .path_coeffs(&path, 1.0 / 3.0, &mut c)
+        .expect_err("singular");
+    assert!(
+        matches!(err, KinematicsError::Singular { arm: "left", .. }),
+        "{err:?}"
+    );
 }
 
 #[test]
 fn paper_start_configuration_matches_the_design() {
-    let Model::DualArm(d) = paper_model() else { unreachable!() };
+    let Model::DualArm(d) = paper_model() else {
+        unreachable!()
+    };
     let mut q = [0.0; 6];
-    d.inverse_kinematics(&[0.0, 1.02, 0.0], 0.0, &mut q).expect("reachable");
+    d.inverse_kinematics(&[0.0, 1.02, 0.0], 0.0, &mut q)
+        .expect("reachable");
     let deg: Vec<f64> = q.iter().map(|v| v.to_degrees()).collect();
     // Left arm near (90, -30, -60) degrees, right arm its mirror image.
     for (got, want) in deg[..3].iter().zip([90.0, -30.0, -60.0]) {
@@ -348,4 +462,3 @@ fn paper_start_configuration_matches_the_design() {
     d.pose_from_joints(&q, &[0.0; 6], &mut x, &mut xd);
     assert!((x[0]).abs() < 1e-12 && (x[1] - 1.02).abs() < 1e-12 && x[2].abs() < 1e-12);
 }
-

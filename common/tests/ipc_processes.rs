@@ -181,12 +181,11 @@ fn percentile(sorted: &[Duration], p: f64) -> Duration {
     sorted[rank.min(sorted.len() - 1)]
 }
 
-fn print_latencies(mode: WakeMode, latencies: &mut [Duration]) {
+fn print_latencies(label: &str, latencies: &mut [Duration]) {
     latencies.sort_unstable();
     let us = |d: Duration| d.as_secs_f64() * 1e6;
     println!(
-        "round trip ({} wake, {} samples): p50 {:.1} us, p99 {:.1} us, max {:.1} us",
-        mode_name(mode),
+        "{label}: round trip over {} samples: p50 {:.1} us, p99 {:.1} us, max {:.1} us",
         latencies.len(),
         us(percentile(latencies, 50.0)),
         us(percentile(latencies, 99.0)),
@@ -343,14 +342,21 @@ fn round_trip(
         .ok_or("no state after a command")?)
 }
 
-fn run_two_process_scenario(mode: WakeMode) -> TestResult {
+/// The full scenario: `mode` is the controller's (this process's) wake mode, `plant_mode`
+/// the echo child's.
+fn run_two_process_scenario(mode: WakeMode, plant_mode: WakeMode) -> TestResult {
     let _serial = SERIAL
         .lock()
         .unwrap_or_else(std::sync::PoisonError::into_inner);
-    let instance = unique_instance(mode_name(mode));
+    let label = format!(
+        "controller {}, plant {}",
+        mode_name(mode),
+        mode_name(plant_mode)
+    );
+    let instance = unique_instance(&format!("{}-{}", mode_name(mode), mode_name(plant_mode)));
     let node = ipc::make_node(&format!("ipc-test-ctrl-{}", std::process::id()))?;
     let mut ports = ControllerPorts::open(&node, &instance)?;
-    let child = ChildGuard::spawn_echo(&instance, mode)?;
+    let child = ChildGuard::spawn_echo(&instance, plant_mode)?;
 
     // Trial control. The first request also covers "plant not up yet": it is re-sent until
     // the child's server exists.
@@ -412,9 +418,8 @@ fn run_two_process_scenario(mode: WakeMode) -> TestResult {
     }
     let counted = (ROUND_TRIPS - WARMUP) as u64;
     println!(
-        "controller, {} wake: heap allocations over {counted} ticks: \
-         send_command {send_allocations}, wait_state {wait_allocations}",
-        mode_name(mode)
+        "{label}: controller heap allocations over {counted} ticks: \
+         send_command {send_allocations}, wait_state {wait_allocations}"
     );
     assert_eq!(wait_allocations, 0, "wait_state allocated");
     assert!(
@@ -492,7 +497,7 @@ fn run_two_process_scenario(mode: WakeMode) -> TestResult {
         .lines()
         .find(|l| l.starts_with("ECHO: ticks="))
         .ok_or("no child report")?;
-    println!("plant echo, {} wake: {report}", mode_name(mode));
+    println!("{label}: plant {report}");
     let field = |name: &str| -> Result<u64, Box<dyn Error>> {
         let value = report
             .split_whitespace()
@@ -513,18 +518,24 @@ fn run_two_process_scenario(mode: WakeMode) -> TestResult {
         "publish_state allocated more than iceoryx2's loan"
     );
 
-    print_latencies(mode, &mut latencies);
+    print_latencies(&label, &mut latencies);
     Ok(())
 }
 
 #[test]
 fn two_process_round_trips_spin() -> TestResult {
-    run_two_process_scenario(WakeMode::Spin)
+    run_two_process_scenario(WakeMode::Spin, WakeMode::Spin)
 }
 
 #[test]
 fn two_process_round_trips_event() -> TestResult {
-    run_two_process_scenario(WakeMode::Event)
+    run_two_process_scenario(WakeMode::Event, WakeMode::Event)
+}
+
+/// The controller spins, the plant blocks on its wake-up event: one busy core, not two.
+#[test]
+fn two_process_round_trips_controller_spins() -> TestResult {
+    run_two_process_scenario(WakeMode::Spin, WakeMode::Event)
 }
 
 // ---------------------------------------------------------------------------------------------

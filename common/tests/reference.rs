@@ -15,10 +15,15 @@ fn paper(path: Path) -> Constraints {
 
 #[test]
 fn reachability_and_socp_agree_on_the_paper_paths() {
-    for (name, path) in [("line", Path::paper_line()), ("circle", Path::paper_circle())] {
+    for (name, path) in [
+        ("line", Path::paper_line()),
+        ("circle", Path::paper_circle()),
+    ] {
         let mut cons = paper(path);
         let grid = GridRows::new(&mut cons, 1000).expect("grid");
-        let ra = Reachability::new(grid.clone()).solve().expect("reachability");
+        let ra = Reachability::new(grid.clone())
+            .solve()
+            .expect("reachability");
         let (socp, objective) = solve_socp(&grid).expect("socp");
         let rel = (ra.time - socp.time).abs() / ra.time;
         println!(
@@ -35,14 +40,22 @@ fn reachability_and_socp_agree_on_the_paper_paths() {
             let (xs, xr) = (socp.sdot[i] * socp.sdot[i], ra.sdot[i] * ra.sdot[i]);
             excess = excess.max(xs - xr);
         }
-        println!("{name}: largest excess of the SOCP's sdot^2 over reachability: {excess:.2e} (max sdot^2 {xmax:.2})");
-        assert!(excess < 1e-5 * xmax, "{name}: SOCP above reachability by {excess}");
+        println!(
+            "{name}: largest excess of the SOCP's sdot^2 over reachability: {excess:.2e} (max sdot^2 {xmax:.2})"
+        );
+        assert!(
+            excess < 1e-5 * xmax,
+            "{name}: SOCP above reachability by {excess}"
+        );
     }
 }
 
 #[test]
 fn optimal_time_converges_with_the_grid() {
-    for (name, path) in [("line", Path::paper_line()), ("circle", Path::paper_circle())] {
+    for (name, path) in [
+        ("line", Path::paper_line()),
+        ("circle", Path::paper_circle()),
+    ] {
         let mut cons = paper(path);
         let mut times = Vec::new();
         for n in [250, 1000, 4000] {
@@ -51,8 +64,14 @@ fn optimal_time_converges_with_the_grid() {
             println!(
                 "{name}: N={n:5} T={:.6} s switches {:?} contacts {:?}",
                 p.time,
-                p.switch_points.iter().map(|s| format!("{s:.4}")).collect::<Vec<_>>(),
-                p.mvc_contacts.iter().map(|s| format!("{s:.4}")).collect::<Vec<_>>()
+                p.switch_points
+                    .iter()
+                    .map(|s| format!("{s:.4}"))
+                    .collect::<Vec<_>>(),
+                p.mvc_contacts
+                    .iter()
+                    .map(|s| format!("{s:.4}"))
+                    .collect::<Vec<_>>()
             );
             times.push(p.time);
         }
@@ -61,7 +80,10 @@ fn optimal_time_converges_with_the_grid() {
         let d2 = (times[1] - times[2]).abs();
         println!("{name}: |T250 - T1000| = {d1:.2e}, |T1000 - T4000| = {d2:.2e}");
         assert!(d2 < d1, "{name}: not converging: {times:?}");
-        assert!(d2 / times[2] < 1e-3, "{name}: N=1000 and N=4000 differ by {d2}");
+        assert!(
+            d2 / times[2] < 1e-3,
+            "{name}: N=1000 and N=4000 differ by {d2}"
+        );
     }
 }
 
@@ -70,30 +92,68 @@ fn double_integrator_rest_to_rest_closed_form() {
     // A 1-link arm without gravity is a double integrator in q: qdd = tau / I, a = tau_max / I.
     let (l, m, tau, big_l) = (0.5, 3.0, 4.0, 2.0);
     let arm = SerialArm::uniform(&[l], &[m], &[tau], 0.0).expect("arm");
-    let path = Path::new(Shape::Line(Line { start: vec![0.0], end: vec![big_l] }), 0.0, 1.0).expect("path");
-    let mut cons = Constraints::new(Model::Serial { arm, space: PathSpace::Joint }, path).expect("constraints");
+    let path = Path::new(
+        Shape::Line(Line {
+            start: vec![0.0],
+            end: vec![big_l],
+        }),
+        0.0,
+        1.0,
+    )
+    .expect("path");
+    let mut cons = Constraints::new(
+        Model::Serial {
+            arm,
+            space: PathSpace::Joint,
+        },
+        path,
+    )
+    .expect("constraints");
     let a = tau / (m * l * l / 3.0);
     let exact = 2.0 * (big_l / a).sqrt();
     for n in [250, 1000] {
         let grid = GridRows::new(&mut cons, n).expect("grid");
         let ra = Reachability::new(grid.clone()).solve().expect("solve");
         let (socp, _) = solve_socp(&grid).expect("socp");
-        println!("double integrator N={n}: reachability {:.9}, SOCP {:.9}, exact {exact:.9}", ra.time, socp.time);
-        assert!((ra.time - exact).abs() < 1e-4 * exact, "reachability {} vs {exact}", ra.time);
-        assert!((socp.time - exact).abs() < 1e-4 * exact, "SOCP {} vs {exact}", socp.time);
-        assert_eq!(ra.switch_points.len(), 1, "one switch: {:?}", ra.switch_points);
+        println!(
+            "double integrator N={n}: reachability {:.9}, SOCP {:.9}, exact {exact:.9}",
+            ra.time, socp.time
+        );
+        assert!(
+            (ra.time - exact).abs() < 1e-4 * exact,
+            "reachability {} vs {exact}",
+            ra.time
+        );
+        assert!(
+            (socp.time - exact).abs() < 1e-4 * exact,
+            "SOCP {} vs {exact}",
+            socp.time
+        );
+        assert_eq!(
+            ra.switch_points.len(),
+            1,
+            "one switch: {:?}",
+            ra.switch_points
+        );
         assert!((ra.switch_points[0] - 0.5).abs() <= 1.0 / n as f64 + 1e-12);
     }
 }
 
 #[test]
 fn profile_stays_below_the_mvc_and_within_the_torque_limits() {
-    for (name, path) in [("line", Path::paper_line()), ("circle", Path::paper_circle())] {
+    for (name, path) in [
+        ("line", Path::paper_line()),
+        ("circle", Path::paper_circle()),
+    ] {
         let mut cons = paper(path);
         let grid = GridRows::new(&mut cons, 1000).expect("grid");
         let p = Reachability::new(grid).solve().expect("solve");
         for i in 0..p.s.len() {
-            assert!(p.sdot[i] <= p.mvc[i] * (1.0 + 1e-9), "{name}: above the MVC at s={}", p.s[i]);
+            assert!(
+                p.sdot[i] <= p.mvc[i] * (1.0 + 1e-9),
+                "{name}: above the MVC at s={}",
+                p.s[i]
+            );
         }
         let check = check_torques(&mut cons, &p, 10).expect("torques");
         println!(
@@ -102,8 +162,16 @@ fn profile_stays_below_the_mvc_and_within_the_torque_limits() {
         );
         // At the grid points the rows hold exactly (to rounding) ...
         let at_grid = check_torques(&mut cons, &p, 0).expect("grid torques");
-        assert!(at_grid.max_relative_violation < 1e-9, "{name}: grid violation {}", at_grid.max_relative_violation);
+        assert!(
+            at_grid.max_relative_violation < 1e-9,
+            "{name}: grid violation {}",
+            at_grid.max_relative_violation
+        );
         // ... and inside the intervals the violation is second order in the grid step.
-        assert!(check.max_relative_violation < 1e-4, "{name}: interval violation {}", check.max_relative_violation);
+        assert!(
+            check.max_relative_violation < 1e-4,
+            "{name}: interval violation {}",
+            check.max_relative_violation
+        );
     }
 }

@@ -29,7 +29,9 @@ const ACCEL: f64 = 200.0;
 const DECEL: f64 = 200.0;
 const SF: f64 = 1.0;
 const LIMITS: [f64; 6] = [70.0, 50.0, 20.0, 70.0, 50.0, 20.0];
-const NAMES: [&str; 6] = ["left_q1", "left_q2", "left_q3", "right_q1", "right_q2", "right_q3"];
+const NAMES: [&str; 6] = [
+    "left_q1", "left_q2", "left_q3", "right_q1", "right_q2", "right_q3",
+];
 
 fn mvc(s: f64) -> f64 {
     14.0 - 4.0 * (s - 0.5) * (s - 0.5)
@@ -70,7 +72,9 @@ fn pose(trial: u32, time: f64, s: f64) -> Pose {
         let wrist = [grasp[0] + sign * link3, grasp[1]];
         let (dx, dy) = (wrist[0] - base[0], wrist[1] - base[1]);
         let d = dx.hypot(dy).min(l1 + l2 - 1e-6);
-        let alpha = ((l1 * l1 + d * d - l2 * l2) / (2.0 * l1 * d)).clamp(-1.0, 1.0).acos();
+        let alpha = ((l1 * l1 + d * d - l2 * l2) / (2.0 * l1 * d))
+            .clamp(-1.0, 1.0)
+            .acos();
         // Elbows outward: rotate away from the centre.
         let theta = dy.atan2(dx) - sign * alpha;
         let elbow = [base[0] + l1 * theta.cos(), base[1] + l1 * theta.sin()];
@@ -173,7 +177,9 @@ fn demo(sink: &Sink) -> anyhow::Result<()> {
     });
     let grid: Vec<f64> = (0..=200).map(|i| f64::from(i) / 200.0).collect();
     telemetry.push(Event::Mvc(grid.iter().map(|&s| [s, mvc(s)]).collect()));
-    telemetry.push(Event::Optimal(grid.iter().map(|&s| [s, optimal(s)]).collect()));
+    telemetry.push(Event::Optimal(
+        grid.iter().map(|&s| [s, optimal(s)]).collect(),
+    ));
 
     println!("trial   s1      s2      sdot@s1  final error  contact  time [s]");
     for (k, (s1, s2_error)) in [(0.2, 0.06), (0.35, -0.03), (0.5, 0.008)]
@@ -215,7 +221,9 @@ fn demo(sink: &Sink) -> anyhow::Result<()> {
     let path = telemetry.rrd_path().map(|p| p.display().to_string());
     let dropped = telemetry.close();
     match path {
-        Some(path) => println!("wrote {path} ({dropped} events dropped); open it with: rerun {path}"),
+        Some(path) => {
+            println!("wrote {path} ({dropped} events dropped); open it with: rerun {path}")
+        }
         None => println!("streamed to the viewer ({dropped} events dropped)"),
     }
     Ok(())

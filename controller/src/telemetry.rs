@@ -23,6 +23,8 @@
 //! (`pip install rerun-sdk==0.36.3`); when there is none, or no display, or it does not
 //! start listening within [`TelemetryOptions::spawn_timeout`], it saves
 //! [`TelemetryOptions::fallback_rrd`] instead and prints one line saying how to open it.
+//! The sink is the config's choice: rerun's `RERUN=off` environment variable does not
+//! override it.
 //!
 //! # Timelines
 //! - `time`: plant seconds (a duration timeline). If the plant restarts its clock at each
@@ -31,6 +33,7 @@
 //!   (a time series cannot have two values at the same time without zig-zagging).
 //! - `trial`: the trial number (a sequence timeline). Scrubbing it shows the trials' paths
 //!   appear one by one in the phase plane and plots the learning curve against trial number.
+//!   Ticks carry it too, but all ticks of a trial share one value: read torques on `time`.
 //!
 //! The default `log_time` timeline is switched off (it is wall-clock noise here).
 //!
@@ -45,10 +48,11 @@
 //! | `phase/current` | `Points2D` | latest `(s, sdot)`, once per batch (about 10 Hz wall) |
 //! | `phase/switches` | `Points2D` | [`Event::Switches`] |
 //! | `phase/contacts` | `Points2D` | a trial that touched the MVC ([`Event::TrialEnd`]) |
+//! | `phase/legend` | `Points2D` (labels only) | when a curve or trial is added |
 //! | `torque/<joint>` | `Scalars` + static `SeriesLines` | every tick |
 //! | `torque/<joint>/max`, `.../min` | `Scalars` + static `SeriesLines` | the limits, see below |
 //! | `plant/path_deviation` | `Scalars` | every tick |
-//! | `learning/trial_time`, `learning/final_error` | `Scalars` | once per trial |
+//! | `learning/trial_time`, `learning/final_error` | `Scalars` + static `SeriesLines`, `SeriesPoints` | once per trial |
 //! | `robot` | `Transform3D` (static) | scale `(1, -1)`: y up |
 //! | `robot/arms`, `robot/joints`, `robot/payload` | `LineStrips2D`, `Points2D` | [`Event::Robot`], [`Pose`] (at most 50 Hz plant time) |
 //!
@@ -78,8 +82,10 @@
 //! - Blueprint (supported by the 0.36 Rust SDK): phase plane and robot side by side, the
 //!   learning curve and path deviation, and one time series per joint; the time panel opens
 //!   on `time`. It is sent once the joint names are known and again if they change.
-//! - Rerun's own time for the stream is set explicitly for every row; nothing depends on the
-//!   wall clock except the batching period.
+//! - Legend: rerun places a strip's label at the strip's middle, where the trials' labels
+//!   pile up; `phase/legend` instead lists the curves as coloured labels right of the plane.
+//! - Every row's time is set explicitly from the events; nothing depends on the wall clock
+//!   except the batching period.
 //! - Exit: [`Telemetry::close`] (and `Drop`) sends the rare events still held back, closes
 //!   the channel and joins the logging thread, which flushes its batch and the recording
 //!   stream and drops it, which writes the `.rrd` footer. With a gRPC sink whose viewer has
@@ -97,7 +103,8 @@ use std::time::Duration;
 pub const MAX_JOINTS: usize = 12;
 /// Most links a [`Pose`] carries.
 pub const MAX_POSE_SEGMENTS: usize = 8;
-/// Default channel capacity in events (about 8 s of ticks at 1 kHz, about 1.5 MB).
+/// Default channel capacity in events (about 4 s of ticks and poses at 1 kHz each; an
+/// [`Event`] is about 300 bytes, so about 2.5 MB).
 pub const DEFAULT_CAPACITY: usize = 8192;
 /// Ticks per batch sent to rerun (also flushed every 100 ms wall time).
 pub const BATCH_TICKS: usize = 256;
@@ -564,37 +571,6 @@ impl Telemetry {
     }
 }
 
-/// A "nice" tick step (1, 2 or 5 times a power of ten) giving about `count` ticks on `span`.
-fn nice_step(span: f64, count: f64) -> f64 {
-    if !(span.is_finite() && span > 0.0) {
-        return 1.0;
-    }
-    let raw = span / count;
-    let magnitude = 10f64.powf(raw.log10().floor());
-    let fraction = raw / magnitude;
-    let nice = if fraction < 1.5 {
-        1.0
-    } else if fraction < 3.5 {
-        2.0
-    } else if fraction < 7.5 {
-        5.0
-    } else {
-        10.0
-    };
-    nice * magnitude
-}
-
-/// Seconds to integer nanoseconds (rerun's duration unit), saturating.
-fn secs_to_nanos(secs: f64) -> i64 {
-    let nanos = (secs * 1e9).round();
-    if nanos.is_nan() {
-        0
-    } else {
-        // `as` saturates for out-of-range floats.
-        nanos as i64
-    }
-}
-
 // ---------------------------------------------------------------------------------------
 // The logging thread (rerun)
 
@@ -607,18 +583,19 @@ mod viewer {
 
     use rerun::blueprint::components::PanelState;
     use rerun::blueprint::{
-        Blueprint, BlueprintActivation, BlueprintPanel, ContainerLike, Grid, Horizontal, SelectionPanel,
-        Spatial2DView, TimePanel, TimeSeriesView, Vertical,
+        Blueprint, BlueprintActivation, BlueprintPanel, ContainerLike, Grid, Horizontal,
+        SelectionPanel, Spatial2DView, TimePanel, TimeSeriesView, Vertical,
     };
-    use rerun::components::Radius;
+    use rerun::components::{MarkerShape, Radius};
     use rerun::{
         ApplicationId, EntityPath, EntityPathPart, LineStrips2D, Points2D, RecordingStream,
-        RecordingStreamBuilder, Scalars, SeriesLines, TimeCell, TimeColumn, Transform3D,
+        RecordingStreamBuilder, Scalars, SeriesLines, SeriesPoints, TimeCell, TimeColumn,
+        Transform3D,
     };
 
     use super::{
         BATCH_TICKS, Event, MAX_JOINTS, MAX_TRIAL_POINTS, Pose, Sink, TelemetryError,
-        TelemetryOptions, Tick, nice_step, secs_to_nanos,
+        TelemetryOptions, Tick,
     };
 
     const TIME: &str = "time";
@@ -650,6 +627,37 @@ mod viewer {
         [140, 190, 255],
         [255, 200, 150],
     ];
+
+    /// A "nice" tick step (1, 2 or 5 times a power of ten) giving about `count` ticks on `span`.
+    pub(super) fn nice_step(span: f64, count: f64) -> f64 {
+        if !(span.is_finite() && span > 0.0) {
+            return 1.0;
+        }
+        let raw = span / count;
+        let magnitude = 10f64.powf(raw.log10().floor());
+        let fraction = raw / magnitude;
+        let nice = if fraction < 1.5 {
+            1.0
+        } else if fraction < 3.5 {
+            2.0
+        } else if fraction < 7.5 {
+            5.0
+        } else {
+            10.0
+        };
+        nice * magnitude
+    }
+
+    /// Seconds to integer nanoseconds (rerun's duration unit), saturating.
+    fn secs_to_nanos(secs: f64) -> i64 {
+        let nanos = (secs * 1e9).round();
+        if nanos.is_nan() {
+            0
+        } else {
+            // `as` saturates for out-of-range floats.
+            nanos as i64
+        }
+    }
 
     // ----- opening the sink -------------------------------------------------------------
 
@@ -711,8 +719,7 @@ mod viewer {
     /// connections. Returns the proxy URL, or why there is no viewer.
     fn spawn_viewer(timeout: Duration) -> Result<String, String> {
         #[cfg(target_os = "linux")]
-        if std::env::var_os("DISPLAY").is_none() && std::env::var_os("WAYLAND_DISPLAY").is_none()
-        {
+        if std::env::var_os("DISPLAY").is_none() && std::env::var_os("WAYLAND_DISPLAY").is_none() {
             return Err("no DISPLAY to open a window on".to_owned());
         }
         let opts = rerun::SpawnOptions {
@@ -722,7 +729,11 @@ mod viewer {
         let info = rerun::spawn(&opts).map_err(|err| {
             // The message carries an install guide over several lines: keep the first.
             let text = err.to_string();
-            text.lines().next().unwrap_or("spawn failed").trim().to_owned()
+            text.lines()
+                .next()
+                .unwrap_or("spawn failed")
+                .trim()
+                .to_owned()
         })?;
         let addr = SocketAddr::new(Ipv4Addr::LOCALHOST.into(), info.port);
         let deadline = Instant::now() + timeout;
@@ -836,16 +847,26 @@ mod viewer {
         now_trial: u32,
         last_pose_ns: Option<i64>,
         pose_trial: u32,
+        /// Phase-plane legend: label and colour of each curve.
+        legend: Vec<(String, [u8; 3])>,
         errors: u64,
+    }
+
+    impl PhaseFrame {
+        /// `(kx, y_top)`: the x scale of the transform and the top of the sdot axis.
+        fn scale(&self) -> (f64, f64) {
+            let s_span = (self.s1 - self.s0).max(1e-9);
+            let y_step = nice_step(self.sdot_max, 6.0);
+            let y_top = ((self.sdot_max / y_step).ceil() * y_step).max(1e-9);
+            // Display width = kx * s_span = PHASE_ASPECT * height.
+            (PHASE_ASPECT * y_top / s_span, y_top)
+        }
     }
 
     impl Logger {
         pub(super) fn new(rec: RecordingStream) -> Self {
-            rec.log_static(
-                "robot",
-                &Transform3D::from_scale([1.0_f32, -1.0, 1.0]),
-            )
-            .ok();
+            rec.log_static("robot", &Transform3D::from_scale([1.0_f32, -1.0, 1.0]))
+                .ok();
             rec.log_static(
                 "plant/path_deviation",
                 &SeriesLines::new()
@@ -854,22 +875,29 @@ mod viewer {
                     .with_widths([1.5_f32]),
             )
             .ok();
-            rec.log_static(
-                "learning/trial_time",
-                &SeriesLines::new()
-                    .with_names(["trial time [s]"])
-                    .with_colors([PALETTE[0]])
-                    .with_widths([2.0_f32]),
-            )
-            .ok();
-            rec.log_static(
-                "learning/final_error",
-                &SeriesLines::new()
-                    .with_names(["final error s_end - sf"])
-                    .with_colors([PALETTE[1]])
-                    .with_widths([2.0_f32]),
-            )
-            .ok();
+            for (entity, name, color) in [
+                ("learning/trial_time", "trial time [s]", PALETTE[0]),
+                ("learning/final_error", "final error s_end - sf", PALETTE[1]),
+            ] {
+                // Lines and markers: there are only a few trials.
+                rec.log_static(
+                    entity,
+                    &SeriesLines::new()
+                        .with_names([name])
+                        .with_colors([color])
+                        .with_widths([2.0_f32]),
+                )
+                .ok();
+                rec.log_static(
+                    entity,
+                    &SeriesPoints::new()
+                        .with_names([name])
+                        .with_colors([color])
+                        .with_markers([MarkerShape::Circle])
+                        .with_marker_sizes([4.0_f32]),
+                )
+                .ok();
+            }
             Self {
                 rec,
                 batch: Batch::new(),
@@ -888,6 +916,7 @@ mod viewer {
                 now_trial: 0,
                 last_pose_ns: None,
                 pose_trial: 0,
+                legend: Vec::new(),
                 errors: 0,
             }
         }
@@ -986,13 +1015,20 @@ mod viewer {
                     self.check(result);
                 }
                 Event::Mvc(points) => {
-                    self.log_curve("phase/mvc", &points, MVC_COLOR, "MVC");
+                    // Under the trials: they run along it where they touch it.
+                    self.log_curve("phase/mvc", &points, (MVC_COLOR, 2.0, 5.0), "MVC");
                     if let Some(frame) = frame_of(&points) {
                         self.set_phase_frame(frame, true);
                     }
                 }
                 Event::Optimal(points) => {
-                    self.log_curve("phase/optimal", &points, OPTIMAL_COLOR, "optimal");
+                    // Over the trials, thin: the reference they are compared against.
+                    self.log_curve(
+                        "phase/optimal",
+                        &points,
+                        (OPTIMAL_COLOR, 1.0, 15.0),
+                        "optimal",
+                    );
                     if let Some(frame) = frame_of(&points) {
                         self.set_phase_frame(frame, false);
                     }
@@ -1170,13 +1206,65 @@ mod viewer {
                 &LineStrips2D::new([path.points])
                     .with_colors([color])
                     .with_radii([Radius::new_ui_points(1.25)])
-                    .with_labels([format!("trial {k}")])
                     .with_draw_order(10.0_f32),
+            );
+            self.check(result);
+            self.add_legend(format!("trial {k}"), color);
+        }
+
+        fn add_legend(&mut self, label: String, color: [u8; 3]) {
+            match self.legend.iter_mut().find(|(l, _)| *l == label) {
+                Some(entry) => entry.1 = color,
+                None => self.legend.push((label, color)),
+            }
+            self.log_legend();
+        }
+
+        /// The legend as coloured labels right of the phase plane (rerun's 2D view has
+        /// none; labels placed by rerun on the strips themselves pile up in the middle).
+        /// Temporal, so that scrubbing back hides the trials not yet run.
+        fn log_legend(&mut self) {
+            let Some((frame, _)) = self.phase_frame else {
+                return;
+            };
+            if self.legend.is_empty() {
+                return;
+            }
+            let (kx, y_top) = frame.scale();
+            let height = y_top;
+            let s_span = frame.s1 - frame.s0;
+            const ROWS: usize = 14;
+            let mut positions = Vec::with_capacity(self.legend.len());
+            for i in 0..self.legend.len() {
+                let (column, row) = (i / ROWS, i % ROWS);
+                // Label centres: 0.18 of the plane's height right of the axis end, then
+                // columns 0.35 height apart (display units, divided by kx into s units).
+                let x = frame.s0 + 1.04 * s_span + (0.18 + 0.35 * column as f64) * height / kx;
+                let y = y_top * (1.0 - 0.075 * row as f64);
+                positions.push([x as f32, y as f32]);
+            }
+            let labels = self.legend.iter().map(|(l, _)| l.clone());
+            let colors = self.legend.iter().map(|(_, c)| *c);
+            self.set_now();
+            let result = self.rec.log(
+                "phase/legend",
+                &Points2D::new(positions)
+                    .with_labels(labels)
+                    .with_show_labels(true)
+                    .with_colors(colors)
+                    .with_radii([Radius::new_ui_points(0.1)]),
             );
             self.check(result);
         }
 
-        fn log_curve(&mut self, entity: &str, points: &[[f64; 2]], color: [u8; 3], label: &str) {
+        /// A static curve of the phase plane.
+        fn log_curve(
+            &mut self,
+            entity: &str,
+            points: &[[f64; 2]],
+            (color, radius, draw_order): ([u8; 3], f32, f32),
+            label: &str,
+        ) {
             // Non-finite points split the curve.
             let mut strips: Vec<Vec<[f32; 2]>> = vec![Vec::new()];
             for p in points {
@@ -1189,16 +1277,15 @@ mod viewer {
                 }
             }
             strips.retain(|s| s.len() > 1);
-            let n = strips.len();
             let result = self.rec.log_static(
                 entity,
                 &LineStrips2D::new(strips)
                     .with_colors([color])
-                    .with_radii([Radius::new_ui_points(1.75)])
-                    .with_labels(std::iter::repeat_n(label.to_owned(), n.min(1)))
-                    .with_draw_order(5.0_f32),
+                    .with_radii([Radius::new_ui_points(radius)])
+                    .with_draw_order(draw_order),
             );
             self.check(result);
+            self.add_legend(label.to_owned(), color);
         }
 
         fn set_joints(&mut self, names: &[String]) {
@@ -1338,14 +1425,11 @@ mod viewer {
             self.phase_frame = Some((frame, authoritative));
             let s_span = (frame.s1 - frame.s0).max(1e-9);
             let y_step = nice_step(frame.sdot_max, 6.0);
-            let y_top = (frame.sdot_max / y_step).ceil() * y_step;
-            let height = y_top.max(1e-9);
-            // Display width = kx * s_span = PHASE_ASPECT * height.
-            let kx = PHASE_ASPECT * height / s_span;
-            let result = self.rec.log_static(
-                "phase",
-                &Transform3D::from_scale([kx as f32, -1.0, 1.0]),
-            );
+            let (kx, y_top) = frame.scale();
+            let height = y_top;
+            let result = self
+                .rec
+                .log_static("phase", &Transform3D::from_scale([kx as f32, -1.0, 1.0]));
             self.check(result);
 
             let x_step = nice_step(s_span, 5.0);
@@ -1356,7 +1440,10 @@ mod viewer {
                     [frame.s0 as f32, 0.0],
                     [(frame.s0 + 1.04 * s_span) as f32, 0.0],
                 ],
-                vec![[frame.s0 as f32, 0.0], [frame.s0 as f32, (1.04 * y_top) as f32]],
+                vec![
+                    [frame.s0 as f32, 0.0],
+                    [frame.s0 as f32, (1.04 * y_top) as f32],
+                ],
             ];
             let mut labels = Vec::new();
             let mut positions = Vec::new();
@@ -1400,6 +1487,7 @@ mod viewer {
                     .with_draw_order(1.0_f32),
             );
             self.check(result);
+            self.log_legend();
         }
 
         /// Sends the blueprint when the joint names are known and whenever they change.
@@ -1437,7 +1525,7 @@ mod viewer {
             .with_row_shares([2.0_f32, 1.0, 1.0]);
         let top = Horizontal::new([phase.into(), side.into()]).with_column_shares([3.0_f32, 2.0]);
         let bottom = Grid::new(torques).with_grid_columns(columns);
-        let root = Vertical::new([top.into(), bottom.into()]).with_row_shares([3.0_f32, 2.0]);
+        let root = Vertical::new([top.into(), bottom.into()]).with_row_shares([5.0_f32, 4.0]);
         Blueprint::new(root)
             .with_auto_views(false)
             .with_blueprint_panel(BlueprintPanel::new().with_state(PanelState::Collapsed))
@@ -1480,7 +1568,10 @@ mod viewer {
 
     fn frame_of(points: &[[f64; 2]]) -> Option<PhaseFrame> {
         let mut frame: Option<PhaseFrame> = None;
-        for p in points.iter().filter(|p| p[0].is_finite() && p[1].is_finite()) {
+        for p in points
+            .iter()
+            .filter(|p| p[0].is_finite() && p[1].is_finite())
+        {
             let f = frame.get_or_insert(PhaseFrame {
                 s0: p[0],
                 s1: p[0],
@@ -1577,7 +1668,9 @@ mod tests {
         );
         assert_eq!(
             "connect=localhost:9877".parse::<Sink>(),
-            Ok(Sink::Connect("rerun+http://localhost:9877/proxy".to_owned()))
+            Ok(Sink::Connect(
+                "rerun+http://localhost:9877/proxy".to_owned()
+            ))
         );
         assert_eq!(
             "connect".parse::<Sink>(),
@@ -1620,6 +1713,17 @@ mod tests {
     }
 
     #[test]
+    fn events_stay_small() {
+        // The channel preallocates `capacity` of these.
+        assert!(
+            std::mem::size_of::<Event>() <= 320,
+            "{}",
+            std::mem::size_of::<Event>()
+        );
+        assert!(std::mem::size_of::<Tick>() <= 160);
+    }
+
+    #[test]
     fn telemetry_is_send() {
         fn assert_send<T: Send>() {}
         assert_send::<Telemetry>();
@@ -1627,8 +1731,8 @@ mod tests {
 
     #[test]
     fn off_accepts_everything_and_drops_nothing() {
-        let mut telemetry = Telemetry::start(&Sink::Off, &TelemetryOptions::default())
-            .expect("off always starts");
+        let mut telemetry =
+            Telemetry::start(&Sink::Off, &TelemetryOptions::default()).expect("off always starts");
         assert!(!telemetry.is_active());
         for i in 0..1000 {
             telemetry.push(tick(1, f64::from(i) * 1e-3, 0.0));
@@ -1672,18 +1776,18 @@ mod tests {
         assert_eq!(telemetry.dropped(), 1);
     }
 
-    #[test]
-    fn nice_steps() {
-        assert!((nice_step(1.0, 5.0) - 0.2).abs() < 1e-12);
-        assert!((nice_step(14.0, 6.0) - 2.0).abs() < 1e-12);
-        assert!((nice_step(140.0, 6.0) - 20.0).abs() < 1e-12);
-        assert!((nice_step(0.0, 5.0) - 1.0).abs() < 1e-12);
-    }
-
     #[cfg(feature = "viewer")]
     mod with_rerun {
-        use super::super::viewer::{Logger, testing};
+        use super::super::viewer::{Logger, nice_step, testing};
         use super::*;
+
+        #[test]
+        fn nice_steps() {
+            assert!((nice_step(1.0, 5.0) - 0.2).abs() < 1e-12);
+            assert!((nice_step(14.0, 6.0) - 2.0).abs() < 1e-12);
+            assert!((nice_step(140.0, 6.0) - 20.0).abs() < 1e-12);
+            assert!((nice_step(0.0, 5.0) - 1.0).abs() < 1e-12);
+        }
 
         fn count(chunks: &[(String, usize, bool)], entity: &str) -> (usize, usize) {
             chunks
@@ -1701,12 +1805,20 @@ mod tests {
                 min: vec![-5.0, -2.0],
                 max: vec![5.0, 2.0],
             });
-            logger.handle(Event::Mvc(vec![[0.0, 3.0], [0.5, f64::INFINITY], [1.0, 3.0]]));
+            logger.handle(Event::Mvc(vec![
+                [0.0, 3.0],
+                [0.5, f64::INFINITY],
+                [1.0, 3.0],
+            ]));
             logger.handle(Event::Optimal(vec![[0.0, 0.0], [1.0, 0.0]]));
             for trial in 1..=2 {
                 for i in 0..600 {
                     // The plant clock restarts at every trial.
-                    logger.handle(Event::Tick(tick(trial, f64::from(i) * 1e-3, f64::from(i) / 600.0)));
+                    logger.handle(Event::Tick(tick(
+                        trial,
+                        f64::from(i) * 1e-3,
+                        f64::from(i) / 600.0,
+                    )));
                     if i % 256 == 255 {
                         logger.flush_batch();
                     }
@@ -1757,15 +1869,11 @@ mod tests {
 
         #[test]
         fn save_writes_a_file_on_close() {
-            let path = std::env::temp_dir().join(format!(
-                "telemetry_test_{}.rrd",
-                std::process::id()
-            ));
-            let mut telemetry = Telemetry::start(
-                &Sink::Save(path.clone()),
-                &TelemetryOptions::default(),
-            )
-            .expect("save starts");
+            let path =
+                std::env::temp_dir().join(format!("telemetry_test_{}.rrd", std::process::id()));
+            let mut telemetry =
+                Telemetry::start(&Sink::Save(path.clone()), &TelemetryOptions::default())
+                    .expect("save starts");
             assert_eq!(telemetry.rrd_path(), Some(path.as_path()));
             for i in 0..100 {
                 telemetry.push(tick(1, f64::from(i) * 1e-3, f64::from(i) / 100.0));

@@ -1,0 +1,126 @@
+//! The learning laws against the in-process trial runner.
+
+use common::config::{Config, DEFAULT_CONFIG};
+use common::learning::{PaperLaw, PaperParams, SeededLearner, TrialOutcome};
+use common::path::Path;
+use common::reference::{GridRows, Profile, Reachability};
+use common::robot::Model;
+use common::sim::{PlantConfig, PlantSim, TrialController, run_trial};
+
+fn optimum(model: &Model, path: &Path) -> Profile {
+    let mut cons =
+        common::constraints::Constraints::new(model.clone(), path.clone()).expect("constraints");
+    Reachability::new(GridRows::new(&mut cons, 1000).expect("grid"))
+        .solve()
+        .expect("solve")
+}
+
+fn setup(scenario: &str) -> (Config, Model, Model, Path) {
+    let cfg = Config::from_toml(DEFAULT_CONFIG, "launch.toml").expect("config");
+    let model = cfg.model(scenario, false).expect("model");
+    let plant = cfg.model(scenario, true).expect("plant");
+    let path = cfg.path(scenario).expect("path");
+    (cfg, model, plant, path)
+}
+
+fn print_row(o: &TrialOutcome, opt: f64) {
+    println!(
+        "trial {:2} switches {:?} sdot@s1 {:7.4} delta {:+.4} contacts {:?} dev {:.2e} t {:.4} ({:+.2}%)",
+        o.trial,
+        o.switch_points
+            .iter()
+            .map(|s| format!("{s:.4}"))
+            .collect::<Vec<_>>(),
+        o.sdot_at_switch,
+        o.delta,
+        o.contacts
+            .iter()
+            .map(|s| format!("{s:.3}"))
+            .collect::<Vec<_>>(),
+        o.max_path_deviation,
+        o.time_s,
+        100.0 * (o.time_s / opt - 1.0)
+    );
+}
+
+fn run_paper(scenario: &str, params: PaperParams, trials: u32) -> (Vec<TrialOutcome>, f64) {
+    let (cfg, model, plant_model, path) = setup(scenario);
+    let opt = optimum(&model, &path).time;
+    let mut plant = PlantSim::new(
+        plant_model,
+        path.clone(),
+        PlantConfig {
+            rate_hz: cfg.loop_.rate_hz,
+            substeps: cfg.loop_.substeps,
+        },
+    );
+    let mut ctrl = TrialController::new(model, path.clone()).expect("controller");
+    let mut law = PaperLaw::new(params, path.s0(), path.sf()).expect("law");
+    let mut out = Vec::new();
+    for k in 1..=trials {
+        let seq = law.sequence().expect("sequence");
+        let o = run_trial(&mut plant, &mut ctrl, &path, k, seq, 3000, |_, _| {}).expect("trial");
+        print_row(&o, opt);
+        law.update(&o);
+        out.push(o);
+        if law.converged() {
+            break;
+        }
+    }
+    (out, opt)
+}
+
+/// Paper's line, alpha = 0.1, gamma across the paper's range: a trial within the first 6 stops
+/// within beta of sf and within 0.3 % of the reference optimum (the target, measured).
+#[test]
+fn paper_law_on_the_line() {
+    let mut met = Vec::new();
+    for gamma in [0.75, 0.8, 0.85, 0.9] {
+        println!("gamma = {gamma}");
+        let params = PaperParams {
+            alpha: 0.1,
+            gamma,
+            ..PaperParams::default()
+        };
+        let (out, opt) = run_paper("paper-line", params, 10);
+        let hit = out
+            .iter()
+            .take(6)
+            .find(|o| o.delta.abs() < params.beta && !o.contact() && o.time_s <= opt * 1.003);
+        println!(
+            "optimum {opt:.4}: within 0.3 % and beta by trial 6: {:?}",
+            hit.map(|o| o.trial)
+        );
+        met.push((gamma, hit.is_some()));
+        // Every trial stays on the path (exact plant, tracking feedback) and ends stopped.
+        for o in &out {
+            assert!(
+                !o.aborted && !o.contact(),
+                "trial {} aborted or left the feasible region",
+                o.trial
+            );
+            assert!(
+                o.max_path_deviation < 1e-3,
+                "trial {} deviates {}",
+                o.trial,
+                o.max_path_deviation
+            );
+        }
+        let last = out.last().expect("trials");
+        assert!(
+            last.delta.abs() < params.beta,
+            "gamma {gamma}: final error {}",
+            last.delta
+        );
+        assert!(
+            (last.time_s / opt - 1.0).abs() < 0.003,
+            "gamma {gamma}: final time {} vs {opt}",
+            last.time_s
+        );
+    }
+    println!("target met per gamma: {met:?}");
+    assert!(
+        met.iter().any(|(_, ok)| *ok),
+        "no gamma in 0.75..0.9 met the 6-trial target: {met:?}"
+    );
+}
