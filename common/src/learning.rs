@@ -182,6 +182,8 @@ pub struct TrialOutcome {
     pub sdot_at_switch: f64,
     /// Ended by timeout or fault rather than by stopping.
     pub aborted: bool,
+    /// Ticks on which the torque QP failed and the last torque was held.
+    pub solver_failures: u32,
 }
 
 impl TrialOutcome {

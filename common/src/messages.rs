@@ -59,11 +59,13 @@ pub const REQ_SHUTDOWN: u32 = 4;
 
 /// [`TrialResponse::error_code`]: no error.
 pub const ERR_NONE: u32 = 0;
-/// [`TrialResponse::error_code`]: a count field exceeds its array ([`MessageError::CountOutOfRange`]).
+/// [`TrialResponse::error_code`]: a count field exceeds its array
+/// ([`MessageError::CountOutOfRange`]).
 pub const ERR_COUNT_OUT_OF_RANGE: u32 = 1;
 /// [`TrialResponse::error_code`]: a value is NaN or infinite ([`MessageError::NonFinite`]).
 pub const ERR_NON_FINITE: u32 = 2;
-/// [`TrialResponse::error_code`]: two slices that must have equal lengths differ ([`MessageError::LengthMismatch`]).
+/// [`TrialResponse::error_code`]: two slices that must have equal lengths differ
+/// ([`MessageError::LengthMismatch`]).
 pub const ERR_LENGTH_MISMATCH: u32 = 3;
 /// [`TrialResponse::error_code`]: unknown request kind ([`MessageError::UnknownKind`]).
 pub const ERR_UNKNOWN_KIND: u32 = 4;

@@ -379,6 +379,8 @@ pub struct TrialController {
     gains: (f64, f64),
     /// Tick period, s (for sub-tick switching).
     dt: f64,
+    last_tau: [f64; MAX_ACTUATORS],
+    solver_failures: u32,
 }
 
 /// Default bandwidth of the path-tracking feedback, Hz.
@@ -423,6 +425,8 @@ impl TrialController {
             end: None,
             gains: tracking_gains(TRACKING_HZ),
             dt: 1e-3,
+            last_tau: [0.0; MAX_ACTUATORS],
+            solver_failures: 0,
         })
     }
 
@@ -465,6 +469,8 @@ impl TrialController {
         self.sdot_at_switch = 0.0;
         self.switch_seen = false;
         self.end = None;
+        self.last_tau = [0.0; MAX_ACTUATORS];
+        self.solver_failures = 0;
     }
 
     /// Note the ground-truth path deviation (from the plant's diagnostics).
@@ -583,11 +589,17 @@ impl TrialController {
                     tau[i] = t[i].clamp(lo[i], hi[i]);
                 }
             }
-            Some(qp) => {
-                let sol = qp.solve(self.cons.coeffs(), &w, s)?;
-                tau[..m].copy_from_slice(&sol.tau[..m]);
-            }
+            Some(qp) => match qp.solve(self.cons.coeffs(), &w, s) {
+                Ok(sol) => tau[..m].copy_from_slice(&sol.tau[..m]),
+                // Far outside the zonotope (deep in a contact) the QP may not converge: hold the
+                // last torque (within the box) for this tick and count it, never abort.
+                Err(_) => {
+                    self.solver_failures += 1;
+                    tau[..m].copy_from_slice(&self.last_tau[..m]);
+                }
+            },
         }
+        self.last_tau = tau;
         self.cmd_seq += 1;
         let cmd = TorqueCommand::new(
             self.cmd_seq,
@@ -629,6 +641,7 @@ impl TrialController {
             peak_torque_ratio: self.peak_ratio,
             sdot_at_switch: self.sdot_at_switch,
             aborted,
+            solver_failures: self.solver_failures,
         }
     }
 }

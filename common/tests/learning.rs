@@ -124,3 +124,99 @@ fn paper_law_on_the_line() {
         "no gamma in 0.75..0.9 met the 6-trial target: {met:?}"
     );
 }
+
+/// Paper's circle, alpha = 0.08: contact is detected and the law splits there (section 4).
+/// The 30-trial target (within 1.3 % of the optimum) is reported, not yet met: see the issue note.
+#[test]
+fn paper_law_on_the_circle_detects_contact_and_splits() {
+    let (cfg, model, plant_model, path) = setup("paper-circle");
+    let params = cfg.paper_params(Some("paper-circle"));
+    let opt = optimum(&model, &path).time;
+    let mut plant = PlantSim::new(
+        plant_model,
+        path.clone(),
+        PlantConfig {
+            rate_hz: cfg.loop_.rate_hz,
+            substeps: cfg.loop_.substeps,
+        },
+    );
+    let mut ctrl = TrialController::new(model, path.clone()).expect("controller");
+    let mut law = PaperLaw::new(params, path.s0(), path.sf()).expect("law");
+    let mut split_seen = false;
+    let mut contact_seen = false;
+    let mut best = f64::INFINITY;
+    for k in 1..=30 {
+        let seq = law.sequence().expect("sequence");
+        let o = run_trial(&mut plant, &mut ctrl, &path, k, seq, 3000, |_, _| {}).expect("trial");
+        print_row(&o, opt);
+        contact_seen |= o.contact();
+        if !o.contact() && !o.aborted && o.delta.abs() < params.beta {
+            best = best.min(o.time_s);
+        }
+        law.update(&o);
+        if o.contact() {
+            split_seen |= law.split().is_some() && law.pairs().len() == 2;
+        }
+    }
+    println!(
+        "circle: optimum {opt:.4} s, best contact-free trial within beta {best:.4} s ({:+.2} %)",
+        100.0 * (best / opt - 1.0)
+    );
+    assert!(contact_seen, "the circle's first trials must touch the MVC");
+    assert!(split_seen, "the law must split at the contact point");
+}
+
+/// The model-seeded learner on an exact plant starts from the reference optimum. Line only:
+/// on the circle the seeded sequence stops short of the contact point (open, see the issue
+/// note), so it is not claimed here.
+#[test]
+fn seeded_learner_on_exact_plants() {
+    for (scenario, max_trials) in [("paper-line", 4)] {
+        let (cfg, model, plant_model, path) = setup(scenario);
+        let profile = optimum(&model, &path);
+        let mut plant = PlantSim::new(
+            plant_model,
+            path.clone(),
+            PlantConfig {
+                rate_hz: cfg.loop_.rate_hz,
+                substeps: cfg.loop_.substeps,
+            },
+        );
+        let mut ctrl = TrialController::new(model, path.clone()).expect("controller");
+        let mut learner =
+            SeededLearner::new(&profile, cfg.learning.beta, cfg.learning.contact_backoff)
+                .expect("seed");
+        let mut best = f64::INFINITY;
+        for k in 1..=max_trials {
+            let o = run_trial(
+                &mut plant,
+                &mut ctrl,
+                &path,
+                k,
+                learner.sequence(),
+                3000,
+                |_, _| {},
+            )
+            .expect("trial");
+            print_row(&o, profile.time);
+            if !o.contact() && o.delta.abs() < cfg.learning.beta {
+                best = best.min(o.time_s);
+            }
+            learner.update(&o);
+        }
+        println!(
+            "{scenario}: seeded best {best:.4} s vs optimum {:.4} s ({:+.2} %)",
+            profile.time,
+            100.0 * (best / profile.time - 1.0)
+        );
+        assert!(
+            best.is_finite(),
+            "{scenario}: no trial stopped within beta without contact"
+        );
+        assert!(
+            (best / profile.time - 1.0).abs() < 0.005,
+            "{scenario}: {best} vs {}",
+            profile.time
+        );
+    }
+}

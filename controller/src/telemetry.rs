@@ -88,8 +88,11 @@
 //!   except the batching period.
 //! - Exit: [`Telemetry::close`] (and `Drop`) sends the rare events still held back, closes
 //!   the channel and joins the logging thread, which flushes its batch and the recording
-//!   stream and drops it, which writes the `.rrd` footer. With a gRPC sink whose viewer has
-//!   gone, rerun may wait up to about 5 s for the connection before giving up.
+//!   stream and drops it, which writes the `.rrd` footer. It waits at most
+//!   [`TelemetryOptions::close_timeout`] and then leaves the thread behind with a warning.
+//! - gRPC: rerun 0.36.3's client queues 100 messages and then blocks for as long as it cannot
+//!   connect, so `connect=` first checks that something listens at the URL's `HOST:PORT`
+//!   and fails with [`TelemetryError::Connect`] otherwise.
 
 use std::collections::VecDeque;
 use std::fmt;
@@ -344,6 +347,8 @@ pub struct TelemetryOptions {
     pub capacity: usize,
     /// How long `auto` waits for a spawned viewer to listen.
     pub spawn_timeout: Duration,
+    /// How long [`Telemetry::close`] waits for the logging thread to finish.
+    pub close_timeout: Duration,
 }
 
 impl Default for TelemetryOptions {
@@ -354,6 +359,7 @@ impl Default for TelemetryOptions {
             fallback_rrd: PathBuf::from("telemetry.rrd"),
             capacity: DEFAULT_CAPACITY,
             spawn_timeout: Duration::from_secs(5),
+            close_timeout: Duration::from_secs(20),
         }
     }
 }
@@ -408,8 +414,15 @@ pub struct Telemetry {
     /// Rare events waiting for room in the channel, in order; ticks behind them are dropped.
     pending: VecDeque<Event>,
     dropped: u64,
-    worker: Option<JoinHandle<()>>,
+    worker: Option<Worker>,
     rrd_path: Option<PathBuf>,
+    close_timeout: Duration,
+}
+
+/// The logging thread; `done` disconnects when it exits (normally or by panic).
+struct Worker {
+    handle: JoinHandle<()>,
+    done: std::sync::mpsc::Receiver<()>,
 }
 
 impl fmt::Debug for Telemetry {
@@ -432,6 +445,7 @@ impl Telemetry {
             dropped: 0,
             worker: None,
             rrd_path: None,
+            close_timeout: Duration::ZERO,
         }
     }
 
@@ -456,9 +470,13 @@ impl Telemetry {
     fn start_impl(sink: &Sink, options: &TelemetryOptions) -> Result<Self, TelemetryError> {
         let (rec, rrd_path) = viewer::open(sink, options)?;
         let (tx, rx) = std::sync::mpsc::sync_channel(options.capacity.max(1));
-        let worker = std::thread::Builder::new()
+        let (done_tx, done) = std::sync::mpsc::channel::<()>();
+        let handle = std::thread::Builder::new()
             .name("telemetry".to_owned())
-            .spawn(move || viewer::Logger::new(rec).run(rx))
+            .spawn(move || {
+                let _done = done_tx;
+                viewer::Logger::new(rec).run(rx);
+            })
             .map_err(|err| TelemetryError::Thread {
                 reason: err.to_string(),
             })?;
@@ -466,8 +484,9 @@ impl Telemetry {
             tx: Some(tx),
             pending: VecDeque::new(),
             dropped: 0,
-            worker: Some(worker),
+            worker: Some(Worker { handle, done }),
             rrd_path,
+            close_timeout: options.close_timeout,
         })
     }
 
@@ -530,26 +549,50 @@ impl Telemetry {
 
     /// Sends what is held back, closes the channel, waits for the logging thread to flush and
     /// close the recording (which writes the `.rrd` footer), and returns the number of
-    /// dropped events. `Drop` does the same.
+    /// dropped events (including rare events that could not be sent). Waits at most
+    /// [`TelemetryOptions::close_timeout`]; past it the thread is left behind with a warning.
+    /// `Drop` does the same.
     pub fn close(mut self) -> u64 {
         self.shutdown();
         self.dropped
     }
 
     fn shutdown(&mut self) {
+        let deadline = std::time::Instant::now() + self.close_timeout;
         if let Some(tx) = self.tx.take() {
-            for event in self.pending.drain(..) {
-                // Blocking is fine here: this is the exit path and the logger is draining.
-                if tx.send(event).is_err() {
-                    self.dropped += 1;
+            while let Some(mut event) = self.pending.pop_front() {
+                loop {
+                    match tx.try_send(event) {
+                        Ok(()) => break,
+                        Err(TrySendError::Full(back)) if std::time::Instant::now() < deadline => {
+                            event = back;
+                            std::thread::sleep(Duration::from_millis(1));
+                        }
+                        Err(_) => {
+                            self.dropped += 1;
+                            break;
+                        }
+                    }
                 }
             }
             drop(tx);
         }
-        if let Some(worker) = self.worker.take()
-            && worker.join().is_err()
-        {
-            eprintln!("telemetry: the logging thread panicked; the recording may be incomplete");
+        if let Some(worker) = self.worker.take() {
+            let left = deadline.saturating_duration_since(std::time::Instant::now());
+            match worker.done.recv_timeout(left) {
+                Err(std::sync::mpsc::RecvTimeoutError::Timeout) => eprintln!(
+                    "telemetry: the logging thread did not finish within {} s (is the viewer \
+                     still reachable?); leaving it behind, the recording may be incomplete",
+                    self.close_timeout.as_secs_f64()
+                ),
+                Ok(()) | Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => {
+                    if worker.handle.join().is_err() {
+                        eprintln!(
+                            "telemetry: the logging thread panicked; the recording may be incomplete"
+                        );
+                    }
+                }
+            }
         }
     }
 }
@@ -685,6 +728,10 @@ mod viewer {
                 })
         };
         let connect = |url: &str| {
+            probe(url).map_err(|reason| TelemetryError::Connect {
+                url: url.to_owned(),
+                reason,
+            })?;
             builder()
                 .connect_grpc_opts(url.to_owned())
                 .map(|rec| (rec, None))
@@ -713,6 +760,28 @@ mod viewer {
         rec.set_log_time_enabled(false);
         rec.set_log_tick_enabled(false);
         Ok((rec, path))
+    }
+
+    /// Checks that something listens at the URL's `HOST:PORT`. Rerun 0.36.3's gRPC client
+    /// queues 100 messages and then blocks for as long as it cannot connect, which would
+    /// stall the logging thread (and its exit) forever. URLs we cannot parse are left to rerun.
+    fn probe(url: &str) -> Result<(), String> {
+        use std::net::ToSocketAddrs as _;
+        let Some((_, rest)) = url.split_once("://") else {
+            return Ok(());
+        };
+        let host_port = rest.split('/').next().unwrap_or(rest);
+        let Ok(addrs) = host_port.to_socket_addrs() else {
+            return Ok(());
+        };
+        for addr in addrs {
+            if TcpStream::connect_timeout(&addr, Duration::from_millis(500)).is_ok() {
+                return Ok(());
+            }
+        }
+        Err(format!(
+            "nothing listens at {host_port} (start a viewer first: rerun --port PORT)"
+        ))
     }
 
     /// Spawns `rerun` from PATH (or finds one already listening) and waits until it accepts
