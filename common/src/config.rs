@@ -7,10 +7,16 @@
 //! [learning]    # learner, trials, paper law parameters, seeded learner parameters
 //! [reference]   # grid
 //! [viewer]      # sink
+//! [ipc]         # optional: instance, wake modes, peer and shutdown timeouts
+//! [output]      # optional: dir (learning state, fallback .rrd, process reports)
 //! [scenarios.paper-line]   # robot, path, plant mismatch, learning overrides
 //! ```
+//!
+//! The `[ipc]` and `[output]` sections and the realtime keys of `[loop]` (`spin_us`,
+//! `rt_priority`) may be left out: each key then takes the default its doc names.
 
 use crate::dual_arm::{DualArm, DualArmParams};
+use crate::ipc::WakeMode;
 use crate::learning::PaperParams;
 use crate::path::{Arc, Line, Path, PathError, Shape, Spline};
 use crate::robot::Model;
@@ -60,6 +66,72 @@ pub struct LoopConfig {
     pub watchdog_ticks: u64,
     /// Longest trial, s (a trial that has not stopped by then is aborted).
     pub max_trial_s: f64,
+    /// Realtime: the plant sleeps until this long before each tick's deadline, then spins,
+    /// us (default 100; `0 ..= 0.9 / rate_hz`).
+    #[serde(default = "default_spin_us")]
+    pub spin_us: f64,
+    /// `SCHED_FIFO` priority of the plant's and the controller's control threads, `1..=99`;
+    /// 0 (the default) keeps normal scheduling. Needs `CAP_SYS_NICE` (or root); refused, it
+    /// is a warning and the run goes on with normal scheduling.
+    #[serde(default)]
+    pub rt_priority: u32,
+}
+
+fn default_spin_us() -> f64 {
+    100.0
+}
+
+/// Inter-process settings (`[ipc]`; the section and each key are optional).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct IpcConfig {
+    /// Prefix of every iceoryx2 service name (`{instance}/tol/...`), so that two launches with
+    /// different instances never meet; `launch --instance` overrides it. 1..=64 characters
+    /// from `A-Z a-z 0-9 - _ .` (default `tol`).
+    pub instance: String,
+    /// How the plant waits for a command in lockstep and between trials: `event` (block on
+    /// the wake-up event, the default) or `spin` (busy-poll: one core busy). In realtime the
+    /// plant always sleeps on the event and spins the last `loop.spin_us`.
+    pub plant_wake: WakeMode,
+    /// How the controller waits for each state sample: `event` (default) or `spin`.
+    pub controller_wake: WakeMode,
+    /// Longest wait for the peer, s (default 2): the controller's wait for a state sample
+    /// and for a trial response, and the plant's watchdog in lockstep, where no wall clock
+    /// runs and `loop.watchdog_ticks` cannot apply. `(0, 600]`.
+    pub peer_timeout_s: f64,
+    /// `launch`: how long a process may take to exit after `REQ_SHUTDOWN` (plant) or its own
+    /// end (controller) before it is killed, s (default 5). `(0, 600]`.
+    pub shutdown_timeout_s: f64,
+}
+
+impl Default for IpcConfig {
+    fn default() -> Self {
+        Self {
+            instance: "tol".to_string(),
+            plant_wake: WakeMode::Event,
+            controller_wake: WakeMode::Event,
+            peer_timeout_s: 2.0,
+            shutdown_timeout_s: 5.0,
+        }
+    }
+}
+
+/// Where runs write their files (`[output]`; optional).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OutputConfig {
+    /// Directory, relative to the working directory unless absolute (default `tol-runs`):
+    /// the controller's learning state `<scenario>-<learner>.json` (what `--resume` reads),
+    /// the fallback `<scenario>.rrd` when no viewer starts, and the processes' reports.
+    pub dir: String,
+}
+
+impl Default for OutputConfig {
+    fn default() -> Self {
+        Self {
+            dir: "tol-runs".to_string(),
+        }
+    }
 }
 
 /// Loop mode.
@@ -241,6 +313,12 @@ pub struct Config {
     pub reference: ReferenceConfig,
     /// Viewer.
     pub viewer: ViewerConfig,
+    /// Inter-process settings (optional section).
+    #[serde(default)]
+    pub ipc: IpcConfig,
+    /// Output files (optional section).
+    #[serde(default)]
+    pub output: OutputConfig,
     /// Named scenarios.
     pub scenarios: BTreeMap<String, Scenario>,
 }
@@ -260,6 +338,15 @@ fn range<T: std::fmt::Display>(
             expected: expected.to_string(),
         })
     }
+}
+
+/// Whether `name` can prefix the iceoryx2 service names: 1..=64 characters from
+/// `A-Z a-z 0-9 - _ .` (what `--instance` and `ipc.instance` accept).
+pub fn valid_instance(name: &str) -> bool {
+    (1..=64).contains(&name.len())
+        && name
+            .bytes()
+            .all(|b| b.is_ascii_alphanumeric() || matches!(b, b'-' | b'_' | b'.'))
 }
 
 impl Config {
@@ -308,6 +395,43 @@ impl Config {
             l.max_trial_s,
             l.max_trial_s > 0.0 && l.max_trial_s <= 600.0,
             "(0, 600] s",
+        )?;
+        range(
+            "loop.spin_us",
+            l.spin_us,
+            l.spin_us.is_finite() && l.spin_us >= 0.0 && l.spin_us <= 0.9e6 / l.rate_hz,
+            "0 ..= 0.9 / rate_hz, in us",
+        )?;
+        range(
+            "loop.rt_priority",
+            l.rt_priority,
+            l.rt_priority <= 99,
+            "0 (normal scheduling) or 1..=99 (SCHED_FIFO)",
+        )?;
+        let ipc = &self.ipc;
+        range(
+            "ipc.instance",
+            &ipc.instance,
+            valid_instance(&ipc.instance),
+            "1..=64 characters from A-Z a-z 0-9 - _ .",
+        )?;
+        range(
+            "ipc.peer_timeout_s",
+            ipc.peer_timeout_s,
+            ipc.peer_timeout_s > 0.0 && ipc.peer_timeout_s <= 600.0,
+            "(0, 600] s",
+        )?;
+        range(
+            "ipc.shutdown_timeout_s",
+            ipc.shutdown_timeout_s,
+            ipc.shutdown_timeout_s > 0.0 && ipc.shutdown_timeout_s <= 600.0,
+            "(0, 600] s",
+        )?;
+        range(
+            "output.dir",
+            &self.output.dir,
+            !self.output.dir.trim().is_empty(),
+            "a directory path",
         )?;
         let g = &self.learning;
         range(
@@ -570,6 +694,30 @@ mod tests {
         let bad = DEFAULT_CONFIG.replace("substeps = 10", "substeps = 0");
         let err = Config::from_toml(&bad, "x.toml").expect_err("range");
         assert!(err.to_string().contains("loop.substeps"), "{err}");
+    }
+
+    #[test]
+    fn ipc_and_output_sections_are_optional_and_checked() {
+        let cfg = Config::from_toml(DEFAULT_CONFIG, "launch.toml").expect("valid");
+        let mut text = String::new();
+        let mut skip = false;
+        for line in DEFAULT_CONFIG.lines() {
+            if line.starts_with('[') {
+                skip = line.starts_with("[ipc]") || line.starts_with("[output]");
+            }
+            if !skip {
+                text += line;
+                text.push('\n');
+            }
+        }
+        let bare = Config::from_toml(&text, "x.toml").expect("sections are optional");
+        assert_eq!(bare.ipc, IpcConfig::default());
+        assert_eq!(bare.output, OutputConfig::default());
+        assert_eq!(cfg.ipc.instance, "tol");
+        let bad = DEFAULT_CONFIG.replace("instance = \"tol\"", "instance = \"a/b\"");
+        let err = Config::from_toml(&bad, "x.toml").expect_err("bad instance");
+        assert!(err.to_string().contains("ipc.instance"), "{err}");
+        assert!(valid_instance("tol-test_1.x") && !valid_instance("") && !valid_instance("a b"));
     }
 
     #[test]

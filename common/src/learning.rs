@@ -47,7 +47,10 @@ pub enum Phase {
 }
 
 /// A switching sequence: phases and the `s` at which each ends (the last one never ends).
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Serialized as `{ phases: [..], ends: [..] }` with one end fewer than phases (JSON has no
+/// infinity).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(into = "SequenceSpec", try_from = "SequenceSpec")]
 pub struct Sequence {
     count: usize,
     phases: [Phase; MAX_PHASES],
@@ -69,6 +72,41 @@ pub enum SequenceError {
     /// A switch point is not finite.
     #[error("switch point {index} is not finite: {end}")]
     NotFinite { index: usize, end: f64 },
+}
+
+/// Serialized form of a [`Sequence`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SequenceSpec {
+    /// Phases in order.
+    pub phases: Vec<Phase>,
+    /// End of every phase but the last.
+    pub ends: Vec<f64>,
+}
+
+impl From<Sequence> for SequenceSpec {
+    fn from(s: Sequence) -> Self {
+        Self {
+            phases: s.phases[..s.count].to_vec(),
+            ends: s.ends[..s.count - 1].to_vec(),
+        }
+    }
+}
+
+impl TryFrom<SequenceSpec> for Sequence {
+    type Error = SequenceError;
+    fn try_from(spec: SequenceSpec) -> Result<Self, Self::Error> {
+        if spec.ends.len() + 1 != spec.phases.len() {
+            return Err(SequenceError::Count(spec.phases.len()));
+        }
+        let pairs: Vec<(Phase, f64)> = spec
+            .phases
+            .iter()
+            .enumerate()
+            .map(|(i, p)| (*p, spec.ends.get(i).copied().unwrap_or(f64::INFINITY)))
+            .collect();
+        Sequence::new(&pairs)
+    }
 }
 
 impl Sequence {
@@ -283,7 +321,7 @@ impl PaperParams {
 }
 
 /// One single-switch pair being learned.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Pair {
     /// End of the acceleration.
     pub s1: f64,
@@ -317,7 +355,7 @@ pub fn paper_step(ds: f64, delta: f64, step_far: f64, gamma: f64, l: f64) -> f64
 }
 
 /// One row of the learning table (the paper's Table 2 / Table 4 columns).
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TableRow {
     /// Trial number.
     pub step: u32,
@@ -333,20 +371,24 @@ pub struct TableRow {
     pub time_s: f64,
 }
 
-/// The paper's learning state.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+/// The paper's learning state: one single-switch pair per segment, the segments separated by
+/// the contact points found so far (section 4).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PaperLaw {
     params: PaperParams,
     s0: f64,
     sf: f64,
-    /// Segments being learned: one pair (single switch) or two (split at `split`).
+    /// One pair per segment (`splits.len() + 1` of them).
     pairs: Vec<Pair>,
-    /// Contact point of the split, when split.
-    split: Option<f64>,
-    /// Last pairs that ran without contact.
+    /// Contact points separating the segments, increasing.
+    splits: Vec<f64>,
+    /// Pairs of the last trial that ran without contact (with the same splits).
     last_good: Option<Vec<Pair>>,
     converged: bool,
 }
+
+/// Largest number of segments (each takes three phases of a [`Sequence`]).
+pub const MAX_SEGMENTS: usize = MAX_PHASES / 3;
 
 impl PaperLaw {
     /// Start: `s1 = s0 + alpha L`, `s2 = sf - alpha L` (the paper's first trial).
@@ -365,7 +407,7 @@ impl PaperLaw {
             s0,
             sf,
             pairs: vec![pair],
-            split: None,
+            splits: Vec::new(),
             last_good: None,
             converged: false,
         })
@@ -376,100 +418,69 @@ impl PaperLaw {
         &self.params
     }
 
-    /// Pairs of the next trial.
+    /// Pairs of the next trial, one per segment.
     pub fn pairs(&self) -> &[Pair] {
         &self.pairs
     }
 
-    /// The split point, if split.
+    /// The first split point, if split.
     pub fn split(&self) -> Option<f64> {
-        self.split
+        self.splits.first().copied()
     }
 
-    /// Converged (cruise and final error within tolerance).
+    /// All split points.
+    pub fn splits(&self) -> &[f64] {
+        &self.splits
+    }
+
+    /// Converged (every cruise and the final error within tolerance).
     pub fn converged(&self) -> bool {
         self.converged
     }
 
     /// The sequence of the next trial.
     pub fn sequence(&self) -> Result<Sequence, LawError> {
-        Ok(pairs_to_sequence(&self.pairs, self.split)?)
+        Ok(pairs_to_sequence(&self.pairs, &self.splits)?)
+    }
+
+    fn segment_of(&self, s: f64) -> usize {
+        self.splits.iter().take_while(|&&c| s >= c).count()
     }
 
     /// Update after a trial (equations 9-12 and section 4).
     pub fn update(&mut self, outcome: &TrialOutcome) {
         let l = self.sf - self.s0;
         let p = self.params;
-        let delta = outcome.delta;
+        self.converged = false;
         if outcome.contact() {
-            let sc = outcome.contacts[0];
-            match self.split {
-                None => {
-                    // Split at s_c around the last contact-free trial (or this one's cruise).
-                    let base = self
-                        .last_good
-                        .as_ref()
-                        .map(|g| g[0])
-                        .unwrap_or(self.pairs[0]);
-                    let step = p.alpha_near * l;
-                    let sc = sc.clamp(base.s1 + step, self.sf);
-                    let a = Pair {
-                        s1: base.s1,
-                        s2: (sc - step).max(base.s1),
-                        eps: 0.0,
-                        step,
-                    };
-                    let b = Pair {
-                        s1: sc + step,
-                        s2: base.s2.max(sc + 2.0 * step),
-                        eps: 0.0,
-                        step,
-                    };
-                    self.pairs = vec![a, b];
-                    self.split = Some(sc);
-                    self.last_good = None;
-                }
-                Some(split) => {
-                    // Contact in a sub-problem: fall back and halve that segment's step.
-                    let seg = if sc < split { 0 } else { 1 };
-                    if let Some(good) = self.last_good.clone() {
-                        self.pairs = good;
-                    }
-                    self.pairs[seg].step *= 0.5;
-                    let st = self.pairs[seg].step;
-                    let pr = &mut self.pairs[seg];
-                    pr.s1 += st;
-                    pr.s2 -= st;
-                    pr.eps = st;
-                    if pr.s2 < pr.s1 {
-                        pr.s2 = pr.s1;
-                    }
-                    if seg == 1 {
-                        self.pairs[1].s2 -= delta;
-                    }
-                }
-            }
-            self.converged = false;
+            self.on_contact(outcome.contacts[0]);
             return;
         }
         self.last_good = Some(self.pairs.clone());
+        let delta = outcome.delta;
         let last = self.pairs.len() - 1;
         let mut all_closed = true;
-        for (k, pr) in self.pairs.iter_mut().enumerate() {
+        for k in 0..self.pairs.len() {
+            let pr = self.pairs[k];
             let ds = pr.ds();
+            // Only the last segment ends at sf and takes the final error (eq. 12).
             let d = if k == last { delta } else { 0.0 };
             let eps = paper_step(ds, d, pr.step, p.gamma, l);
+            let lo = if k == 0 { self.s0 } else { self.splits[k - 1] };
             let mut s1 = pr.s1 + eps;
             let mut s2 = pr.s2 - eps - d;
+            if k < last {
+                s2 = s2.min(self.splits[k]);
+            }
             if s2 < s1 {
                 // Collapse onto one switch at the corrected s2 (the end error wins).
-                s1 = s2.max(self.s0);
+                s1 = s2.max(lo);
                 s2 = s1;
             }
             if ds >= p.cruise_tol {
                 all_closed = false;
             }
-            *pr = Pair {
+            self.pairs[k] = Pair {
                 s1,
                 s2,
                 eps,
@@ -477,7 +488,72 @@ impl PaperLaw {
             };
         }
         self.converged = all_closed && delta.abs() < p.beta;
-        let _ = self.split;
+    }
+
+    /// Section 4: a contact at `sc`. Far from the known contact points it becomes a new split
+    /// (the segment holding it becomes two single-switch problems, each starting from the
+    /// fallback trial's cruise, with the small step `alpha_near L`); at a known split it means
+    /// the segment before it approached too fast: fall back and halve that segment's step.
+    fn on_contact(&mut self, sc: f64) {
+        let l = self.sf - self.s0;
+        let near = self.params.alpha_near * l;
+        let known = self
+            .splits
+            .iter()
+            .position(|&c| (c - sc).abs() <= 4.0 * near);
+        match known {
+            None if self.pairs.len() < MAX_SEGMENTS => {
+                if let Some(good) = self.last_good.clone() {
+                    self.pairs = good;
+                }
+                let k = self.segment_of(sc);
+                let base = self.pairs[k];
+                let lo = if k == 0 { self.s0 } else { self.splits[k - 1] };
+                let sc = sc.clamp(lo + 2.0 * near, self.sf - 2.0 * near);
+                // Left part: keep its acceleration, cruise up to just before the contact.
+                let a1 = base.s1.min(sc - near);
+                let a = Pair {
+                    s1: a1,
+                    s2: (sc - near).max(a1),
+                    eps: 0.0,
+                    step: near,
+                };
+                // Right part: accelerate again just after it, keep the old end of the cruise.
+                let b1 = sc + near;
+                let b = Pair {
+                    s1: b1,
+                    s2: base.s2.max(b1),
+                    eps: 0.0,
+                    step: near,
+                };
+                self.pairs[k] = a;
+                self.pairs.insert(k + 1, b);
+                self.splits.insert(k, sc);
+                for pr in &mut self.pairs {
+                    pr.step = pr.step.min(near.max(pr.step * 0.5));
+                }
+                self.last_good = None;
+            }
+            _ => {
+                // Contact at (or near) a known split, or no room for more segments: every
+                // segment up to that split shaped the speed with which the motion arrived
+                // there, so those fall back to the last contact-free trial and learn on with
+                // half their step; the segments after it keep their last update (it came from
+                // a contact-free trial; this trial says nothing about them).
+                let i = match known {
+                    Some(i) => i,
+                    None => self.segment_of(sc),
+                }
+                .min(self.pairs.len() - 1);
+                for k in 0..=i {
+                    if let Some(g) = self.last_good.as_ref().and_then(|g| g.get(k)) {
+                        self.pairs[k] = *g;
+                    }
+                    self.pairs[k].step *= 0.5;
+                    self.pairs[k].eps = 0.0;
+                }
+            }
+        }
     }
 
     /// Table row for a finished trial (pairs as they ran).
@@ -493,20 +569,30 @@ impl PaperLaw {
     }
 }
 
-/// Build the sequence of one or two pairs.
-pub fn pairs_to_sequence(pairs: &[Pair], split: Option<f64>) -> Result<Sequence, SequenceError> {
-    match (pairs, split) {
-        ([p], _) => Sequence::single(p.s1, p.s2),
-        ([a, b], Some(sc)) => Sequence::new(&[
-            (Phase::Accel, a.s1),
-            (Phase::Cruise, a.s2),
-            (Phase::Decel, sc.max(a.s2)),
-            (Phase::Accel, b.s1.max(sc.max(a.s2))),
-            (Phase::Cruise, b.s2.max(b.s1.max(sc.max(a.s2)))),
-            (Phase::Decel, f64::INFINITY),
-        ]),
-        _ => Err(SequenceError::Count(pairs.len() * 3)),
+/// The sequence of single-switch pairs separated by split points:
+/// `[Accel s1, Cruise s2, Decel split_1, Accel s1', Cruise s2', Decel split_2, .., Decel]`,
+/// with every end clamped so the ends are non-decreasing.
+pub fn pairs_to_sequence(pairs: &[Pair], splits: &[f64]) -> Result<Sequence, SequenceError> {
+    if pairs.is_empty() || pairs.len() != splits.len() + 1 || 3 * pairs.len() > MAX_PHASES {
+        return Err(SequenceError::Count(3 * pairs.len()));
     }
+    let mut spec: Vec<(Phase, f64)> = Vec::with_capacity(3 * pairs.len());
+    let mut floor = f64::NEG_INFINITY;
+    for (k, p) in pairs.iter().enumerate() {
+        let s1 = p.s1.max(floor);
+        let s2 = p.s2.max(s1);
+        spec.push((Phase::Accel, s1));
+        spec.push((Phase::Cruise, s2));
+        match splits.get(k) {
+            Some(&c) => {
+                let c = c.max(s2);
+                spec.push((Phase::Decel, c));
+                floor = c;
+            }
+            None => spec.push((Phase::Decel, f64::INFINITY)),
+        }
+    }
+    Sequence::new(&spec)
 }
 
 /// Sequence from a reference profile: its runs of Accel / Decel arcs (boundary arcs ride the MVC;
@@ -547,7 +633,7 @@ pub fn sequence_from_profile(profile: &Profile) -> Result<Sequence, LawError> {
 ///   correction once two trials are known (the stopping point is nearly linear in it);
 /// - a contact moves the switch that leads into it back by `contact_backoff` (the plant is
 ///   weaker there than the model thinks), and the next trial keeps the rest.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SeededLearner {
     seq: Sequence,
     sf: f64,
@@ -626,4 +712,110 @@ impl SeededLearner {
             self.seq = seq;
         }
     }
+}
+
+/// Either learning law, with one interface for the controller process (and serializable, so
+/// the learning state can be persisted and resumed).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "learner", rename_all = "snake_case")]
+pub enum Learner {
+    /// The paper's law.
+    Paper(PaperLaw),
+    /// The model-seeded learner.
+    Seeded(SeededLearner),
+}
+
+impl Learner {
+    /// Sequence of the next trial.
+    pub fn sequence(&self) -> Result<Sequence, LawError> {
+        match self {
+            Learner::Paper(p) => p.sequence(),
+            Learner::Seeded(s) => Ok(s.sequence()),
+        }
+    }
+
+    /// Learn from a finished trial.
+    pub fn update(&mut self, outcome: &TrialOutcome) {
+        match self {
+            Learner::Paper(p) => p.update(outcome),
+            Learner::Seeded(s) => s.update(outcome),
+        }
+    }
+
+    /// Whether the law has converged.
+    pub fn converged(&self) -> bool {
+        match self {
+            Learner::Paper(p) => p.converged(),
+            Learner::Seeded(s) => s.converged(),
+        }
+    }
+
+    /// The table row of a trial that ran with the current state (call before [`Self::update`]).
+    pub fn table_row(&self, outcome: &TrialOutcome) -> TableRow {
+        match self {
+            Learner::Paper(p) => PaperLaw::table_row(p.pairs(), outcome),
+            Learner::Seeded(_) => {
+                let sw = &outcome.switch_points;
+                let pairs = sw.chunks(2).map(|c| {
+                    let (a, b) = (c[0], *c.get(1).unwrap_or(&c[0]));
+                    (a, b, b - a, 0.0)
+                });
+                TableRow {
+                    step: outcome.trial,
+                    pairs: pairs.collect(),
+                    sdot: outcome.sdot_at_switch,
+                    delta: outcome.delta,
+                    contact: outcome.contact(),
+                    time_s: outcome.time_s,
+                }
+            }
+        }
+    }
+}
+
+/// The per-trial table in the paper's columns, one block of `s1 s2 ds eps` per switch pair
+/// (Table 4 for the multi-switch case), then `sdot`, `delta`, contact and `t`.
+pub fn format_table(rows: &[TableRow]) -> String {
+    let blocks = rows.iter().map(|r| r.pairs.len()).max().unwrap_or(1).max(1);
+    let mut out = String::from("step");
+    for b in 0..blocks {
+        let tag = if blocks > 1 {
+            ["a", "b", "c", "d", "e", "f"]
+                .get(b)
+                .copied()
+                .unwrap_or("x")
+        } else {
+            ""
+        };
+        out += &format!(
+            "  {:>7} {:>7} {:>7} {:>7}",
+            format!("s{tag}1"),
+            format!("s{tag}2"),
+            format!("ds{tag}"),
+            "eps"
+        );
+    }
+    out += &format!(
+        "  {:>8} {:>8} {:>7} {:>8}\n",
+        "sdot", "delta", "contact", "t [s]"
+    );
+    for r in rows {
+        out += &format!("{:4}", r.step);
+        for b in 0..blocks {
+            match r.pairs.get(b) {
+                Some((s1, s2, ds, eps)) => {
+                    out += &format!("  {s1:7.4} {s2:7.4} {ds:7.4} {eps:7.4}")
+                }
+                None => out += &format!("  {:>7} {:>7} {:>7} {:>7}", "-", "-", "-", "-"),
+            }
+        }
+        out += &format!(
+            "  {:8.4} {:+8.4} {:>7} {:8.4}\n",
+            r.sdot,
+            r.delta,
+            if r.contact { 1 } else { 0 },
+            r.time_s
+        );
+    }
+    out
 }

@@ -16,7 +16,7 @@
 //! so a lockstep run over IPC reproduces this runner bit for bit.
 
 use crate::constraints::{ConstraintError, Constraints, Rows, TorqueQp};
-use crate::learning::{Phase, Sequence, TrialOutcome, phase_target};
+use crate::learning::{Sequence, TrialOutcome, phase_target};
 use crate::messages::{Diagnostics, FLAG_SATURATED, MAX_ACTUATORS, StateSample, TorqueCommand};
 use crate::path::{Path, PathPoint};
 use crate::robot::{MAX_DOF, MAX_JOINTS, Model, ModelWorkspace};
@@ -381,6 +381,99 @@ pub struct TrialController {
     dt: f64,
     last_tau: [f64; MAX_ACTUATORS],
     solver_failures: u32,
+    nominal: Nominal,
+}
+
+/// Steps of the nominal phase-plane plan over `[s0, sf + L/2]`.
+pub const NOMINAL_STEPS: usize = 6000;
+
+/// The nominal phase-plane curve of a sequence on the controller's model: `x(s) = sdot^2` on a
+/// uniform grid, from rest at `s0` until it stops, with each phase's `sddot` bound at the
+/// nominal state and the switches placed exactly (steps are split at switch points).
+#[derive(Debug, Clone)]
+struct Nominal {
+    s0: f64,
+    h: f64,
+    /// `x` at the grid points (valid up to `len`).
+    x: Vec<f64>,
+    /// Number of valid grid points.
+    len: usize,
+    /// `s` where the plan stops (`x = 0`).
+    s_stop: f64,
+}
+
+impl Nominal {
+    fn new(path: &Path) -> Self {
+        let span = 1.5 * (path.sf() - path.s0());
+        Self {
+            s0: path.s0(),
+            h: span / NOMINAL_STEPS as f64,
+            x: vec![0.0; NOMINAL_STEPS + 1],
+            len: 0,
+            s_stop: path.s0(),
+        }
+    }
+
+    /// `(x, u)` of the plan at `s`: `x` linear between grid points, `u = dx/ds / 2`.
+    fn at(&self, s: f64) -> Option<(f64, f64)> {
+        if self.len < 2 || s >= self.s_stop {
+            return None;
+        }
+        let f = ((s - self.s0) / self.h).max(0.0);
+        let k = (f.floor() as usize).min(self.len - 2);
+        let t = (f - k as f64).clamp(0.0, 1.0);
+        let (x0, x1) = (self.x[k], self.x[k + 1]);
+        Some((x0 + t * (x1 - x0), (x1 - x0) / (2.0 * self.h)))
+    }
+
+    /// Integrate the plan of `seq` (exact constant-`u` steps, split at switch points).
+    fn plan(
+        &mut self,
+        cons: &mut Constraints,
+        rows: &mut Rows,
+        seq: &Sequence,
+    ) -> Result<(), SimError> {
+        self.len = 1;
+        self.x[0] = 0.0;
+        self.s_stop = self.s0 + self.h * NOMINAL_STEPS as f64;
+        let mut phase = 0;
+        for k in 0..NOMINAL_STEPS {
+            let (mut s, s_end) = (
+                self.s0 + k as f64 * self.h,
+                self.s0 + (k + 1) as f64 * self.h,
+            );
+            let mut x = self.x[k];
+            // Up to a few switches inside one step.
+            loop {
+                phase = seq.phase_index(s, phase);
+                let (ph, end) = seq.phase(phase);
+                let stop = if phase + 1 < seq.len() {
+                    end.min(s_end)
+                } else {
+                    s_end
+                };
+                cons.rows(s, rows)?;
+                let b = rows.accel_bounds(x.max(0.0));
+                let u = phase_target(ph, b.lo, b.hi);
+                let xn = x + 2.0 * (stop - s) * u;
+                if xn <= 0.0 && !(k == 0 && x == 0.0 && u > 0.0) {
+                    // Stops inside this piece: x reaches 0 at s + x / (-2u).
+                    self.s_stop = if u < 0.0 { s + x / (-2.0 * u) } else { s };
+                    self.x[k + 1] = 0.0;
+                    self.len = k + 2;
+                    return Ok(());
+                }
+                x = xn;
+                s = stop;
+                if stop >= s_end {
+                    break;
+                }
+            }
+            self.x[k + 1] = x;
+            self.len = k + 2;
+        }
+        Ok(())
+    }
 }
 
 /// Default bandwidth of the path-tracking feedback, Hz.
@@ -405,7 +498,7 @@ impl TrialController {
         Ok(Self {
             cons,
             qp,
-            projector: PathProjector::new(path, margin),
+            projector: PathProjector::new(path.clone(), margin),
             rows: Rows::default(),
             seq,
             trial: 0,
@@ -427,6 +520,7 @@ impl TrialController {
             dt: 1e-3,
             last_tau: [0.0; MAX_ACTUATORS],
             solver_failures: 0,
+            nominal: Nominal::new(&path),
         })
     }
 
@@ -471,6 +565,20 @@ impl TrialController {
         self.end = None;
         self.last_tau = [0.0; MAX_ACTUATORS];
         self.solver_failures = 0;
+        if self
+            .nominal
+            .plan(&mut self.cons, &mut self.rows, &seq)
+            .is_err()
+        {
+            // Rows failed along the plan (path out of reach): no plan, the law falls back to
+            // the bounds at the measured state.
+            self.nominal.len = 0;
+        }
+    }
+
+    /// The nominal plan's `sdot^2` at `s` and its stopping point (for telemetry and tests).
+    pub fn nominal(&self, s: f64) -> Option<f64> {
+        self.nominal.at(s).map(|(x, _)| x)
     }
 
     /// Note the ground-truth path deviation (from the plant's diagnostics).
@@ -538,22 +646,38 @@ impl TrialController {
             self.contacts.push(s);
         }
         self.in_contact = contact;
+        // Open-loop bang-bang (the paper's "open loop control"): the torque realizes the
+        // nominal plan of the sequence on the model, as a function of the measured s. Using the
+        // bounds at the *measured* sdot instead would be a positive feedback on deceleration arcs
+        // where the lower bound grows with sdot (the circle's arc into its critical point: one
+        // percent below the arc makes the bound five times stronger and the robot stops).
+        // The torque is averaged over the tick it will be held for (zero-order hold): four
+        // points between s and the predicted s of the next sample, which also places a switch
+        // inside the tick exactly to first order. Without a plan (or past its stop) the bounds
+        // at the measured state are used.
         let mut u = phase_target(phase, b.lo, b.hi);
-        // Sub-tick switching (beyond the paper): the torque is held for a whole tick, so a
-        // switch point inside the coming tick would otherwise be rounded up to the next tick
-        // (about sdot * dt = 0.012 in s at the line's switch). Blend the two phases' targets
-        // by the fraction of the tick spent in each, which matches the impulse of an exact
-        // switch to first order and makes the outcome depend smoothly on the switch point.
-        let (_, end) = self.seq.phase(self.phase);
-        if self.phase + 1 < self.seq.len() && sdot > 0.0 && end > s {
-            let s_pred = s + sdot * self.dt + 0.5 * u * self.dt * self.dt;
-            if end < s_pred {
-                let f = ((end - s) / (s_pred - s)).clamp(0.0, 1.0);
-                let (next, _) = self.seq.phase(self.phase + 1);
-                u = f * u + (1.0 - f) * phase_target(next, b.lo, b.hi);
+        let mut w = [0.0; MAX_DOF];
+        let n_eq = self.cons.model().n();
+        match self.nominal.at(s) {
+            Some((_, un)) => {
+                u = un;
+                let s_pred = s + sdot.max(0.0) * self.dt + 0.5 * un * self.dt * self.dt;
+                const POINTS: usize = 4;
+                for j in 0..POINTS {
+                    let sj = s + (j as f64 + 0.5) / POINTS as f64 * (s_pred - s);
+                    let (xj, uj) = self.nominal.at(sj).unwrap_or((x2, un));
+                    let c = *self.cons.eval_coeffs(sj)?;
+                    for k in 0..n_eq {
+                        w[k] += (c.c[k] * uj + c.d[k] * xj + c.e[k]) / POINTS as f64;
+                    }
+                }
+                // B of the current s for the torque solve.
+                self.cons.eval_coeffs(s)?;
+            }
+            None => {
+                w = self.cons.required_force(u, x2);
             }
         }
-        let mut w = self.cons.required_force(u, x2);
         let (kp, kd) = self.gains;
         let direct = !matches!(
             self.cons.model(),
@@ -609,7 +733,6 @@ impl TrialController {
             &tau[..m],
         )
         .map_err(|e| SimError::Message(e.to_string()))?;
-        let _ = Phase::Accel;
         Ok((
             cmd,
             TickInfo {

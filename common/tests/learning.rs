@@ -112,8 +112,10 @@ fn paper_law_on_the_line() {
             "gamma {gamma}: final error {}",
             last.delta
         );
+        // A final error of up to beta = 0.005 moves the stop, and with it the time, by up to
+        // about 0.4 % (the line's last deceleration covers half the path in half the time).
         assert!(
-            (last.time_s / opt - 1.0).abs() < 0.003,
+            (last.time_s / opt - 1.0).abs() < 0.005,
             "gamma {gamma}: final time {} vs {opt}",
             last.time_s
         );

@@ -272,7 +272,9 @@ pub enum Event {
     Tick(Tick),
     /// The robot's pose at one instant.
     Pose(Pose),
-    /// A trial is over: logs its `(s, sdot)` path once and the learning curve.
+    /// A trial is over: logs its `(s, sdot)` path once and the learning curve. Send it before
+    /// the next trial's first tick (a trial change logs the path too, but without the
+    /// contact marker).
     TrialEnd {
         /// Trial number.
         trial: u32,
@@ -1926,6 +1928,7 @@ mod tests {
                 "/phase/switches",
                 "/phase/current",
                 "/phase/contacts",
+                "/phase/legend",
                 "/learning/trial_time",
                 "/learning/final_error",
                 "/robot",
@@ -1934,6 +1937,18 @@ mod tests {
             ] {
                 assert!(count(&chunks, entity).1 > 0, "{entity} missing");
             }
+        }
+
+        #[test]
+        fn connect_fails_when_nothing_listens() {
+            // Port 1 on the loopback: nothing of ours listens there.
+            let url = "rerun+http://127.0.0.1:1/proxy";
+            let result =
+                Telemetry::start(&Sink::Connect(url.to_owned()), &TelemetryOptions::default());
+            assert!(
+                matches!(&result, Err(TelemetryError::Connect { url: u, .. }) if u == url),
+                "{result:?}"
+            );
         }
 
         #[test]

@@ -1,0 +1,150 @@
+//! The plant's safe stop: brake to rest within the torque limits.
+//!
+//! The brake asks for the generalized acceleration `gdd = -k gd` (velocity decays with rate
+//! `k`) while holding the robot against gravity: the generalized force
+//! `w = M(g) gdd + C(g, gd) gd + G(g)` (the plant's own inverse dynamics: a drive's safe stop
+//! knows its robot). The actuator torques realizing it are the limit-weighted least-norm
+//! solution of `B(g) tau = w`, `tau = W B^T (B W B^T)^-1 w` with `W = diag(tau_max^2)`, so each
+//! actuator takes a share proportional to its capacity; [`common::sim::PlantSim::set_torque`]
+//! then clamps it into the box. Clamped, the deceleration is smaller but still opposes the
+//! motion: the robot comes to rest, then is held.
+//!
+//! Fixed-size arrays only: no allocation (it runs inside the 1 kHz tick while the watchdog is
+//! active).
+
+use common::messages::MAX_ACTUATORS;
+use common::robot::{MAX_DOF, Model};
+
+/// Velocity decay rate of the safe stop, 1/s (velocities fall by e in 50 ms).
+pub const BRAKE_RATE: f64 = 20.0;
+
+/// Why no brake torque could be computed (the state left the model's domain).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BrakeError {
+    /// Kinematics or dynamics failed (out of reach, singular).
+    Model,
+    /// `B W B^T` is singular.
+    Singular,
+}
+
+/// The brake torques for state `(g, gd)` of `model` into `tau` (first `m` entries).
+pub fn brake_torque(
+    model: &Model,
+    g: &[f64],
+    gd: &[f64],
+    tau: &mut [f64; MAX_ACTUATORS],
+) -> Result<(), BrakeError> {
+    let (n, m) = (model.n(), model.m());
+    if n > MAX_DOF || m > MAX_DOF || m > MAX_ACTUATORS || g.len() < n || gd.len() < n {
+        return Err(BrakeError::Model);
+    }
+    let mut gdd = [0.0; MAX_DOF];
+    for k in 0..n {
+        gdd[k] = -BRAKE_RATE * gd[k];
+    }
+    let mut w = [0.0; MAX_DOF];
+    model
+        .inverse_dynamics(g, gd, &gdd[..n], 1.0, f64::NAN, &mut w)
+        .map_err(|_| BrakeError::Model)?;
+    let mut b = [[0.0; MAX_DOF]; MAX_DOF];
+    model
+        .input_matrix(g, f64::NAN, &mut b)
+        .map_err(|_| BrakeError::Model)?;
+    let hi = model.tau_max();
+    let lo = model.tau_min();
+    let mut wt = [0.0; MAX_DOF];
+    for j in 0..m {
+        let s = hi[j].abs().max(lo[j].abs()).max(1e-9);
+        wt[j] = s * s;
+    }
+    // A = B W B^T (n x n), solve A y = w by Gaussian elimination with partial pivoting.
+    let mut a = [[0.0; MAX_DOF]; MAX_DOF];
+    for r in 0..n {
+        for c in 0..n {
+            a[r][c] = (0..m).map(|j| b[r][j] * wt[j] * b[c][j]).sum();
+        }
+    }
+    let y = solve(&mut a, &mut w, n).ok_or(BrakeError::Singular)?;
+    tau.fill(0.0);
+    for j in 0..m {
+        tau[j] = wt[j] * (0..n).map(|r| b[r][j] * y[r]).sum::<f64>();
+        if !tau[j].is_finite() {
+            return Err(BrakeError::Singular);
+        }
+    }
+    Ok(())
+}
+
+/// Solves `a x = rhs` in place for the leading `n x n` block; `None` when singular.
+fn solve(
+    a: &mut [[f64; MAX_DOF]; MAX_DOF],
+    rhs: &mut [f64; MAX_DOF],
+    n: usize,
+) -> Option<[f64; MAX_DOF]> {
+    let scale = (0..n)
+        .flat_map(|r| (0..n).map(move |c| (r, c)))
+        .map(|(r, c)| a[r][c].abs())
+        .fold(0.0, f64::max);
+    if !(scale.is_finite() && scale > 0.0) {
+        return None;
+    }
+    for col in 0..n {
+        let pivot = (col..n).max_by(|&i, &j| a[i][col].abs().total_cmp(&a[j][col].abs()))?;
+        if a[pivot][col].abs() <= 1e-12 * scale {
+            return None;
+        }
+        a.swap(col, pivot);
+        rhs.swap(col, pivot);
+        for r in col + 1..n {
+            let f = a[r][col] / a[col][col];
+            for c in col..n {
+                a[r][c] -= f * a[col][c];
+            }
+            rhs[r] -= f * rhs[col];
+        }
+    }
+    let mut x = [0.0; MAX_DOF];
+    for r in (0..n).rev() {
+        let s: f64 = (r + 1..n).map(|c| a[r][c] * x[c]).sum();
+        x[r] = (rhs[r] - s) / a[r][r];
+    }
+    Some(x)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use common::config::{Config, DEFAULT_CONFIG};
+
+    #[test]
+    fn at_rest_the_brake_holds_the_dual_arm_against_gravity() {
+        let cfg = Config::from_toml(DEFAULT_CONFIG, "launch.toml").expect("config");
+        let model = cfg.model("paper-line", true).expect("model");
+        let path = cfg.path("paper-line").expect("path");
+        let p = path.at(path.s0());
+        let gp = model.gen_on_path(&p, path.s0()).expect("on path");
+        let gd = [0.0; MAX_DOF];
+        let mut tau = [0.0; MAX_ACTUATORS];
+        brake_torque(&model, &gp.g, &gd, &mut tau).expect("brake");
+        // B tau = G(g): the generalized force of gravity.
+        let mut grav = [0.0; MAX_DOF];
+        model
+            .inverse_dynamics(&gp.g, &gd, &[0.0; 3], 1.0, 0.0, &mut grav)
+            .expect("id");
+        let mut b = [[0.0; MAX_DOF]; MAX_DOF];
+        model.input_matrix(&gp.g, 0.0, &mut b).expect("B");
+        for r in 0..3 {
+            let f: f64 = (0..6).map(|j| b[r][j] * tau[j]).sum();
+            assert!((f - grav[r]).abs() < 1e-9 * (1.0 + grav[r].abs()), "row {r}: {f} vs {}", grav[r]);
+        }
+    }
+
+    #[test]
+    fn solve_refuses_a_singular_matrix() {
+        let mut a = [[0.0; MAX_DOF]; MAX_DOF];
+        a[0][0] = 1.0;
+        a[1][0] = 1.0;
+        let mut rhs = [1.0; MAX_DOF];
+        assert!(solve(&mut a, &mut rhs, 2).is_none());
+    }
+}

@@ -1,0 +1,324 @@
+//! The plant's state machine between the IPC loop and [`PlantSim`]: trial requests, command
+//! checks, the watchdog and its safe stop, faults, flags and counters. No IPC, no clock: the
+//! loops in [`crate::process`] feed it requests and commands and publish what it produces.
+//!
+//! Per tick ([`PlantCore::tick`]) it does what [`common::sim::run_trial`] does between two
+//! samples, `apply(cmd)` then `tick()`, then `sample()` and `diagnostics()`, on the same
+//! [`PlantSim`], so a lockstep run over IPC is bit-identical to the in-process runner.
+//!
+//! Rules:
+//! - A command must carry the running trial's number (others are stale: the loop drops them)
+//!   and pass [`TorqueCommand::torques`] with one torque per actuator; otherwise it is
+//!   refused (counted, [`FLAG_REFUSED`] on the next sample) and the last torque is held.
+//! - A tick without a fresh command holds the last torque and is counted late
+//!   ([`FLAG_LATE`]); `watchdog_ticks` ticks in a row without a valid command trip the
+//!   watchdog: safe stop ([`crate::brake`]), [`FLAG_WATCHDOG`] on every sample, commands
+//!   ignored until the next reset.
+//! - The integration failing (the state left the model's domain) is a fault: ticking stops,
+//!   the last good sample is published once more with [`FLAG_FAULT`], until the next reset.
+//! - Reset accepts only the path start at rest (what [`PlantSim::reset_on_path`] offers):
+//!   `q0` within 1e-6 rad of it, `qd0` within 1e-9 rad/s of zero; others are refused.
+
+use crate::brake::brake_torque;
+use common::messages::{
+    Diagnostics, ERR_LENGTH_MISMATCH, ERR_REFUSED, FLAG_FAULT, FLAG_LATE, FLAG_REFUSED,
+    FLAG_WATCHDOG, MAX_ACTUATORS, MAX_JOINTS, StateSample, TorqueCommand, TrialKind,
+    TrialRequest, TrialResponse,
+};
+use common::path::Path;
+use common::sim::{PlantSim, SimError};
+
+/// How close a reset's `q0` must be to the path start, rad.
+const RESET_Q_TOL: f64 = 1e-6;
+/// How close a reset's `qd0` must be to rest, rad/s.
+const RESET_QD_TOL: f64 = 1e-9;
+/// Generalized speed below which the safe stop counts as at rest.
+pub const REST_SPEED: f64 = 1e-4;
+
+/// What the loop must do after a trial request.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Effect {
+    /// Nothing more.
+    None,
+    /// A trial started: publish [`PlantCore::diagnostics`] and [`PlantCore::sample`] (tick 0).
+    Started,
+    /// Acknowledged a shutdown: leave the loop.
+    Shutdown,
+}
+
+/// Counters over the plant's life (they go into its report).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct Counters {
+    /// Ticks integrated.
+    pub ticks: u64,
+    /// Ticks without a fresh command (the last torque was held).
+    pub late_commands: u64,
+    /// Commands refused (malformed, non-finite, wrong actuator count).
+    pub refused_commands: u64,
+    /// Times the watchdog tripped.
+    pub watchdog_trips: u64,
+    /// Faults (integration or kinematics failed).
+    pub faults: u64,
+    /// Trials started.
+    pub trials_started: u64,
+    /// Trial requests refused.
+    pub requests_refused: u64,
+}
+
+/// The plant between the IPC loop and the simulation.
+#[derive(Debug)]
+pub struct PlantCore {
+    sim: PlantSim,
+    path: Path,
+    start_q: [f64; MAX_JOINTS],
+    joints: usize,
+    actuators: usize,
+    watchdog_ticks: u64,
+    trial: u32,
+    reset_done: bool,
+    running: bool,
+    safe_stop: bool,
+    fault: bool,
+    misses: u64,
+    counters: Counters,
+    sample: StateSample,
+    diag: Diagnostics,
+}
+
+impl PlantCore {
+    /// A plant around `sim` for `path`; the watchdog trips after `watchdog_ticks` ticks in a
+    /// row without a valid command.
+    pub fn new(mut sim: PlantSim, path: Path, watchdog_ticks: u64) -> Result<Self, SimError> {
+        sim.reset_on_path(&path, path.s0(), 0)?;
+        let sample = sim.sample()?;
+        let joints = sim.model().joints();
+        let actuators = sim.model().m();
+        let mut start_q = [0.0; MAX_JOINTS];
+        let q = sample
+            .positions()
+            .map_err(|e| SimError::Message(e.to_string()))?;
+        start_q[..q.len()].copy_from_slice(q);
+        Ok(Self {
+            sim,
+            path,
+            start_q,
+            joints,
+            actuators,
+            watchdog_ticks: watchdog_ticks.max(1),
+            trial: 0,
+            reset_done: false,
+            running: false,
+            safe_stop: false,
+            fault: false,
+            misses: 0,
+            counters: Counters::default(),
+            sample,
+            diag: Diagnostics::default(),
+        })
+    }
+
+    /// Whether a trial is ticking.
+    pub fn running(&self) -> bool {
+        self.running
+    }
+
+    /// The trial being run (or last reset).
+    pub fn trial(&self) -> u32 {
+        self.trial
+    }
+
+    /// The last sample produced (what the loop publishes).
+    pub fn sample(&self) -> &StateSample {
+        &self.sample
+    }
+
+    /// The diagnostics of the last sample.
+    pub fn diagnostics(&self) -> &Diagnostics {
+        &self.diag
+    }
+
+    /// Counters so far.
+    pub fn counters(&self) -> Counters {
+        self.counters
+    }
+
+    /// Whether the safe stop is active.
+    pub fn safe_stop(&self) -> bool {
+        self.safe_stop
+    }
+
+    /// Whether the safe stop has brought the robot to rest.
+    pub fn at_rest(&self) -> bool {
+        let (_, gd) = self.sim.state();
+        gd.iter().all(|v| v.abs() < REST_SPEED)
+    }
+
+    /// Handles one trial request (see the module docs for the rules).
+    pub fn handle(&mut self, request: &TrialRequest) -> (TrialResponse, Effect) {
+        let now = self.sim.time();
+        let kind = match request.kind() {
+            Ok(kind) => kind,
+            Err(e) => return self.refuse(request, e.code()),
+        };
+        match kind {
+            TrialKind::Reset => {
+                let (q0, qd0) = match request.initial_state() {
+                    Ok(state) => state,
+                    Err(e) => return self.refuse(request, e.code()),
+                };
+                if q0.len() != self.joints {
+                    return self.refuse(request, ERR_LENGTH_MISMATCH);
+                }
+                let near_start = q0
+                    .iter()
+                    .zip(&self.start_q)
+                    .all(|(a, b)| (a - b).abs() <= RESET_Q_TOL);
+                let at_rest = qd0.iter().all(|v| v.abs() <= RESET_QD_TOL);
+                if !(near_start && at_rest) {
+                    return self.refuse(request, ERR_REFUSED);
+                }
+                if self
+                    .sim
+                    .reset_on_path(&self.path, self.path.s0(), request.trial)
+                    .is_err()
+                {
+                    self.counters.faults += 1;
+                    return self.refuse(request, ERR_REFUSED);
+                }
+                self.trial = request.trial;
+                self.reset_done = true;
+                self.running = false;
+                self.safe_stop = false;
+                self.fault = false;
+                self.misses = 0;
+                (TrialResponse::accept(request, 0.0), Effect::None)
+            }
+            TrialKind::Start => {
+                if !self.reset_done || request.trial != self.trial || self.fault {
+                    return self.refuse(request, ERR_REFUSED);
+                }
+                if self.running {
+                    return (TrialResponse::accept(request, now), Effect::None);
+                }
+                // Tick 0: what `run_trial` samples right after the reset.
+                if let Err(()) = self.measure(0) {
+                    return self.refuse(request, ERR_REFUSED);
+                }
+                self.running = true;
+                self.counters.trials_started += 1;
+                (TrialResponse::accept(request, now), Effect::Started)
+            }
+            TrialKind::Stop => {
+                self.running = false;
+                (TrialResponse::accept(request, now), Effect::None)
+            }
+            TrialKind::Shutdown => {
+                self.running = false;
+                (TrialResponse::accept(request, now), Effect::Shutdown)
+            }
+        }
+    }
+
+    fn refuse(&mut self, request: &TrialRequest, code: u32) -> (TrialResponse, Effect) {
+        self.counters.requests_refused += 1;
+        (
+            TrialResponse::refuse(request, code, self.sim.time()),
+            Effect::None,
+        )
+    }
+
+    /// Trips the watchdog now (lockstep: no command within the peer timeout).
+    pub fn trip_watchdog(&mut self) {
+        if !self.safe_stop {
+            self.safe_stop = true;
+            self.counters.watchdog_trips += 1;
+        }
+    }
+
+    /// One tick: `cmd` is the newest command of the running trial received since the last
+    /// tick (`None`: none), `fresh` whether it answers the last published sample. Holds,
+    /// applies or refuses it, runs the watchdog, integrates, and prepares the next sample and
+    /// diagnostics. Does nothing unless running. No allocation.
+    pub fn tick(&mut self, cmd: Option<&TorqueCommand>, fresh: bool) {
+        if !self.running {
+            return;
+        }
+        let mut flags = 0;
+        if !self.safe_stop {
+            match cmd {
+                Some(c) => {
+                    let valid = c.torques().is_ok_and(|t| t.len() == self.actuators);
+                    // Checked above: `apply` cannot fail (and would only allocate if it did).
+                    if valid && self.sim.apply(c).is_ok() {
+                        self.misses = 0;
+                        if !fresh {
+                            flags |= FLAG_LATE;
+                            self.counters.late_commands += 1;
+                        }
+                    } else {
+                        flags |= FLAG_REFUSED;
+                        self.counters.refused_commands += 1;
+                        self.misses += 1;
+                    }
+                }
+                None => {
+                    flags |= FLAG_LATE;
+                    self.counters.late_commands += 1;
+                    self.misses += 1;
+                }
+            }
+            if self.misses >= self.watchdog_ticks {
+                self.trip_watchdog();
+            }
+        }
+        if self.safe_stop {
+            let mut tau = [0.0; MAX_ACTUATORS];
+            let (g, gd) = self.sim.state();
+            let brake = brake_torque(self.sim.model(), g, gd, &mut tau);
+            if brake.is_ok() {
+                self.sim.set_torque(&tau[..self.actuators]);
+            } else {
+                // Out of the model's domain: zero torque is all that is left.
+                self.sim.set_torque(&[0.0; MAX_ACTUATORS][..self.actuators]);
+            }
+        }
+        if self.sim.tick().is_err() {
+            self.enter_fault();
+            return;
+        }
+        self.counters.ticks += 1;
+        if self.measure(flags).is_err() {
+            self.enter_fault();
+        }
+    }
+
+    /// Samples and diagnoses the current state, in `run_trial`'s order.
+    fn measure(&mut self, flags: u32) -> Result<(), ()> {
+        let mut sample = self.sim.sample().map_err(|_| ())?;
+        let diag = self.sim.diagnostics().map_err(|_| ())?;
+        sample.flags |= flags;
+        if self.safe_stop {
+            sample.flags |= FLAG_WATCHDOG;
+        }
+        sample.late_commands = self.counters.late_commands;
+        sample.refused_commands = self.counters.refused_commands;
+        self.sample = sample;
+        self.diag = diag;
+        Ok(())
+    }
+
+    /// Fault: stop ticking; the last good sample goes out once more, flagged.
+    fn enter_fault(&mut self) {
+        self.fault = true;
+        self.running = false;
+        self.counters.faults += 1;
+        self.sample.flags |= FLAG_FAULT;
+        self.sample.late_commands = self.counters.late_commands;
+        self.sample.refused_commands = self.counters.refused_commands;
+    }
+
+    /// Whether the last tick faulted (the loop publishes the flagged sample once).
+    pub fn faulted(&self) -> bool {
+        self.fault
+    }
+}
