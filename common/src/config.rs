@@ -172,7 +172,7 @@ pub struct LearningConfig {
     pub cruise_tol: f64,
     /// Step fraction near a contact after the split (Table 4: 0.005).
     pub alpha_near: f64,
-    /// Seeded learner: how far a switch moves back after a contact, path units.
+    /// Seeded learner: fraction of the MVC given up after a contact (velocity margin).
     pub contact_backoff: f64,
 }
 

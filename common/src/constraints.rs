@@ -258,6 +258,21 @@ impl Constraints {
         })
     }
 
+    /// A copy whose torque box is scaled by `factor` (in `(0, 1]`: plan with a margin).
+    pub fn with_limit_scale(&self, factor: f64) -> Self {
+        let mut c = self.clone();
+        let f = if factor.is_finite() && factor > 0.0 {
+            factor
+        } else {
+            1.0
+        };
+        for i in 0..MAX_DOF {
+            c.tau_min[i] *= f;
+            c.tau_max[i] *= f;
+        }
+        c
+    }
+
     /// The model.
     pub fn model(&self) -> &Model {
         &self.model

@@ -627,90 +627,183 @@ pub fn sequence_from_profile(profile: &Profile) -> Result<Sequence, LawError> {
     Ok(Sequence::new(&spec)?)
 }
 
-/// Model-seeded learner (beyond the paper): trial 1 is the reference optimum of the
-/// controller's model; later trials shift the switch points from the measured outcome:
-/// - the last deceleration's start moves by the final error (eq. 9: `-delta`), with a secant
-///   correction once two trials are known (the stopping point is nearly linear in it);
-/// - a contact moves the switch that leads into it back by `contact_backoff` (the plant is
-///   weaker there than the model thinks), and the next trial keeps the rest.
+/// What a trial executes: a switching sequence (integrated on the model into a nominal
+/// phase-plane curve by the controller) or a ready phase-plane profile (the seeded learner's
+/// time-optimal plans).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Plan {
+    /// Bang-bang phases.
+    Sequence(Sequence),
+    /// `sdot^2 = x[i]` at `s[i]`, rest to rest, and the switching structure it has.
+    Profile {
+        s: Vec<f64>,
+        x: Vec<f64>,
+        sequence: Sequence,
+    },
+}
+
+impl Plan {
+    /// The switching sequence (for phases, switch points and tables).
+    pub fn sequence(&self) -> Sequence {
+        match self {
+            Plan::Sequence(s) => *s,
+            Plan::Profile { sequence, .. } => *sequence,
+        }
+    }
+}
+
+/// The seeded learner's persistent state.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SeededState {
+    /// End of the planned rest-to-rest motion, path units (starts at `sf`).
+    pub target: f64,
+    /// Fraction of the torque box the plan may use (starts at 1); the rest is left to the
+    /// controller's tracking feedback.
+    pub limit_scale: f64,
+    /// `(target, delta)` of the last contact-free trial (for the secant step).
+    pub history: Option<(f64, f64)>,
+    /// Converged.
+    pub converged: bool,
+}
+
+/// Model-seeded learner (beyond the paper). Trial 1 runs the reference optimum of the
+/// controller's model (rest to rest on `[s0, sf]`). It then learns two numbers from the
+/// measured outcome, and every trial re-plans the exact optimum on the model with them, so all
+/// switch points move consistently:
+/// - the planned end `target`: the plan stops at `target`, and the final error moves it
+///   (eq. 9 for the first step, then a secant step, the stopping point being close to linear
+///   in the target);
+/// - the torque margin `limit_scale`: a contact (the plant could not follow the plan and went
+///   above the MVC: on the circle's deceleration arc into its critical point the bound weakens
+///   as the speed rises, so the slightest lag of a plan that uses the whole torque box runs
+///   away) shrinks the torque box the plan may use by the fraction `contact_backoff`, which
+///   leaves the controller's phase-plane feedback that much authority to hold the plan.
+///
+/// Converged when a trial without contact stops within `beta`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct SeededLearner {
-    seq: Sequence,
-    sf: f64,
+    state: SeededState,
     beta: f64,
     backoff: f64,
-    /// (start of last decel, delta) of the previous trial, for the secant step.
-    history: Option<(f64, f64)>,
-    converged: bool,
+    grid: usize,
+    sf: f64,
+    s0: f64,
+    #[serde(skip)]
+    cons: Option<crate::constraints::Constraints>,
+}
+
+impl PartialEq for SeededLearner {
+    fn eq(&self, other: &Self) -> bool {
+        self.state == other.state
+            && self.beta == other.beta
+            && self.backoff == other.backoff
+            && self.grid == other.grid
+    }
 }
 
 impl SeededLearner {
-    /// Seed from the model's optimal profile.
-    pub fn new(profile: &Profile, beta: f64, contact_backoff: f64) -> Result<Self, LawError> {
-        let seq = sequence_from_profile(profile)?;
-        let sf = *profile.s.last().unwrap_or(&1.0);
+    /// A learner planning on `cons` (the controller's model and path) with a reference grid of
+    /// `grid` intervals. `contact_backoff` is the fraction of the torque box given up per
+    /// contact.
+    pub fn new(
+        cons: crate::constraints::Constraints,
+        grid: usize,
+        beta: f64,
+        contact_backoff: f64,
+    ) -> Result<Self, LawError> {
+        let check = |name, value: f64, ok: bool, range| {
+            if ok {
+                Ok(())
+            } else {
+                Err(LawError::Param { name, value, range })
+            }
+        };
+        check("beta", beta, beta > 0.0 && beta.is_finite(), "(0, inf)")?;
+        check(
+            "contact_backoff",
+            contact_backoff,
+            contact_backoff > 0.0 && contact_backoff < 0.5,
+            "(0, 0.5)",
+        )?;
+        check("grid", grid as f64, grid >= 2, ">= 2")?;
+        let (s0, sf) = (cons.path().s0(), cons.path().sf());
         Ok(Self {
-            seq,
-            sf,
+            state: SeededState {
+                target: sf,
+                limit_scale: 1.0,
+                history: None,
+                converged: false,
+            },
             beta,
             backoff: contact_backoff,
-            history: None,
-            converged: false,
+            grid,
+            sf,
+            s0,
+            cons: Some(cons),
         })
     }
 
-    /// Sequence of the next trial.
-    pub fn sequence(&self) -> Sequence {
-        self.seq
+    /// Re-attach the model after loading a persisted state.
+    pub fn attach(&mut self, cons: crate::constraints::Constraints) {
+        self.cons = Some(cons);
     }
 
-    /// Converged: last trial stopped within `beta` without contact.
+    /// The learned state.
+    pub fn state(&self) -> &SeededState {
+        &self.state
+    }
+
+    /// Converged.
     pub fn converged(&self) -> bool {
-        self.converged
+        self.state.converged
+    }
+
+    /// The plan of the next trial: the model's optimum to `target` within `limit_scale` of the
+    /// torque box.
+    pub fn plan(&self) -> Result<Plan, LawError> {
+        let cons = self.cons.as_ref().ok_or_else(|| {
+            LawError::Seed("no model attached (call attach after loading)".into())
+        })?;
+        let mut cons = cons.with_limit_scale(self.state.limit_scale);
+        let n = ((self.grid as f64) * (self.state.target - self.s0) / (self.sf - self.s0))
+            .round()
+            .max(2.0) as usize;
+        let rows = crate::reference::GridRows::new_range(&mut cons, self.s0, self.state.target, n)
+            .map_err(|e| LawError::Seed(e.to_string()))?;
+        let profile = crate::reference::Reachability::new(rows)
+            .solve()
+            .map_err(|e| LawError::Seed(e.to_string()))?;
+        let sequence = sequence_from_profile(&profile)?;
+        let x = profile.sdot.iter().map(|v| v * v).collect();
+        Ok(Plan::Profile {
+            s: profile.s,
+            x,
+            sequence,
+        })
     }
 
     /// Update after a trial.
     pub fn update(&mut self, outcome: &TrialOutcome) {
-        let n = self.seq.len();
-        let mut spec: Vec<(Phase, f64)> = (0..n).map(|i| self.seq.phase(i)).collect();
+        let st = &mut self.state;
         if outcome.contact() {
-            // Move the end of the phase that led into the first contact back.
-            let sc = outcome.contacts[0];
-            if let Some(i) = (0..n - 1)
-                .rev()
-                .find(|&i| spec[i].1 <= sc && spec[i].0 == Phase::Accel)
-                .or((0..n - 1).find(|&i| spec[i].1 >= sc))
-            {
-                spec[i].1 -= self.backoff;
-                let floor = if i > 0 { spec[i - 1].1 } else { 0.0 };
-                spec[i].1 = spec[i].1.max(floor);
-                for j in i + 1..n - 1 {
-                    spec[j].1 = spec[j].1.max(spec[i].1);
-                }
-            }
-            self.converged = false;
-        } else {
-            // Start of the last deceleration = end of the phase before it.
-            let k = n.saturating_sub(2);
-            let start = spec[k].1;
-            let delta = outcome.delta;
-            let mut next = start - delta;
-            if let Some((prev_start, prev_delta)) = self.history {
-                let slope = (delta - prev_delta) / (start - prev_start);
-                if slope.is_finite() && slope > 0.2 && slope < 5.0 {
-                    next = start - delta / slope;
-                }
-            }
-            self.history = Some((start, delta));
-            self.converged = delta.abs() < self.beta;
-            if !self.converged {
-                let floor = if k > 0 { spec[k - 1].1 } else { 0.0 };
-                spec[k].1 = next.clamp(floor, self.sf + 0.5);
+            st.limit_scale = (st.limit_scale * (1.0 - self.backoff)).max(0.5);
+            st.converged = false;
+            return;
+        }
+        let delta = outcome.delta;
+        st.converged = delta.abs() < self.beta;
+        let mut next = st.target - delta;
+        if let Some((prev_target, prev_delta)) = st.history {
+            let slope = (delta - prev_delta) / (st.target - prev_target);
+            if slope.is_finite() && slope > 0.2 && slope < 5.0 {
+                next = st.target - delta / slope;
             }
         }
-        if let Ok(seq) = Sequence::new(&spec) {
-            self.seq = seq;
-        }
+        st.history = Some((st.target, delta));
+        // Keep the target within the overshoot margin of the path.
+        let l = self.sf - self.s0;
+        st.target = next.clamp(self.s0 + 0.5 * l, self.sf + 0.2 * l);
     }
 }
 
@@ -726,12 +819,17 @@ pub enum Learner {
 }
 
 impl Learner {
-    /// Sequence of the next trial.
-    pub fn sequence(&self) -> Result<Sequence, LawError> {
+    /// Plan of the next trial.
+    pub fn plan(&self) -> Result<Plan, LawError> {
         match self {
-            Learner::Paper(p) => p.sequence(),
-            Learner::Seeded(s) => Ok(s.sequence()),
+            Learner::Paper(p) => Ok(Plan::Sequence(p.sequence()?)),
+            Learner::Seeded(s) => s.plan(),
         }
+    }
+
+    /// Switching sequence of the next trial.
+    pub fn sequence(&self) -> Result<Sequence, LawError> {
+        Ok(self.plan()?.sequence())
     }
 
     /// Learn from a finished trial.

@@ -97,10 +97,24 @@ pub struct GridRows {
 impl GridRows {
     /// Rows at `n + 1` evenly spaced points of the path.
     pub fn new(cons: &mut Constraints, n: usize) -> Result<Self, ReferenceError> {
+        let (s0, sf) = (cons.path().s0(), cons.path().sf());
+        Self::new_range(cons, s0, sf, n)
+    }
+
+    /// Rows at `n + 1` evenly spaced points of `[s0, sf]`, which may reach beyond the path's
+    /// own end (paths are defined a little beyond it): a rest-to-rest motion to another end.
+    pub fn new_range(
+        cons: &mut Constraints,
+        s0: f64,
+        sf: f64,
+        n: usize,
+    ) -> Result<Self, ReferenceError> {
         if n < 2 {
             return Err(ReferenceError::Grid(n));
         }
-        let (s0, sf) = (cons.path().s0(), cons.path().sf());
+        if !(s0.is_finite() && sf.is_finite() && sf > s0) {
+            return Err(ReferenceError::Infeasible { s: sf });
+        }
         let s: Vec<f64> = (0..=n)
             .map(|i| s0 + (sf - s0) * i as f64 / n as f64)
             .collect();
@@ -111,6 +125,20 @@ impl GridRows {
             mvc[i] = rows[i].velocity_range().mvc();
         }
         Ok(Self { s, rows, mvc })
+    }
+
+    /// Keep the profile below `kappa * MVC(s)` (`kappa` in `(0, 1]`): a row `x <= kappa^2
+    /// MVC^2` at every grid point. Plans that touch the MVC only tangentially (the circle's
+    /// critical point) leave no room for a real plant; this gives them a velocity margin.
+    pub fn cap_velocity(&mut self, kappa: f64) {
+        if !(kappa.is_finite() && kappa > 0.0 && kappa < 1.0) {
+            return;
+        }
+        for (rows, mvc) in self.rows.iter_mut().zip(&self.mvc) {
+            if mvc.is_finite() {
+                rows.push(0.0, 1.0, kappa * kappa * mvc * mvc);
+            }
+        }
     }
 
     /// Number of intervals.

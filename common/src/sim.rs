@@ -16,7 +16,7 @@
 //! so a lockstep run over IPC reproduces this runner bit for bit.
 
 use crate::constraints::{ConstraintError, Constraints, Rows, TorqueQp};
-use crate::learning::{Sequence, TrialOutcome, phase_target};
+use crate::learning::{Plan, Sequence, TrialOutcome, phase_target};
 use crate::messages::{Diagnostics, FLAG_SATURATED, MAX_ACTUATORS, StateSample, TorqueCommand};
 use crate::path::{Path, PathPoint};
 use crate::robot::{MAX_DOF, MAX_JOINTS, Model, ModelWorkspace};
@@ -382,7 +382,12 @@ pub struct TrialController {
     last_tau: [f64; MAX_ACTUATORS],
     solver_failures: u32,
     nominal: Nominal,
+    /// Phase-plane feedback gain on `sdot^2` per unit `s` (see [`TrialController::step`]).
+    lambda: f64,
 }
+
+/// Default phase-plane feedback gain: an error in `sdot^2` decays over 1/40 of `s`.
+pub const PLAN_FEEDBACK: f64 = 40.0;
 
 /// Steps of the nominal phase-plane plan over `[s0, sf + L/2]`.
 pub const NOMINAL_STEPS: usize = 6000;
@@ -424,6 +429,34 @@ impl Nominal {
         let t = (f - k as f64).clamp(0.0, 1.0);
         let (x0, x1) = (self.x[k], self.x[k + 1]);
         Some((x0 + t * (x1 - x0), (x1 - x0) / (2.0 * self.h)))
+    }
+
+    /// Take a ready profile `x(s)` (linear between its points; zero beyond its end).
+    fn take_profile(&mut self, ps: &[f64], px: &[f64]) {
+        let n = ps.len().min(px.len());
+        if n < 2 {
+            self.len = 0;
+            return;
+        }
+        let end = ps[n - 1];
+        self.s_stop = end;
+        let mut j = 0;
+        let mut len = 0;
+        for k in 0..=NOMINAL_STEPS {
+            let s = self.s0 + k as f64 * self.h;
+            if s > end {
+                self.x[k] = 0.0;
+                len = k + 1;
+                break;
+            }
+            while j + 2 < n && ps[j + 1] < s {
+                j += 1;
+            }
+            let t = ((s - ps[j]) / (ps[j + 1] - ps[j])).clamp(0.0, 1.0);
+            self.x[k] = (px[j] + t * (px[j + 1] - px[j])).max(0.0);
+            len = k + 1;
+        }
+        self.len = len;
     }
 
     /// Integrate the plan of `seq` (exact constant-`u` steps, split at switch points).
@@ -521,6 +554,7 @@ impl TrialController {
             last_tau: [0.0; MAX_ACTUATORS],
             solver_failures: 0,
             nominal: Nominal::new(&path),
+            lambda: PLAN_FEEDBACK,
         })
     }
 
@@ -533,6 +567,13 @@ impl TrialController {
     /// path coordinates are the generalized ones (dual arm, joint-space paths).
     pub fn set_tracking(&mut self, hz: f64) {
         self.gains = tracking_gains(hz);
+    }
+
+    /// Phase-plane feedback gain (per unit `s`; 0 = open loop on the plan).
+    pub fn set_plan_feedback(&mut self, lambda: f64) {
+        if lambda.is_finite() && lambda >= 0.0 {
+            self.lambda = lambda;
+        }
     }
 
     /// Tick period of the plant, s (default 1 ms).
@@ -573,6 +614,18 @@ impl TrialController {
             // Rows failed along the plan (path out of reach): no plan, the law falls back to
             // the bounds at the measured state.
             self.nominal.len = 0;
+        }
+    }
+
+    /// Start trial `trial` with a [`Plan`]: a sequence (integrated on the model) or a ready
+    /// profile (used as the nominal curve directly).
+    pub fn begin_plan(&mut self, trial: u32, plan: &Plan) {
+        match plan {
+            Plan::Sequence(seq) => self.begin(trial, *seq),
+            Plan::Profile { s, x, sequence } => {
+                self.begin(trial, *sequence);
+                self.nominal.take_profile(s, x);
+            }
         }
     }
 
@@ -646,38 +699,31 @@ impl TrialController {
             self.contacts.push(s);
         }
         self.in_contact = contact;
-        // Open-loop bang-bang (the paper's "open loop control"): the torque realizes the
-        // nominal plan of the sequence on the model, as a function of the measured s. Using the
-        // bounds at the *measured* sdot instead would be a positive feedback on deceleration arcs
-        // where the lower bound grows with sdot (the circle's arc into its critical point: one
-        // percent below the arc makes the bound five times stronger and the robot stops).
-        // The torque is averaged over the tick it will be held for (zero-order hold): four
-        // points between s and the predicted s of the next sample, which also places a switch
-        // inside the tick exactly to first order. Without a plan (or past its stop) the bounds
-        // at the measured state are used.
+        // The torque tracks the nominal plan of the trial in the phase plane: the plan's sddot,
+        // averaged over the tick it will be held for (zero-order hold: four points between s
+        // and the predicted s of the next sample, which also places a switch inside the tick
+        // exactly to first order), plus a feedback on the plan's sdot^2, u = u_plan +
+        // lambda / 2 (x_plan(s) - x), so that d(x_plan - x)/ds = -lambda (x_plan - x), clamped
+        // into the bounds at the measured state. Applying the bound at the measured state
+        // alone (pure bang-bang state feedback) diverges on deceleration arcs where the bound
+        // grows with sdot (the circle's arc into its critical point: one percent below it the
+        // bound is five times stronger and the robot stops short). Without a plan (or past
+        // its stop) the phase's bound at the measured state is used.
         let mut u = phase_target(phase, b.lo, b.hi);
-        let mut w = [0.0; MAX_DOF];
-        let n_eq = self.cons.model().n();
-        match self.nominal.at(s) {
-            Some((_, un)) => {
-                u = un;
-                let s_pred = s + sdot.max(0.0) * self.dt + 0.5 * un * self.dt * self.dt;
-                const POINTS: usize = 4;
-                for j in 0..POINTS {
-                    let sj = s + (j as f64 + 0.5) / POINTS as f64 * (s_pred - s);
-                    let (xj, uj) = self.nominal.at(sj).unwrap_or((x2, un));
-                    let c = *self.cons.eval_coeffs(sj)?;
-                    for k in 0..n_eq {
-                        w[k] += (c.c[k] * uj + c.d[k] * xj + c.e[k]) / POINTS as f64;
-                    }
-                }
-                // B of the current s for the torque solve.
-                self.cons.eval_coeffs(s)?;
+        if let Some((xn, _)) = self.nominal.at(s) {
+            let s_pred = s + sdot.max(0.0) * self.dt;
+            const POINTS: usize = 4;
+            let mut un = 0.0;
+            for j in 0..POINTS {
+                let sj = s + (j as f64 + 0.5) / POINTS as f64 * (s_pred - s);
+                un += self.nominal.at(sj).map(|(_, uj)| uj).unwrap_or(u) / POINTS as f64;
             }
-            None => {
-                w = self.cons.required_force(u, x2);
+            u = un + 0.5 * self.lambda * (xn - x2);
+            if b.feasible() {
+                u = u.clamp(b.lo, b.hi);
             }
         }
+        let mut w = self.cons.required_force(u, x2);
         let (kp, kd) = self.gains;
         let direct = !matches!(
             self.cons.model(),
@@ -781,12 +827,12 @@ pub fn run_trial(
     ctrl: &mut TrialController,
     path: &Path,
     trial: u32,
-    seq: Sequence,
+    plan: &Plan,
     max_ticks: u64,
     mut on_tick: impl FnMut(&StateSample, &TickInfo),
 ) -> Result<TrialOutcome, SimError> {
     plant.reset_on_path(path, path.s0(), trial)?;
-    ctrl.begin(trial, seq);
+    ctrl.begin_plan(trial, plan);
     for _ in 0..max_ticks {
         let sample = plant.sample()?;
         let diag = plant.diagnostics()?;

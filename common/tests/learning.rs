@@ -1,7 +1,8 @@
 //! The learning laws against the in-process trial runner.
 
 use common::config::{Config, DEFAULT_CONFIG};
-use common::learning::{PaperLaw, PaperParams, SeededLearner, TrialOutcome};
+use common::constraints::Constraints;
+use common::learning::{PaperLaw, PaperParams, Plan, SeededLearner, TrialOutcome};
 use common::path::Path;
 use common::reference::{GridRows, Profile, Reachability};
 use common::robot::Model;
@@ -59,7 +60,16 @@ fn run_paper(scenario: &str, params: PaperParams, trials: u32) -> (Vec<TrialOutc
     let mut out = Vec::new();
     for k in 1..=trials {
         let seq = law.sequence().expect("sequence");
-        let o = run_trial(&mut plant, &mut ctrl, &path, k, seq, 3000, |_, _| {}).expect("trial");
+        let o = run_trial(
+            &mut plant,
+            &mut ctrl,
+            &path,
+            k,
+            &Plan::Sequence(seq),
+            3000,
+            |_, _| {},
+        )
+        .expect("trial");
         print_row(&o, opt);
         law.update(&o);
         out.push(o);
@@ -149,7 +159,16 @@ fn paper_law_on_the_circle_detects_contact_and_splits() {
     let mut best = f64::INFINITY;
     for k in 1..=30 {
         let seq = law.sequence().expect("sequence");
-        let o = run_trial(&mut plant, &mut ctrl, &path, k, seq, 3000, |_, _| {}).expect("trial");
+        let o = run_trial(
+            &mut plant,
+            &mut ctrl,
+            &path,
+            k,
+            &Plan::Sequence(seq),
+            3000,
+            |_, _| {},
+        )
+        .expect("trial");
         print_row(&o, opt);
         contact_seen |= o.contact();
         if !o.contact() && !o.aborted && o.delta.abs() < params.beta {
@@ -168,57 +187,85 @@ fn paper_law_on_the_circle_detects_contact_and_splits() {
     assert!(split_seen, "the law must split at the contact point");
 }
 
-/// The model-seeded learner on an exact plant starts from the reference optimum. Line only:
-/// on the circle the seeded sequence stops short of the contact point (open, see the issue
-/// note), so it is not claimed here.
+fn run_seeded(scenario: &str, max_trials: u32) -> (Vec<TrialOutcome>, f64, f64) {
+    let (cfg, model, plant_model, path) = setup(scenario);
+    let opt = optimum(&model, &path).time;
+    let plant_opt = optimum(&plant_model, &path).time;
+    let mut plant = PlantSim::new(
+        plant_model,
+        path.clone(),
+        PlantConfig {
+            rate_hz: cfg.loop_.rate_hz,
+            substeps: cfg.loop_.substeps,
+        },
+    );
+    let mut ctrl = TrialController::new(model.clone(), path.clone()).expect("controller");
+    let cons = Constraints::new(model, path.clone()).expect("constraints");
+    let mut learner = SeededLearner::new(
+        cons,
+        cfg.reference.grid,
+        cfg.learning.beta,
+        cfg.learning.contact_backoff,
+    )
+    .expect("seed");
+    let mut out = Vec::new();
+    for k in 1..=max_trials {
+        let plan = learner.plan().expect("plan");
+        let o = run_trial(&mut plant, &mut ctrl, &path, k, &plan, 3000, |_, _| {}).expect("trial");
+        print_row(&o, plant_opt);
+        learner.update(&o);
+        out.push(o);
+    }
+    (out, opt, plant_opt)
+}
+
+/// Best trial that stopped within beta of sf without contact.
+fn best(out: &[TrialOutcome], beta: f64) -> Option<&TrialOutcome> {
+    out.iter()
+        .filter(|o| !o.contact() && !o.aborted && o.delta.abs() < beta)
+        .min_by(|a, b| a.time_s.total_cmp(&b.time_s))
+}
+
+/// The model-seeded learner on exact plants (the issue's targets: line within 0.1 % in at
+/// most 4 trials, circle within 0.5 % in at most 12).
 #[test]
 fn seeded_learner_on_exact_plants() {
-    for (scenario, max_trials) in [("paper-line", 4)] {
-        let (cfg, model, plant_model, path) = setup(scenario);
-        let profile = optimum(&model, &path);
-        let mut plant = PlantSim::new(
-            plant_model,
-            path.clone(),
-            PlantConfig {
-                rate_hz: cfg.loop_.rate_hz,
-                substeps: cfg.loop_.substeps,
-            },
-        );
-        let mut ctrl = TrialController::new(model, path.clone()).expect("controller");
-        let mut learner =
-            SeededLearner::new(&profile, cfg.learning.beta, cfg.learning.contact_backoff)
-                .expect("seed");
-        let mut best = f64::INFINITY;
-        for k in 1..=max_trials {
-            let o = run_trial(
-                &mut plant,
-                &mut ctrl,
-                &path,
-                k,
-                learner.sequence(),
-                3000,
-                |_, _| {},
-            )
-            .expect("trial");
-            print_row(&o, profile.time);
-            if !o.contact() && o.delta.abs() < cfg.learning.beta {
-                best = best.min(o.time_s);
-            }
-            learner.update(&o);
-        }
+    for (scenario, max_trials, target) in [("paper-line", 4, 0.001), ("paper-circle", 12, 0.005)] {
+        let (out, opt, _) = run_seeded(scenario, max_trials);
+        let b = best(&out, 0.005).expect("a trial within beta");
+        let gap = b.time_s / opt - 1.0;
         println!(
-            "{scenario}: seeded best {best:.4} s vs optimum {:.4} s ({:+.2} %)",
-            profile.time,
-            100.0 * (best / profile.time - 1.0)
+            "{scenario}: seeded best trial {} t = {:.5} s vs optimum {opt:.5} s ({:+.3} %), delta {:+.4}",
+            b.trial,
+            b.time_s,
+            100.0 * gap,
+            b.delta
         );
         assert!(
-            best.is_finite(),
-            "{scenario}: no trial stopped within beta without contact"
-        );
-        assert!(
-            (best / profile.time - 1.0).abs() < 0.005,
-            "{scenario}: {best} vs {}",
-            profile.time
+            gap.abs() < target,
+            "{scenario}: gap {gap} vs target {target}"
         );
     }
+}
+
+/// Plant heavier than the model (payload +20 %, link inertias -10 %): the seeded learner still
+/// stops at sf within beta; the gap is measured against the plant's own optimum.
+#[test]
+fn seeded_learner_with_model_mismatch() {
+    let (out, opt, plant_opt) = run_seeded("paper-line-mismatch", 8);
+    let b = best(&out, 0.005).expect("a trial within beta");
+    println!(
+        "mismatch: model optimum {opt:.5} s, plant optimum {plant_opt:.5} s, best trial {} t = {:.5} s ({:+.3} % above the plant's optimum), delta {:+.4}",
+        b.trial,
+        b.time_s,
+        100.0 * (b.time_s / plant_opt - 1.0),
+        b.delta
+    );
+    let last = out.last().expect("trials");
+    assert!(
+        !last.contact() && last.delta.abs() < 0.005,
+        "last trial: delta {} contacts {:?}",
+        last.delta,
+        last.contacts
+    );
 }
