@@ -387,6 +387,10 @@ pub struct PaperLaw {
     converged: bool,
 }
 
+/// How far beyond `sf` switch points may go, as a fraction of the path length (paths are
+/// defined that far; a plant that stops short needs its switches late).
+pub const OVERSHOOT_MARGIN: f64 = 0.2;
+
 /// Largest number of segments (each takes three phases of a [`Sequence`]).
 pub const MAX_SEGMENTS: usize = MAX_PHASES / 3;
 
@@ -487,7 +491,20 @@ impl PaperLaw {
                 step: pr.step,
             };
         }
+        self.clamp_pairs();
         self.converged = all_closed && delta.abs() < p.beta;
+    }
+
+    /// Keep every switch inside its segment and within `[s0, sf + OVERSHOOT_MARGIN L]`.
+    fn clamp_pairs(&mut self) {
+        let hi = self.sf + OVERSHOOT_MARGIN * (self.sf - self.s0);
+        for k in 0..self.pairs.len() {
+            let lo = if k == 0 { self.s0 } else { self.splits[k - 1] };
+            let top = self.splits.get(k).copied().unwrap_or(hi);
+            let pr = &mut self.pairs[k];
+            pr.s1 = pr.s1.clamp(lo, top);
+            pr.s2 = pr.s2.clamp(pr.s1, top);
+        }
     }
 
     /// Section 4: a contact at `sc`. Far from the known contact points it becomes a new split
@@ -554,6 +571,7 @@ impl PaperLaw {
                 }
             }
         }
+        self.clamp_pairs();
     }
 
     /// Table row for a finished trial (pairs as they ran).
