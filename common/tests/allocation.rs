@@ -1,0 +1,162 @@
+//! The 1 kHz path allocates nothing after construction: path evaluation, path dynamics,
+//! constraint rows, sddot bounds, MVC, the trial controller's step and the plant's tick. A
+//! counting global allocator (per thread) checks it.
+//!
+//! One exception, outside our code: clarabel 0.11's `solve` allocates exactly one small block
+//! per call (its timers reset the "solve" timer, dropping the nested sub-timer maps, which
+//! the next solve re-creates). The redundant (dual-arm) torque QP therefore costs one
+//! allocation per tick; the tests measure it separately and require exactly that many.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
+struct Counting;
+
+thread_local! {
+    static ALLOCS: Cell<u64> = const { Cell::new(0) };
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCS.with(|c| c.set(c.get() + 1));
+        // SAFETY: forwarded unchanged to the system allocator.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: forwarded unchanged to the system allocator.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCS.with(|c| c.set(c.get() + 1));
+        // SAFETY: forwarded unchanged to the system allocator.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn allocations<R>(f: impl FnOnce() -> R) -> (R, u64) {
+    let before = ALLOCS.with(|c| c.get());
+    let r = f();
+    (r, ALLOCS.with(|c| c.get()) - before)
+}
+
+use common::config::{Config, DEFAULT_CONFIG};
+use common::constraints::{Constraints, Rows, TorqueQp};
+use common::learning::{Plan, Sequence};
+use common::path::PathPoint;
+use common::robot::PathCoeffs;
+use common::sim::{PlantConfig, PlantSim, TrialController};
+
+#[test]
+fn core_evaluation_does_not_allocate() {
+    let cfg = Config::from_toml(DEFAULT_CONFIG, "launch.toml").expect("config");
+    for scenario in ["paper-circle", "arm3-joint"] {
+        let model = cfg.model(scenario, false).expect("model");
+        let path = cfg.path(scenario).expect("path");
+        let mut cons = Constraints::new(model.clone(), path.clone()).expect("constraints");
+        let mut rows = Rows::default();
+        let mut point = PathPoint::zeros(path.dim());
+        let mut coeffs = PathCoeffs::zeros(model.n(), model.m());
+        let (lo, hi) = (model.tau_min().to_vec(), model.tau_max().to_vec());
+        let mut qp = TorqueQp::new(&lo, &hi).ok();
+        // Warm up once (first solves may size internal buffers lazily).
+        cons.rows(0.3, &mut rows).expect("rows");
+        if let (Some(q), false) = (qp.as_mut(), cons.is_square()) {
+            let w = cons.required_force(0.0, 1.0);
+            q.solve(cons.coeffs(), &w, 0.3).expect("qp");
+        }
+        let mut in_qp = 0;
+        let (_, n) = allocations(|| {
+            for i in 0..200 {
+                let s = i as f64 / 200.0;
+                path.eval(s, &mut point);
+                model
+                    .path_coeffs_at(&point, s, &mut coeffs)
+                    .expect("coeffs");
+                cons.rows(s, &mut rows).expect("rows");
+                let b = rows.accel_bounds(4.0);
+                let _ = rows.velocity_range().mvc();
+                let w = cons.required_force(0.5 * (b.lo + b.hi), 4.0);
+                if let (Some(q), false) = (qp.as_mut(), cons.is_square()) {
+                    let (_, k) = allocations(|| q.solve(cons.coeffs(), &w, s).expect("qp"));
+                    in_qp += k;
+                } else {
+                    let mut tau = [0.0; 8];
+                    cons.square_torque(&w, s, &mut tau).expect("torque");
+                }
+            }
+        });
+        println!(
+            "{scenario}: {n} allocations over 200 evaluations of rows, bounds, MVC and torque, {in_qp} of them in clarabel's solve"
+        );
+        assert_eq!(
+            n - in_qp,
+            0,
+            "{scenario}: our per-tick evaluation allocated {} times",
+            n - in_qp
+        );
+        if !cons.is_square() {
+            assert_eq!(
+                in_qp, 200,
+                "{scenario}: clarabel's solve allocated {in_qp} times in 200 solves (expected exactly 1 each)"
+            );
+        }
+    }
+}
+
+#[test]
+fn controller_step_and_plant_tick_do_not_allocate() {
+    let cfg = Config::from_toml(DEFAULT_CONFIG, "launch.toml").expect("config");
+    for (scenario, qp_per_tick) in [("paper-line", 1), ("arm3-joint", 0)] {
+        let model = cfg.model(scenario, false).expect("model");
+        let path = cfg.path(scenario).expect("path");
+        let mut plant = PlantSim::new(
+            model.clone(),
+            path.clone(),
+            PlantConfig {
+                rate_hz: 1000.0,
+                substeps: 10,
+            },
+        );
+        let mut ctrl = TrialController::new(model, path.clone()).expect("controller");
+        plant.reset_on_path(&path, 0.0, 1).expect("reset");
+        ctrl.begin_plan(
+            1,
+            &Plan::Sequence(Sequence::single(0.3, 0.6).expect("sequence")),
+        );
+        for _ in 0..5 {
+            let sample = plant.sample().expect("sample");
+            let (cmd, _) = ctrl.step(&sample).expect("step");
+            plant.apply(&cmd).expect("apply");
+            plant.tick().expect("tick");
+        }
+        let (ticks, n) = allocations(|| {
+            let mut ticks = 0;
+            for _ in 0..150 {
+                let sample = plant.sample().expect("sample");
+                let diag = plant.diagnostics().expect("diagnostics");
+                ctrl.observe_deviation(diag.path_deviation);
+                let (cmd, info) = ctrl.step(&sample).expect("step");
+                ticks += 1;
+                if info.done {
+                    break;
+                }
+                plant.apply(&cmd).expect("apply");
+                plant.tick().expect("tick");
+            }
+            ticks
+        });
+        println!(
+            "{scenario}: {ticks} ticks of controller step + plant sample/diagnostics/tick: {n} allocations"
+        );
+        // The dual arm's torque QP costs clarabel's one allocation per solve (module docs);
+        // the serial arm (no QP) must allocate nothing at all.
+        assert_eq!(
+            n,
+            qp_per_tick * ticks,
+            "{scenario}: {n} allocations in {ticks} ticks"
+        );
+    }
+}
