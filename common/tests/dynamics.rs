@@ -3,7 +3,7 @@
 
 use common::chain::MAX_LINKS;
 use common::dual_arm::{DualArm, DualArmParams};
-use common::path::{Line, Path, PathPoint, Shape};
+use common::path::{Line, Path, PathPoint, Shape, Spline};
 use common::robot::{KinematicsError, MAX_DOF, Model, PathCoeffs, check_path_kinematics};
 use common::serial::{PathSpace, SerialArm};
 
@@ -36,6 +36,39 @@ fn serial_task_path() -> Path {
         1.0,
     )
     .expect("path")
+}
+
+/// A task-space spline for the dual arm (payload pose waypoints).
+fn task_spline() -> Path {
+    let wps = vec![
+        vec![0.0, 1.0, 0.0],
+        vec![0.1, 0.8, 0.2],
+        vec![0.05, 0.6, 0.4],
+        vec![0.2, 0.45, 0.5],
+    ];
+    Path::new(Shape::Spline(Spline::new(&wps).expect("spline")), 0.0, 1.0).expect("path")
+}
+
+/// The 3-link serial arm with joint-space paths.
+fn serial3_joint() -> Model {
+    match serial3_task() {
+        Model::Serial { arm, .. } => Model::Serial {
+            arm,
+            space: PathSpace::Joint,
+        },
+        other => other,
+    }
+}
+
+/// A joint-space spline for the serial arm.
+fn joint_spline() -> Path {
+    let wps = vec![
+        vec![0.0, 0.3, -0.2],
+        vec![0.5, 0.6, 0.1],
+        vec![1.0, 0.2, 0.6],
+        vec![1.4, -0.2, 0.9],
+    ];
+    Path::new(Shape::Spline(Spline::new(&wps).expect("spline")), 0.0, 1.0).expect("path")
 }
 
 /// Generalized coordinates along a path, as a function of s (for finite differences).
@@ -145,7 +178,9 @@ fn path_coefficients_match_finite_difference_motion() {
     for (model, path) in [
         (paper_model(), Path::paper_line()),
         (paper_model(), Path::paper_circle()),
+        (paper_model(), task_spline()),
         (serial3_task(), serial_task_path()),
+        (serial3_joint(), joint_spline()),
     ] {
         let n = model.n();
         let mut coeffs = PathCoeffs::zeros(n, model.m());
