@@ -89,9 +89,9 @@ pub struct IpcConfig {
     /// different instances never meet; `launch --instance` overrides it. 1..=64 characters
     /// from `A-Z a-z 0-9 - _ .` (default `tol`).
     pub instance: String,
-    /// How the plant waits for a command in lockstep and between trials: `event` (block on
-    /// the wake-up event, the default) or `spin` (busy-poll: one core busy). In realtime the
-    /// plant always sleeps on the event and spins the last `loop.spin_us`.
+    /// How the plant waits for a command in lockstep: `event` (block on the wake-up event,
+    /// the default) or `spin` (busy-poll: one core busy). In realtime the plant keeps its own
+    /// schedule (watch, sleep in slices, spin the last `loop.spin_us`: see `plant::process`).
     pub plant_wake: WakeMode,
     /// How the controller waits for each state sample: `event` (default) or `spin`.
     pub controller_wake: WakeMode,

@@ -77,8 +77,12 @@ pub struct AllocReport {
     pub measured: bool,
     /// Control-loop iterations (ticks) counted.
     pub ticks: u64,
-    /// Allocations on the control thread outside iceoryx2 calls during those ticks: our code.
+    /// Allocations on the control thread during those ticks outside the iceoryx2 calls and
+    /// outside the calls wrapped as `lib`: our process code.
     pub ours: u64,
+    /// Allocations inside the calls wrapped with [`AllocMeter::lib`] (the controller wraps
+    /// `common::sim::TrialController::step`, whose torque QP runs clarabel).
+    pub lib: u64,
     /// Allocations inside iceoryx2 send calls (publish / send_command; 0.10 allocates one
     /// small block per sample sent).
     pub ipc_send: u64,
@@ -95,6 +99,7 @@ pub struct AllocReport {
 pub struct AllocMeter {
     report: AllocReport,
     start: Option<u64>,
+    /// Allocations of the current tick inside wrapped (non-ours) calls.
     ipc_in_tick: u64,
 }
 
@@ -136,6 +141,19 @@ impl AllocMeter {
         if self.start.is_some() {
             self.report.ipc_send += n;
             self.report.sends += 1;
+            self.ipc_in_tick += n;
+        }
+        out
+    }
+
+    /// Runs a library call (not process glue), counting its allocations apart.
+    #[inline]
+    pub fn lib<T>(&mut self, f: impl FnOnce() -> T) -> T {
+        let before = thread_allocations();
+        let out = f();
+        let n = thread_allocations().saturating_sub(before);
+        if self.start.is_some() {
+            self.report.lib += n;
             self.ipc_in_tick += n;
         }
         out

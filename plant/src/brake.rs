@@ -95,12 +95,14 @@ fn solve(
         }
         a.swap(col, pivot);
         rhs.swap(col, pivot);
-        for r in col + 1..n {
-            let f = a[r][col] / a[col][col];
-            for c in col..n {
-                a[r][c] -= f * a[col][c];
+        let (top, rest) = a.split_at_mut(col + 1);
+        let pivot_row = &top[col];
+        for (r, row) in rest.iter_mut().enumerate().take(n - col - 1) {
+            let f = row[col] / pivot_row[col];
+            for (x, p) in row[col..n].iter_mut().zip(&pivot_row[col..n]) {
+                *x -= f * p;
             }
-            rhs[r] -= f * rhs[col];
+            rhs[col + 1 + r] -= f * rhs[col];
         }
     }
     let mut x = [0.0; MAX_DOF];
@@ -135,7 +137,11 @@ mod tests {
         model.input_matrix(&gp.g, 0.0, &mut b).expect("B");
         for r in 0..3 {
             let f: f64 = (0..6).map(|j| b[r][j] * tau[j]).sum();
-            assert!((f - grav[r]).abs() < 1e-9 * (1.0 + grav[r].abs()), "row {r}: {f} vs {}", grav[r]);
+            assert!(
+                (f - grav[r]).abs() < 1e-9 * (1.0 + grav[r].abs()),
+                "row {r}: {f} vs {}",
+                grav[r]
+            );
         }
     }
 

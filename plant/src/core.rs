@@ -22,8 +22,8 @@
 use crate::brake::brake_torque;
 use common::messages::{
     Diagnostics, ERR_LENGTH_MISMATCH, ERR_REFUSED, FLAG_FAULT, FLAG_LATE, FLAG_REFUSED,
-    FLAG_WATCHDOG, MAX_ACTUATORS, MAX_JOINTS, StateSample, TorqueCommand, TrialKind,
-    TrialRequest, TrialResponse,
+    FLAG_WATCHDOG, MAX_ACTUATORS, MAX_JOINTS, StateSample, TorqueCommand, TrialKind, TrialRequest,
+    TrialResponse,
 };
 use common::path::Path;
 use common::sim::{PlantSim, SimError};
@@ -201,7 +201,7 @@ impl PlantCore {
                     return (TrialResponse::accept(request, now), Effect::None);
                 }
                 // Tick 0: what `run_trial` samples right after the reset.
-                if let Err(()) = self.measure(0) {
+                if self.measure(0).is_err() {
                     return self.refuse(request, ERR_REFUSED);
                 }
                 self.running = true;
@@ -315,6 +315,11 @@ impl PlantCore {
         self.sample.flags |= FLAG_FAULT;
         self.sample.late_commands = self.counters.late_commands;
         self.sample.refused_commands = self.counters.refused_commands;
+    }
+
+    /// Stops ticking (keeps the state and the safe stop latched) until the next request.
+    pub fn hold(&mut self) {
+        self.running = false;
     }
 
     /// Whether the last tick faulted (the loop publishes the flagged sample once).

@@ -1,1 +1,222 @@
-pub mod placeholder {}
+//! Helpers of the system tests: find the real binaries next to the test executable, start
+//! them in their own process group, kill the whole group on timeout or drop, give each test
+//! its own iceoryx2 instance and working directory.
+//!
+//! The binaries are `target/<profile>/{launch,plant,controller}`: `cargo test --release
+//! --workspace` builds them (the controller and plant crates have integration tests, which
+//! makes cargo build their binaries first).
+
+use std::io::Read;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::{Duration, Instant};
+
+/// Error type of the helpers and tests.
+pub type TestError = Box<dyn std::error::Error>;
+
+/// The system tests of one test binary run one at a time (each starts two processes, and
+/// the machine has two cores).
+pub static SERIAL: Mutex<()> = Mutex::new(());
+
+/// Takes [`SERIAL`] (a panicked test does not poison the others).
+pub fn serial() -> std::sync::MutexGuard<'static, ()> {
+    SERIAL
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+static COUNTER: AtomicU64 = AtomicU64::new(0);
+
+/// An instance name no other test (or run) uses.
+pub fn unique(tag: &str) -> String {
+    format!(
+        "tol-st-{}-{}-{tag}",
+        std::process::id(),
+        COUNTER.fetch_add(1, Ordering::Relaxed)
+    )
+}
+
+/// A workspace binary, next to the test executable's `deps/` directory.
+pub fn bin(name: &str) -> Result<PathBuf, TestError> {
+    let exe = std::env::current_exe()?;
+    let dir = exe
+        .parent()
+        .and_then(Path::parent)
+        .ok_or("test executable has no target directory")?;
+    let path = dir.join(name);
+    if path.exists() {
+        Ok(path)
+    } else {
+        Err(format!(
+            "{} not found: build the workspace first (cargo test --release --workspace builds it)",
+            path.display()
+        )
+        .into())
+    }
+}
+
+/// A scratch directory, removed on drop.
+#[derive(Debug)]
+pub struct TempDir(pub PathBuf);
+
+impl TempDir {
+    /// A fresh directory under the system temp dir.
+    pub fn new(tag: &str) -> Result<Self, TestError> {
+        let dir = std::env::temp_dir().join(unique(tag));
+        std::fs::create_dir_all(&dir)?;
+        Ok(Self(dir))
+    }
+
+    /// A path inside it.
+    pub fn join(&self, name: &str) -> PathBuf {
+        self.0.join(name)
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+/// What a finished process left.
+#[derive(Debug)]
+pub struct Finished {
+    /// Exit status.
+    pub status: ExitStatus,
+    /// Standard output.
+    pub stdout: String,
+    /// Standard error.
+    pub stderr: String,
+}
+
+impl Finished {
+    /// Fails with both outputs unless it exited 0.
+    pub fn check(self, what: &str) -> Result<Self, TestError> {
+        if self.status.success() {
+            Ok(self)
+        } else {
+            Err(format!(
+                "{what} failed ({}):\n--- stdout\n{}\n--- stderr\n{}",
+                self.status, self.stdout, self.stderr
+            )
+            .into())
+        }
+    }
+}
+
+/// A process in its own process group; the group is killed on drop unless it finished.
+#[derive(Debug)]
+pub struct Proc {
+    child: Option<Child>,
+    readers: Vec<std::thread::JoinHandle<String>>,
+}
+
+impl Proc {
+    /// Starts `program args` in `dir`, stdout and stderr captured.
+    pub fn start(program: &Path, args: &[&str], dir: &Path) -> Result<Self, TestError> {
+        use std::os::unix::process::CommandExt as _;
+        let mut child = Command::new(program)
+            .args(args)
+            .current_dir(dir)
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .process_group(0)
+            .spawn()?;
+        let mut readers = Vec::new();
+        for pipe in [
+            child
+                .stdout
+                .take()
+                .map(|p| Box::new(p) as Box<dyn Read + Send>),
+            child
+                .stderr
+                .take()
+                .map(|p| Box::new(p) as Box<dyn Read + Send>),
+        ]
+        .into_iter()
+        .flatten()
+        {
+            readers.push(std::thread::spawn(move || {
+                let mut pipe = pipe;
+                let mut text = String::new();
+                let _ = pipe.read_to_string(&mut text);
+                text
+            }));
+        }
+        Ok(Self {
+            child: Some(child),
+            readers,
+        })
+    }
+
+    /// Its pid.
+    pub fn pid(&self) -> Option<u32> {
+        self.child.as_ref().map(Child::id)
+    }
+
+    fn kill_group(child: &mut Child) {
+        if let Ok(pid) = libc::pid_t::try_from(child.id()) {
+            // SAFETY: kill(2) on the process group we created for this child.
+            unsafe {
+                libc::kill(-pid, libc::SIGKILL);
+            }
+        }
+        let _ = child.kill();
+        let _ = child.wait();
+    }
+
+    /// Waits for the exit (killing the group after `timeout`) and collects the output.
+    pub fn finish(mut self, timeout: Duration) -> Result<Finished, TestError> {
+        let mut child = self.child.take().ok_or("already finished")?;
+        let start = Instant::now();
+        let status = loop {
+            if let Some(status) = child.try_wait()? {
+                break status;
+            }
+            if start.elapsed() > timeout {
+                Self::kill_group(&mut child);
+                let out: Vec<String> = self
+                    .readers
+                    .drain(..)
+                    .map(|r| r.join().unwrap_or_default())
+                    .collect();
+                return Err(format!(
+                    "process did not exit within {timeout:?}; killed. Output:\n{}",
+                    out.join("\n---\n")
+                )
+                .into());
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        };
+        let mut out = self.readers.drain(..).map(|r| r.join().unwrap_or_default());
+        Ok(Finished {
+            status,
+            stdout: out.next().unwrap_or_default(),
+            stderr: out.next().unwrap_or_default(),
+        })
+    }
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        if let Some(mut child) = self.child.take() {
+            Self::kill_group(&mut child);
+        }
+    }
+}
+
+/// Runs `launch args` in `dir` to completion (at most `timeout`).
+pub fn launch(args: &[&str], dir: &Path, timeout: Duration) -> Result<Finished, TestError> {
+    Proc::start(&bin("launch")?, args, dir)?.finish(timeout)
+}
+
+/// Reads a JSON file.
+pub fn read_json(path: &Path) -> Result<serde_json::Value, TestError> {
+    let text =
+        std::fs::read_to_string(path).map_err(|e| format!("reading {}: {e}", path.display()))?;
+    Ok(serde_json::from_str(&text)?)
+}

@@ -1,0 +1,355 @@
+//! One experiment, as both the controller process and the in-process reference runner build
+//! it: the scenario's models and path, the reference optimum, the trial controller, the
+//! learner, the trial loop, and what is recorded per trial.
+//!
+//! Everything that decides the bits of a trial is built here (and in [`plant::build_sim`] for
+//! the plant), once, for both: so a lockstep run over iceoryx2 and [`run_in_process`]
+//! ([`common::sim::run_trial`] on the same structs) give `==` outcomes, which the system
+//! tests check.
+//!
+//! The trial loop ([`learn`]): trial `k` runs the learner's plan; after it the table row is
+//! taken (before the update, as [`Learner::table_row`] requires), the learner updates, and the
+//! loop stops after `trials` trials or when the learner has converged (unless told to run
+//! them all).
+
+use anyhow::{Context, Result, bail};
+use common::config::{Config, Learner as LearnerKind, Mode};
+use common::constraints::Constraints;
+use common::learning::{Learner, PaperLaw, Plan, SeededLearner, TableRow, TrialOutcome};
+use common::messages::MAX_JOINTS;
+use common::path::Path;
+use common::reference::Profile;
+use common::robot::{MAX_DOF, Model};
+use common::sim::{TrialController, run_trial};
+use serde::{Deserialize, Serialize};
+
+/// Command-line choices that override the configuration.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Overrides {
+    /// Scenario (default: `default_scenario`).
+    pub scenario: Option<String>,
+    /// Learning law (default: `learning.learner`).
+    pub learner: Option<LearnerKind>,
+    /// Loop mode (default: `loop.mode`).
+    pub mode: Option<Mode>,
+    /// Largest number of trials (default: the scenario's, else `learning.trials`).
+    pub trials: Option<u32>,
+    /// Telemetry sink (default: `viewer.sink`).
+    pub rerun: Option<String>,
+    /// iceoryx2 instance (default: `ipc.instance`).
+    pub instance: Option<String>,
+}
+
+impl Overrides {
+    /// Applies the overrides to `cfg` (trials are kept apart: see [`Experiment::trials`]).
+    pub fn apply(&self, cfg: &mut Config) {
+        if let Some(l) = self.learner {
+            cfg.learning.learner = l;
+        }
+        if let Some(m) = self.mode {
+            cfg.loop_.mode = m;
+        }
+        if let Some(r) = &self.rerun {
+            cfg.viewer.sink = r.clone();
+        }
+        if let Some(i) = &self.instance {
+            cfg.ipc.instance = i.clone();
+        }
+    }
+}
+
+/// Name of a learning law, as the config writes it.
+pub fn learner_name(kind: LearnerKind) -> &'static str {
+    match kind {
+        LearnerKind::Paper => "paper",
+        LearnerKind::Seeded => "seeded",
+    }
+}
+
+/// Parses `paper` / `seeded`.
+pub fn parse_learner(text: &str) -> Result<LearnerKind, String> {
+    match text {
+        "paper" => Ok(LearnerKind::Paper),
+        "seeded" => Ok(LearnerKind::Seeded),
+        other => Err(format!(
+            "unknown learner `{other}`: expected paper or seeded"
+        )),
+    }
+}
+
+/// The experiment of one scenario.
+#[derive(Debug, Clone)]
+pub struct Experiment {
+    /// The configuration, overrides applied.
+    pub cfg: Config,
+    /// Scenario name.
+    pub scenario: String,
+    /// Learning law.
+    pub learner: LearnerKind,
+    /// Largest number of trials.
+    pub trials: u32,
+    /// The controller's model.
+    pub model: Model,
+    /// The path.
+    pub path: Path,
+    /// Reference optimum of the controller's model (what gaps are measured against).
+    pub profile: Profile,
+    /// Longest trial in ticks (`loop.max_trial_s * loop.rate_hz`).
+    pub max_ticks: u64,
+    /// Final-error tolerance, path units (the scenario's `beta`).
+    pub beta: f64,
+}
+
+impl Experiment {
+    /// Builds the experiment from a loaded configuration and the command-line overrides.
+    pub fn new(mut cfg: Config, overrides: &Overrides) -> Result<Self> {
+        overrides.apply(&mut cfg);
+        let scenario = overrides
+            .scenario
+            .clone()
+            .unwrap_or_else(|| cfg.default_scenario.clone());
+        cfg.scenario(&scenario)?;
+        let trials = overrides.trials.unwrap_or_else(|| cfg.trials(&scenario));
+        if !(1..=1000).contains(&trials) {
+            bail!("--trials {trials} is out of range: 1..=1000");
+        }
+        let model = cfg.model(&scenario, false)?;
+        let path = cfg.path(&scenario)?;
+        let profile = crate::plan::solve(&cfg, &scenario, cfg.reference.grid)?;
+        let max_ticks = (cfg.loop_.max_trial_s * cfg.loop_.rate_hz).ceil().max(1.0) as u64;
+        let beta = cfg.paper_params(Some(&scenario)).beta;
+        Ok(Self {
+            learner: cfg.learning.learner,
+            cfg,
+            scenario,
+            trials,
+            model,
+            path,
+            profile,
+            max_ticks,
+            beta,
+        })
+    }
+
+    /// The trial controller (the controller's model, the plant's tick period).
+    pub fn trial_controller(&self) -> Result<TrialController> {
+        let mut ctrl = TrialController::new(self.model.clone(), self.path.clone())
+            .with_context(|| format!("the trial controller of scenario `{}`", self.scenario))?;
+        ctrl.set_tick(1.0 / self.cfg.loop_.rate_hz);
+        Ok(ctrl)
+    }
+
+    fn constraints(&self) -> Result<Constraints> {
+        Constraints::new(self.model.clone(), self.path.clone())
+            .with_context(|| format!("the constraints of scenario `{}`", self.scenario))
+    }
+
+    /// A fresh learner of the configured kind.
+    pub fn new_learner(&self) -> Result<Learner> {
+        Ok(match self.learner {
+            LearnerKind::Paper => Learner::Paper(PaperLaw::new(
+                self.cfg.paper_params(Some(&self.scenario)),
+                self.path.s0(),
+                self.path.sf(),
+            )?),
+            LearnerKind::Seeded => Learner::Seeded(SeededLearner::new(
+                self.constraints()?,
+                self.cfg.reference.grid,
+                self.beta,
+                self.cfg.learning.contact_backoff,
+            )?),
+        })
+    }
+
+    /// Re-attaches what a deserialized learner does not carry (the seeded learner's model).
+    pub fn attach(&self, learner: &mut Learner) -> Result<()> {
+        if let Learner::Seeded(s) = learner {
+            s.attach(self.constraints()?);
+        }
+        Ok(())
+    }
+
+    /// Joint positions at the path start (what the controller asks the plant to reset to),
+    /// and their number; velocities are zero.
+    pub fn start_joints(&self) -> Result<([f64; MAX_JOINTS], usize)> {
+        let s0 = self.path.s0();
+        let gp = self
+            .model
+            .gen_on_path(&self.path.at(s0), s0)
+            .with_context(|| format!("the start of scenario `{}`'s path", self.scenario))?;
+        let mut q = [0.0; MAX_JOINTS];
+        let mut qd = [0.0; MAX_JOINTS];
+        self.model
+            .joints_from_gen(&gp.g, &[0.0; MAX_DOF], &mut q, &mut qd)
+            .context("joint positions at the path start")?;
+        Ok((q, self.model.joints()))
+    }
+
+    /// The learning state file (`output.dir/<scenario>-<learner>.json`).
+    pub fn state_path(&self) -> std::path::PathBuf {
+        std::path::Path::new(&self.cfg.output.dir).join(format!(
+            "{}-{}.json",
+            self.scenario,
+            learner_name(self.learner)
+        ))
+    }
+}
+
+/// How a trial ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TrialEnd {
+    /// The final deceleration brought `sdot` to zero.
+    Stopped,
+    /// `loop.max_trial_s` passed first.
+    Timeout,
+    /// The plant flagged a fault.
+    Fault,
+    /// The plant's watchdog stopped it.
+    Watchdog,
+    /// No state sample within `ipc.peer_timeout_s`.
+    NoSample,
+    /// The trial controller failed on a sample (kinematics, constraints, malformed sample).
+    ControllerError,
+}
+
+/// One trial as recorded (the summary's `trials` entries and the learning state).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrialRecord {
+    /// The outcome, field for field (`trial`, `switch_points`, `delta`, `time_s`, ...).
+    #[serde(flatten)]
+    pub outcome: TrialOutcome,
+    /// Whether the trial touched the non-feasible region.
+    pub contact: bool,
+    /// How it ended.
+    pub end: TrialEnd,
+}
+
+impl TrialRecord {
+    /// Records an outcome.
+    pub fn new(outcome: TrialOutcome, end: TrialEnd) -> Self {
+        Self {
+            contact: outcome.contact(),
+            outcome,
+            end,
+        }
+    }
+}
+
+/// Trials run so far and their table rows (also the persisted learning state's history).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct History {
+    /// One record per trial, in order.
+    pub trials: Vec<TrialRecord>,
+    /// The table row of each trial (taken before the learner's update).
+    pub rows: Vec<TableRow>,
+}
+
+impl History {
+    /// The outcomes, in order.
+    pub fn outcomes(&self) -> Vec<TrialOutcome> {
+        self.trials.iter().map(|t| t.outcome.clone()).collect()
+    }
+
+    /// The learned motion: the latest trial that stopped within `beta` of `sf` without
+    /// contact.
+    pub fn learned(&self, beta: f64) -> Option<&TrialRecord> {
+        self.trials.iter().rev().find(|t| {
+            !t.contact
+                && !t.outcome.aborted
+                && t.end == TrialEnd::Stopped
+                && t.outcome.delta.abs() < beta
+        })
+    }
+}
+
+/// What to do after a trial.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Flow {
+    /// Go on.
+    Continue,
+    /// Stop the loop.
+    Stop,
+}
+
+impl TrialEnd {
+    /// Whether the learner learns from a trial that ended so: a stop or a timeout (what the
+    /// in-process runner produces too); not from a fault, a watchdog stop, a lost plant or a
+    /// controller error, whose outcome says nothing about the switch points (the next trial
+    /// repeats the plan).
+    pub fn learnable(self) -> bool {
+        matches!(self, TrialEnd::Stopped | TrialEnd::Timeout)
+    }
+}
+
+/// The trial loop shared by the process and the in-process runner: from the trial after the
+/// last in `history` up to `trials`, stopping at convergence unless `all_trials`. `run`
+/// executes one trial (`trial`, the plan; `None`: interrupted, nothing recorded, the loop
+/// ends); `after` sees each record with the updated learner and history.
+pub fn learn(
+    learner: &mut Learner,
+    history: &mut History,
+    trials: u32,
+    all_trials: bool,
+    mut run: impl FnMut(u32, &Plan) -> Result<Option<TrialRecord>>,
+    mut after: impl FnMut(&TrialRecord, &Learner, &History) -> Result<Flow>,
+) -> Result<()> {
+    loop {
+        let trial = u32::try_from(history.trials.len())
+            .unwrap_or(u32::MAX)
+            .saturating_add(1);
+        if trial > trials || (!all_trials && learner.converged()) {
+            return Ok(());
+        }
+        let plan = learner
+            .plan()
+            .with_context(|| format!("the plan of trial {trial}"))?;
+        let Some(record) = run(trial, &plan)? else {
+            return Ok(());
+        };
+        let row = learner.table_row(&record.outcome);
+        if record.end.learnable() {
+            learner.update(&record.outcome);
+        }
+        history.rows.push(row);
+        history.trials.push(record.clone());
+        if after(&record, learner, history)? == Flow::Stop {
+            return Ok(());
+        }
+    }
+}
+
+/// The reference: the whole learning run in one process, [`run_trial`] on the same plant
+/// simulation and trial controller the processes wrap. Returns the records of every trial.
+pub fn run_in_process(exp: &Experiment) -> Result<Vec<TrialRecord>> {
+    let (mut plant, path) = plant::build_sim(&exp.cfg, &exp.scenario)?;
+    let mut ctrl = exp.trial_controller()?;
+    let mut learner = exp.new_learner()?;
+    let mut history = History::default();
+    learn(
+        &mut learner,
+        &mut history,
+        exp.trials,
+        false,
+        |trial, plan| {
+            let outcome = run_trial(
+                &mut plant,
+                &mut ctrl,
+                &path,
+                trial,
+                plan,
+                exp.max_ticks,
+                |_, _| {},
+            )
+            .with_context(|| format!("in-process trial {trial}"))?;
+            let end = if outcome.aborted {
+                TrialEnd::Timeout
+            } else {
+                TrialEnd::Stopped
+            };
+            Ok(Some(TrialRecord::new(outcome, end)))
+        },
+        |_, _, _| Ok(Flow::Continue),
+    )?;
+    Ok(history.trials)
+}

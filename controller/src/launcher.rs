@@ -1,0 +1,557 @@
+//! The launcher: starts the plant and the controller as two OS processes (re-executing its
+//! own binary as `launch plant ...` / `launch controller ...`, or any binaries given), forwards
+//! their output, stops both cleanly, and merges their reports into the summary.
+//!
+//! Life cycle:
+//! 1. The configuration and the overrides are checked here first, so a typo fails before
+//!    anything starts.
+//! 2. Plant, then controller, are spawned with the same `--config`, `--scenario`, `--mode`
+//!    and `--instance` (the controller also gets `--learner`, `--trials`, `--rerun`,
+//!    `--resume`, `--all-trials`), each with `--report FILE` in `output.dir`. They exchange
+//!    data only over iceoryx2 (services `{instance}/tol/...`); the report files are read after
+//!    both have exited. Each child gets `PR_SET_PDEATHSIG = SIGTERM`: if the launcher dies, its
+//!    children stop too.
+//! 3. Their stdout and stderr are forwarded line by line: the controller's stdout (the
+//!    table) as is, everything else prefixed with `[plant]` / `[controller]`.
+//! 4. When the controller has exited, the plant gets `REQ_SHUTDOWN` (over iceoryx2) and
+//!    `ipc.shutdown_timeout_s` to exit, then it is killed. If the plant exits first, or the
+//!    launcher gets SIGINT / SIGTERM, the children get SIGTERM, the same time, then SIGKILL.
+//! 5. The summary (printed, and written with `--summary PATH`) holds the controller's trials
+//!    and times and the plant's loop figures. Exit status 0 only if both processes exited 0
+//!    and both reports were read; 130 when interrupted (both processes still stop cleanly and
+//!    report: the controller keeps the trials done, its learning state is on disk).
+
+use crate::experiment::{Experiment, Overrides, learner_name};
+use crate::process::ControllerReport;
+use anyhow::{Context, Result, bail};
+use common::config::Mode;
+use common::ipc::{self, TrialClient};
+use common::messages::TrialKind;
+use plant::process::{PlantReport, mode_name};
+use serde_json::json;
+use std::io::{BufRead, BufReader, Read, Write};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+/// How often the launcher looks at its children.
+const POLL: Duration = Duration::from_millis(20);
+
+/// What `launch` (without a subcommand) was asked to do.
+#[derive(Debug, Clone, Default)]
+pub struct LaunchArgs {
+    /// `--config`.
+    pub config: Option<PathBuf>,
+    /// `--scenario`, `--learner`, `--mode`, `--trials`, `--rerun`, `--instance`.
+    pub overrides: Overrides,
+    /// `--summary`.
+    pub summary: Option<PathBuf>,
+    /// `--resume`.
+    pub resume: bool,
+    /// `--all-trials`.
+    pub all_trials: bool,
+}
+
+/// The programs to start: `program args...` for each role.
+#[derive(Debug, Clone)]
+pub struct Programs {
+    /// The plant: program and leading arguments (e.g. `launch`, `["plant"]`).
+    pub plant: (PathBuf, Vec<String>),
+    /// The controller: program and leading arguments.
+    pub controller: (PathBuf, Vec<String>),
+}
+
+impl Programs {
+    /// This executable in both roles (`launch plant`, `launch controller`).
+    pub fn this_executable() -> Result<Self> {
+        let exe = std::env::current_exe().context("locating the launch executable")?;
+        Ok(Self {
+            plant: (exe.clone(), vec!["plant".to_string()]),
+            controller: (exe, vec!["controller".to_string()]),
+        })
+    }
+}
+
+/// One child process and its output forwarders.
+struct ChildProc {
+    name: &'static str,
+    child: Child,
+    status: Option<ExitStatus>,
+    forwarders: Vec<JoinHandle<()>>,
+}
+
+impl ChildProc {
+    fn spawn(
+        name: &'static str,
+        program: &(PathBuf, Vec<String>),
+        args: &[String],
+        raw_stdout: bool,
+    ) -> Result<Self> {
+        let mut cmd = Command::new(&program.0);
+        cmd.args(&program.1)
+            .args(args)
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped());
+        #[cfg(target_os = "linux")]
+        {
+            use std::os::unix::process::CommandExt as _;
+            // SAFETY: the closure runs in the forked child before exec and only makes the
+            // async-signal-safe prctl system call.
+            unsafe {
+                cmd.pre_exec(|| {
+                    libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM, 0, 0, 0);
+                    Ok(())
+                });
+            }
+        }
+        let mut child = cmd
+            .spawn()
+            .with_context(|| format!("starting the {name} ({})", program.0.display()))?;
+        let mut forwarders = Vec::new();
+        let prefix = format!("[{name}] ");
+        if let Some(out) = child.stdout.take() {
+            let prefix = if raw_stdout {
+                String::new()
+            } else {
+                prefix.clone()
+            };
+            forwarders.push(forward(out, prefix, false));
+        }
+        if let Some(err) = child.stderr.take() {
+            forwarders.push(forward(err, prefix, true));
+        }
+        Ok(Self {
+            name,
+            child,
+            status: None,
+            forwarders,
+        })
+    }
+
+    fn pid(&self) -> u32 {
+        self.child.id()
+    }
+
+    /// Whether it has exited (records the status).
+    fn exited(&mut self) -> Result<bool> {
+        if self.status.is_none() {
+            self.status = self
+                .child
+                .try_wait()
+                .with_context(|| format!("waiting for the {}", self.name))?;
+        }
+        Ok(self.status.is_some())
+    }
+
+    fn terminate(&self) {
+        if let Ok(pid) = libc::pid_t::try_from(self.child.id()) {
+            // SAFETY: kill(2) with a pid we spawned and have not reaped yet.
+            unsafe {
+                libc::kill(pid, libc::SIGTERM);
+            }
+        }
+    }
+
+    /// Waits up to `timeout` for it to exit, then kills it. Returns whether it had to be
+    /// killed.
+    fn wait_or_kill(&mut self, timeout: Duration) -> Result<bool> {
+        let start = Instant::now();
+        while !self.exited()? {
+            if start.elapsed() >= timeout {
+                eprintln!(
+                    "launch: the {} (pid {}) did not exit within {:.1} s; killing it",
+                    self.name,
+                    self.pid(),
+                    timeout.as_secs_f64()
+                );
+                let _ = self.child.kill();
+                self.status = Some(self.child.wait()?);
+                return Ok(true);
+            }
+            std::thread::sleep(POLL);
+        }
+        Ok(false)
+    }
+
+    fn join_output(&mut self) {
+        for f in self.forwarders.drain(..) {
+            let _ = f.join();
+        }
+    }
+
+    fn success(&self) -> bool {
+        self.status.is_some_and(|s| s.success())
+    }
+
+    fn describe(&self) -> String {
+        match self.status {
+            Some(s) => match s.code() {
+                Some(c) => format!("exit {c}"),
+                None => format!("{s}"),
+            },
+            None => "still running".to_string(),
+        }
+    }
+}
+
+impl Drop for ChildProc {
+    fn drop(&mut self) {
+        if self.status.is_none() {
+            let _ = self.child.kill();
+            let _ = self.child.wait();
+        }
+    }
+}
+
+/// Copies `input` to our stdout or stderr line by line with a prefix.
+fn forward(input: impl Read + Send + 'static, prefix: String, to_stderr: bool) -> JoinHandle<()> {
+    std::thread::spawn(move || {
+        let mut reader = BufReader::new(input);
+        let mut line = Vec::new();
+        loop {
+            line.clear();
+            match reader.read_until(b'\n', &mut line) {
+                Ok(0) | Err(_) => break,
+                Ok(_) => {
+                    let text = String::from_utf8_lossy(&line);
+                    let text = text.trim_end_matches(['\n', '\r']);
+                    let result = if to_stderr {
+                        writeln!(std::io::stderr().lock(), "{prefix}{text}")
+                    } else {
+                        writeln!(std::io::stdout().lock(), "{prefix}{text}")
+                    };
+                    if result.is_err() {
+                        // Our output is gone (closed pipe): keep draining the child.
+                        continue;
+                    }
+                }
+            }
+        }
+    })
+}
+
+/// How a launch ended (the caller maps it to the exit status: 0, 1, 130).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Status {
+    /// Both processes exited 0 and reported.
+    Success,
+    /// A process failed, was killed, or did not report.
+    Failure,
+    /// SIGINT / SIGTERM: both were stopped.
+    Interrupted,
+}
+
+/// Runs the experiment in two processes.
+pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
+    let cfg = plant::load_config(args.config.as_deref()).context("loading the configuration")?;
+    // Check everything the children will check, before starting them.
+    let exp = Experiment::new(cfg, &args.overrides)?;
+    exp.cfg
+        .viewer
+        .sink
+        .parse::<crate::telemetry::Sink>()
+        .with_context(|| format!("telemetry sink `{}`", exp.cfg.viewer.sink))?;
+    let instance = exp.cfg.ipc.instance.clone();
+    let mode = exp.cfg.loop_.mode;
+    let out_dir = PathBuf::from(&exp.cfg.output.dir);
+    std::fs::create_dir_all(&out_dir)
+        .with_context(|| format!("creating the output directory {}", out_dir.display()))?;
+    let plant_report = out_dir.join(format!("{instance}-plant.report.json"));
+    let controller_report = out_dir.join(format!("{instance}-controller.report.json"));
+    for p in [&plant_report, &controller_report] {
+        let _ = std::fs::remove_file(p);
+    }
+    let node = ipc::make_node(&format!("tol-launch-{}", std::process::id()))?;
+    // Installs iceoryx2's SIGINT/SIGTERM handler (polled below).
+    let _ = ipc::termination_requested(&node);
+    if plant_serving(&node, &instance)? {
+        bail!(
+            "a plant is already running on instance `{instance}` (another launch?); \
+             choose another with --instance NAME"
+        );
+    }
+
+    let mut common_args = Vec::new();
+    if let Some(c) = &args.config {
+        common_args.push("--config".to_string());
+        common_args.push(c.display().to_string());
+    }
+    common_args.extend([
+        "--scenario".to_string(),
+        exp.scenario.clone(),
+        "--mode".to_string(),
+        mode_name(mode).to_string(),
+        "--instance".to_string(),
+        instance.clone(),
+    ]);
+    let mut plant_args = common_args.clone();
+    plant_args.extend(["--report".to_string(), plant_report.display().to_string()]);
+    let mut controller_args = common_args;
+    controller_args.extend([
+        "--learner".to_string(),
+        learner_name(exp.learner).to_string(),
+        "--trials".to_string(),
+        exp.trials.to_string(),
+        "--rerun".to_string(),
+        exp.cfg.viewer.sink.clone(),
+        "--report".to_string(),
+        controller_report.display().to_string(),
+    ]);
+    if args.resume {
+        controller_args.push("--resume".to_string());
+    }
+    if args.all_trials {
+        controller_args.push("--all-trials".to_string());
+    }
+
+    println!(
+        "launch: scenario {}, learner {}, {}, instance {instance}: starting the plant and the controller",
+        exp.scenario,
+        learner_name(exp.learner),
+        mode_name(mode)
+    );
+    let mut plant = ChildProc::spawn("plant", &programs.plant, &plant_args, false)?;
+    let mut controller =
+        ChildProc::spawn("controller", &programs.controller, &controller_args, true)?;
+    let grace = Duration::from_secs_f64(exp.cfg.ipc.shutdown_timeout_s);
+
+    let mut interrupted = false;
+    let mut plant_first = false;
+    loop {
+        // The flag first: a terminal's SIGINT reaches the children too, and a plant that
+        // exits on it is part of the interruption, not a failure.
+        if ipc::termination_requested(&node) {
+            interrupted = true;
+            eprintln!("launch: interrupted; stopping both processes");
+            controller.terminate();
+            plant.terminate();
+            controller.wait_or_kill(grace)?;
+            break;
+        }
+        if controller.exited()? {
+            break;
+        }
+        if plant.exited()? {
+            interrupted = ipc::termination_requested(&node);
+            plant_first = !interrupted;
+            if plant_first {
+                eprintln!(
+                    "launch: the plant exited ({}) before the controller; stopping the controller",
+                    plant.describe()
+                );
+            }
+            controller.terminate();
+            controller.wait_or_kill(grace)?;
+            break;
+        }
+        std::thread::sleep(POLL);
+    }
+    let mut plant_killed = false;
+    if !plant.exited()? {
+        if !interrupted {
+            shutdown_plant(&node, &instance, grace);
+        }
+        plant_killed = plant.wait_or_kill(grace)?;
+    }
+    controller.join_output();
+    plant.join_output();
+
+    let plant_rep: Option<PlantReport> = read_report(&plant_report, "plant");
+    let controller_rep: Option<ControllerReport> = read_report(&controller_report, "controller");
+    let pids = (std::process::id(), plant.pid(), controller.pid());
+    let ok = plant.success()
+        && controller.success()
+        && !plant_killed
+        && !plant_first
+        && !interrupted
+        && plant_rep.is_some()
+        && controller_rep.is_some();
+    let status = if interrupted {
+        Status::Interrupted
+    } else if ok {
+        Status::Success
+    } else {
+        Status::Failure
+    };
+    if let (Some(p), Some(c)) = (&plant_rep, &controller_rep) {
+        let summary = summary_json(c, p, pids, &instance);
+        print!("{}", summary_text(c, p));
+        if let Some(path) = &args.summary {
+            plant::process::write_json(path, &summary)
+                .with_context(|| format!("writing the summary {}", path.display()))?;
+            println!("launch: summary written to {}", path.display());
+        }
+    }
+    println!(
+        "launch: processes: launch pid {}, plant pid {} ({}), controller pid {} ({})",
+        pids.0,
+        pids.1,
+        plant.describe(),
+        pids.2,
+        controller.describe()
+    );
+    if status == Status::Failure {
+        eprintln!(
+            "launch: failed (plant {}, controller {}{}{})",
+            plant.describe(),
+            controller.describe(),
+            if interrupted { ", interrupted" } else { "" },
+            if plant_rep.is_none() || controller_rep.is_none() {
+                ", a report is missing"
+            } else {
+                ""
+            }
+        );
+    }
+    Ok(status)
+}
+
+/// Whether a plant already serves the trial service of `instance` (checked before starting
+/// ours: its controller would otherwise talk to the other run's plant).
+fn plant_serving(node: &ipc::IpcNode, instance: &str) -> Result<bool> {
+    use iceoryx2::service::port_factory::PortFactory as _;
+    let _ = ipc::cleanup_dead_nodes();
+    let service = ipc::trial_service(node, instance)?;
+    Ok(service.dynamic_config().number_of_servers() > 0)
+}
+
+/// `REQ_SHUTDOWN` to the plant of `instance` (best effort: it is killed after the grace
+/// period anyway).
+fn shutdown_plant(node: &ipc::IpcNode, instance: &str, timeout: Duration) {
+    // A controller that was killed leaves its ports behind; remove them first (quietly,
+    // instead of iceoryx2 warning about them when the service is opened).
+    let _ = ipc::cleanup_dead_nodes();
+    match TrialClient::open(node, instance) {
+        Ok(mut client) => match client.request(TrialKind::Shutdown, 0, &[], &[], timeout) {
+            Ok(r) if r.is_accepted() => {}
+            Ok(r) => eprintln!(
+                "launch: the plant refused REQ_SHUTDOWN (code {})",
+                r.error_code
+            ),
+            Err(e) => eprintln!("launch: REQ_SHUTDOWN to the plant: {e}"),
+        },
+        Err(e) => eprintln!("launch: opening the trial service for REQ_SHUTDOWN: {e}"),
+    }
+}
+
+fn read_report<T: serde::de::DeserializeOwned>(path: &Path, who: &str) -> Option<T> {
+    let text = match std::fs::read_to_string(path) {
+        Ok(t) => t,
+        Err(e) => {
+            eprintln!("launch: no {who} report at {}: {e}", path.display());
+            return None;
+        }
+    };
+    match serde_json::from_str(&text) {
+        Ok(r) => Some(r),
+        Err(e) => {
+            eprintln!("launch: unreadable {who} report {}: {e}", path.display());
+            None
+        }
+    }
+}
+
+/// The summary JSON (the keys others rely on are documented in the README of the issue).
+pub fn summary_json(
+    c: &ControllerReport,
+    p: &PlantReport,
+    pids: (u32, u32, u32),
+    instance: &str,
+) -> serde_json::Value {
+    let mut lp = json!({
+        "rate_hz": p.rate_hz,
+        "ticks": p.counters.ticks,
+        "late_commands": p.counters.late_commands,
+        "refused_commands": p.counters.refused_commands,
+        "watchdog_trips": p.counters.watchdog_trips,
+        "faults": p.counters.faults,
+        "overruns": p.overruns,
+        "tick_to_command_us": p.tick_to_command_us,
+        "controller_compute_us": c.compute_us,
+        "allocations": {
+            "plant": p.allocations,
+            "controller": c.allocations,
+        },
+        "rt": { "plant": p.rt, "controller": c.rt },
+    });
+    if let (Some(period), Some(obj)) = (&p.tick_period_us, lp.as_object_mut()) {
+        obj.insert("tick_period_us".to_string(), json!(period));
+    }
+    json!({
+        "scenario": c.scenario,
+        "mode": mode_name(p.mode),
+        "learner": learner_name(c.learner),
+        "optimal_time_s": c.optimal_time_s,
+        "learned_time_s": c.learned_time_s,
+        "learned_trial": c.learned_trial,
+        "gap_percent": c.gap_percent,
+        "converged": c.converged,
+        "trials_used": c.trials.len(),
+        "resumed_trials": c.resumed_trials,
+        "trials": c.trials,
+        "loop": lp,
+        "telemetry": c.telemetry,
+        "processes": {
+            "instance": instance,
+            "launch_pid": pids.0,
+            "plant_pid": pids.1,
+            "controller_pid": pids.2,
+        },
+    })
+}
+
+fn per_tick(n: u64, ticks: u64) -> f64 {
+    if ticks == 0 {
+        0.0
+    } else {
+        n as f64 / ticks as f64
+    }
+}
+
+/// The loop figures printed after the controller's table.
+pub fn summary_text(c: &ControllerReport, p: &PlantReport) -> String {
+    let k = &p.counters;
+    let mut out = format!(
+        "loop ({}, {} Hz): {} ticks, {} late commands, {} refused, {} watchdog trips, {} faults",
+        mode_name(p.mode),
+        p.rate_hz,
+        k.ticks,
+        k.late_commands,
+        k.refused_commands,
+        k.watchdog_trips,
+        k.faults
+    );
+    if p.mode == Mode::Realtime {
+        out += &format!(", {} overruns", p.overruns);
+    }
+    out.push('\n');
+    let row = |name: &str, q: &plant::stats::Percentiles| {
+        format!(
+            "  {name:<18} p50 {:8.1} us   p99 {:8.1} us   max {:8.1} us   ({} samples)\n",
+            q.p50, q.p99, q.max, q.count
+        )
+    };
+    if let Some(period) = &p.tick_period_us {
+        out += &row("tick period", period);
+    }
+    out += &row("tick -> command", &p.tick_to_command_us);
+    out += &row("controller compute", &c.compute_us);
+    let (pa, ca) = (&p.allocations, &c.allocations);
+    if pa.measured && ca.measured {
+        out += &format!(
+            "  heap allocations   plant: ours {} in {} ticks, iceoryx2 {:.2} per sample sent; \
+             controller: ours {} in {} ticks, iceoryx2 {:.2} per command sent, \
+             TrialController::step {:.2} per tick\n",
+            pa.ours + pa.lib,
+            pa.ticks,
+            per_tick(pa.ipc_send, pa.sends),
+            ca.ours,
+            ca.ticks,
+            per_tick(ca.ipc_send, ca.sends),
+            per_tick(ca.lib, ca.ticks),
+        );
+    }
+    out
+}

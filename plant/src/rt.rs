@@ -1,0 +1,70 @@
+//! Real-time setup of a control thread (Linux): timer slack, `SCHED_FIFO`, locked memory.
+//!
+//! - Timer slack 1 ns (`PR_SET_TIMERSLACK`): the kernel otherwise may wake a sleeping
+//!   normal-priority thread up to 50 us late, a twentieth of a tick.
+//! - `SCHED_FIFO` at `priority` (1..=99) when asked (`loop.rt_priority`), and
+//!   `mlockall(MCL_CURRENT)` so that the pages allocated at setup (buffers, histograms) do not
+//!   fault inside the loop. Both need `CAP_SYS_NICE` / `CAP_IPC_LOCK` (root);
+//!   refused, they are reported and the run goes on with normal scheduling.
+//!
+//! Call it on the control thread after every helper thread has been started: threads inherit
+//! the policy of the thread that creates them.
+
+/// What [`configure_thread`] achieved.
+#[derive(Debug, Clone, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+pub struct RtStatus {
+    /// `SCHED_FIFO` priority in effect (0: normal scheduling).
+    pub fifo_priority: u32,
+    /// Memory locked with `mlockall`.
+    pub memory_locked: bool,
+    /// Why something was refused, if it was.
+    pub warnings: Vec<String>,
+}
+
+/// Configures the calling thread; see the module docs.
+pub fn configure_thread(priority: u32) -> RtStatus {
+    let mut status = RtStatus::default();
+    #[cfg(target_os = "linux")]
+    {
+        // SAFETY: prctl(PR_SET_TIMERSLACK, ns) only changes the calling thread's timer slack.
+        let r = unsafe { libc::prctl(libc::PR_SET_TIMERSLACK, 1 as libc::c_ulong, 0, 0, 0) };
+        if r != 0 {
+            status
+                .warnings
+                .push(format!("timer slack: {}", std::io::Error::last_os_error()));
+        }
+        if priority > 0 {
+            let param = libc::sched_param {
+                sched_priority: priority.min(99) as libc::c_int,
+            };
+            // SAFETY: `param` is a valid sched_param; pid 0 is the calling thread.
+            let r = unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
+            if r == 0 {
+                status.fifo_priority = priority.min(99);
+            } else {
+                status.warnings.push(format!(
+                    "SCHED_FIFO {priority}: {} (running with normal scheduling)",
+                    std::io::Error::last_os_error()
+                ));
+            }
+            // Current pages only: with MCL_FUTURE a later allocation past RLIMIT_MEMLOCK
+            // would fail instead of just being unlocked.
+            // SAFETY: mlockall takes flags only.
+            let r = unsafe { libc::mlockall(libc::MCL_CURRENT) };
+            if r == 0 {
+                status.memory_locked = true;
+            } else {
+                status
+                    .warnings
+                    .push(format!("mlockall: {}", std::io::Error::last_os_error()));
+            }
+        }
+    }
+    #[cfg(not(target_os = "linux"))]
+    if priority > 0 {
+        status
+            .warnings
+            .push("real-time scheduling is only set up on Linux".to_string());
+    }
+    status
+}

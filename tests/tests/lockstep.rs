@@ -1,0 +1,290 @@
+//! Learning over iceoryx2 in lockstep, with the real binaries, against the in-process runner.
+//!
+//! `launch --mode lockstep` starts the plant and the controller as two OS processes; their
+//! trials, read back from the summary JSON (every `f64` round-trips exactly), must equal the
+//! outcomes of `controller::experiment::run_in_process` (`common::sim::run_trial` on the same
+//! structs) with `==`: bit for bit. Also checked: the summary's documented keys, the two
+//! processes being distinct, no allocation in our per-tick code, `--resume` continuing
+//! bit-identically, and the standalone `plant` and `controller` binaries working together.
+
+use common::config::{Config, DEFAULT_CONFIG, Learner as LearnerKind, Mode};
+use common::learning::TrialOutcome;
+use controller::experiment::{Experiment, Overrides, run_in_process};
+use std::time::Duration;
+use system_tests::{Proc, TempDir, TestError, bin, launch, read_json, serial, unique};
+
+/// Generous bound for one lockstep launch (they take about a second).
+const TIMEOUT: Duration = Duration::from_secs(120);
+
+fn in_process(
+    scenario: &str,
+    learner: LearnerKind,
+    trials: Option<u32>,
+) -> Result<Vec<TrialOutcome>, TestError> {
+    let cfg = Config::from_toml(DEFAULT_CONFIG, "launch.toml")?;
+    let exp = Experiment::new(
+        cfg,
+        &Overrides {
+            scenario: Some(scenario.to_string()),
+            learner: Some(learner),
+            mode: Some(Mode::Lockstep),
+            trials,
+            ..Overrides::default()
+        },
+    )?;
+    Ok(run_in_process(&exp)?
+        .into_iter()
+        .map(|r| r.outcome)
+        .collect())
+}
+
+fn outcomes(summary: &serde_json::Value) -> Result<Vec<TrialOutcome>, TestError> {
+    let trials = summary["trials"]
+        .as_array()
+        .ok_or("summary has no trials")?;
+    trials
+        .iter()
+        .map(|t| Ok(serde_json::from_value::<TrialOutcome>(t.clone())?))
+        .collect()
+}
+
+/// Runs `launch` in lockstep in a fresh directory; returns the summary.
+fn run_lockstep(
+    dir: &TempDir,
+    scenario: &str,
+    learner: &str,
+    extra: &[&str],
+) -> Result<serde_json::Value, TestError> {
+    let instance = unique(scenario);
+    let summary = dir.join("summary.json");
+    let summary_arg = summary.to_str().ok_or("utf8")?.to_string();
+    let mut args = vec![
+        "--mode",
+        "lockstep",
+        "--rerun",
+        "off",
+        "--scenario",
+        scenario,
+        "--learner",
+        learner,
+        "--instance",
+        &instance,
+        "--summary",
+        &summary_arg,
+    ];
+    args.extend_from_slice(extra);
+    let out = launch(&args, &dir.0, TIMEOUT)?.check("launch")?;
+    assert!(
+        out.stdout.contains("per trial:"),
+        "no table in:\n{}",
+        out.stdout
+    );
+    read_json(&summary)
+}
+
+fn assert_same(ipc: &[TrialOutcome], reference: &[TrialOutcome]) {
+    assert_eq!(ipc.len(), reference.len(), "number of trials");
+    for (a, b) in ipc.iter().zip(reference) {
+        assert_eq!(a, b, "trial {} differs between IPC and in-process", b.trial);
+    }
+}
+
+#[test]
+fn paper_line_over_ipc_matches_the_in_process_runner() -> Result<(), TestError> {
+    let _serial = serial();
+    let dir = TempDir::new("line")?;
+    let summary = run_lockstep(&dir, "paper-line", "paper", &[])?;
+    let reference = in_process("paper-line", LearnerKind::Paper, None)?;
+    let ipc = outcomes(&summary)?;
+    assert_same(&ipc, &reference);
+    println!(
+        "paper line, paper law: {} trials identical over IPC and in process",
+        ipc.len()
+    );
+
+    // The documented keys.
+    for key in [
+        "scenario",
+        "mode",
+        "optimal_time_s",
+        "learned_time_s",
+        "gap_percent",
+        "converged",
+        "trials",
+        "loop",
+    ] {
+        assert!(summary.get(key).is_some(), "summary lacks {key}");
+    }
+    assert_eq!(summary["scenario"], "paper-line");
+    assert_eq!(summary["mode"], "lockstep");
+    for t in summary["trials"].as_array().ok_or("trials")? {
+        for key in [
+            "trial",
+            "switch_points",
+            "delta",
+            "time_s",
+            "contact",
+            "max_path_deviation",
+        ] {
+            assert!(t.get(key).is_some(), "trial entry lacks {key}: {t}");
+        }
+    }
+    let lp = &summary["loop"];
+    let ticks = lp["ticks"].as_u64().ok_or("loop.ticks")?;
+    assert!(ticks > 100);
+    assert_eq!(lp["late_commands"], 0, "lockstep never has late commands");
+    for q in ["p50", "p99", "max"] {
+        assert!(
+            lp["tick_to_command_us"][q].as_f64().is_some(),
+            "tick_to_command_us.{q}"
+        );
+    }
+    assert!(
+        lp.get("tick_period_us").is_none(),
+        "no tick period in lockstep"
+    );
+
+    // Two distinct OS processes besides the launcher.
+    let p = &summary["processes"];
+    let pids: Vec<u64> = ["launch_pid", "plant_pid", "controller_pid"]
+        .iter()
+        .filter_map(|k| p[k].as_u64())
+        .collect();
+    assert_eq!(pids.len(), 3);
+    assert!(
+        pids[0] != pids[1] && pids[1] != pids[2] && pids[0] != pids[2],
+        "{pids:?}"
+    );
+
+    // Our per-tick code allocates nothing. iceoryx2's send does (one block per sample, now
+    // and then a few more: printed, not asserted: it is not our code), and so does clarabel's
+    // solve inside the dual arm's torque QP (`lib`, one per tick: pinned in common's tests).
+    for who in ["plant", "controller"] {
+        let a = &lp["allocations"][who];
+        assert_eq!(
+            a["measured"], true,
+            "{who}: counting allocator not installed"
+        );
+        assert_eq!(a["ours"], 0, "{who} allocated on its per-tick path: {a}");
+        println!("{who} allocations per tick: {a}");
+    }
+    Ok(())
+}
+
+#[test]
+fn seeded_learner_over_ipc_matches_the_in_process_runner() -> Result<(), TestError> {
+    let _serial = serial();
+    let dir = TempDir::new("seeded")?;
+    let summary = run_lockstep(&dir, "paper-line", "seeded", &[])?;
+    assert_same(
+        &outcomes(&summary)?,
+        &in_process("paper-line", LearnerKind::Seeded, None)?,
+    );
+    Ok(())
+}
+
+/// The circle touches the MVC: contacts, the split, the multi-switch sequences.
+#[test]
+fn paper_circle_over_ipc_matches_the_in_process_runner() -> Result<(), TestError> {
+    let _serial = serial();
+    let dir = TempDir::new("circle")?;
+    let summary = run_lockstep(&dir, "paper-circle", "paper", &[])?;
+    let ipc = outcomes(&summary)?;
+    assert_same(&ipc, &in_process("paper-circle", LearnerKind::Paper, None)?);
+    assert!(
+        ipc.iter().any(TrialOutcome::contact),
+        "the circle's trials touch the MVC"
+    );
+    Ok(())
+}
+
+/// Three trials, then `--resume` up to the configured ten: the same trials as one
+/// uninterrupted in-process run.
+#[test]
+fn resume_continues_bit_identically() -> Result<(), TestError> {
+    let _serial = serial();
+    let dir = TempDir::new("resume")?;
+    let first = run_lockstep(&dir, "paper-line", "paper", &["--trials", "3"])?;
+    assert_eq!(outcomes(&first)?.len(), 3);
+    let resumed = run_lockstep(&dir, "paper-line", "paper", &["--resume"])?;
+    assert_eq!(resumed["resumed_trials"], 3);
+    assert_same(
+        &outcomes(&resumed)?,
+        &in_process("paper-line", LearnerKind::Paper, None)?,
+    );
+    // A mismatched resume is an error naming the problem.
+    let out = launch(
+        &[
+            "--mode",
+            "lockstep",
+            "--rerun",
+            "off",
+            "--learner",
+            "seeded",
+            "--resume",
+            "--instance",
+            &unique("bad"),
+        ],
+        &dir.0,
+        TIMEOUT,
+    )?;
+    assert!(!out.status.success());
+    assert!(out.stderr.contains("--resume"), "{}", out.stderr);
+    Ok(())
+}
+
+/// The standalone binaries, each started on its own (as in two terminals).
+#[test]
+fn standalone_plant_and_controller_binaries() -> Result<(), TestError> {
+    let _serial = serial();
+    let dir = TempDir::new("standalone")?;
+    let instance = unique("standalone");
+    let plant_report = dir.join("plant.json");
+    let controller_report = dir.join("controller.json");
+    let plant = Proc::start(
+        &bin("plant")?,
+        &[
+            "--mode",
+            "lockstep",
+            "--instance",
+            &instance,
+            "--report",
+            plant_report.to_str().ok_or("utf8")?,
+        ],
+        &dir.0,
+    )?;
+    let controller = Proc::start(
+        &bin("controller")?,
+        &[
+            "--mode",
+            "lockstep",
+            "--instance",
+            &instance,
+            "--trials",
+            "2",
+            "--rerun",
+            "off",
+            "--shutdown-plant",
+            "--report",
+            controller_report.to_str().ok_or("utf8")?,
+        ],
+        &dir.0,
+    )?;
+    let c = controller.finish(TIMEOUT)?.check("controller")?;
+    let p = plant.finish(TIMEOUT)?.check("plant")?;
+    assert!(c.stdout.contains("per trial:"), "{}", c.stdout);
+    assert!(p.stdout.contains("ticks in 2 trials"), "{}", p.stdout);
+    let report = read_json(&controller_report)?;
+    let ipc: Vec<TrialOutcome> = report["trials"]
+        .as_array()
+        .ok_or("trials")?
+        .iter()
+        .map(|t| serde_json::from_value(t.clone()))
+        .collect::<Result<_, _>>()?;
+    assert_same(
+        &ipc,
+        &in_process("paper-line", LearnerKind::Paper, Some(2))?,
+    );
+    assert_eq!(read_json(&plant_report)?["end"], "shutdown");
+    Ok(())
+}

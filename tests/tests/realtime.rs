@@ -1,0 +1,263 @@
+//! The realtime mode with the real binaries: a short run completes with its loop figures,
+//! late commands are counted (provoked by the controller's hidden `--stall-every` hook), and
+//! the plant refuses bad commands and brakes to rest when the commands stop (this test plays
+//! the controller itself, over `common::ipc`).
+//!
+//! Nothing here asserts a timing figure (they depend on the machine): only that the figures
+//! exist and that what was provoked was counted.
+
+use common::config::{Config, DEFAULT_CONFIG};
+use common::ipc::{self, ControllerPorts, WakeMode};
+use common::messages::{FLAG_REFUSED, FLAG_WATCHDOG, StateSample, TorqueCommand, TrialKind};
+use controller::experiment::{Experiment, Overrides};
+use std::time::{Duration, Instant};
+use system_tests::{Proc, TempDir, TestError, bin, launch, read_json, serial, unique};
+
+const TIMEOUT: Duration = Duration::from_secs(120);
+const WAIT: Duration = Duration::from_secs(5);
+
+#[test]
+fn short_realtime_run_reports_its_loop() -> Result<(), TestError> {
+    let _serial = serial();
+    let dir = TempDir::new("rt")?;
+    let summary = dir.join("summary.json");
+    let instance = unique("rt");
+    let out = launch(
+        &[
+            "--trials",
+            "2",
+            "--rerun",
+            "off",
+            "--instance",
+            &instance,
+            "--summary",
+            summary.to_str().ok_or("utf8")?,
+        ],
+        &dir.0,
+        TIMEOUT,
+    )?
+    .check("launch (realtime)")?;
+    let s = read_json(&summary)?;
+    assert_eq!(s["mode"], "realtime");
+    assert_eq!(s["trials"].as_array().map(Vec::len), Some(2));
+    let lp = &s["loop"];
+    assert!(lp["ticks"].as_u64().ok_or("ticks")? > 100);
+    assert!(lp["late_commands"].as_u64().is_some());
+    for k in ["tick_period_us", "tick_to_command_us"] {
+        for q in ["p50", "p99", "max"] {
+            assert!(
+                lp[k][q].as_f64().is_some_and(|v| v > 0.0),
+                "{k}.{q} in {lp}"
+            );
+        }
+    }
+    assert_eq!(
+        lp["allocations"]["plant"]["ours"], 0,
+        "{}",
+        lp["allocations"]
+    );
+    assert_eq!(
+        lp["allocations"]["controller"]["ours"], 0,
+        "{}",
+        lp["allocations"]
+    );
+    println!("{}", out.stdout);
+    Ok(())
+}
+
+/// The controller holds back every 25th command by 2.5 periods: each stall costs the plant at
+/// least two ticks without a fresh command, which it must count (and not wait for).
+#[test]
+fn stalled_commands_are_counted_late() -> Result<(), TestError> {
+    let _serial = serial();
+    let dir = TempDir::new("stall")?;
+    let instance = unique("stall");
+    let plant_report = dir.join("plant.json");
+    let controller_report = dir.join("controller.json");
+    let plant = Proc::start(
+        &bin("plant")?,
+        &[
+            "--mode",
+            "realtime",
+            "--instance",
+            &instance,
+            "--report",
+            plant_report.to_str().ok_or("utf8")?,
+        ],
+        &dir.0,
+    )?;
+    let controller = Proc::start(
+        &bin("controller")?,
+        &[
+            "--instance",
+            &instance,
+            "--trials",
+            "2",
+            "--rerun",
+            "off",
+            "--stall-every",
+            "25",
+            "--shutdown-plant",
+            "--report",
+            controller_report.to_str().ok_or("utf8")?,
+        ],
+        &dir.0,
+    )?;
+    controller.finish(TIMEOUT)?.check("controller")?;
+    plant.finish(TIMEOUT)?.check("plant")?;
+    let p = read_json(&plant_report)?;
+    let c = read_json(&controller_report)?;
+    let commands = c["compute_us"]["count"].as_u64().ok_or("compute count")?;
+    let stalls = commands / 25;
+    let late = p["late_commands"].as_u64().ok_or("late_commands")?;
+    println!("about {stalls} stalls of 2.5 ticks, {late} late commands counted");
+    assert!(stalls >= 5, "too few commands: {commands}");
+    assert!(late >= stalls, "{late} late commands for {stalls} stalls");
+    assert_eq!(
+        p["watchdog_trips"], 0,
+        "a 2.5-tick stall must not trip the watchdog"
+    );
+    for t in c["trials"].as_array().ok_or("trials")? {
+        assert_eq!(t["end"], "stopped", "{t}");
+    }
+    Ok(())
+}
+
+fn next_state(ports: &ControllerPorts, after: &StateSample) -> Result<StateSample, TestError> {
+    let start = Instant::now();
+    while start.elapsed() < WAIT {
+        if let Some(s) = ports.wait_state(WakeMode::Spin, WAIT)?
+            && (s.seq > after.seq || s.trial != after.trial)
+        {
+            return Ok(s);
+        }
+    }
+    Err("no new state".into())
+}
+
+/// This test is the controller: a refused NaN command, then silence until the watchdog's
+/// safe stop has braked the robot to rest; a reset off the path start is refused.
+#[test]
+fn plant_refuses_bad_commands_and_brakes_to_rest_without_commands() -> Result<(), TestError> {
+    let _serial = serial();
+    let dir = TempDir::new("watchdog")?;
+    let instance = unique("watchdog");
+    let plant = Proc::start(
+        &bin("plant")?,
+        &["--mode", "realtime", "--instance", &instance],
+        &dir.0,
+    )?;
+    let cfg = Config::from_toml(DEFAULT_CONFIG, "launch.toml")?;
+    let watchdog_ticks = cfg.loop_.watchdog_ticks;
+    let exp = Experiment::new(cfg, &Overrides::default())?;
+    let (q0, n) = exp.start_joints()?;
+    let node = ipc::make_node(&format!("tol-st-watchdog-{}", std::process::id()))?;
+    let mut ports = ControllerPorts::open(&node, &instance)?;
+
+    // A reset off the path start is refused.
+    let mut off = q0;
+    off[0] += 0.1;
+    let r = ports.request(
+        TrialKind::Reset,
+        1,
+        &off[..n],
+        &[0.0; 6][..n],
+        Duration::from_secs(15),
+    )?;
+    assert!(!r.is_accepted(), "{r:?}");
+
+    assert!(
+        ports
+            .request(TrialKind::Reset, 1, &q0[..n], &[0.0; 6][..n], WAIT)?
+            .is_accepted()
+    );
+    assert!(
+        ports
+            .request(TrialKind::Start, 1, &[], &[], WAIT)?
+            .is_accepted()
+    );
+    let first = ports
+        .wait_state(WakeMode::Spin, WAIT)?
+        .ok_or("no first state")?;
+    assert_eq!(first.trial, 1);
+
+    // A NaN torque: refused and counted, the plant keeps ticking.
+    let mut bad = TorqueCommand::new(1, 1, first.seq, first.plant_time, &[0.0; 6])?;
+    bad.tau[2] = f64::NAN;
+    ports.send_command(&bad)?;
+    let mut state = first;
+    let mut refused_seen = false;
+    let mut watchdog_at = None;
+    let mut late_at_watchdog = 0;
+    let start = Instant::now();
+    // Silence from here: late ticks, then the safe stop, then rest.
+    while start.elapsed() < Duration::from_secs(10) {
+        state = next_state(&ports, &state)?;
+        refused_seen |= state.flags & FLAG_REFUSED != 0;
+        if watchdog_at.is_none() && state.flags & FLAG_WATCHDOG != 0 {
+            watchdog_at = Some(state.seq - first.seq);
+            late_at_watchdog = state.late_commands;
+        }
+        let speed = state
+            .velocities()?
+            .iter()
+            .fold(0.0f64, |m, v| m.max(v.abs()));
+        if watchdog_at.is_some() && state.seq - first.seq > 100 && speed < 1e-3 {
+            break;
+        }
+    }
+    // The sample flagged refused may have been overwritten before we read it (latest-value
+    // QoS); the counter is cumulative.
+    assert_eq!(
+        state.refused_commands, 1,
+        "the NaN command was not refused (seen flagged: {refused_seen})"
+    );
+    let at = watchdog_at.ok_or("the watchdog never tripped")?;
+    // Samples may be skipped by this reader (latest value): the first one seen flagged is at
+    // or after the trip; the counters are exact. Tick 1 held the refused command, ticks 2..=20
+    // had none (late), the 20th miss in a row tripped the watchdog, and the safe stop counts
+    // no more late ticks.
+    assert!(
+        at >= watchdog_ticks && at <= watchdog_ticks + 50,
+        "tripped after {at} ticks"
+    );
+    assert_eq!(
+        late_at_watchdog,
+        watchdog_ticks - 1,
+        "late ticks before the trip"
+    );
+    assert_eq!(
+        state.late_commands, late_at_watchdog,
+        "late ticks counted during the safe stop"
+    );
+    let speed = state
+        .velocities()?
+        .iter()
+        .fold(0.0f64, |m, v| m.max(v.abs()));
+    assert!(
+        speed < 1e-3,
+        "not at rest after the safe stop: {speed} rad/s"
+    );
+    assert!(
+        state.flags & FLAG_WATCHDOG != 0,
+        "the safe stop stays latched"
+    );
+    println!(
+        "watchdog after {at} ticks, at rest (max |qd| {speed:.2e} rad/s) {} ticks after the start",
+        state.seq - first.seq
+    );
+
+    assert!(
+        ports
+            .request(TrialKind::Stop, 1, &[], &[], WAIT)?
+            .is_accepted()
+    );
+    assert!(
+        ports
+            .request(TrialKind::Shutdown, 0, &[], &[], WAIT)?
+            .is_accepted()
+    );
+    let out = plant.finish(TIMEOUT)?.check("plant")?;
+    assert!(out.stdout.contains("watchdog trips 1"), "{}", out.stdout);
+    Ok(())
+}
