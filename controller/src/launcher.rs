@@ -175,9 +175,24 @@ impl ChildProc {
         Ok(false)
     }
 
-    fn join_output(&mut self) {
+    /// Waits (at most `timeout`) for the output forwarders to see the end of the child's
+    /// pipes. A grandchild that inherited them (e.g. a viewer started by hand from a
+    /// controller replaced by the user's own) can keep them open forever: then the
+    /// remaining forwarders are left behind; they end with the launcher.
+    fn join_output(&mut self, timeout: Duration) {
+        let deadline = Instant::now() + timeout;
+        while self.forwarders.iter().any(|f| !f.is_finished()) && Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(5));
+        }
         for f in self.forwarders.drain(..) {
-            let _ = f.join();
+            if f.is_finished() {
+                let _ = f.join();
+            } else {
+                eprintln!(
+                    "launch: the {}'s output is still open (held by a process it started); not waiting for it",
+                    self.name
+                );
+            }
         }
     }
 
@@ -355,8 +370,8 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
         }
         plant_killed = plant.wait_or_kill(grace)?;
     }
-    controller.join_output();
-    plant.join_output();
+    controller.join_output(grace);
+    plant.join_output(grace);
 
     let plant_rep: Option<PlantReport> = read_report(&plant_report, "plant");
     let controller_rep: Option<ControllerReport> = read_report(&controller_report, "controller");

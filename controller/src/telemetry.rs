@@ -745,7 +745,10 @@ mod viewer {
         let (rec, path) = match sink {
             Sink::Save(path) => save(path)?,
             Sink::Connect(url) => connect(url)?,
-            Sink::Spawn => match spawn_viewer(options.spawn_timeout) {
+            Sink::Spawn => match spawn_viewer(
+                options.spawn_timeout,
+                &options.fallback_rrd.with_extension("viewer.log"),
+            ) {
                 Ok(url) => connect(&url)?,
                 Err(reason) => {
                     let opened = save(&options.fallback_rrd)?;
@@ -786,36 +789,78 @@ mod viewer {
         ))
     }
 
+    /// The port a spawned viewer listens on (rerun's default).
+    const VIEWER_PORT: u16 = 9876;
+
     /// Spawns `rerun` from PATH (or finds one already listening) and waits until it accepts
     /// connections. Returns the proxy URL, or why there is no viewer.
-    fn spawn_viewer(timeout: Duration) -> Result<String, String> {
+    ///
+    /// Not `rerun::spawn`: that leaves the viewer on our stdout and stderr, and a viewer that
+    /// outlives the run (as it should: the user is looking at it) would then hold the
+    /// launcher's pipes open, so `launch` would never see the controller's output end. The
+    /// viewer is started the same way (`--port`, memory limits, `--expect-data-soon`,
+    /// `--hide-welcome-screen`) in its own session, with its output in `viewer_log`.
+    fn spawn_viewer(timeout: Duration, viewer_log: &std::path::Path) -> Result<String, String> {
         #[cfg(target_os = "linux")]
         if std::env::var_os("DISPLAY").is_none() && std::env::var_os("WAYLAND_DISPLAY").is_none() {
             return Err("no DISPLAY to open a window on".to_owned());
         }
-        let opts = rerun::SpawnOptions {
-            hide_welcome_screen: true,
-            ..Default::default()
-        };
-        let info = rerun::spawn(&opts).map_err(|err| {
-            // The message carries an install guide over several lines: keep the first.
-            let text = err.to_string();
-            text.lines()
-                .next()
-                .unwrap_or("spawn failed")
-                .trim()
-                .to_owned()
+        let addr = SocketAddr::new(Ipv4Addr::LOCALHOST.into(), VIEWER_PORT);
+        let url = format!("rerun+http://{addr}/proxy");
+        if TcpStream::connect_timeout(&addr, Duration::from_millis(200)).is_ok() {
+            return Ok(url); // a viewer is already running: reuse it
+        }
+        let log = std::fs::File::create(viewer_log)
+            .map_err(|e| format!("cannot create {}: {e}", viewer_log.display()))?;
+        let log_err = log
+            .try_clone()
+            .map_err(|e| format!("cannot share {}: {e}", viewer_log.display()))?;
+        let mut cmd = std::process::Command::new("rerun");
+        cmd.arg(format!("--port={VIEWER_PORT}"))
+            .args([
+                "--memory-limit=75%",
+                "--server-memory-limit=1GiB",
+                "--expect-data-soon",
+                "--hide-welcome-screen",
+            ])
+            .stdin(std::process::Stdio::null())
+            .stdout(log)
+            .stderr(log_err);
+        #[cfg(unix)]
+        {
+            use std::os::unix::process::CommandExt as _;
+            // SAFETY: runs in the forked child before exec and only calls setsid(2), which
+            // is async-signal-safe: the viewer gets its own session and outlives the run.
+            unsafe {
+                cmd.pre_exec(|| {
+                    libc::setsid();
+                    Ok(())
+                });
+            }
+        }
+        let mut child = cmd.spawn().map_err(|e| {
+            format!("cannot start `rerun` from PATH ({e}); install it with: pip install rerun-sdk==0.36.3")
         })?;
-        let addr = SocketAddr::new(Ipv4Addr::LOCALHOST.into(), info.port);
         let deadline = Instant::now() + timeout;
         loop {
             if TcpStream::connect_timeout(&addr, Duration::from_millis(200)).is_ok() {
-                return Ok(format!("rerun+http://{addr}/proxy"));
+                return Ok(url);
+            }
+            // The `rerun` launcher script may exit after starting the viewer; an early
+            // failure shows as a non-zero status.
+            if let Ok(Some(status)) = child.try_wait()
+                && !status.success()
+            {
+                return Err(format!(
+                    "the viewer exited ({status}); see {}",
+                    viewer_log.display()
+                ));
             }
             if Instant::now() >= deadline {
                 return Err(format!(
-                    "the spawned viewer did not listen on {addr} within {} s",
-                    timeout.as_secs_f64()
+                    "the spawned viewer did not listen on {addr} within {} s (see {})",
+                    timeout.as_secs_f64(),
+                    viewer_log.display()
                 ));
             }
             std::thread::sleep(Duration::from_millis(100));
