@@ -183,25 +183,9 @@ pub struct ControllerReport {
 
 /// Entry point of the `controller` binary and of `launch controller`.
 pub fn main_with(args: impl IntoIterator<Item = OsString>) -> std::process::ExitCode {
-    let args = match ControllerArgs::try_parse_from(args) {
-        Ok(args) => args,
-        Err(e) => {
-            let _ = e.print();
-            return if e.use_stderr() {
-                std::process::ExitCode::FAILURE
-            } else {
-                std::process::ExitCode::SUCCESS
-            };
-        }
-    };
-    match run(&args) {
-        Ok(report) if report.end == "done" => std::process::ExitCode::SUCCESS,
-        Ok(_) => std::process::ExitCode::from(130),
-        Err(e) => {
-            eprintln!("controller: error: {e:#}");
-            std::process::ExitCode::FAILURE
-        }
-    }
+    plant::process::role_main(args, "controller", |a: &ControllerArgs| {
+        run(a).map(|report| report.end == "done")
+    })
 }
 
 /// Runs the experiment against a plant on the instance; returns (and writes) the report.

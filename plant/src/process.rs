@@ -154,7 +154,21 @@ pub struct PlantReport {
 /// Entry point of the `plant` binary and of `launch plant`: `args` as from
 /// `std::env::args_os()` (the first is the program name).
 pub fn main_with(args: impl IntoIterator<Item = OsString>) -> std::process::ExitCode {
-    let args = match PlantArgs::try_parse_from(args) {
+    role_main(args, "plant", |a: &PlantArgs| {
+        run(a).map(|report| report.end == "shutdown")
+    })
+}
+
+/// The `main` of a process role (plant, controller): parses `args` (help and version exit
+/// 0, bad arguments 1 with clap's message), runs `run` and maps its result to the exit
+/// status: 0 for a clean end (`Ok(true)`), 130 for an interrupted one (`Ok(false)`), 1 for an
+/// error (printed as `NAME: error: ...` with its causes).
+pub fn role_main<A: Parser>(
+    args: impl IntoIterator<Item = OsString>,
+    name: &str,
+    run: impl FnOnce(&A) -> Result<bool>,
+) -> std::process::ExitCode {
+    let args = match A::try_parse_from(args) {
         Ok(args) => args,
         Err(e) => {
             let _ = e.print();
@@ -166,10 +180,10 @@ pub fn main_with(args: impl IntoIterator<Item = OsString>) -> std::process::Exit
         }
     };
     match run(&args) {
-        Ok(report) if report.end == "shutdown" => std::process::ExitCode::SUCCESS,
-        Ok(_) => std::process::ExitCode::from(130),
+        Ok(true) => std::process::ExitCode::SUCCESS,
+        Ok(false) => std::process::ExitCode::from(130),
         Err(e) => {
-            eprintln!("plant: error: {e:#}");
+            eprintln!("{name}: error: {e:#}");
             std::process::ExitCode::FAILURE
         }
     }

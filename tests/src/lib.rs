@@ -220,3 +220,45 @@ pub fn read_json(path: &Path) -> Result<serde_json::Value, TestError> {
         std::fs::read_to_string(path).map_err(|e| format!("reading {}: {e}", path.display()))?;
     Ok(serde_json::from_str(&text)?)
 }
+
+/// A `plant` and a `controller` started on their own (as in two terminals), on a fresh
+/// instance, each writing its report into the test's directory.
+#[derive(Debug)]
+pub struct Standalone {
+    /// The plant process.
+    pub plant: Proc,
+    /// The controller process.
+    pub controller: Proc,
+    /// Where the plant writes its report.
+    pub plant_report: PathBuf,
+    /// Where the controller writes its report.
+    pub controller_report: PathBuf,
+}
+
+impl Standalone {
+    /// Starts `plant --mode MODE` and `controller --mode MODE controller_args...` in `dir`.
+    pub fn start(
+        dir: &TempDir,
+        tag: &str,
+        mode: &str,
+        controller_args: &[&str],
+    ) -> Result<Self, TestError> {
+        let instance = unique(tag);
+        let plant_report = dir.join("plant.json");
+        let controller_report = dir.join("controller.json");
+        let common = ["--mode", mode, "--instance", &instance, "--report"];
+        let mut plant_args = common.to_vec();
+        plant_args.push(plant_report.to_str().ok_or("utf8")?);
+        let plant = Proc::start(&bin("plant")?, &plant_args, &dir.0)?;
+        let mut args = common.to_vec();
+        args.push(controller_report.to_str().ok_or("utf8")?);
+        args.extend_from_slice(controller_args);
+        let controller = Proc::start(&bin("controller")?, &args, &dir.0)?;
+        Ok(Self {
+            plant,
+            controller,
+            plant_report,
+            controller_report,
+        })
+    }
+}

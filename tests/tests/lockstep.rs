@@ -11,7 +11,7 @@ use common::config::{Config, DEFAULT_CONFIG, Learner as LearnerKind, Mode};
 use common::learning::TrialOutcome;
 use controller::experiment::{Experiment, Overrides, run_in_process};
 use std::time::Duration;
-use system_tests::{Proc, TempDir, TestError, bin, launch, read_json, serial, unique};
+use system_tests::{Standalone, TempDir, TestError, launch, read_json, serial, unique};
 
 /// Generous bound for one lockstep launch (they take about a second).
 const TIMEOUT: Duration = Duration::from_secs(120);
@@ -238,37 +238,16 @@ fn resume_continues_bit_identically() -> Result<(), TestError> {
 fn standalone_plant_and_controller_binaries() -> Result<(), TestError> {
     let _serial = serial();
     let dir = TempDir::new("standalone")?;
-    let instance = unique("standalone");
-    let plant_report = dir.join("plant.json");
-    let controller_report = dir.join("controller.json");
-    let plant = Proc::start(
-        &bin("plant")?,
-        &[
-            "--mode",
-            "lockstep",
-            "--instance",
-            &instance,
-            "--report",
-            plant_report.to_str().ok_or("utf8")?,
-        ],
-        &dir.0,
-    )?;
-    let controller = Proc::start(
-        &bin("controller")?,
-        &[
-            "--mode",
-            "lockstep",
-            "--instance",
-            &instance,
-            "--trials",
-            "2",
-            "--rerun",
-            "off",
-            "--shutdown-plant",
-            "--report",
-            controller_report.to_str().ok_or("utf8")?,
-        ],
-        &dir.0,
+    let Standalone {
+        plant,
+        controller,
+        plant_report,
+        controller_report,
+    } = Standalone::start(
+        &dir,
+        "standalone",
+        "lockstep",
+        &["--trials", "2", "--rerun", "off", "--shutdown-plant"],
     )?;
     let c = controller.finish(TIMEOUT)?.check("controller")?;
     let p = plant.finish(TIMEOUT)?.check("plant")?;

@@ -11,7 +11,7 @@ use common::ipc::{self, ControllerPorts, WakeMode};
 use common::messages::{FLAG_REFUSED, FLAG_WATCHDOG, StateSample, TorqueCommand, TrialKind};
 use controller::experiment::{Experiment, Overrides};
 use std::time::{Duration, Instant};
-use system_tests::{Proc, TempDir, TestError, bin, launch, read_json, serial, unique};
+use system_tests::{Proc, Standalone, TempDir, TestError, bin, launch, read_json, serial, unique};
 
 const TIMEOUT: Duration = Duration::from_secs(120);
 const WAIT: Duration = Duration::from_secs(5);
@@ -71,26 +71,16 @@ fn short_realtime_run_reports_its_loop() -> Result<(), TestError> {
 fn stalled_commands_are_counted_late() -> Result<(), TestError> {
     let _serial = serial();
     let dir = TempDir::new("stall")?;
-    let instance = unique("stall");
-    let plant_report = dir.join("plant.json");
-    let controller_report = dir.join("controller.json");
-    let plant = Proc::start(
-        &bin("plant")?,
+    let Standalone {
+        plant,
+        controller,
+        plant_report,
+        controller_report,
+    } = Standalone::start(
+        &dir,
+        "stall",
+        "realtime",
         &[
-            "--mode",
-            "realtime",
-            "--instance",
-            &instance,
-            "--report",
-            plant_report.to_str().ok_or("utf8")?,
-        ],
-        &dir.0,
-    )?;
-    let controller = Proc::start(
-        &bin("controller")?,
-        &[
-            "--instance",
-            &instance,
             "--trials",
             "2",
             "--rerun",
@@ -98,10 +88,7 @@ fn stalled_commands_are_counted_late() -> Result<(), TestError> {
             "--stall-every",
             "25",
             "--shutdown-plant",
-            "--report",
-            controller_report.to_str().ok_or("utf8")?,
         ],
-        &dir.0,
     )?;
     controller.finish(TIMEOUT)?.check("controller")?;
     plant.finish(TIMEOUT)?.check("plant")?;
