@@ -273,6 +273,17 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
     let out_dir = PathBuf::from(&exp.cfg.output.dir);
     std::fs::create_dir_all(&out_dir)
         .with_context(|| format!("creating the output directory {}", out_dir.display()))?;
+    // The summary's place and the learning state to resume from are checked now too: a run
+    // must not end in an error that was known before it started.
+    if let Some(path) = &args.summary {
+        check_writable(path).with_context(|| format!("--summary {}", path.display()))?;
+    }
+    if args.resume && !exp.state_path().exists() {
+        bail!(
+            "--resume: no learning state at {} (run without --resume first)",
+            exp.state_path().display()
+        );
+    }
     let plant_report = out_dir.join(format!("{instance}-plant.report.json"));
     let controller_report = out_dir.join(format!("{instance}-controller.report.json"));
     for p in [&plant_report, &controller_report] {
@@ -421,6 +432,20 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
         );
     }
     Ok(status)
+}
+
+/// Creates `path`'s directory and checks that a file can be written there (without touching
+/// an existing `path`).
+fn check_writable(path: &Path) -> Result<()> {
+    let dir = path
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or_else(|| Path::new("."));
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let probe = dir.join(format!(".tol-launch-{}.probe", std::process::id()));
+    std::fs::write(&probe, b"").with_context(|| format!("writing in {}", dir.display()))?;
+    let _ = std::fs::remove_file(&probe);
+    Ok(())
 }
 
 /// Whether a plant already serves the trial service of `instance` (checked before starting
