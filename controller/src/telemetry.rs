@@ -23,6 +23,8 @@
 //! (`pip install rerun-sdk==0.36.3`); when there is none, or no display, or it does not
 //! start listening within [`TelemetryOptions::spawn_timeout`], it saves
 //! [`TelemetryOptions::fallback_rrd`] instead and prints one line saying how to open it.
+//! A viewer already listening on port 9876 is reused; a spawned one runs in its own session
+//! with its output in `<fallback_rrd>.viewer.log` and stays open after the run.
 //! The sink is the config's choice: rerun's `RERUN=off` environment variable does not
 //! override it.
 //!
