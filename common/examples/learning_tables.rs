@@ -5,7 +5,7 @@ use common::config::{Config, DEFAULT_CONFIG};
 use common::constraints::Constraints;
 use common::learning::{Learner, PaperLaw, SeededLearner, format_table};
 use common::reference::{GridRows, Reachability};
-use common::sim::{PlantConfig, PlantSim, TrialController, run_trial};
+use common::sim::{TrialController, run_trial};
 
 fn run(
     cfg: &Config,
@@ -25,14 +25,7 @@ fn run(
         )
     };
     let (model_opt, plant_opt) = (opt(&model)?, opt(&plant_model)?);
-    let mut plant = PlantSim::new(
-        plant_model,
-        path.clone(),
-        PlantConfig {
-            rate_hz: cfg.loop_.rate_hz,
-            substeps: cfg.loop_.substeps,
-        },
-    );
+    let (mut plant, _) = cfg.plant_sim(scenario)?;
     let mut ctrl = TrialController::new(model.clone(), path.clone())?;
     let mut learner = if seeded {
         Learner::Seeded(SeededLearner::new(

@@ -21,6 +21,7 @@ use crate::learning::PaperParams;
 use crate::path::{Arc, Line, Path, PathError, Shape, Spline};
 use crate::robot::Model;
 use crate::serial::{PathSpace, SerialArm};
+use crate::sim::{PlantConfig, PlantSim};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use thiserror::Error;
@@ -144,6 +145,27 @@ pub enum Mode {
     Lockstep,
 }
 
+impl Mode {
+    /// The name the config and the command line use.
+    pub fn name(self) -> &'static str {
+        match self {
+            Mode::Realtime => "realtime",
+            Mode::Lockstep => "lockstep",
+        }
+    }
+
+    /// Parses `realtime` / `lockstep` (for `--mode`).
+    pub fn parse(text: &str) -> Result<Self, String> {
+        match text {
+            "realtime" => Ok(Mode::Realtime),
+            "lockstep" => Ok(Mode::Lockstep),
+            other => Err(format!(
+                "unknown mode `{other}`: expected realtime or lockstep"
+            )),
+        }
+    }
+}
+
 /// Which learning law runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -152,6 +174,27 @@ pub enum Learner {
     Paper,
     /// Seeded from the reference optimum of the controller's model.
     Seeded,
+}
+
+impl Learner {
+    /// The name the config and the command line use.
+    pub fn name(self) -> &'static str {
+        match self {
+            Learner::Paper => "paper",
+            Learner::Seeded => "seeded",
+        }
+    }
+
+    /// Parses `paper` / `seeded` (for `--learner`).
+    pub fn parse(text: &str) -> Result<Self, String> {
+        match text {
+            "paper" => Ok(Learner::Paper),
+            "seeded" => Ok(Learner::Seeded),
+            other => Err(format!(
+                "unknown learner `{other}`: expected paper or seeded"
+            )),
+        }
+    }
 }
 
 /// Learning settings.
@@ -349,7 +392,51 @@ pub fn valid_instance(name: &str) -> bool {
             .all(|b| b.is_ascii_alphanumeric() || matches!(b, b'-' | b'_' | b'.'))
 }
 
+/// Checks an instance name for `--instance` (see [`valid_instance`]).
+pub fn parse_instance(text: &str) -> Result<String, String> {
+    if valid_instance(text) {
+        Ok(text.to_string())
+    } else {
+        Err(format!(
+            "instance `{text}`: expected 1..=64 characters from A-Z a-z 0-9 - _ ."
+        ))
+    }
+}
+
 impl Config {
+    /// The experiment configuration the binaries use: `path` if given, else `./launch.toml`
+    /// if it exists, else the copy built into them ([`DEFAULT_CONFIG`]).
+    pub fn load_or_builtin(path: Option<&std::path::Path>) -> Result<Self, ConfigError> {
+        match path {
+            Some(p) => Self::load(p),
+            None => {
+                let local = std::path::Path::new("launch.toml");
+                if local.exists() {
+                    Self::load(local)
+                } else {
+                    Self::from_toml(DEFAULT_CONFIG, "built-in launch.toml")
+                }
+            }
+        }
+    }
+
+    /// The plant's simulation of `scenario` (the plant's model, with the scenario's
+    /// mismatch; `loop.rate_hz`, `loop.substeps`) and its path. The plant process and the
+    /// in-process reference runner both build it here, so they simulate the same bits.
+    pub fn plant_sim(&self, scenario: &str) -> Result<(PlantSim, Path), ConfigError> {
+        let model = self.model(scenario, true)?;
+        let path = self.path(scenario)?;
+        let sim = PlantSim::new(
+            model,
+            path.clone(),
+            PlantConfig {
+                rate_hz: self.loop_.rate_hz,
+                substeps: self.loop_.substeps,
+            },
+        );
+        Ok((sim, path))
+    }
+
     /// Parse TOML text (`origin` names the source in errors).
     pub fn from_toml(text: &str, origin: &str) -> Result<Self, ConfigError> {
         let cfg: Config = toml::from_str(text).map_err(|e| ConfigError::Parse {

@@ -2,7 +2,7 @@
 //! it: the scenario's models and path, the reference optimum, the trial controller, the
 //! learner, the trial loop, and what is recorded per trial.
 //!
-//! Everything that decides the bits of a trial is built here (and in [`plant::build_sim`] for
+//! Everything that decides the bits of a trial is built here (and in [`Config::plant_sim`] for
 //! the plant), once, for both: so a lockstep run over iceoryx2 and [`run_in_process`]
 //! ([`common::sim::run_trial`] on the same structs) give `==` outcomes, which the system
 //! tests check.
@@ -55,25 +55,6 @@ impl Overrides {
         if let Some(i) = &self.instance {
             cfg.ipc.instance = i.clone();
         }
-    }
-}
-
-/// Name of a learning law, as the config writes it.
-pub fn learner_name(kind: LearnerKind) -> &'static str {
-    match kind {
-        LearnerKind::Paper => "paper",
-        LearnerKind::Seeded => "seeded",
-    }
-}
-
-/// Parses `paper` / `seeded`.
-pub fn parse_learner(text: &str) -> Result<LearnerKind, String> {
-    match text {
-        "paper" => Ok(LearnerKind::Paper),
-        "seeded" => Ok(LearnerKind::Seeded),
-        other => Err(format!(
-            "unknown learner `{other}`: expected paper or seeded"
-        )),
     }
 }
 
@@ -190,7 +171,7 @@ impl Experiment {
         std::path::Path::new(&self.cfg.output.dir).join(format!(
             "{}-{}.json",
             self.scenario,
-            learner_name(self.learner)
+            self.learner.name()
         ))
     }
 }
@@ -312,8 +293,11 @@ pub fn learn(
             learner.update(&record.outcome);
         }
         history.rows.push(row);
-        history.trials.push(record.clone());
-        if after(&record, learner, history)? == Flow::Stop {
+        history.trials.push(record);
+        let history: &History = history;
+        if let Some(record) = history.trials.last()
+            && after(record, learner, history)? == Flow::Stop
+        {
             return Ok(());
         }
     }
@@ -322,7 +306,7 @@ pub fn learn(
 /// The reference: the whole learning run in one process, [`run_trial`] on the same plant
 /// simulation and trial controller the processes wrap. Returns the records of every trial.
 pub fn run_in_process(exp: &Experiment) -> Result<Vec<TrialRecord>> {
-    let (mut plant, path) = plant::build_sim(&exp.cfg, &exp.scenario)?;
+    let (mut plant, path) = exp.cfg.plant_sim(&exp.scenario)?;
     let mut ctrl = exp.trial_controller()?;
     let mut learner = exp.new_learner()?;
     let mut history = History::default();

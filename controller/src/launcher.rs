@@ -21,13 +21,13 @@
 //!    and both reports were read; 130 when interrupted (both processes still stop cleanly and
 //!    report: the controller keeps the trials done, its learning state is on disk).
 
-use crate::experiment::{Experiment, Overrides, learner_name};
+use crate::experiment::{Experiment, Overrides};
 use crate::process::ControllerReport;
 use anyhow::{Context, Result, bail};
-use common::config::Mode;
+use common::config::{Config, Mode};
 use common::ipc::{self, TrialClient};
 use common::messages::TrialKind;
-use plant::process::{PlantReport, mode_name};
+use plant::process::PlantReport;
 use serde_json::json;
 use std::io::{BufRead, BufReader, Read, Write};
 use std::path::{Path, PathBuf};
@@ -260,7 +260,8 @@ pub enum Status {
 
 /// Runs the experiment in two processes.
 pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
-    let cfg = plant::load_config(args.config.as_deref()).context("loading the configuration")?;
+    let cfg =
+        Config::load_or_builtin(args.config.as_deref()).context("loading the configuration")?;
     // Check everything the children will check, before starting them.
     let exp = Experiment::new(cfg, &args.overrides)?;
     exp.cfg
@@ -308,7 +309,7 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
         "--scenario".to_string(),
         exp.scenario.clone(),
         "--mode".to_string(),
-        mode_name(mode).to_string(),
+        mode.name().to_string(),
         "--instance".to_string(),
         instance.clone(),
     ]);
@@ -317,7 +318,7 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
     let mut controller_args = common_args;
     controller_args.extend([
         "--learner".to_string(),
-        learner_name(exp.learner).to_string(),
+        exp.learner.name().to_string(),
         "--trials".to_string(),
         exp.trials.to_string(),
         "--rerun".to_string(),
@@ -335,8 +336,8 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
     println!(
         "launch: scenario {}, learner {}, {}, instance {instance}: starting the plant and the controller",
         exp.scenario,
-        learner_name(exp.learner),
-        mode_name(mode)
+        exp.learner.name(),
+        mode.name()
     );
     let mut plant = ChildProc::spawn("plant", &programs.plant, &plant_args, false)?;
     let mut controller =
@@ -521,8 +522,8 @@ pub fn summary_json(
     }
     json!({
         "scenario": c.scenario,
-        "mode": mode_name(p.mode),
-        "learner": learner_name(c.learner),
+        "mode": p.mode.name(),
+        "learner": c.learner.name(),
         "optimal_time_s": c.optimal_time_s,
         "learned_time_s": c.learned_time_s,
         "learned_trial": c.learned_trial,
@@ -555,7 +556,7 @@ pub fn summary_text(c: &ControllerReport, p: &PlantReport) -> String {
     let k = &p.counters;
     let mut out = format!(
         "loop ({}, {} Hz): {} ticks, {} late commands, {} refused, {} watchdog trips, {} faults",
-        mode_name(p.mode),
+        p.mode.name(),
         p.rate_hz,
         k.ticks,
         k.late_commands,

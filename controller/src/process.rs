@@ -24,20 +24,18 @@
 //! (`--report PATH`) as JSON; telemetry closed on every path (the `.rrd` footer). With
 //! `--shutdown-plant` it also sends `REQ_SHUTDOWN` (the launcher does that itself).
 
-use crate::experiment::{
-    Experiment, Flow, History, Overrides, TrialEnd, TrialRecord, learn, learner_name, parse_learner,
-};
+use crate::experiment::{Experiment, Flow, History, Overrides, TrialEnd, TrialRecord, learn};
 use crate::telemetry::{self, Event, Pose, Sink, Telemetry, TelemetryOptions, Tick};
 use anyhow::{Context, Result, bail};
 use clap::Parser;
-use common::config::{Learner as LearnerKind, Mode};
+use common::config::{Config, Learner as LearnerKind, Mode, parse_instance};
 use common::ipc::{self, ControllerPorts, IpcError, IpcNode, WakeMode};
 use common::learning::{Learner, MAX_PHASES, Plan, format_table};
 use common::messages::{Diagnostics, FLAG_FAULT, FLAG_WATCHDOG, MAX_JOINTS, TrialKind};
 use common::robot::Model;
 use common::sim::TrialController;
 use plant::alloc_count::{AllocMeter, AllocReport};
-use plant::process::{mode_name, parse_instance, parse_mode, write_json};
+use plant::process::write_json;
 use plant::rt::{RtStatus, configure_thread};
 use plant::stats::{Histogram, Percentiles};
 use serde::{Deserialize, Serialize};
@@ -70,10 +68,10 @@ pub struct ControllerArgs {
     #[arg(long)]
     pub scenario: Option<String>,
     /// Learning law (default: the config's learning.learner).
-    #[arg(long, value_parser = parse_learner)]
+    #[arg(long, value_parser = LearnerKind::parse)]
     pub learner: Option<LearnerKind>,
     /// Loop mode, for the report (the plant owns the clock; default: the config's loop.mode).
-    #[arg(long, value_parser = parse_mode)]
+    #[arg(long, value_parser = Mode::parse)]
     pub mode: Option<Mode>,
     /// Largest number of trials, resumed ones included (default: the scenario's, else learning.trials).
     #[arg(long)]
@@ -190,7 +188,8 @@ pub fn main_with(args: impl IntoIterator<Item = OsString>) -> std::process::Exit
 
 /// Runs the experiment against a plant on the instance; returns (and writes) the report.
 pub fn run(args: &ControllerArgs) -> Result<ControllerReport> {
-    let cfg = plant::load_config(args.config.as_deref()).context("loading the configuration")?;
+    let cfg =
+        Config::load_or_builtin(args.config.as_deref()).context("loading the configuration")?;
     let exp = Experiment::new(cfg, &args.overrides())?;
     let state_path = args.state.clone().unwrap_or_else(|| exp.state_path());
     let (mut learner, mut history) = if args.resume {
@@ -205,8 +204,8 @@ pub fn run(args: &ControllerArgs) -> Result<ControllerReport> {
     println!(
         "controller: scenario {}, learner {}, {}, instance {instance}, pid {}; reference optimum {:.6} s",
         exp.scenario,
-        learner_name(exp.learner),
-        mode_name(mode),
+        exp.learner.name(),
+        mode.name(),
         std::process::id(),
         exp.profile.time
     );
@@ -229,8 +228,8 @@ pub fn run(args: &ControllerArgs) -> Result<ControllerReport> {
         recording_name: Some(format!(
             "{} {} {}",
             exp.scenario,
-            learner_name(exp.learner),
-            mode_name(mode)
+            exp.learner.name(),
+            mode.name()
         )),
         fallback_rrd: std::path::Path::new(&exp.cfg.output.dir)
             .join(format!("{}.rrd", exp.scenario)),
@@ -327,8 +326,8 @@ fn load_state(path: &std::path::Path, exp: &Experiment) -> Result<LearningState>
         bail!(
             "--resume: {} holds the {} learner, not {}",
             path.display(),
-            learner_name(kind),
-            learner_name(exp.learner)
+            kind.name(),
+            exp.learner.name()
         );
     }
     if state.history.trials.len() != state.history.rows.len() {
@@ -764,8 +763,8 @@ pub fn final_text(report: &ControllerReport, history: &History, exp: &Experiment
     out += &format!(
         "\n{} with the {} learner ({}), per trial:\n",
         report.scenario,
-        learner_name(report.learner),
-        mode_name(report.mode)
+        report.learner.name(),
+        report.mode.name()
     );
     out += &format_table(&history.rows);
     out += &format!(

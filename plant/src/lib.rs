@@ -8,9 +8,10 @@
 //!   [`alloc_count`]: the counting global allocator our binaries install; [`rt`]: real-time
 //!   thread setup.
 //!
-//! The controller crate uses [`load_config`], [`build_sim`] (its in-process reference
-//! runner must simulate exactly what this process simulates), [`stats`], [`alloc_count`] and
-//! [`rt`] too.
+//! The controller crate uses [`stats`], [`alloc_count`] and [`rt`] too; the configuration and
+//! the plant's simulation come from [`common::config::Config`] (`load_or_builtin`,
+//! `plant_sim`), so that the controller's in-process reference runner simulates exactly what
+//! this process simulates.
 
 pub mod alloc_count;
 pub mod brake;
@@ -18,42 +19,3 @@ pub mod core;
 pub mod process;
 pub mod rt;
 pub mod stats;
-
-use anyhow::{Context, Result};
-use common::config::{Config, DEFAULT_CONFIG};
-use common::path::Path;
-use common::sim::{PlantConfig, PlantSim};
-
-/// The experiment configuration: `path` if given, else `./launch.toml` if it exists, else
-/// the copy built into the binaries.
-pub fn load_config(path: Option<&std::path::Path>) -> Result<Config> {
-    match path {
-        Some(p) => Ok(Config::load(p)?),
-        None => {
-            let local = std::path::Path::new("launch.toml");
-            if local.exists() {
-                Ok(Config::load(local)?)
-            } else {
-                Ok(Config::from_toml(DEFAULT_CONFIG, "built-in launch.toml")?)
-            }
-        }
-    }
-}
-
-/// The plant's simulation of `scenario`: the plant's model (with the scenario's mismatch),
-/// the path (for ground truth), `loop.rate_hz` and `loop.substeps`.
-pub fn build_sim(cfg: &Config, scenario: &str) -> Result<(PlantSim, Path)> {
-    let model = cfg
-        .model(scenario, true)
-        .with_context(|| format!("the plant model of scenario `{scenario}`"))?;
-    let path = cfg.path(scenario)?;
-    let sim = PlantSim::new(
-        model,
-        path.clone(),
-        PlantConfig {
-            rate_hz: cfg.loop_.rate_hz,
-            substeps: cfg.loop_.substeps,
-        },
-    );
-    Ok((sim, path))
-}

@@ -40,7 +40,7 @@ use crate::rt::{RtStatus, configure_thread};
 use crate::stats::{Histogram, Percentiles};
 use anyhow::{Context, Result, bail};
 use clap::Parser;
-use common::config::{Mode, valid_instance};
+use common::config::{Config, Mode, parse_instance};
 use common::ipc::{self, CommandWait, IpcError, IpcNode, PlantPorts, WakeMode};
 use common::messages::TorqueCommand;
 use serde::{Deserialize, Serialize};
@@ -81,7 +81,7 @@ pub struct PlantArgs {
     #[arg(long)]
     pub scenario: Option<String>,
     /// Loop mode (default: the config's loop.mode).
-    #[arg(long, value_parser = parse_mode)]
+    #[arg(long, value_parser = Mode::parse)]
     pub mode: Option<Mode>,
     /// Prefix of the iceoryx2 service names (default: the config's ipc.instance).
     #[arg(long, value_parser = parse_instance)]
@@ -89,36 +89,6 @@ pub struct PlantArgs {
     /// Write the plant's report (counters, timing, allocations) to this JSON file on exit.
     #[arg(long)]
     pub report: Option<PathBuf>,
-}
-
-/// Parses `realtime` / `lockstep`.
-pub fn parse_mode(text: &str) -> Result<Mode, String> {
-    match text {
-        "realtime" => Ok(Mode::Realtime),
-        "lockstep" => Ok(Mode::Lockstep),
-        other => Err(format!(
-            "unknown mode `{other}`: expected realtime or lockstep"
-        )),
-    }
-}
-
-/// The name of a mode, as the config writes it.
-pub fn mode_name(mode: Mode) -> &'static str {
-    match mode {
-        Mode::Realtime => "realtime",
-        Mode::Lockstep => "lockstep",
-    }
-}
-
-/// Checks an instance name (see [`valid_instance`]).
-pub fn parse_instance(text: &str) -> Result<String, String> {
-    if valid_instance(text) {
-        Ok(text.to_string())
-    } else {
-        Err(format!(
-            "instance `{text}`: expected 1..=64 characters from A-Z a-z 0-9 - _ ."
-        ))
-    }
 }
 
 /// What the plant reports on exit.
@@ -191,7 +161,8 @@ pub fn role_main<A: Parser>(
 
 /// Runs the plant until `REQ_SHUTDOWN` or a signal; returns (and writes) its report.
 pub fn run(args: &PlantArgs) -> Result<PlantReport> {
-    let cfg = crate::load_config(args.config.as_deref()).context("loading the configuration")?;
+    let cfg =
+        Config::load_or_builtin(args.config.as_deref()).context("loading the configuration")?;
     let scenario = args
         .scenario
         .clone()
@@ -202,7 +173,9 @@ pub fn run(args: &PlantArgs) -> Result<PlantReport> {
         .instance
         .clone()
         .unwrap_or_else(|| cfg.ipc.instance.clone());
-    let (sim, path) = crate::build_sim(&cfg, &scenario)?;
+    let (sim, path) = cfg
+        .plant_sim(&scenario)
+        .with_context(|| format!("the plant of scenario `{scenario}`"))?;
     let core = PlantCore::new(sim, path, cfg.loop_.watchdog_ticks)
         .with_context(|| format!("the start of scenario `{scenario}`'s path"))?;
     let node = ipc::make_node(&format!("tol-plant-{}", std::process::id()))?;
@@ -221,7 +194,7 @@ pub fn run(args: &PlantArgs) -> Result<PlantReport> {
     }
     println!(
         "plant: scenario {scenario}, {} at {} Hz ({} substeps), instance {instance}, pid {}",
-        mode_name(mode),
+        mode.name(),
         cfg.loop_.rate_hz,
         cfg.loop_.substeps,
         std::process::id()

@@ -14,10 +14,9 @@ static ALLOC: plant::alloc_count::CountingAlloc = plant::alloc_count::CountingAl
 
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
-use common::config::{Learner as LearnerKind, Mode};
-use controller::experiment::{Overrides, parse_learner};
+use common::config::{Config, Learner as LearnerKind, Mode, parse_instance};
+use controller::experiment::Overrides;
 use controller::launcher::{LaunchArgs, Programs, Status};
-use plant::process::{parse_instance, parse_mode};
 use std::path::PathBuf;
 
 #[derive(Debug, Parser)]
@@ -33,10 +32,10 @@ struct Cli {
     #[arg(long, global = true)]
     scenario: Option<String>,
     /// Learning law (default: the config's learning.learner).
-    #[arg(long, value_parser = parse_learner)]
+    #[arg(long, value_parser = LearnerKind::parse)]
     learner: Option<LearnerKind>,
     /// Loop mode (default: the config's loop.mode).
-    #[arg(long, value_parser = parse_mode)]
+    #[arg(long, value_parser = Mode::parse)]
     mode: Option<Mode>,
     /// Largest number of trials, resumed ones included (default: the scenario's, else learning.trials).
     #[arg(long)]
@@ -114,8 +113,8 @@ fn emit(text: &str) -> Result<()> {
 fn run(cli: Cli) -> Result<Status> {
     match cli.command {
         Some(Command::Plan { grid, json }) => {
-            let cfg =
-                plant::load_config(cli.config.as_deref()).context("loading the configuration")?;
+            let cfg = Config::load_or_builtin(cli.config.as_deref())
+                .context("loading the configuration")?;
             let scenario = cli
                 .scenario
                 .clone()
