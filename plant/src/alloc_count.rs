@@ -100,7 +100,7 @@ pub struct AllocMeter {
     report: AllocReport,
     start: Option<u64>,
     /// Allocations of the current tick inside wrapped (non-ours) calls.
-    ipc_in_tick: u64,
+    apart_in_tick: u64,
 }
 
 impl AllocMeter {
@@ -113,15 +113,15 @@ impl AllocMeter {
     #[inline]
     pub fn begin(&mut self) {
         self.start = Some(thread_allocations());
-        self.ipc_in_tick = 0;
+        self.apart_in_tick = 0;
     }
 
-    /// End of a tick: what was not inside an iceoryx2 call is ours.
+    /// End of a tick: what was not inside a wrapped call (iceoryx2, library) is ours.
     #[inline]
     pub fn end(&mut self) {
         if let Some(start) = self.start.take() {
             let total = thread_allocations().saturating_sub(start);
-            self.report.ours += total.saturating_sub(self.ipc_in_tick);
+            self.report.ours += total.saturating_sub(self.apart_in_tick);
             self.report.ticks += 1;
         }
     }
@@ -132,16 +132,28 @@ impl AllocMeter {
         self.start = None;
     }
 
-    /// Runs an iceoryx2 send call, counting its allocations apart.
+    /// Runs `f`; returns its result and, inside a tick window, its allocations (which are
+    /// then not counted as ours).
     #[inline]
-    pub fn send<T>(&mut self, f: impl FnOnce() -> T) -> T {
+    fn apart<T>(&mut self, f: impl FnOnce() -> T) -> (T, Option<u64>) {
         let before = thread_allocations();
         let out = f();
         let n = thread_allocations().saturating_sub(before);
         if self.start.is_some() {
+            self.apart_in_tick += n;
+            (out, Some(n))
+        } else {
+            (out, None)
+        }
+    }
+
+    /// Runs an iceoryx2 send call, counting its allocations apart.
+    #[inline]
+    pub fn send<T>(&mut self, f: impl FnOnce() -> T) -> T {
+        let (out, n) = self.apart(f);
+        if let Some(n) = n {
             self.report.ipc_send += n;
             self.report.sends += 1;
-            self.ipc_in_tick += n;
         }
         out
     }
@@ -149,26 +161,16 @@ impl AllocMeter {
     /// Runs a library call (not process glue), counting its allocations apart.
     #[inline]
     pub fn lib<T>(&mut self, f: impl FnOnce() -> T) -> T {
-        let before = thread_allocations();
-        let out = f();
-        let n = thread_allocations().saturating_sub(before);
-        if self.start.is_some() {
-            self.report.lib += n;
-            self.ipc_in_tick += n;
-        }
+        let (out, n) = self.apart(f);
+        self.report.lib += n.unwrap_or(0);
         out
     }
 
     /// Runs another iceoryx2 call, counting its allocations apart.
     #[inline]
     pub fn ipc<T>(&mut self, f: impl FnOnce() -> T) -> T {
-        let before = thread_allocations();
-        let out = f();
-        let n = thread_allocations().saturating_sub(before);
-        if self.start.is_some() {
-            self.report.ipc_other += n;
-            self.ipc_in_tick += n;
-        }
+        let (out, n) = self.apart(f);
+        self.report.ipc_other += n.unwrap_or(0);
         out
     }
 
