@@ -1,0 +1,142 @@
+//! Golden outcomes: the lockstep trials of the paper's line and circle, with both learners,
+//! pinned bit for bit against files in `tests/golden/` (every `f64` is written so that it
+//! reads back exactly).
+//!
+//! The runs go through the real processes (`launch --mode lockstep`), so anything that changes
+//! a trial's numbers (the dynamics, the constraint rows, the torque allocation, the learning
+//! law, the messages) shows up here as a named difference. When a change of the numbers is
+//! intended, rewrite the files with `TOL_BLESS=1 cargo test --release -p system-tests --test
+//! golden` and say why in the commit.
+
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+use std::time::Duration;
+use system_tests::{TempDir, TestError, launch, read_json, serial, unique};
+
+/// Generous bound for one lockstep launch (they take a few seconds).
+const TIMEOUT: Duration = Duration::from_secs(180);
+
+/// What is pinned of each trial.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct GoldenTrial {
+    trial: u32,
+    switch_points: Vec<f64>,
+    s_end: f64,
+    delta: f64,
+    time_s: f64,
+    contacts: Vec<f64>,
+    sdot_at_switch: f64,
+    aborted: bool,
+}
+
+fn golden_path(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("golden")
+        .join(format!("{name}.json"))
+}
+
+/// Runs the lockstep experiment and returns its trials.
+fn run(scenario: &str, learner: &str) -> Result<Vec<GoldenTrial>, TestError> {
+    let dir = TempDir::new(&format!("golden-{scenario}-{learner}"))?;
+    let instance = unique("golden");
+    let summary = dir.join("summary.json");
+    let summary_arg = summary.to_str().ok_or("utf8")?.to_string();
+    launch(
+        &[
+            "--mode",
+            "lockstep",
+            "--rerun",
+            "off",
+            "--scenario",
+            scenario,
+            "--learner",
+            learner,
+            "--instance",
+            &instance,
+            "--summary",
+            &summary_arg,
+        ],
+        &dir.0,
+        TIMEOUT,
+    )?
+    .check("launch")?;
+    let s = read_json(&summary)?;
+    let trials = s["trials"].as_array().ok_or("summary has no trials")?;
+    trials
+        .iter()
+        .map(|t| Ok(serde_json::from_value::<GoldenTrial>(t.clone())?))
+        .collect()
+}
+
+fn bits(v: &[f64]) -> Vec<u64> {
+    v.iter().map(|x| x.to_bits()).collect()
+}
+
+/// Equal to the last bit (`==` on the bit patterns, so `-0.0 != 0.0` and NaN is caught).
+fn same(a: &GoldenTrial, b: &GoldenTrial) -> bool {
+    a.trial == b.trial
+        && bits(&a.switch_points) == bits(&b.switch_points)
+        && a.s_end.to_bits() == b.s_end.to_bits()
+        && a.delta.to_bits() == b.delta.to_bits()
+        && a.time_s.to_bits() == b.time_s.to_bits()
+        && bits(&a.contacts) == bits(&b.contacts)
+        && a.sdot_at_switch.to_bits() == b.sdot_at_switch.to_bits()
+        && a.aborted == b.aborted
+}
+
+fn check(scenario: &str, learner: &str) -> Result<(), TestError> {
+    let _serial = serial();
+    let name = format!("{scenario}-{learner}");
+    let got = run(scenario, learner)?;
+    let path = golden_path(&name);
+    if std::env::var_os("TOL_BLESS").is_some() {
+        let text = serde_json::to_string_pretty(&got)? + "\n";
+        std::fs::write(&path, text)?;
+        println!("{name}: wrote {} trials to {}", got.len(), path.display());
+        return Ok(());
+    }
+    let text = std::fs::read_to_string(&path).map_err(|e| {
+        format!(
+            "{}: {e} (write it with TOL_BLESS=1 cargo test --release -p system-tests --test golden)",
+            path.display()
+        )
+    })?;
+    let want: Vec<GoldenTrial> = serde_json::from_str(&text)?;
+    assert_eq!(
+        got.len(),
+        want.len(),
+        "{name}: {} trials, the golden file has {}",
+        got.len(),
+        want.len()
+    );
+    for (g, w) in got.iter().zip(&want) {
+        assert!(
+            same(g, w),
+            "{name}: trial {} differs from {}:\n got  {g:?}\n want {w:?}",
+            w.trial,
+            path.display()
+        );
+    }
+    println!("{name}: {} trials identical to the golden file", got.len());
+    Ok(())
+}
+
+#[test]
+fn paper_line_paper_law() -> Result<(), TestError> {
+    check("paper-line", "paper")
+}
+
+#[test]
+fn paper_circle_paper_law() -> Result<(), TestError> {
+    check("paper-circle", "paper")
+}
+
+#[test]
+fn paper_line_seeded() -> Result<(), TestError> {
+    check("paper-line", "seeded")
+}
+
+#[test]
+fn paper_circle_seeded() -> Result<(), TestError> {
+    check("paper-circle", "seeded")
+}
