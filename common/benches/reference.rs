@@ -1,4 +1,4 @@
-//! Benchmarks of the reference optimum (issue 3).
+//! Benchmarks of the reference optimum (`cargo bench -p common --bench reference`).
 //!
 //! - `reachability/{line,circle}/N`: `Reachability::solve_into` (allocation-free kernel: backward
 //!   controllable sets and forward greedy pass) on prebuilt `GridRows`, dual arm of the paper,
@@ -14,11 +14,11 @@
 //! so the ratio is read directly and not only from criterion's reports.
 
 use common::constraints::Constraints;
-use common::dual_arm::DualArm;
+use common::model::DualArm;
+use common::model::Model;
 use common::path::Path;
+use common::reference::solve_socp;
 use common::reference::{GridRows, Reachability};
-use common::robot::Model;
-use common::socp::solve_socp;
 use criterion::{BenchmarkId, Criterion, SamplingMode, criterion_group};
 use std::hint::black_box;
 use std::time::{Duration, Instant};

@@ -16,7 +16,7 @@ fn run(
     let model = cfg.model(scenario, false)?;
     let plant_model = cfg.model(scenario, true)?;
     let path = cfg.path(scenario)?;
-    let opt = |m: &common::robot::Model| -> Result<f64, Box<dyn std::error::Error>> {
+    let opt = |m: &common::model::Model| -> Result<f64, Box<dyn std::error::Error>> {
         let mut c = Constraints::new(m.clone(), path.clone())?;
         Ok(
             Reachability::new(GridRows::new(&mut c, cfg.reference.grid)?)
@@ -25,7 +25,7 @@ fn run(
         )
     };
     let (model_opt, plant_opt) = (opt(&model)?, opt(&plant_model)?);
-    let (mut plant, _) = cfg.plant_sim(scenario)?;
+    let (mut plant, _) = common::sim::plant_sim(cfg, scenario)?;
     let mut ctrl = TrialController::new(model.clone(), path.clone())?;
     let mut learner = if seeded {
         Learner::Seeded(SeededLearner::new(

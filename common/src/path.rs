@@ -486,8 +486,8 @@ mod tests {
     #[test]
     fn bad_paths_are_named_errors() {
         assert_eq!(
-            Spline::new(&[vec![1.0]]).unwrap_err(),
-            PathError::TooFewWaypoints { got: 1 }
+            Spline::new(&[vec![1.0]]).err(),
+            Some(PathError::TooFewWaypoints { got: 1 })
         );
         assert!(matches!(
             Spline::new(&[vec![1.0, 2.0], vec![1.0]]),

@@ -7,46 +7,22 @@
 //! the next solve re-creates). The redundant (dual-arm) torque QP therefore costs one
 //! allocation per tick; the tests measure it separately and require exactly that many.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-
-struct Counting;
-
-thread_local! {
-    static ALLOCS: Cell<u64> = const { Cell::new(0) };
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCS.with(|c| c.set(c.get() + 1));
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCS.with(|c| c.set(c.get() + 1));
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
+use common::runtime::{CountingAlloc, thread_allocations};
 
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: CountingAlloc = CountingAlloc;
 
 fn allocations<R>(f: impl FnOnce() -> R) -> (R, u64) {
-    let before = ALLOCS.with(|c| c.get());
+    let before = thread_allocations();
     let r = f();
-    (r, ALLOCS.with(|c| c.get()) - before)
+    (r, thread_allocations() - before)
 }
 
 use common::config::{Config, DEFAULT_CONFIG};
 use common::constraints::{Constraints, Rows, TorqueQp};
 use common::learning::{Plan, Sequence};
+use common::model::PathCoeffs;
 use common::path::PathPoint;
-use common::robot::PathCoeffs;
 use common::sim::{PlantConfig, PlantSim, TrialController};
 
 #[test]

@@ -4,10 +4,10 @@
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
 use common::constraints::{Constraints, Rows, TorqueQp};
-use common::dual_arm::DualArm;
+use common::model::DualArm;
+use common::model::{Model, PathCoeffs};
+use common::model::{PathSpace, SerialArm};
 use common::path::{Line, Path, Shape};
-use common::robot::{Model, PathCoeffs};
-use common::serial::{PathSpace, SerialArm};
 
 /// Optimize `sddot` over `(u, tau)`: `c u - B tau = -(d x + e)`, box on tau. `maximize` picks
 /// the sign. Returns `None` when the LP is infeasible.

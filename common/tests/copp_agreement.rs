@@ -19,10 +19,10 @@
 //! The problem setup is shared with `benches/reference.rs`, which includes this file as a module.
 
 use common::constraints::Constraints;
+use common::model::Model;
+use common::model::{PathSpace, SerialArm};
 use common::path::{Path, PathPoint, Shape, Spline};
 use common::reference::{GridRows, Reachability, profile_time};
-use common::robot::Model;
-use common::serial::{PathSpace, SerialArm};
 use copp::diag::{CoppError, RobotDynamicsError};
 use copp::robot::{Robot, RobotBasic, RobotTorque};
 use copp::solver::topp2_ra::{

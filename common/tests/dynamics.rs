@@ -1,11 +1,11 @@
 //! Path dynamics and robot models: finite differences, identities between algorithms, energy
 //! conservation, and the typed kinematic errors.
 
-use common::chain::MAX_LINKS;
-use common::dual_arm::{DualArm, DualArmParams};
+use common::model::chain::MAX_LINKS;
+use common::model::{DualArm, DualArmParams};
+use common::model::{KinematicsError, MAX_DOF, Model, PathCoeffs, check_path_kinematics};
+use common::model::{PathSpace, SerialArm};
 use common::path::{Line, Path, PathPoint, Shape, Spline};
-use common::robot::{KinematicsError, MAX_DOF, Model, PathCoeffs, check_path_kinematics};
-use common::serial::{PathSpace, SerialArm};
 
 fn paper_model() -> Model {
     Model::DualArm(DualArm::paper())

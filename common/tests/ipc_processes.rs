@@ -13,8 +13,6 @@
 //! at a time (they spin, and the machine has two cores). A child that does not finish in
 //! time is killed, as is any child of a failing test.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use std::error::Error;
 use std::io::{BufRead, BufReader, Read};
 use std::process::{Child, Command, ExitStatus, Stdio};
@@ -56,43 +54,13 @@ const TRIAL: u32 = 3;
 // ---------------------------------------------------------------------------------------------
 // Allocation counting: per thread, so the test harness's other threads do not interfere.
 
-struct CountingAlloc;
-
-thread_local! {
-    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
-}
-
-fn count_one() {
-    let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
-}
+#[global_allocator]
+static GLOBAL: common::runtime::CountingAlloc = common::runtime::CountingAlloc;
 
 /// Allocations made by the current thread so far.
 fn allocations() -> u64 {
-    ALLOCATIONS.try_with(Cell::get).unwrap_or(0)
+    common::runtime::thread_allocations()
 }
-
-// SAFETY: forwards to the system allocator; the counter is a const-initialised thread-local
-// `Cell` without destructor, so touching it never allocates or recurses.
-unsafe impl GlobalAlloc for CountingAlloc {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        count_one();
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        count_one();
-        unsafe { System.alloc_zeroed(layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        count_one();
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: CountingAlloc = CountingAlloc;
 
 // ---------------------------------------------------------------------------------------------
 // Helpers.

@@ -3,9 +3,9 @@
 use common::config::{Config, DEFAULT_CONFIG};
 use common::constraints::Constraints;
 use common::learning::{PaperLaw, PaperParams, Plan, SeededLearner, TrialOutcome};
+use common::model::Model;
 use common::path::Path;
 use common::reference::{GridRows, Profile, Reachability};
-use common::robot::Model;
 use common::sim::{PlantConfig, PlantSim, TrialController, run_trial};
 
 fn optimum(model: &Model, path: &Path) -> Profile {

@@ -2,12 +2,12 @@
 //! profile's feasibility (MVC and torque limits inside the intervals).
 
 use common::constraints::Constraints;
-use common::dual_arm::DualArm;
+use common::model::DualArm;
+use common::model::Model;
+use common::model::{PathSpace, SerialArm};
 use common::path::{Line, Path, Shape};
+use common::reference::solve_socp;
 use common::reference::{GridRows, Reachability, check_torques};
-use common::robot::Model;
-use common::serial::{PathSpace, SerialArm};
-use common::socp::solve_socp;
 
 fn paper(path: Path) -> Constraints {
     Constraints::new(Model::DualArm(DualArm::paper()), path).expect("constraints")

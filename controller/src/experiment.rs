@@ -1,8 +1,8 @@
 //! One experiment, as both the controller process and the in-process reference runner build
 //! it: the scenario's models and path, the reference optimum, the trial controller, the
-//! learner, the trial loop, and what is recorded per trial.
+//! learner, and the trial loop.
 //!
-//! Everything that decides the bits of a trial is built here (and in [`Config::plant_sim`] for
+//! Everything that decides the bits of a trial is built here (and in [`plant_sim`] for
 //! the plant), once, for both: so a lockstep run over iceoryx2 and [`run_in_process`]
 //! ([`common::sim::run_trial`] on the same structs) give `==` outcomes, which the system
 //! tests check.
@@ -12,51 +12,15 @@
 //! loop stops after `trials` trials or when the learner has converged (unless told to run
 //! them all).
 
-use anyhow::{Context, Result, bail};
-use common::config::{Config, Learner as LearnerKind, Mode};
+use anyhow::{Context, Result};
+use common::config::{Config, ExperimentArgs, Learner as LearnerKind, RunArgs};
 use common::constraints::Constraints;
-use common::learning::{Learner, PaperLaw, Plan, SeededLearner, TableRow, TrialOutcome};
+use common::learning::{History, Learner, PaperLaw, Plan, SeededLearner, TrialEnd, TrialRecord};
 use common::messages::MAX_JOINTS;
+use common::model::{MAX_DOF, Model};
 use common::path::Path;
 use common::reference::Profile;
-use common::robot::{MAX_DOF, Model};
-use common::sim::{TrialController, run_trial};
-use serde::{Deserialize, Serialize};
-
-/// Command-line choices that override the configuration.
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct Overrides {
-    /// Scenario (default: `default_scenario`).
-    pub scenario: Option<String>,
-    /// Learning law (default: `learning.learner`).
-    pub learner: Option<LearnerKind>,
-    /// Loop mode (default: `loop.mode`).
-    pub mode: Option<Mode>,
-    /// Largest number of trials (default: the scenario's, else `learning.trials`).
-    pub trials: Option<u32>,
-    /// Telemetry sink (default: `viewer.sink`).
-    pub rerun: Option<String>,
-    /// iceoryx2 instance (default: `ipc.instance`).
-    pub instance: Option<String>,
-}
-
-impl Overrides {
-    /// Applies the overrides to `cfg` (trials are kept apart: see [`Experiment::trials`]).
-    pub fn apply(&self, cfg: &mut Config) {
-        if let Some(l) = self.learner {
-            cfg.learning.learner = l;
-        }
-        if let Some(m) = self.mode {
-            cfg.loop_.mode = m;
-        }
-        if let Some(r) = &self.rerun {
-            cfg.viewer.sink = r.clone();
-        }
-        if let Some(i) = &self.instance {
-            cfg.ipc.instance = i.clone();
-        }
-    }
-}
+use common::sim::{TrialController, plant_sim, run_trial};
 
 /// The experiment of one scenario.
 #[derive(Debug, Clone)]
@@ -82,18 +46,14 @@ pub struct Experiment {
 }
 
 impl Experiment {
-    /// Builds the experiment from a loaded configuration and the command-line overrides.
-    pub fn new(mut cfg: Config, overrides: &Overrides) -> Result<Self> {
-        overrides.apply(&mut cfg);
-        let scenario = overrides
-            .scenario
-            .clone()
-            .unwrap_or_else(|| cfg.default_scenario.clone());
+    /// Builds the experiment from a loaded configuration and the command line's choices
+    /// (`--trials` is range-checked by its parser, the configuration's trials by
+    /// [`Config::validate`]).
+    pub fn new(mut cfg: Config, exp: &ExperimentArgs, run: &RunArgs) -> Result<Self> {
+        cfg.apply(exp, run);
+        let scenario = exp.scenario_in(&cfg);
         cfg.scenario(&scenario)?;
-        let trials = overrides.trials.unwrap_or_else(|| cfg.trials(&scenario));
-        if !(1..=1000).contains(&trials) {
-            bail!("--trials {trials} is out of range: 1..=1000");
-        }
+        let trials = run.trials.unwrap_or_else(|| cfg.trials(&scenario));
         let model = cfg.model(&scenario, false)?;
         let path = cfg.path(&scenario)?;
         let profile = crate::plan::solve(&cfg, &scenario, cfg.reference.grid)?;
@@ -176,74 +136,6 @@ impl Experiment {
     }
 }
 
-/// How a trial ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum TrialEnd {
-    /// The final deceleration brought `sdot` to zero.
-    Stopped,
-    /// `loop.max_trial_s` passed first.
-    Timeout,
-    /// The plant flagged a fault.
-    Fault,
-    /// The plant's watchdog stopped it.
-    Watchdog,
-    /// No state sample within `ipc.peer_timeout_s`.
-    NoSample,
-    /// The trial controller failed on a sample (kinematics, constraints, malformed sample).
-    ControllerError,
-}
-
-/// One trial as recorded (the summary's `trials` entries and the learning state).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct TrialRecord {
-    /// The outcome, field for field (`trial`, `switch_points`, `delta`, `time_s`, ...).
-    #[serde(flatten)]
-    pub outcome: TrialOutcome,
-    /// Whether the trial touched the non-feasible region.
-    pub contact: bool,
-    /// How it ended.
-    pub end: TrialEnd,
-}
-
-impl TrialRecord {
-    /// Records an outcome.
-    pub fn new(outcome: TrialOutcome, end: TrialEnd) -> Self {
-        Self {
-            contact: outcome.contact(),
-            outcome,
-            end,
-        }
-    }
-}
-
-/// Trials run so far and their table rows (also the persisted learning state's history).
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-pub struct History {
-    /// One record per trial, in order.
-    pub trials: Vec<TrialRecord>,
-    /// The table row of each trial (taken before the learner's update).
-    pub rows: Vec<TableRow>,
-}
-
-impl History {
-    /// The outcomes, in order.
-    pub fn outcomes(&self) -> Vec<TrialOutcome> {
-        self.trials.iter().map(|t| t.outcome.clone()).collect()
-    }
-
-    /// The learned motion: the latest trial that stopped within `beta` of `sf` without
-    /// contact.
-    pub fn learned(&self, beta: f64) -> Option<&TrialRecord> {
-        self.trials.iter().rev().find(|t| {
-            !t.contact
-                && !t.outcome.aborted
-                && t.end == TrialEnd::Stopped
-                && t.outcome.delta.abs() < beta
-        })
-    }
-}
-
 /// What to do after a trial.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Flow {
@@ -251,16 +143,6 @@ pub enum Flow {
     Continue,
     /// Stop the loop.
     Stop,
-}
-
-impl TrialEnd {
-    /// Whether the learner learns from a trial that ended so: a stop or a timeout (what the
-    /// in-process runner produces too); not from a fault, a watchdog stop, a lost plant or a
-    /// controller error, whose outcome says nothing about the switch points (the next trial
-    /// repeats the plan).
-    pub fn learnable(self) -> bool {
-        matches!(self, TrialEnd::Stopped | TrialEnd::Timeout)
-    }
 }
 
 /// The trial loop shared by the process and the in-process runner: from the trial after the
@@ -306,7 +188,7 @@ pub fn learn(
 /// The reference: the whole learning run in one process, [`run_trial`] on the same plant
 /// simulation and trial controller the processes wrap. Returns the records of every trial.
 pub fn run_in_process(exp: &Experiment) -> Result<Vec<TrialRecord>> {
-    let (mut plant, path) = exp.cfg.plant_sim(&exp.scenario)?;
+    let (mut plant, path) = plant_sim(&exp.cfg, &exp.scenario)?;
     let mut ctrl = exp.trial_controller()?;
     let mut learner = exp.new_learner()?;
     let mut history = History::default();

@@ -21,14 +21,13 @@
 //!    and both reports were read; 130 when interrupted (both processes still stop cleanly and
 //!    report: the controller keeps the trials done, its learning state is on disk).
 
-use crate::experiment::{Experiment, Overrides};
-use crate::process::ControllerReport;
+use crate::experiment::Experiment;
 use anyhow::{Context, Result, bail};
-use common::config::{Config, Mode};
+use common::config::{ExperimentArgs, Mode, RunArgs};
 use common::ipc::{self, TrialClient};
 use common::messages::TrialKind;
-use plant::process::PlantReport;
-use serde_json::json;
+use common::reports::{ControllerReport, PlantReport, Processes, Summary};
+use common::runtime::{Percentiles, write_json};
 use std::io::{BufRead, BufReader, Read, Write};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
@@ -41,16 +40,12 @@ const POLL: Duration = Duration::from_millis(20);
 /// What `launch` (without a subcommand) was asked to do.
 #[derive(Debug, Clone, Default)]
 pub struct LaunchArgs {
-    /// `--config`.
-    pub config: Option<PathBuf>,
-    /// `--scenario`, `--learner`, `--mode`, `--trials`, `--rerun`, `--instance`.
-    pub overrides: Overrides,
+    /// `--config`, `--scenario`, `--mode`, `--instance`.
+    pub experiment: ExperimentArgs,
+    /// `--learner`, `--trials`, `--rerun`, `--resume`, `--all-trials`.
+    pub run: RunArgs,
     /// `--summary`.
     pub summary: Option<PathBuf>,
-    /// `--resume`.
-    pub resume: bool,
-    /// `--all-trials`.
-    pub all_trials: bool,
 }
 
 /// The programs to start: `program args...` for each role.
@@ -260,10 +255,12 @@ pub enum Status {
 
 /// Runs the experiment in two processes.
 pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
-    let cfg =
-        Config::load_or_builtin(args.config.as_deref()).context("loading the configuration")?;
+    let cfg = args
+        .experiment
+        .load()
+        .context("loading the configuration")?;
     // Check everything the children will check, before starting them.
-    let exp = Experiment::new(cfg, &args.overrides)?;
+    let exp = Experiment::new(cfg, &args.experiment, &args.run)?;
     exp.cfg
         .viewer
         .sink
@@ -279,7 +276,7 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
     if let Some(path) = &args.summary {
         check_writable(path).with_context(|| format!("--summary {}", path.display()))?;
     }
-    if args.resume && !exp.state_path().exists() {
+    if args.run.resume && !exp.state_path().exists() {
         bail!(
             "--resume: no learning state at {} (run without --resume first)",
             exp.state_path().display()
@@ -301,7 +298,7 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
     }
 
     let mut common_args = Vec::new();
-    if let Some(c) = &args.config {
+    if let Some(c) = &args.experiment.config {
         common_args.push("--config".to_string());
         common_args.push(c.display().to_string());
     }
@@ -326,10 +323,10 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
         "--report".to_string(),
         controller_report.display().to_string(),
     ]);
-    if args.resume {
+    if args.run.resume {
         controller_args.push("--resume".to_string());
     }
-    if args.all_trials {
+    if args.run.all_trials {
         controller_args.push("--all-trials".to_string());
     }
 
@@ -403,10 +400,19 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
         Status::Failure
     };
     if let (Some(p), Some(c)) = (&plant_rep, &controller_rep) {
-        let summary = summary_json(c, p, pids, &instance);
-        print!("{}", summary_text(c, p));
+        let summary = Summary::new(
+            c,
+            p,
+            Processes {
+                instance: instance.clone(),
+                launch_pid: pids.0,
+                plant_pid: pids.1,
+                controller_pid: pids.2,
+            },
+        );
+        print!("{}", summary_text(&summary));
         if let Some(path) = &args.summary {
-            plant::process::write_json(path, &summary)
+            write_json(path, &summary)
                 .with_context(|| format!("writing the summary {}", path.display()))?;
             println!("launch: summary written to {}", path.display());
         }
@@ -494,55 +500,6 @@ fn read_report<T: serde::de::DeserializeOwned>(path: &Path, who: &str) -> Option
     }
 }
 
-/// The summary JSON (the keys others rely on are documented in the README of the issue).
-pub fn summary_json(
-    c: &ControllerReport,
-    p: &PlantReport,
-    pids: (u32, u32, u32),
-    instance: &str,
-) -> serde_json::Value {
-    let mut lp = json!({
-        "rate_hz": p.rate_hz,
-        "ticks": p.counters.ticks,
-        "late_commands": p.counters.late_commands,
-        "refused_commands": p.counters.refused_commands,
-        "watchdog_trips": p.counters.watchdog_trips,
-        "faults": p.counters.faults,
-        "overruns": p.overruns,
-        "tick_to_command_us": p.tick_to_command_us,
-        "controller_compute_us": c.compute_us,
-        "allocations": {
-            "plant": p.allocations,
-            "controller": c.allocations,
-        },
-        "rt": { "plant": p.rt, "controller": c.rt },
-    });
-    if let (Some(period), Some(obj)) = (&p.tick_period_us, lp.as_object_mut()) {
-        obj.insert("tick_period_us".to_string(), json!(period));
-    }
-    json!({
-        "scenario": c.scenario,
-        "mode": p.mode.name(),
-        "learner": c.learner.name(),
-        "optimal_time_s": c.optimal_time_s,
-        "learned_time_s": c.learned_time_s,
-        "learned_trial": c.learned_trial,
-        "gap_percent": c.gap_percent,
-        "converged": c.converged,
-        "trials_used": c.trials.len(),
-        "resumed_trials": c.resumed_trials,
-        "trials": c.trials,
-        "loop": lp,
-        "telemetry": c.telemetry,
-        "processes": {
-            "instance": instance,
-            "launch_pid": pids.0,
-            "plant_pid": pids.1,
-            "controller_pid": pids.2,
-        },
-    })
-}
-
 fn per_tick(n: u64, ticks: u64) -> f64 {
     if ticks == 0 {
         0.0
@@ -552,34 +509,34 @@ fn per_tick(n: u64, ticks: u64) -> f64 {
 }
 
 /// The loop figures printed after the controller's table.
-pub fn summary_text(c: &ControllerReport, p: &PlantReport) -> String {
-    let k = &p.counters;
+pub fn summary_text(s: &Summary) -> String {
+    let lp = &s.loop_;
     let mut out = format!(
         "loop ({}, {} Hz): {} ticks, {} late commands, {} refused, {} watchdog trips, {} faults",
-        p.mode.name(),
-        p.rate_hz,
-        k.ticks,
-        k.late_commands,
-        k.refused_commands,
-        k.watchdog_trips,
-        k.faults
+        s.mode.name(),
+        lp.rate_hz,
+        lp.ticks,
+        lp.late_commands,
+        lp.refused_commands,
+        lp.watchdog_trips,
+        lp.faults
     );
-    if p.mode == Mode::Realtime {
-        out += &format!(", {} overruns", p.overruns);
+    if s.mode == Mode::Realtime {
+        out += &format!(", {} overruns", lp.overruns);
     }
     out.push('\n');
-    let row = |name: &str, q: &plant::stats::Percentiles| {
+    let row = |name: &str, q: &Percentiles| {
         format!(
             "  {name:<18} p50 {:8.1} us   p99 {:8.1} us   max {:8.1} us   ({} samples)\n",
             q.p50, q.p99, q.max, q.count
         )
     };
-    if let Some(period) = &p.tick_period_us {
+    if let Some(period) = &lp.tick_period_us {
         out += &row("tick period", period);
     }
-    out += &row("tick -> command", &p.tick_to_command_us);
-    out += &row("controller compute", &c.compute_us);
-    let (pa, ca) = (&p.allocations, &c.allocations);
+    out += &row("tick -> command", &lp.tick_to_command_us);
+    out += &row("controller compute", &lp.controller_compute_us);
+    let (pa, ca) = (&lp.allocations.plant, &lp.allocations.controller);
     if pa.measured && ca.measured {
         out += &format!(
             "  heap allocations   plant: ours {} in {} ticks, iceoryx2 {:.2} per sample sent; \

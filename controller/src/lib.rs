@@ -2,15 +2,25 @@
 //! scenario), the learning experiment, and the telemetry sink (rerun, behind the default-on
 //! `viewer` feature).
 //!
-//! - [`experiment`]: what both the controller process and the in-process reference runner
-//!   build from the config (trial controller, learner, trial loop, records).
-//! - [`process`]: the controller process (the `controller` binary and `launch controller`).
+//! Files, bottom up (each imports only the ones before it, and [`common`]):
+//! - [`telemetry`]: the rerun sink (a channel to a logging thread; no `common` types);
+//! - [`core`]: [`core::ControllerCore`], the pure per-trial protocol: sample in, command out;
+//! - [`plan`]: the reference optimum of a scenario;
+//! - [`experiment`]: what the controller process and the in-process runner both build from
+//!   the config (trial controller, learner, trial loop);
+//! - [`scene`]: the experiment's static telemetry and the robot's pose for drawing;
+//! - [`state`]: the persisted learning state (`--resume`);
+//! - [`session`]: the IPC session: ports, wall clock, telemetry and meter around the core;
+//! - [`process`]: the controller process (the `controller` binary and `launch controller`);
 //! - [`launcher`]: `launch`: starts the plant and the controller as OS processes, stops them,
 //!   writes the summary.
-//! - [`plan`]: the reference optimum; [`telemetry`]: the rerun sink.
 
+pub mod core;
 pub mod experiment;
 pub mod launcher;
 pub mod plan;
 pub mod process;
+pub mod scene;
+pub mod session;
+pub mod state;
 pub mod telemetry;

@@ -4,7 +4,7 @@ use anyhow::{Context, Result};
 use common::config::Config;
 use common::constraints::Constraints;
 use common::reference::{GridRows, Profile, Reachability};
-use serde_json::json;
+use serde::{Deserialize, Serialize};
 
 /// Solve the reference optimum of `scenario` on `grid` intervals.
 pub fn solve(cfg: &Config, scenario: &str, grid: usize) -> Result<Profile> {
@@ -20,17 +20,41 @@ pub fn solve(cfg: &Config, scenario: &str, grid: usize) -> Result<Profile> {
 }
 
 /// The JSON object printed by `launch plan --json`.
-pub fn to_json(scenario: &str, grid: usize, p: &Profile) -> serde_json::Value {
-    json!({
-        "scenario": scenario,
-        "optimal_time_s": p.time,
-        "grid": grid,
-        "switch_points": p.switch_points,
-        "mvc_contacts": p.mvc_contacts,
-        "mvc": p.s.iter().zip(&p.mvc).map(|(s, v)| [*s, *v]).collect::<Vec<_>>(),
-        "profile": p.s.iter().zip(&p.sdot).map(|(s, v)| [*s, *v]).collect::<Vec<_>>(),
-        "sddot": p.sddot,
-    })
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PlanReport {
+    /// Scenario.
+    pub scenario: String,
+    /// Optimal time, s.
+    pub optimal_time_s: f64,
+    /// Grid intervals.
+    pub grid: usize,
+    /// Switch points, path units.
+    pub switch_points: Vec<f64>,
+    /// Where the optimum touches the MVC, path units.
+    pub mvc_contacts: Vec<f64>,
+    /// `(s, MVC(s))` on the grid.
+    pub mvc: Vec<[f64; 2]>,
+    /// `(s, sdot(s))` of the optimum on the grid.
+    pub profile: Vec<[f64; 2]>,
+    /// `sddot` per grid interval.
+    pub sddot: Vec<f64>,
+}
+
+impl PlanReport {
+    /// The report of `profile`.
+    pub fn new(scenario: &str, grid: usize, p: &Profile) -> Self {
+        let pairs = |v: &[f64]| p.s.iter().zip(v).map(|(s, y)| [*s, *y]).collect();
+        Self {
+            scenario: scenario.to_string(),
+            optimal_time_s: p.time,
+            grid,
+            switch_points: p.switch_points.clone(),
+            mvc_contacts: p.mvc_contacts.clone(),
+            mvc: pairs(&p.mvc),
+            profile: pairs(&p.sdot),
+            sddot: p.sddot.clone(),
+        }
+    }
 }
 
 /// The human-readable report.

@@ -24,7 +24,7 @@ fn bad_experiment_input_fails_before_anything_starts() {
     let config = concat!(env!("CARGO_MANIFEST_DIR"), "/../launch.toml");
     let cases: [(&[&str], &[&str]); 6] = [
         (&["--scenario", "paper-lin"], &["paper-lin", "paper-line"]),
-        (&["--trials", "0"], &["--trials 0"]),
+        (&["--trials", "0"], &["--trials", "1..=1000"]),
         (&["--rerun", "bogus"], &["bogus"]),
         (&["--learner", "fast"], &["fast"]),
         (

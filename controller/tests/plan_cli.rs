@@ -64,7 +64,11 @@ fn bad_input_gets_an_error_naming_it() {
     );
     let out = launch(&["plan", "--grid", "1"]);
     assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains("--grid 1"));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("--grid") && err.contains("2..=100000"),
+        "{err}"
+    );
     let dir = std::env::temp_dir().join(format!("tol-bad-config-{}.toml", std::process::id()));
     std::fs::write(&dir, "default_scenario = 3\n").expect("write");
     let out = launch(&["--config", dir.to_str().expect("utf8"), "plan"]);

@@ -13,7 +13,8 @@
 //! active).
 
 use common::messages::MAX_ACTUATORS;
-use common::robot::{MAX_DOF, Model};
+use common::model::{MAX_DOF, Model};
+use nalgebra::{SMatrix, SVector};
 
 /// Velocity decay rate of the safe stop, 1/s (velocities fall by e in 50 ms).
 pub const BRAKE_RATE: f64 = 20.0;
@@ -23,7 +24,7 @@ pub const BRAKE_RATE: f64 = 20.0;
 pub enum BrakeError {
     /// Kinematics or dynamics failed (out of reach, singular).
     Model,
-    /// `B W B^T` is singular.
+    /// `B W B^T` is not positive definite (`B` lost rank).
     Singular,
 }
 
@@ -57,14 +58,19 @@ pub fn brake_torque(
         let s = hi[j].abs().max(lo[j].abs()).max(1e-9);
         wt[j] = s * s;
     }
-    // A = B W B^T (n x n), solve A y = w by Gaussian elimination with partial pivoting.
-    let mut a = [[0.0; MAX_DOF]; MAX_DOF];
-    for r in 0..n {
-        for c in 0..n {
-            a[r][c] = (0..m).map(|j| b[r][j] * wt[j] * b[c][j]).sum();
+    // A = B W B^T (n x n, symmetric positive definite when B has full rank), padded to
+    // MAX_DOF with the identity so that the fixed-size Cholesky factorization applies.
+    let a = SMatrix::<f64, MAX_DOF, MAX_DOF>::from_fn(|r, c| {
+        if r < n && c < n {
+            (0..m).map(|j| b[r][j] * wt[j] * b[c][j]).sum()
+        } else if r == c {
+            1.0
+        } else {
+            0.0
         }
-    }
-    let y = solve(&mut a, &mut w, n).ok_or(BrakeError::Singular)?;
+    });
+    let rhs = SVector::<f64, MAX_DOF>::from_fn(|r, _| if r < n { w[r] } else { 0.0 });
+    let y = a.cholesky().ok_or(BrakeError::Singular)?.solve(&rhs);
     tau.fill(0.0);
     for j in 0..m {
         tau[j] = wt[j] * (0..n).map(|r| b[r][j] * y[r]).sum::<f64>();
@@ -73,44 +79,6 @@ pub fn brake_torque(
         }
     }
     Ok(())
-}
-
-/// Solves `a x = rhs` in place for the leading `n x n` block; `None` when singular.
-fn solve(
-    a: &mut [[f64; MAX_DOF]; MAX_DOF],
-    rhs: &mut [f64; MAX_DOF],
-    n: usize,
-) -> Option<[f64; MAX_DOF]> {
-    let scale = (0..n)
-        .flat_map(|r| (0..n).map(move |c| (r, c)))
-        .map(|(r, c)| a[r][c].abs())
-        .fold(0.0, f64::max);
-    if !(scale.is_finite() && scale > 0.0) {
-        return None;
-    }
-    for col in 0..n {
-        let pivot = (col..n).max_by(|&i, &j| a[i][col].abs().total_cmp(&a[j][col].abs()))?;
-        if a[pivot][col].abs() <= 1e-12 * scale {
-            return None;
-        }
-        a.swap(col, pivot);
-        rhs.swap(col, pivot);
-        let (top, rest) = a.split_at_mut(col + 1);
-        let pivot_row = &top[col];
-        for (r, row) in rest.iter_mut().enumerate().take(n - col - 1) {
-            let f = row[col] / pivot_row[col];
-            for (x, p) in row[col..n].iter_mut().zip(&pivot_row[col..n]) {
-                *x -= f * p;
-            }
-            rhs[col + 1 + r] -= f * rhs[col];
-        }
-    }
-    let mut x = [0.0; MAX_DOF];
-    for r in (0..n).rev() {
-        let s: f64 = (r + 1..n).map(|c| a[r][c] * x[c]).sum();
-        x[r] = (rhs[r] - s) / a[r][r];
-    }
-    Some(x)
 }
 
 #[cfg(test)]
@@ -143,14 +111,5 @@ mod tests {
                 grav[r]
             );
         }
-    }
-
-    #[test]
-    fn solve_refuses_a_singular_matrix() {
-        let mut a = [[0.0; MAX_DOF]; MAX_DOF];
-        a[0][0] = 1.0;
-        a[1][0] = 1.0;
-        let mut rhs = [1.0; MAX_DOF];
-        assert!(solve(&mut a, &mut rhs, 2).is_none());
     }
 }

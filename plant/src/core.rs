@@ -1,6 +1,6 @@
 //! The plant's state machine between the IPC loop and [`PlantSim`]: trial requests, command
 //! checks, the watchdog and its safe stop, faults, flags and counters. No IPC, no clock: the
-//! loops in [`crate::process`] feed it requests and commands and publish what it produces.
+//! loops in [`crate::loops`] feed it requests and commands and publish what it produces.
 //!
 //! Per tick ([`PlantCore::tick`]) it does what [`common::sim::run_trial`] does between two
 //! samples, `apply(cmd)` then `tick()`, then `sample()` and `diagnostics()`, on the same
@@ -26,6 +26,7 @@ use common::messages::{
     TrialResponse,
 };
 use common::path::Path;
+use common::reports::PlantCounters;
 use common::sim::{PlantSim, SimError};
 
 /// How close a reset's `q0` must be to the path start, rad.
@@ -46,25 +47,6 @@ pub enum Effect {
     Shutdown,
 }
 
-/// Counters over the plant's life (they go into its report).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-pub struct Counters {
-    /// Ticks integrated.
-    pub ticks: u64,
-    /// Ticks without a fresh command (the last torque was held).
-    pub late_commands: u64,
-    /// Commands refused (malformed, non-finite, wrong actuator count).
-    pub refused_commands: u64,
-    /// Times the watchdog tripped.
-    pub watchdog_trips: u64,
-    /// Faults (integration or kinematics failed).
-    pub faults: u64,
-    /// Trials started.
-    pub trials_started: u64,
-    /// Trial requests refused.
-    pub requests_refused: u64,
-}
-
 /// The plant between the IPC loop and the simulation.
 #[derive(Debug)]
 pub struct PlantCore {
@@ -80,7 +62,7 @@ pub struct PlantCore {
     safe_stop: bool,
     fault: bool,
     misses: u64,
-    counters: Counters,
+    counters: PlantCounters,
     sample: StateSample,
     diag: Diagnostics,
 }
@@ -111,7 +93,7 @@ impl PlantCore {
             safe_stop: false,
             fault: false,
             misses: 0,
-            counters: Counters::default(),
+            counters: PlantCounters::default(),
             sample,
             diag: Diagnostics::default(),
         })
@@ -138,7 +120,7 @@ impl PlantCore {
     }
 
     /// Counters so far.
-    pub fn counters(&self) -> Counters {
+    pub fn counters(&self) -> PlantCounters {
         self.counters
     }
 

@@ -7,9 +7,12 @@
 //! processes being distinct, no allocation in our per-tick code, `--resume` continuing
 //! bit-identically, and the standalone `plant` and `controller` binaries working together.
 
-use common::config::{Config, DEFAULT_CONFIG, Learner as LearnerKind, Mode};
+use common::config::{
+    Config, DEFAULT_CONFIG, ExperimentArgs, Learner as LearnerKind, Mode, RunArgs,
+};
 use common::learning::TrialOutcome;
-use controller::experiment::{Experiment, Overrides, run_in_process};
+use common::reports::{ControllerReport, PlantEnd, PlantReport, Summary};
+use controller::experiment::{Experiment, run_in_process};
 use std::time::Duration;
 use system_tests::{Standalone, TempDir, TestError, launch, read_json, serial, unique};
 
@@ -24,12 +27,15 @@ fn in_process(
     let cfg = Config::from_toml(DEFAULT_CONFIG, "launch.toml")?;
     let exp = Experiment::new(
         cfg,
-        &Overrides {
+        &ExperimentArgs {
             scenario: Some(scenario.to_string()),
-            learner: Some(learner),
             mode: Some(Mode::Lockstep),
+            ..ExperimentArgs::default()
+        },
+        &RunArgs {
+            learner: Some(learner),
             trials,
-            ..Overrides::default()
+            ..RunArgs::default()
         },
     )?;
     Ok(run_in_process(&exp)?
@@ -38,23 +44,17 @@ fn in_process(
         .collect())
 }
 
-fn outcomes(summary: &serde_json::Value) -> Result<Vec<TrialOutcome>, TestError> {
-    let trials = summary["trials"]
-        .as_array()
-        .ok_or("summary has no trials")?;
-    trials
-        .iter()
-        .map(|t| Ok(serde_json::from_value::<TrialOutcome>(t.clone())?))
-        .collect()
+fn outcomes(summary: &Summary) -> Vec<TrialOutcome> {
+    summary.trials.iter().map(|t| t.outcome.clone()).collect()
 }
 
-/// Runs `launch` in lockstep in a fresh directory; returns the summary.
+/// Runs `launch` in lockstep in a fresh directory; returns the summary (and its raw JSON).
 fn run_lockstep(
     dir: &TempDir,
     scenario: &str,
     learner: &str,
     extra: &[&str],
-) -> Result<serde_json::Value, TestError> {
+) -> Result<(Summary, serde_json::Value), TestError> {
     let instance = unique(scenario);
     let summary = dir.join("summary.json");
     let summary_arg = summary.to_str().ok_or("utf8")?.to_string();
@@ -79,7 +79,7 @@ fn run_lockstep(
         "no table in:\n{}",
         out.stdout
     );
-    read_json(&summary)
+    Ok((Summary::read(&summary)?, read_json(&summary)?))
 }
 
 fn assert_same(ipc: &[TrialOutcome], reference: &[TrialOutcome]) {
@@ -93,31 +93,34 @@ fn assert_same(ipc: &[TrialOutcome], reference: &[TrialOutcome]) {
 fn paper_line_over_ipc_matches_the_in_process_runner() -> Result<(), TestError> {
     let _serial = serial();
     let dir = TempDir::new("line")?;
-    let summary = run_lockstep(&dir, "paper-line", "paper", &[])?;
+    let (summary, raw) = run_lockstep(&dir, "paper-line", "paper", &[])?;
     let reference = in_process("paper-line", LearnerKind::Paper, None)?;
-    let ipc = outcomes(&summary)?;
+    let ipc = outcomes(&summary);
     assert_same(&ipc, &reference);
     println!(
         "paper line, paper law: {} trials identical over IPC and in process",
         ipc.len()
     );
 
-    // The documented keys.
+    // The documented keys, as scripts read them from the JSON.
     for key in [
         "scenario",
         "mode",
+        "learner",
         "optimal_time_s",
         "learned_time_s",
+        "learned_trial",
         "gap_percent",
         "converged",
+        "trials_used",
         "trials",
         "loop",
     ] {
-        assert!(summary.get(key).is_some(), "summary lacks {key}");
+        assert!(raw.get(key).is_some(), "summary lacks {key}");
     }
-    assert_eq!(summary["scenario"], "paper-line");
-    assert_eq!(summary["mode"], "lockstep");
-    for t in summary["trials"].as_array().ok_or("trials")? {
+    assert_eq!(raw["scenario"], "paper-line");
+    assert_eq!(raw["mode"], "lockstep");
+    for t in raw["trials"].as_array().ok_or("trials")? {
         for key in [
             "trial",
             "switch_points",
@@ -129,28 +132,27 @@ fn paper_line_over_ipc_matches_the_in_process_runner() -> Result<(), TestError> 
             assert!(t.get(key).is_some(), "trial entry lacks {key}: {t}");
         }
     }
-    let lp = &summary["loop"];
-    let ticks = lp["ticks"].as_u64().ok_or("loop.ticks")?;
-    assert!(ticks > 100);
-    assert_eq!(lp["late_commands"], 0, "lockstep never has late commands");
-    for q in ["p50", "p99", "max"] {
-        assert!(
-            lp["tick_to_command_us"][q].as_f64().is_some(),
-            "tick_to_command_us.{q}"
-        );
+    for key in ["ticks", "late_commands"] {
+        assert!(raw["loop"].get(key).is_some(), "loop lacks {key}");
     }
-    assert!(
-        lp.get("tick_period_us").is_none(),
-        "no tick period in lockstep"
-    );
+    for series in ["tick_to_command_us", "controller_compute_us"] {
+        for q in ["p50", "p99", "max"] {
+            assert!(
+                raw["loop"][series][q].as_f64().is_some(),
+                "loop.{series}.{q}"
+            );
+        }
+    }
+
+    let lp = &summary.loop_;
+    assert!(lp.ticks > 100);
+    assert_eq!(lp.late_commands, 0, "lockstep never has late commands");
+    assert!(lp.tick_period_us.is_none(), "no tick period in lockstep");
+    assert!(raw["loop"].get("tick_period_us").is_none());
 
     // Two distinct OS processes besides the launcher.
-    let p = &summary["processes"];
-    let pids: Vec<u64> = ["launch_pid", "plant_pid", "controller_pid"]
-        .iter()
-        .filter_map(|k| p[k].as_u64())
-        .collect();
-    assert_eq!(pids.len(), 3);
+    let p = &summary.processes;
+    let pids = [p.launch_pid, p.plant_pid, p.controller_pid];
     assert!(
         pids[0] != pids[1] && pids[1] != pids[2] && pids[0] != pids[2],
         "{pids:?}"
@@ -159,14 +161,13 @@ fn paper_line_over_ipc_matches_the_in_process_runner() -> Result<(), TestError> 
     // Our per-tick code allocates nothing. iceoryx2's send does (one block per sample, now
     // and then a few more: printed, not asserted: it is not our code), and so does clarabel's
     // solve inside the dual arm's torque QP (`lib`, one per tick: pinned in common's tests).
-    for who in ["plant", "controller"] {
-        let a = &lp["allocations"][who];
-        assert_eq!(
-            a["measured"], true,
-            "{who}: counting allocator not installed"
-        );
-        assert_eq!(a["ours"], 0, "{who} allocated on its per-tick path: {a}");
-        println!("{who} allocations per tick: {a}");
+    for (who, a) in [
+        ("plant", &lp.allocations.plant),
+        ("controller", &lp.allocations.controller),
+    ] {
+        assert!(a.measured, "{who}: counting allocator not installed");
+        assert_eq!(a.ours, 0, "{who} allocated on its per-tick path: {a:?}");
+        println!("{who} allocations per tick: {a:?}");
     }
     Ok(())
 }
@@ -175,9 +176,9 @@ fn paper_line_over_ipc_matches_the_in_process_runner() -> Result<(), TestError> 
 fn seeded_learner_over_ipc_matches_the_in_process_runner() -> Result<(), TestError> {
     let _serial = serial();
     let dir = TempDir::new("seeded")?;
-    let summary = run_lockstep(&dir, "paper-line", "seeded", &[])?;
+    let (summary, _) = run_lockstep(&dir, "paper-line", "seeded", &[])?;
     assert_same(
-        &outcomes(&summary)?,
+        &outcomes(&summary),
         &in_process("paper-line", LearnerKind::Seeded, None)?,
     );
     Ok(())
@@ -188,8 +189,8 @@ fn seeded_learner_over_ipc_matches_the_in_process_runner() -> Result<(), TestErr
 fn paper_circle_over_ipc_matches_the_in_process_runner() -> Result<(), TestError> {
     let _serial = serial();
     let dir = TempDir::new("circle")?;
-    let summary = run_lockstep(&dir, "paper-circle", "paper", &[])?;
-    let ipc = outcomes(&summary)?;
+    let (summary, _) = run_lockstep(&dir, "paper-circle", "paper", &[])?;
+    let ipc = outcomes(&summary);
     assert_same(&ipc, &in_process("paper-circle", LearnerKind::Paper, None)?);
     assert!(
         ipc.iter().any(TrialOutcome::contact),
@@ -204,12 +205,12 @@ fn paper_circle_over_ipc_matches_the_in_process_runner() -> Result<(), TestError
 fn resume_continues_bit_identically() -> Result<(), TestError> {
     let _serial = serial();
     let dir = TempDir::new("resume")?;
-    let first = run_lockstep(&dir, "paper-line", "paper", &["--trials", "3"])?;
-    assert_eq!(outcomes(&first)?.len(), 3);
-    let resumed = run_lockstep(&dir, "paper-line", "paper", &["--resume"])?;
-    assert_eq!(resumed["resumed_trials"], 3);
+    let (first, _) = run_lockstep(&dir, "paper-line", "paper", &["--trials", "3"])?;
+    assert_eq!(outcomes(&first).len(), 3);
+    let (resumed, _) = run_lockstep(&dir, "paper-line", "paper", &["--resume"])?;
+    assert_eq!(resumed.resumed_trials, 3);
     assert_same(
-        &outcomes(&resumed)?,
+        &outcomes(&resumed),
         &in_process("paper-line", LearnerKind::Paper, None)?,
     );
     // A mismatched resume is an error naming the problem.
@@ -253,17 +254,13 @@ fn standalone_plant_and_controller_binaries() -> Result<(), TestError> {
     let p = plant.finish(TIMEOUT)?.check("plant")?;
     assert!(c.stdout.contains("per trial:"), "{}", c.stdout);
     assert!(p.stdout.contains("ticks in 2 trials"), "{}", p.stdout);
-    let report = read_json(&controller_report)?;
-    let ipc: Vec<TrialOutcome> = report["trials"]
-        .as_array()
-        .ok_or("trials")?
-        .iter()
-        .map(|t| serde_json::from_value(t.clone()))
-        .collect::<Result<_, _>>()?;
+    let report: ControllerReport = serde_json::from_value(read_json(&controller_report)?)?;
+    let ipc: Vec<TrialOutcome> = report.trials.into_iter().map(|t| t.outcome).collect();
     assert_same(
         &ipc,
         &in_process("paper-line", LearnerKind::Paper, Some(2))?,
     );
-    assert_eq!(read_json(&plant_report)?["end"], "shutdown");
+    let plant: PlantReport = serde_json::from_value(read_json(&plant_report)?)?;
+    assert_eq!(plant.end, PlantEnd::Shutdown);
     Ok(())
 }

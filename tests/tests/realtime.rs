@@ -1,17 +1,21 @@
 //! The realtime mode with the real binaries: a short run completes with its loop figures,
-//! late commands are counted (provoked by the controller's hidden `--stall-every` hook), and
-//! the plant refuses bad commands and brakes to rest when the commands stop (this test plays
-//! the controller itself, over `common::ipc`).
+//! late commands are counted (this test plays the controller and stalls it), and the plant
+//! refuses bad commands and brakes to rest when the commands stop (this test plays the
+//! controller itself, over `common::ipc`).
 //!
 //! Nothing here asserts a timing figure (they depend on the machine): only that the figures
 //! exist and that what was provoked was counted.
 
-use common::config::{Config, DEFAULT_CONFIG};
+use common::config::{Config, DEFAULT_CONFIG, Mode};
+use common::config::{ExperimentArgs, RunArgs};
 use common::ipc::{self, ControllerPorts, WakeMode};
+use common::learning::TrialEnd;
 use common::messages::{FLAG_REFUSED, FLAG_WATCHDOG, StateSample, TorqueCommand, TrialKind};
-use controller::experiment::{Experiment, Overrides};
+use common::reports::{PlantReport, Summary};
+use controller::core::{ControllerCore, Step};
+use controller::experiment::Experiment;
 use std::time::{Duration, Instant};
-use system_tests::{Proc, Standalone, TempDir, TestError, bin, launch, read_json, serial, unique};
+use system_tests::{Proc, TempDir, TestError, bin, launch, read_json, serial, unique};
 
 const TIMEOUT: Duration = Duration::from_secs(120);
 const WAIT: Duration = Duration::from_secs(5);
@@ -37,76 +41,113 @@ fn short_realtime_run_reports_its_loop() -> Result<(), TestError> {
         TIMEOUT,
     )?
     .check("launch (realtime)")?;
-    let s = read_json(&summary)?;
-    assert_eq!(s["mode"], "realtime");
-    assert_eq!(s["trials"].as_array().map(Vec::len), Some(2));
-    let lp = &s["loop"];
-    assert!(lp["ticks"].as_u64().ok_or("ticks")? > 100);
-    assert!(lp["late_commands"].as_u64().is_some());
-    for k in ["tick_period_us", "tick_to_command_us"] {
-        for q in ["p50", "p99", "max"] {
-            assert!(
-                lp[k][q].as_f64().is_some_and(|v| v > 0.0),
-                "{k}.{q} in {lp}"
-            );
-        }
+    let s = Summary::read(&summary)?;
+    assert_eq!(s.mode, Mode::Realtime);
+    assert_eq!(s.trials.len(), 2);
+    let lp = &s.loop_;
+    assert!(lp.ticks > 100);
+    let period = lp.tick_period_us.ok_or("no tick period in realtime")?;
+    for (name, q) in [
+        ("tick period", period),
+        ("tick to command", lp.tick_to_command_us),
+    ] {
+        assert!(
+            q.p50 > 0.0 && q.p99 >= q.p50 && q.max >= q.p99,
+            "{name}: {q:?}"
+        );
     }
-    assert_eq!(
-        lp["allocations"]["plant"]["ours"], 0,
-        "{}",
-        lp["allocations"]
-    );
-    assert_eq!(
-        lp["allocations"]["controller"]["ours"], 0,
-        "{}",
-        lp["allocations"]
-    );
+    assert_eq!(lp.allocations.plant.ours, 0, "{:?}", lp.allocations);
+    assert_eq!(lp.allocations.controller.ours, 0, "{:?}", lp.allocations);
     println!("{}", out.stdout);
     Ok(())
 }
 
-/// The controller holds back every 25th command by 2.5 periods: each stall costs the plant at
-/// least two ticks without a fresh command, which it must count (and not wait for).
+/// This test is the controller, with the production [`ControllerCore`] answering the real
+/// plant in realtime, and it holds back every 25th command by 2.5 periods (the fault is
+/// injected here, not in the controller process): each stall costs the plant at least two
+/// ticks without a fresh command, which it must count (and not wait for).
 #[test]
 fn stalled_commands_are_counted_late() -> Result<(), TestError> {
     let _serial = serial();
     let dir = TempDir::new("stall")?;
-    let Standalone {
-        plant,
-        controller,
-        plant_report,
-        controller_report,
-    } = Standalone::start(
-        &dir,
-        "stall",
-        "realtime",
+    let instance = unique("stall");
+    let report = dir.join("plant.json");
+    let plant = Proc::start(
+        &bin("plant")?,
         &[
-            "--trials",
-            "2",
-            "--rerun",
-            "off",
-            "--stall-every",
-            "25",
-            "--shutdown-plant",
+            "--mode",
+            "realtime",
+            "--instance",
+            &instance,
+            "--report",
+            report.to_str().ok_or("utf8")?,
         ],
+        &dir.0,
     )?;
-    controller.finish(TIMEOUT)?.check("controller")?;
+    let cfg = Config::from_toml(DEFAULT_CONFIG, "launch.toml")?;
+    let stall = Duration::from_secs_f64(2.5 / cfg.loop_.rate_hz);
+    let exp = Experiment::new(cfg, &ExperimentArgs::default(), &RunArgs::default())?;
+    let (q0, n) = exp.start_joints()?;
+    let plan = exp.new_learner()?.plan()?;
+    let node = ipc::make_node(&format!("tol-st-stall-{}", std::process::id()))?;
+    let mut ports = ControllerPorts::open(&node, &instance)?;
+    let mut core = ControllerCore::new(exp.trial_controller()?, exp.max_ticks);
+    let (mut answered, mut stalls) = (0u64, 0u64);
+    for trial in 1..=2 {
+        core.begin(trial, &plan);
+        let startup = Duration::from_secs(15);
+        for (kind, q) in [(TrialKind::Reset, &q0[..n]), (TrialKind::Start, &[][..])] {
+            let qd = &[0.0; 12][..q.len()];
+            let r = ports.request(kind, trial, q, qd, startup)?;
+            assert!(r.is_accepted(), "trial {trial}: {kind:?} refused: {r:?}");
+        }
+        loop {
+            let state = ports
+                .wait_state(WakeMode::Event, WAIT)?
+                .ok_or("no state sample")?;
+            if !core.admit(&state) {
+                continue;
+            }
+            while let Some(d) = ports.try_receive_diagnostics()? {
+                core.diagnostics(&d);
+            }
+            match core.step(&state) {
+                Step::Answer { end: Some(end), .. } => {
+                    assert_eq!(end, TrialEnd::Stopped, "trial {trial}");
+                    break;
+                }
+                Step::Answer { command, .. } => {
+                    answered += 1;
+                    if answered.is_multiple_of(25) {
+                        std::thread::sleep(stall);
+                        stalls += 1;
+                    }
+                    ports.send_command(&command)?;
+                }
+                other => return Err(format!("trial {trial}: {other:?}").into()),
+            }
+        }
+        assert!(
+            ports
+                .request(TrialKind::Stop, trial, &[], &[], WAIT)?
+                .is_accepted()
+        );
+    }
+    assert!(
+        ports
+            .request(TrialKind::Shutdown, 0, &[], &[], WAIT)?
+            .is_accepted()
+    );
     plant.finish(TIMEOUT)?.check("plant")?;
-    let p = read_json(&plant_report)?;
-    let c = read_json(&controller_report)?;
-    let commands = c["compute_us"]["count"].as_u64().ok_or("compute count")?;
-    let stalls = commands / 25;
-    let late = p["late_commands"].as_u64().ok_or("late_commands")?;
-    println!("about {stalls} stalls of 2.5 ticks, {late} late commands counted");
-    assert!(stalls >= 5, "too few commands: {commands}");
+    let p: PlantReport = serde_json::from_value(read_json(&report)?)?;
+    let late = p.counters.late_commands;
+    println!("{stalls} stalls of 2.5 ticks in {answered} commands, {late} late commands counted");
+    assert!(stalls >= 5, "too few commands: {answered}");
     assert!(late >= stalls, "{late} late commands for {stalls} stalls");
     assert_eq!(
-        p["watchdog_trips"], 0,
+        p.counters.watchdog_trips, 0,
         "a 2.5-tick stall must not trip the watchdog"
     );
-    for t in c["trials"].as_array().ok_or("trials")? {
-        assert_eq!(t["end"], "stopped", "{t}");
-    }
     Ok(())
 }
 
@@ -136,7 +177,7 @@ fn plant_refuses_bad_commands_and_brakes_to_rest_without_commands() -> Result<()
     )?;
     let cfg = Config::from_toml(DEFAULT_CONFIG, "launch.toml")?;
     let watchdog_ticks = cfg.loop_.watchdog_ticks;
-    let exp = Experiment::new(cfg, &Overrides::default())?;
+    let exp = Experiment::new(cfg, &ExperimentArgs::default(), &RunArgs::default())?;
     let (q0, n) = exp.start_joints()?;
     let node = ipc::make_node(&format!("tol-st-watchdog-{}", std::process::id()))?;
     let mut ports = ControllerPorts::open(&node, &instance)?;

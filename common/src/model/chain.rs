@@ -1,7 +1,7 @@
 //! A planar serial chain of revolute joints with rigid links: forward kinematics of a tool
 //! point, its Jacobian, inverse dynamics by the recursive Newton-Euler algorithm, and energy.
 //!
-//! Conventions (the paper's, see DESIGN.md "Paper scenario"): the plane is vertical, gravity
+//! Conventions (the paper's scenario, see [`crate::model`]): the plane is vertical, gravity
 //! `g` acts along `-y`; `q1` is absolute from `+x`, `q2..qn` are relative; the absolute angle of
 //! link `k` is `theta_k = q1 + .. + qk`. Link `k` has length `L_k` (m), mass `m_k` (kg), its
 //! centre of mass at `r_k` along the link (m) and inertia `I_k` about it (kg m^2). The tool point

@@ -1,5 +1,5 @@
 //! The paper's dual arm: two planar 3-link arms rigidly holding one payload (Table 1), with the
-//! conventions of DESIGN.md "Paper scenario":
+//! conventions we fix for the paper's scenario (its Table 1 leaves the geometry partly open):
 //!
 //! - vertical plane, gravity along `-y`; arm bases at `(-b0, 0)` (left) and `(+b0, 0)` (right);
 //! - payload: uniform rod of length `Lo`, mass `mo`, inertia `mo Lo^2 / 12`, centre at
@@ -20,8 +20,9 @@
 //! so `B(X) = [J_L^-T, J_R^-T]` (3x6) and the generalized inverse dynamics is the left side.
 //! Fixed-size nalgebra matrices throughout; nothing allocates.
 
-use crate::chain::{Chain, Link, MAX_LINKS};
-use crate::robot::{KinematicsError, MAX_DOF, PathCoeffs, two_link_ik, wrap_angle};
+use super::chain::{Chain, Link, MAX_LINKS};
+use super::coeffs::{MAX_DOF, PathCoeffs};
+use super::kinematics::{KinematicsError, two_link_ik, wrap_angle};
 use nalgebra::{Matrix3, Vector3};
 
 /// Physical parameters of the dual arm (SI units).

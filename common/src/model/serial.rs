@@ -6,8 +6,9 @@
 //! closed-form inverse kinematics with a chosen elbow sign. The mass matrix for forward
 //! dynamics is a faer dense matrix factored in place by Cholesky in a preallocated workspace.
 
-use crate::chain::{Chain, Link, MAX_LINKS};
-use crate::robot::{KinematicsError, MAX_DOF, two_link_ik};
+use super::chain::{Chain, Link, MAX_LINKS};
+use super::coeffs::MAX_DOF;
+use super::kinematics::{KinematicsError, two_link_ik};
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::llt;
 use faer::{Conj, Mat, Par};
@@ -131,8 +132,10 @@ impl SerialArm {
         }
     }
 
-    /// Joint path `q(s)`, `q'(s)`, `q''(s)` from a task-space path point `(x, x', x'')`:
+    /// Joint path `q(s)`, `q'(s)`, `q''(s)` from a task-space path point `(x, x', x'')`
+    /// (inputs, then the three outputs, as in pinocchio's `algorithm(model, data, q, v, a)`):
     /// `q' = J^-1 x'`, `q'' = J^-1 (x'' - Jdot(q, q') q')` (paper eqs. 4-6 with `s` as time).
+    #[expect(clippy::too_many_arguments, reason = "three inputs, s, three outputs")]
     pub fn task_to_joint(
         &self,
         x: &[f64],

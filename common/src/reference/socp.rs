@@ -16,7 +16,8 @@
 //! At the optimum `2 Delta_i d_i = 2 Delta_i / (sqrt(b_i) + sqrt(b_{i+1}))`, the exact time of
 //! an interval with constant `sddot`, so both solvers minimize the same discrete problem.
 
-use crate::reference::{GridRows, Profile, ReferenceError, build_profile, profile_time};
+use super::grid::{GridRows, ReferenceError, profile_time};
+use super::profile::{Profile, build_profile};
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
 

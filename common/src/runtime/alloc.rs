@@ -1,7 +1,7 @@
 //! A counting global allocator, to check that the 1 kHz paths allocate nothing.
 //!
 //! Install it in a binary with
-//! `#[global_allocator] static ALLOC: plant::alloc_count::CountingAlloc = plant::alloc_count::CountingAlloc;`
+//! `#[global_allocator] static ALLOC: common::runtime::CountingAlloc = common::runtime::CountingAlloc;`
 //! (the `plant`, `controller` and `launch` binaries do). It forwards to the system allocator
 //! and counts allocations (`alloc`, `alloc_zeroed`, `realloc`; not frees) per thread, so a
 //! control loop can read [`thread_allocations`] before and after a stretch of code and know

@@ -1,52 +1,53 @@
-//! Timing statistics of the control loops without allocation per sample: a fixed histogram
-//! of durations (50 ns bins up to 20 ms, then an overflow count), allocated once.
+//! Latency statistics of the control loops: an HDR histogram (the `hdrhistogram` crate) of
+//! durations in nanoseconds, 1 ns to 60 s at three significant digits, allocated once;
+//! recording never allocates.
 
 use serde::{Deserialize, Serialize};
 use std::time::Duration;
 
-/// Bin width, ns.
-const BIN_NS: u64 = 50;
-/// Number of bins (20 ms of range).
-const BINS: usize = 400_000;
+/// Largest duration kept exactly, ns (60 s); longer ones are recorded as this.
+const MAX_NS: u64 = 60_000_000_000;
 
-/// A duration histogram; [`Histogram::record`] never allocates.
+/// A duration histogram; [`LatencyHistogram::record`] never allocates.
 #[derive(Debug, Clone)]
-pub struct Histogram {
-    bins: Box<[u32]>,
-    count: u64,
-    overflow: u64,
+pub struct LatencyHistogram {
+    hist: hdrhistogram::Histogram<u64>,
     max_ns: u64,
     sum_ns: u128,
 }
 
-/// p50 / p99 / max of a histogram, in microseconds (`count` samples; all zero when empty).
+/// Percentiles of a histogram, in microseconds (`count` samples; all zero when empty).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct Percentiles {
     /// Samples recorded.
     pub count: u64,
-    /// Median, us (bin centre, 0.05 us resolution).
+    /// Median, us (three significant digits).
     pub p50: f64,
+    /// 90th percentile, us.
+    pub p90: f64,
     /// 99th percentile, us.
     pub p99: f64,
+    /// 99.9th percentile, us.
+    pub p999: f64,
     /// Largest sample, us (exact).
     pub max: f64,
-    /// Mean, us.
+    /// Mean, us (exact).
     pub mean: f64,
 }
 
-impl Default for Histogram {
+impl Default for LatencyHistogram {
     fn default() -> Self {
         Self::new()
     }
 }
 
-impl Histogram {
-    /// An empty histogram (allocates its bins, 1.6 MB, once).
+impl LatencyHistogram {
+    /// An empty histogram (allocates its counts, about 300 kB, once).
     pub fn new() -> Self {
+        let hist = hdrhistogram::Histogram::new_with_bounds(1, MAX_NS, 3)
+            .expect("1 ns ..= 60 s at 3 significant digits is a valid HDR histogram");
         Self {
-            bins: vec![0u32; BINS].into_boxed_slice(),
-            count: 0,
-            overflow: 0,
+            hist,
             max_ns: 0,
             sum_ns: 0,
         }
@@ -56,51 +57,39 @@ impl Histogram {
     #[inline]
     pub fn record(&mut self, d: Duration) {
         let ns = u64::try_from(d.as_nanos()).unwrap_or(u64::MAX);
-        self.count += 1;
-        self.sum_ns += u128::from(ns);
         self.max_ns = self.max_ns.max(ns);
-        match usize::try_from(ns / BIN_NS)
-            .ok()
-            .and_then(|i| self.bins.get_mut(i))
-        {
-            Some(bin) => *bin = bin.saturating_add(1),
-            None => self.overflow += 1,
-        }
+        self.sum_ns += u128::from(ns);
+        self.hist.saturating_record(ns.clamp(1, MAX_NS));
     }
 
     /// Samples recorded.
     pub fn count(&self) -> u64 {
-        self.count
+        self.hist.len()
     }
 
-    /// The `q`-quantile (`0 < q <= 1`), us; the max when it falls into the overflow.
+    /// The `q`-quantile (`0 < q <= 1`), us.
     pub fn quantile_us(&self, q: f64) -> f64 {
-        if self.count == 0 {
+        if self.hist.is_empty() {
             return 0.0;
         }
-        let rank = ((q.clamp(0.0, 1.0) * self.count as f64).ceil() as u64).max(1);
-        let mut seen = 0u64;
-        for (i, n) in self.bins.iter().enumerate() {
-            seen += u64::from(*n);
-            if seen >= rank {
-                let centre = (i as u64 * BIN_NS) as f64 + 0.5 * BIN_NS as f64;
-                return (centre.min(self.max_ns as f64)) * 1e-3;
-            }
-        }
-        self.max_ns as f64 * 1e-3
+        let v = self.hist.value_at_quantile(q.clamp(0.0, 1.0));
+        (v.min(self.max_ns)) as f64 * 1e-3
     }
 
-    /// p50 / p99 / max / mean.
+    /// The percentiles.
     pub fn percentiles(&self) -> Percentiles {
-        if self.count == 0 {
+        let count = self.count();
+        if count == 0 {
             return Percentiles::default();
         }
         Percentiles {
-            count: self.count,
+            count,
             p50: self.quantile_us(0.50),
+            p90: self.quantile_us(0.90),
             p99: self.quantile_us(0.99),
+            p999: self.quantile_us(0.999),
             max: self.max_ns as f64 * 1e-3,
-            mean: self.sum_ns as f64 / self.count as f64 * 1e-3,
+            mean: self.sum_ns as f64 / count as f64 * 1e-3,
         }
     }
 }
@@ -111,23 +100,38 @@ mod tests {
 
     #[test]
     fn percentiles_of_a_known_distribution() {
-        let mut h = Histogram::new();
+        let mut h = LatencyHistogram::new();
         for us in 1..=1000u64 {
             h.record(Duration::from_micros(us));
         }
         let p = h.percentiles();
         assert_eq!(p.count, 1000);
-        assert!((p.p50 - 500.0).abs() < 0.1, "{p:?}");
-        assert!((p.p99 - 990.0).abs() < 0.1, "{p:?}");
+        // Three significant digits: within 0.1 % of the exact order statistic.
+        for (got, want) in [
+            (p.p50, 500.0),
+            (p.p90, 900.0),
+            (p.p99, 990.0),
+            (p.p999, 999.0),
+        ] {
+            assert!(
+                (got - want).abs() <= 1e-3 * want + 1e-9,
+                "{got} vs {want}: {p:?}"
+            );
+        }
         assert!((p.max - 1000.0).abs() < 1e-9);
         assert!((p.mean - 500.5).abs() < 1e-6);
     }
 
     #[test]
-    fn overflow_reports_the_max() {
-        let mut h = Histogram::new();
-        h.record(Duration::from_millis(50));
-        assert!((h.percentiles().p99 - 50_000.0).abs() < 1e-9);
-        assert_eq!(Histogram::new().percentiles(), Percentiles::default());
+    fn long_samples_saturate_but_keep_the_exact_max() {
+        let mut h = LatencyHistogram::new();
+        h.record(Duration::from_secs(120));
+        let p = h.percentiles();
+        assert!((p.max - 120e6).abs() < 1e-3, "{p:?}");
+        assert!(p.p99 <= p.max);
+        assert_eq!(
+            LatencyHistogram::new().percentiles(),
+            Percentiles::default()
+        );
     }
 }

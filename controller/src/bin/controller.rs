@@ -3,7 +3,7 @@
 //! `launch` runs the same code as `launch controller`.
 
 #[global_allocator]
-static ALLOC: plant::alloc_count::CountingAlloc = plant::alloc_count::CountingAlloc;
+static ALLOC: common::runtime::CountingAlloc = common::runtime::CountingAlloc;
 
 fn main() -> std::process::ExitCode {
     controller::process::main_with(std::env::args_os())

@@ -7,15 +7,15 @@
 //! - `launch plan [--grid N] [--json]`: the reference optimum of the configured scenario.
 //! - `launch plant ...` / `launch controller ...` (hidden): the two processes themselves,
 //!   the same code as the standalone `plant` and `controller` binaries; `launch` re-executes
-//!   itself in these roles, so `cargo run --release` builds everything it needs.
+//!   itself in these roles, so `cargo run --release` builds everything it needs. This is the
+//!   one place that links the plant's code into the controller crate.
 
 #[global_allocator]
-static ALLOC: plant::alloc_count::CountingAlloc = plant::alloc_count::CountingAlloc;
+static ALLOC: common::runtime::CountingAlloc = common::runtime::CountingAlloc;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
-use common::config::{Config, Learner as LearnerKind, Mode, parse_instance};
-use controller::experiment::Overrides;
+use common::config::{ExperimentArgs, RunArgs, parse_grid};
 use controller::launcher::{LaunchArgs, Programs, Status};
 use std::path::PathBuf;
 
@@ -25,36 +25,13 @@ use std::path::PathBuf;
     about = "Learn time-optimal motions along a path: plant and controller at 1 kHz over iceoryx2"
 )]
 struct Cli {
-    /// Experiment configuration (default: ./launch.toml if present, else the built-in copy).
-    #[arg(long, global = true)]
-    config: Option<PathBuf>,
-    /// Scenario name from the configuration (default: its `default_scenario`).
-    #[arg(long, global = true)]
-    scenario: Option<String>,
-    /// Learning law (default: the config's learning.learner).
-    #[arg(long, value_parser = LearnerKind::parse)]
-    learner: Option<LearnerKind>,
-    /// Loop mode (default: the config's loop.mode).
-    #[arg(long, value_parser = Mode::parse)]
-    mode: Option<Mode>,
-    /// Largest number of trials, resumed ones included (default: the scenario's, else learning.trials).
-    #[arg(long)]
-    trials: Option<u32>,
+    #[command(flatten)]
+    experiment: ExperimentArgs,
+    #[command(flatten)]
+    run: RunArgs,
     /// Write the summary (trials, times, loop figures) as JSON to this file.
     #[arg(long)]
     summary: Option<PathBuf>,
-    /// Telemetry sink: auto, off, save=PATH, connect=URL (default: the config's viewer.sink).
-    #[arg(long)]
-    rerun: Option<String>,
-    /// Prefix of the iceoryx2 service names (default: the config's ipc.instance).
-    #[arg(long, value_parser = parse_instance)]
-    instance: Option<String>,
-    /// Continue the learning from the state saved in output.dir by the last run.
-    #[arg(long)]
-    resume: bool,
-    /// Run all --trials even after the learner has converged (a soak run).
-    #[arg(long)]
-    all_trials: bool,
     #[command(subcommand)]
     command: Option<Command>,
 }
@@ -63,8 +40,8 @@ struct Cli {
 enum Command {
     /// Print the reference optimum of the scenario without starting a plant.
     Plan {
-        /// Grid intervals (default: the config's reference.grid).
-        #[arg(long)]
+        /// Grid intervals (default: the config's reference.grid; 2..=100000).
+        #[arg(long, value_parser = parse_grid)]
         grid: Option<usize>,
         /// Print one JSON object instead of the report.
         #[arg(long)]
@@ -113,24 +90,14 @@ fn emit(text: &str) -> Result<()> {
 fn run(cli: Cli) -> Result<Status> {
     match cli.command {
         Some(Command::Plan { grid, json }) => {
-            let cfg = Config::load_or_builtin(cli.config.as_deref())
-                .context("loading the configuration")?;
-            let scenario = cli
-                .scenario
-                .clone()
-                .unwrap_or_else(|| cfg.default_scenario.clone());
+            let cfg = cli.experiment.load().context("loading the configuration")?;
+            let scenario = cli.experiment.scenario_in(&cfg);
             cfg.scenario(&scenario)?;
             let grid = grid.unwrap_or(cfg.reference.grid);
-            if !(2..=100_000).contains(&grid) {
-                bail!("--grid {grid} is out of range: 2..=100000 intervals");
-            }
             let profile = controller::plan::solve(&cfg, &scenario, grid)?;
             if json {
-                emit(
-                    &(serde_json::to_string(&controller::plan::to_json(
-                        &scenario, grid, &profile,
-                    ))? + "\n"),
-                )?;
+                let report = controller::plan::PlanReport::new(&scenario, grid, &profile);
+                emit(&(serde_json::to_string(&report)? + "\n"))?;
             } else {
                 emit(&controller::plan::report(&scenario, grid, &profile))?;
             }
@@ -138,18 +105,9 @@ fn run(cli: Cli) -> Result<Status> {
         }
         None => {
             let args = LaunchArgs {
-                config: cli.config,
-                overrides: Overrides {
-                    scenario: cli.scenario,
-                    learner: cli.learner,
-                    mode: cli.mode,
-                    trials: cli.trials,
-                    rerun: cli.rerun,
-                    instance: cli.instance,
-                },
+                experiment: cli.experiment,
+                run: cli.run,
                 summary: cli.summary,
-                resume: cli.resume,
-                all_trials: cli.all_trials,
             };
             controller::launcher::run(&args, &Programs::this_executable()?)
         }

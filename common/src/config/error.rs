@@ -1,0 +1,31 @@
+//! Configuration errors: each names the key and what was wrong.
+
+use crate::path::PathError;
+use thiserror::Error;
+
+/// Configuration errors: each names the key and what was wrong.
+#[derive(Debug, Error)]
+pub enum ConfigError {
+    /// The file could not be read.
+    #[error("cannot read config {path}")]
+    Read {
+        path: String,
+        source: std::io::Error,
+    },
+    /// TOML syntax or schema error (unknown key, wrong type).
+    #[error("invalid config {path}: {message}")]
+    Parse { path: String, message: String },
+    /// A value is out of range.
+    #[error("config key `{key}` = {value} is out of range: {expected}")]
+    Range {
+        key: String,
+        value: String,
+        expected: String,
+    },
+    /// Unknown scenario.
+    #[error("unknown scenario `{name}`; the config has: {known}")]
+    UnknownScenario { name: String, known: String },
+    /// A path could not be built.
+    #[error("scenario `{scenario}` path: {source}")]
+    Path { scenario: String, source: PathError },
+}

@@ -1,0 +1,98 @@
+//! The experiment configuration (`launch.toml`): typed, `deny_unknown_fields`, validated, with
+//! units in every field's doc. A typo is an error naming the key, never a silent default.
+//!
+//! ```toml
+//! default_scenario = "paper-line"
+//! [loop]        # rate_hz, mode, substeps, watchdog_ticks, max_trial_s
+//! [learning]    # learner, trials, paper law parameters, seeded learner parameters
+//! [reference]   # grid
+//! [viewer]      # sink
+//! [ipc]         # optional: instance, wake modes, peer and shutdown timeouts
+//! [output]      # optional: dir (learning state, fallback .rrd, process reports)
+//! [scenarios.paper-line]   # robot, path, plant mismatch, learning overrides
+//! ```
+//!
+//! The `[ipc]` and `[output]` sections and the realtime keys of `[loop]` (`spin_us`,
+//! `rt_priority`) may be left out: each key then takes the default its doc names.
+//!
+//! Files, bottom up: [`schema`] (the types), [`error`], [`validate`] (every range, and the
+//! ranges the command line shares), [`build`] (a scenario's model, path and learning
+//! parameters), [`load`] (file, text, built-in copy), [`cli`] (the shared clap arguments).
+//! The configuration sits above the model, path and learning layers (it builds them) and
+//! below the simulation and the IPC layer (they read it).
+
+pub mod build;
+pub mod cli;
+pub mod error;
+pub mod load;
+pub mod schema;
+pub mod validate;
+
+pub use cli::{ExperimentArgs, RunArgs};
+pub use error::ConfigError;
+pub use load::DEFAULT_CONFIG;
+pub use schema::{
+    Config, IpcConfig, Learner, LearningConfig, LearningOverride, LoopConfig, Mismatch, Mode,
+    OutputConfig, PathConfig, ReferenceConfig, RobotConfig, Scenario, SpaceConfig, ViewerConfig,
+    WakeMode,
+};
+pub use validate::{GRID, TRIALS, parse_grid, parse_instance, parse_trials, valid_instance};
+
+#[cfg(test)]
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_config_is_valid_and_has_the_paper_scenarios() {
+        let cfg = Config::from_toml(DEFAULT_CONFIG, "launch.toml").expect("valid");
+        assert!(cfg.scenarios.contains_key("paper-line"));
+        assert!(cfg.scenarios.contains_key("paper-circle"));
+        assert_eq!(cfg.default_scenario, "paper-line");
+    }
+
+    #[test]
+    fn unknown_key_is_named() {
+        let bad = DEFAULT_CONFIG.replace("rate_hz", "rate_hzz");
+        let err = Config::from_toml(&bad, "x.toml").expect_err("typo");
+        assert!(err.to_string().contains("rate_hzz"), "{err}");
+    }
+
+    #[test]
+    fn out_of_range_value_is_named() {
+        let bad = DEFAULT_CONFIG.replace("substeps = 10", "substeps = 0");
+        let err = Config::from_toml(&bad, "x.toml").expect_err("range");
+        assert!(err.to_string().contains("loop.substeps"), "{err}");
+    }
+
+    #[test]
+    fn ipc_and_output_sections_are_optional_and_checked() {
+        let cfg = Config::from_toml(DEFAULT_CONFIG, "launch.toml").expect("valid");
+        let mut text = String::new();
+        let mut skip = false;
+        for line in DEFAULT_CONFIG.lines() {
+            if line.starts_with('[') {
+                skip = line.starts_with("[ipc]") || line.starts_with("[output]");
+            }
+            if !skip {
+                text += line;
+                text.push('\n');
+            }
+        }
+        let bare = Config::from_toml(&text, "x.toml").expect("sections are optional");
+        assert_eq!(bare.ipc, IpcConfig::default());
+        assert_eq!(bare.output, OutputConfig::default());
+        assert_eq!(cfg.ipc.instance, "tol");
+        let bad = DEFAULT_CONFIG.replace("instance = \"tol\"", "instance = \"a/b\"");
+        let err = Config::from_toml(&bad, "x.toml").expect_err("bad instance");
+        assert!(err.to_string().contains("ipc.instance"), "{err}");
+        assert!(valid_instance("tol-test_1.x") && !valid_instance("") && !valid_instance("a b"));
+    }
+
+    #[test]
+    fn unknown_scenario_lists_the_known_ones() {
+        let cfg = Config::from_toml(DEFAULT_CONFIG, "launch.toml").expect("valid");
+        let err = cfg.scenario("paper-lin").expect_err("unknown");
+        assert!(err.to_string().contains("paper-line"), "{err}");
+    }
+}

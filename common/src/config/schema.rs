@@ -1,0 +1,305 @@
+//! The schema of `launch.toml`: typed serde structs, `deny_unknown_fields`, units in every
+//! field's doc. Ranges are checked in [`super::validate`], not here.
+
+use crate::path::{Arc, Line};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+/// The whole file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Config {
+    /// Scenario run when none is named.
+    pub default_scenario: String,
+    /// Loop timing.
+    #[serde(rename = "loop")]
+    pub loop_: LoopConfig,
+    /// Learning.
+    pub learning: LearningConfig,
+    /// Reference optimum.
+    pub reference: ReferenceConfig,
+    /// Viewer.
+    pub viewer: ViewerConfig,
+    /// Inter-process settings (optional section).
+    #[serde(default)]
+    pub ipc: IpcConfig,
+    /// Output files (optional section).
+    #[serde(default)]
+    pub output: OutputConfig,
+    /// Named scenarios.
+    pub scenarios: BTreeMap<String, Scenario>,
+}
+
+/// Loop timing.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LoopConfig {
+    /// Plant tick rate, Hz (1000 for the paper's 1 kHz).
+    pub rate_hz: f64,
+    /// `realtime` (the plant owns the wall clock) or `lockstep` (one tick per command).
+    pub mode: Mode,
+    /// RK4 sub-steps of the plant integrator per tick.
+    pub substeps: usize,
+    /// Ticks without a command before the plant's safe stop.
+    pub watchdog_ticks: u64,
+    /// Longest trial, s (a trial that has not stopped by then is aborted).
+    pub max_trial_s: f64,
+    /// Realtime: the plant sleeps until this long before each tick's deadline, then spins,
+    /// us (default 100; `0 ..= 0.9 / rate_hz`).
+    #[serde(default = "default_spin_us")]
+    pub spin_us: f64,
+    /// `SCHED_FIFO` priority of the plant's and the controller's control threads, `1..=99`;
+    /// 0 (the default) keeps normal scheduling. Needs `CAP_SYS_NICE` (or root); refused, it
+    /// is a warning and the run goes on with normal scheduling.
+    #[serde(default)]
+    pub rt_priority: u32,
+}
+
+fn default_spin_us() -> f64 {
+    100.0
+}
+
+/// Inter-process settings (`[ipc]`; the section and each key are optional).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct IpcConfig {
+    /// Prefix of every iceoryx2 service name (`{instance}/tol/...`), so that two launches with
+    /// different instances never meet; `launch --instance` overrides it. 1..=64 characters
+    /// from `A-Z a-z 0-9 - _ .` (default `tol`).
+    pub instance: String,
+    /// How the plant waits for a command in lockstep: `event` (block on the wake-up event,
+    /// the default) or `spin` (busy-poll: one core busy). In realtime the plant keeps its own
+    /// schedule (watch, sleep in slices, spin the last `loop.spin_us`: see `plant::process`).
+    pub plant_wake: WakeMode,
+    /// How the controller waits for each state sample: `event` (default) or `spin`.
+    pub controller_wake: WakeMode,
+    /// Longest wait for the peer, s (default 2): the controller's wait for a state sample
+    /// and for a trial response, and the plant's watchdog in lockstep, where no wall clock
+    /// runs and `loop.watchdog_ticks` cannot apply. `(0, 600]`.
+    pub peer_timeout_s: f64,
+    /// `launch`: how long a process may take to exit after `REQ_SHUTDOWN` (plant) or its own
+    /// end (controller) before it is killed, s (default 5). `(0, 600]`.
+    pub shutdown_timeout_s: f64,
+}
+
+impl Default for IpcConfig {
+    fn default() -> Self {
+        Self {
+            instance: "tol".to_string(),
+            plant_wake: WakeMode::Event,
+            controller_wake: WakeMode::Event,
+            peer_timeout_s: 2.0,
+            shutdown_timeout_s: 5.0,
+        }
+    }
+}
+
+/// How a receiving side waits for the next message.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum WakeMode {
+    /// Busy-poll the subscriber: lowest latency, one core busy while waiting.
+    Spin,
+    /// Block on the wake-up event listener: a context switch per wake-up, no CPU while idle.
+    #[default]
+    Event,
+}
+
+/// Where runs write their files (`[output]`; optional).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OutputConfig {
+    /// Directory, relative to the working directory unless absolute (default `tol-runs`):
+    /// the controller's learning state `<scenario>-<learner>.json` (what `--resume` reads),
+    /// the fallback `<scenario>.rrd` when no viewer starts, and the processes' reports.
+    pub dir: String,
+}
+
+impl Default for OutputConfig {
+    fn default() -> Self {
+        Self {
+            dir: "tol-runs".to_string(),
+        }
+    }
+}
+
+/// Loop mode (`loop.mode`, `--mode`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+#[value(rename_all = "lowercase")]
+pub enum Mode {
+    /// Wall-clock ticks with absolute deadlines.
+    Realtime,
+    /// The plant advances one tick per command.
+    Lockstep,
+}
+
+impl Mode {
+    /// The name the config and the command line use.
+    pub fn name(self) -> &'static str {
+        match self {
+            Mode::Realtime => "realtime",
+            Mode::Lockstep => "lockstep",
+        }
+    }
+}
+
+/// Which learning law runs (`learning.learner`, `--learner`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+#[value(rename_all = "lowercase")]
+pub enum Learner {
+    /// The paper's law (section 3 and 4).
+    Paper,
+    /// Seeded from the reference optimum of the controller's model.
+    Seeded,
+}
+
+impl Learner {
+    /// The name the config and the command line use.
+    pub fn name(self) -> &'static str {
+        match self {
+            Learner::Paper => "paper",
+            Learner::Seeded => "seeded",
+        }
+    }
+}
+
+/// Learning settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LearningConfig {
+    /// Learning law.
+    pub learner: Learner,
+    /// Largest number of trials.
+    pub trials: u32,
+    /// The paper's law: early step fraction of the path length.
+    pub alpha: f64,
+    /// The paper's law: late step fraction of the gap.
+    pub gamma: f64,
+    /// Final-error tolerance, path units.
+    pub beta: f64,
+    /// Cruise-length tolerance, path units.
+    pub cruise_tol: f64,
+    /// Step fraction near a contact after the split (Table 4: 0.005).
+    pub alpha_near: f64,
+    /// Seeded learner: fraction of the MVC given up after a contact (velocity margin).
+    pub contact_backoff: f64,
+}
+
+/// Partial overrides of [`LearningConfig`] per scenario.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LearningOverride {
+    /// See [`LearningConfig::alpha`].
+    pub alpha: Option<f64>,
+    /// See [`LearningConfig::gamma`].
+    pub gamma: Option<f64>,
+    /// See [`LearningConfig::beta`].
+    pub beta: Option<f64>,
+    /// See [`LearningConfig::trials`].
+    pub trials: Option<u32>,
+}
+
+/// Reference solver settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReferenceConfig {
+    /// Grid intervals (at least 2; 1000 by default).
+    pub grid: usize,
+}
+
+/// Viewer sink: `auto`, `off`, `save=PATH`, `connect=URL`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ViewerConfig {
+    /// Sink specification.
+    pub sink: String,
+}
+
+/// A robot model.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum RobotConfig {
+    /// The paper's dual arm, Table 1 (the conventions of [`crate::model::dual_arm`]).
+    PaperDualArm,
+    /// A planar serial arm of uniform rods, base at the origin.
+    Serial {
+        /// Link lengths, m.
+        lengths: Vec<f64>,
+        /// Link masses, kg.
+        masses: Vec<f64>,
+        /// Torque limits `+-tau_max`, N m.
+        tau_max: Vec<f64>,
+        /// `joint` or `task` (tip `(x, y)` for 2 links, `(x, y, theta)` for 3).
+        space: SpaceConfig,
+        /// Gravity along `-y`, m/s^2.
+        gravity: f64,
+    },
+}
+
+/// Path space of a serial arm.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SpaceConfig {
+    /// Joint angles.
+    Joint,
+    /// Task space.
+    Task,
+}
+
+/// A path.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum PathConfig {
+    /// The paper's line (13).
+    PaperLine,
+    /// The paper's circle (14).
+    PaperCircle,
+    /// A straight line between two points (task or joint units), `s in [0, 1]`: `start`,
+    /// `end` (see [`Line`]).
+    Line(Line),
+    /// A planar arc with varying orientation, `s in [0, 1]`: `centre`, `radius`, `theta0`,
+    /// `sweep`, `phi0`, `dphi` (see [`Arc`]).
+    Arc(Arc),
+    /// A natural cubic spline through waypoints, `s in [0, 1]`.
+    Spline { waypoints: Vec<Vec<f64>> },
+}
+
+/// Plant parameters that differ from the controller's model.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Mismatch {
+    /// Payload mass factor (dual arm; 1.2 = +20 %).
+    pub payload_mass_scale: f64,
+    /// Link inertia factor (0.9 = -10 %).
+    pub inertia_scale: f64,
+    /// Link mass factor.
+    pub link_mass_scale: f64,
+}
+
+impl Default for Mismatch {
+    fn default() -> Self {
+        Self {
+            payload_mass_scale: 1.0,
+            inertia_scale: 1.0,
+            link_mass_scale: 1.0,
+        }
+    }
+}
+
+/// A named scenario.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// The robot.
+    pub robot: RobotConfig,
+    /// The path.
+    pub path: PathConfig,
+    /// The plant's deviation from the model (none by default).
+    #[serde(default)]
+    pub plant_mismatch: Mismatch,
+    /// Learning overrides.
+    #[serde(default)]
+    pub learning: LearningOverride,
+}

@@ -1,0 +1,277 @@
+//! Range checks of a loaded configuration: every key against its allowed range, with a message
+//! that names the key. The ranges the command line shares (`--trials`, `--grid`) are defined
+//! once here and used by both.
+
+use super::error::ConfigError;
+use super::schema::{Config, RobotConfig};
+use crate::learning::LawError;
+use std::fmt::Display;
+use std::ops::RangeInclusive;
+
+/// Trials of one run: `learning.trials`, a scenario's `learning.trials`, `--trials`.
+pub const TRIALS: RangeInclusive<u32> = 1..=1000;
+/// Intervals of the reference grid: `reference.grid`, `launch plan --grid`.
+pub const GRID: RangeInclusive<usize> = 2..=100_000;
+/// Links of a serial arm.
+pub const LINKS: RangeInclusive<usize> = 1..=8;
+
+/// `Ok` when `ok`, else the range error naming `key`, the value and what is expected.
+pub fn check(key: &str, value: impl Display, ok: bool, expected: &str) -> Result<(), ConfigError> {
+    if ok {
+        Ok(())
+    } else {
+        Err(ConfigError::Range {
+            key: key.to_string(),
+            value: value.to_string(),
+            expected: expected.to_string(),
+        })
+    }
+}
+
+/// `value` within the inclusive `range`.
+pub fn check_in<T: PartialOrd + Display>(
+    key: &str,
+    value: T,
+    range: &RangeInclusive<T>,
+) -> Result<(), ConfigError> {
+    let expected = format!("{}..={}", range.start(), range.end());
+    let ok = range.contains(&value);
+    check(key, value, ok, &expected)
+}
+
+/// A number from the command line within `range` (for clap's `value_parser`).
+fn parse_in<T>(text: &str, range: &RangeInclusive<T>) -> Result<T, String>
+where
+    T: std::str::FromStr + PartialOrd + Display,
+    T::Err: Display,
+{
+    let value: T = text.trim().parse().map_err(|e| format!("{e}"))?;
+    if range.contains(&value) {
+        Ok(value)
+    } else {
+        Err(format!(
+            "{value} is out of range {}..={}",
+            range.start(),
+            range.end()
+        ))
+    }
+}
+
+/// `--trials N`, within [`TRIALS`].
+pub fn parse_trials(text: &str) -> Result<u32, String> {
+    parse_in(text, &TRIALS)
+}
+
+/// `--grid N`, within [`GRID`].
+pub fn parse_grid(text: &str) -> Result<usize, String> {
+    parse_in(text, &GRID)
+}
+
+/// Whether `name` can prefix the iceoryx2 service names: 1..=64 characters from
+/// `A-Z a-z 0-9 - _ .` (what `--instance` and `ipc.instance` accept).
+pub fn valid_instance(name: &str) -> bool {
+    (1..=64).contains(&name.len())
+        && name
+            .bytes()
+            .all(|b| b.is_ascii_alphanumeric() || matches!(b, b'-' | b'_' | b'.'))
+}
+
+/// Checks an instance name for `--instance` (see [`valid_instance`]).
+pub fn parse_instance(text: &str) -> Result<String, String> {
+    if valid_instance(text) {
+        Ok(text.to_string())
+    } else {
+        Err(format!(
+            "instance `{text}`: expected 1..=64 characters from A-Z a-z 0-9 - _ ."
+        ))
+    }
+}
+
+/// A learning parameter's range error under the config key `prefix.name`.
+fn law_error(prefix: &str, e: LawError) -> ConfigError {
+    match e {
+        LawError::Param { name, value, range } => ConfigError::Range {
+            key: format!("{prefix}.{name}"),
+            value: value.to_string(),
+            expected: range.to_string(),
+        },
+        other => ConfigError::Range {
+            key: prefix.to_string(),
+            value: "the learning parameters".to_string(),
+            expected: other.to_string(),
+        },
+    }
+}
+
+impl Config {
+    /// Checks every range (called by every loader).
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let l = &self.loop_;
+        check(
+            "loop.rate_hz",
+            l.rate_hz,
+            l.rate_hz.is_finite() && (10.0..=100_000.0).contains(&l.rate_hz),
+            "10..=100000 Hz",
+        )?;
+        check_in("loop.substeps", l.substeps, &(1..=1000))?;
+        check(
+            "loop.watchdog_ticks",
+            l.watchdog_ticks,
+            l.watchdog_ticks >= 1,
+            ">= 1",
+        )?;
+        check(
+            "loop.max_trial_s",
+            l.max_trial_s,
+            l.max_trial_s > 0.0 && l.max_trial_s <= 600.0,
+            "(0, 600] s",
+        )?;
+        check(
+            "loop.spin_us",
+            l.spin_us,
+            l.spin_us.is_finite() && l.spin_us >= 0.0 && l.spin_us <= 0.9e6 / l.rate_hz,
+            "0 ..= 0.9 / rate_hz, in us",
+        )?;
+        check(
+            "loop.rt_priority",
+            l.rt_priority,
+            l.rt_priority <= 99,
+            "0 (normal scheduling) or 1..=99 (SCHED_FIFO)",
+        )?;
+        let ipc = &self.ipc;
+        check(
+            "ipc.instance",
+            &ipc.instance,
+            valid_instance(&ipc.instance),
+            "1..=64 characters from A-Z a-z 0-9 - _ .",
+        )?;
+        for (key, v) in [
+            ("ipc.peer_timeout_s", ipc.peer_timeout_s),
+            ("ipc.shutdown_timeout_s", ipc.shutdown_timeout_s),
+        ] {
+            check(key, v, v > 0.0 && v <= 600.0, "(0, 600] s")?;
+        }
+        check(
+            "output.dir",
+            &self.output.dir,
+            !self.output.dir.trim().is_empty(),
+            "a directory path",
+        )?;
+        let g = &self.learning;
+        check_in("learning.trials", g.trials, &TRIALS)?;
+        self.paper_params(None)
+            .validate()
+            .map_err(|e| law_error("learning", e))?;
+        check(
+            "learning.contact_backoff",
+            g.contact_backoff,
+            g.contact_backoff > 0.0 && g.contact_backoff < 0.5,
+            "(0, 0.5)",
+        )?;
+        check_in("reference.grid", self.reference.grid, &GRID)?;
+        if !self.scenarios.contains_key(&self.default_scenario) {
+            return Err(self.unknown(&self.default_scenario));
+        }
+        for name in self.scenarios.keys() {
+            self.validate_scenario(name)?;
+        }
+        Ok(())
+    }
+
+    fn validate_scenario(&self, name: &str) -> Result<(), ConfigError> {
+        let sc = self.scenario(name)?;
+        let m = &sc.plant_mismatch;
+        for (k, v) in [
+            ("payload_mass_scale", m.payload_mass_scale),
+            ("inertia_scale", m.inertia_scale),
+            ("link_mass_scale", m.link_mass_scale),
+        ] {
+            check(
+                &format!("scenarios.{name}.plant_mismatch.{k}"),
+                v,
+                v.is_finite() && v > 0.0 && v < 10.0,
+                "(0, 10)",
+            )?;
+        }
+        // The scenario's learning parameters as they will run, each error under the key that
+        // set the offending value (the scenario's override, else the global one).
+        let o = &sc.learning;
+        if let Err(LawError::Param {
+            name: param,
+            value,
+            range,
+        }) = self.paper_params(Some(name)).validate()
+        {
+            let overridden = match param {
+                "alpha" => o.alpha.is_some(),
+                "gamma" => o.gamma.is_some(),
+                "beta" => o.beta.is_some(),
+                _ => false,
+            };
+            let key = if overridden {
+                format!("scenarios.{name}.learning.{param}")
+            } else {
+                format!("learning.{param}")
+            };
+            return Err(ConfigError::Range {
+                key,
+                value: value.to_string(),
+                expected: range.to_string(),
+            });
+        }
+        if let Some(t) = o.trials {
+            check_in(&format!("scenarios.{name}.learning.trials"), t, &TRIALS)?;
+        }
+        if let RobotConfig::Serial {
+            lengths,
+            masses,
+            tau_max,
+            gravity,
+            ..
+        } = &sc.robot
+        {
+            let n = lengths.len();
+            check(
+                &format!("scenarios.{name}.robot.lengths"),
+                n,
+                LINKS.contains(&n),
+                "1..=8 links",
+            )?;
+            for (key, len) in [("masses", masses.len()), ("tau_max", tau_max.len())] {
+                check(
+                    &format!("scenarios.{name}.robot.{key}"),
+                    len,
+                    len == n,
+                    "one per link",
+                )?;
+            }
+            for (key, values) in [
+                ("lengths", lengths),
+                ("masses", masses),
+                ("tau_max", tau_max),
+            ] {
+                for (k, v) in values.iter().enumerate() {
+                    check(
+                        &format!("scenarios.{name}.robot.{key}[{k}]"),
+                        v,
+                        v.is_finite() && *v > 0.0,
+                        "> 0",
+                    )?;
+                }
+            }
+            check(
+                &format!("scenarios.{name}.robot.gravity"),
+                gravity,
+                gravity.is_finite() && *gravity >= 0.0,
+                ">= 0",
+            )?;
+        }
+        let model = self.model(name, false)?;
+        let path = self.path(name)?;
+        model.check_path(&path).map_err(|e| ConfigError::Range {
+            key: format!("scenarios.{name}.path"),
+            value: format!("{} coordinates", path.dim()),
+            expected: e.to_string(),
+        })
+    }
+}

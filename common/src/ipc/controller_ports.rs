@@ -1,0 +1,265 @@
+//! The controller's ports ([`ControllerPorts`]) and the trial-control client they contain
+//! ([`TrialClient`], also usable alone, e.g. by a launcher sending a shutdown).
+
+use super::error::IpcError;
+use super::services::{
+    EVENT_COMMAND, EVENT_TRIAL_REQUEST, IpcNode, MAX_WAIT_SLICE, ServiceKind, command_service,
+    controller_wake_service, diagnostics_service, plant_wake_service, port_error, state_service,
+    trial_service,
+};
+use super::wait::{Poll, newest, notify, publish, wait_until};
+use crate::config::WakeMode;
+use crate::messages::{
+    Diagnostics, StateSample, TorqueCommand, TrialKind, TrialRequest, TrialResponse,
+};
+use core::time::Duration;
+use iceoryx2::port::client::Client;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::ipc;
+use std::time::Instant;
+
+/// A client of the trial-control service. Part of [`ControllerPorts`]; open one on its own
+/// where only trial control is needed (e.g. a launcher sending [`TrialKind::Shutdown`]).
+/// `!Send`: keep it on the thread that opened it.
+#[derive(Debug)]
+pub struct TrialClient {
+    client: Client<ipc::Service, TrialRequest, (), TrialResponse, ()>,
+    /// Wakes the plant (`wake/plant`) after a request.
+    wake_plant: Notifier<ipc::Service>,
+    /// Woken by the plant (`wake/controller`) after a response.
+    wake_me: Listener<ipc::Service>,
+    next_id: u64,
+}
+
+impl TrialClient {
+    /// Opens (or creates) the trial and wake-up services of `instance` and a client on them.
+    pub fn open(node: &IpcNode, instance: &str) -> Result<Self, IpcError> {
+        let trial = trial_service(node, instance)?;
+        let plant_wake = plant_wake_service(node, instance)?;
+        let controller_wake = controller_wake_service(node, instance)?;
+        let client = trial
+            .client_builder()
+            .create()
+            .map_err(|e| port_error(instance, ServiceKind::Trial, "client", e))?;
+        let wake_plant = plant_wake
+            .notifier_builder()
+            .default_event_id(EVENT_TRIAL_REQUEST)
+            .create()
+            .map_err(|e| port_error(instance, ServiceKind::PlantWake, "notifier", e))?;
+        let wake_me = controller_wake
+            .listener_builder()
+            .create()
+            .map_err(|e| port_error(instance, ServiceKind::ControllerWake, "listener", e))?;
+        Ok(Self {
+            client,
+            wake_plant,
+            wake_me,
+            next_id: 0,
+        })
+    }
+
+    /// Sends a trial request and waits up to `timeout` for its response. While no server
+    /// (plant) is connected yet the request is re-sent every millisecond, so the plant may
+    /// start after the controller. `q0`/`qd0` are used by [`TrialKind::Reset`] (pass empty
+    /// slices otherwise). A refused request is an `Ok` response with `accepted == 0`.
+    pub fn request(
+        &mut self,
+        kind: TrialKind,
+        trial: u32,
+        q0: &[f64],
+        qd0: &[f64],
+        timeout: Duration,
+    ) -> Result<TrialResponse, IpcError> {
+        let service = ServiceKind::Trial;
+        self.next_id = self.next_id.wrapping_add(1);
+        let request = TrialRequest::new(self.next_id, kind, trial, q0, qd0)?;
+        let start = Instant::now();
+        let pending = loop {
+            let pending = self
+                .client
+                .send_copy(request)
+                .map_err(|source| IpcError::Request { service, source })?;
+            if pending.number_of_server_connections() > 0 {
+                break pending;
+            }
+            drop(pending);
+            let waited = start.elapsed();
+            if waited >= timeout {
+                return Err(IpcError::NoServer { service, waited });
+            }
+            std::thread::sleep(MAX_WAIT_SLICE.min(timeout - waited));
+        };
+        notify(
+            &self.wake_plant,
+            ServiceKind::PlantWake,
+            EVENT_TRIAL_REQUEST,
+        )?;
+        let remaining = timeout.saturating_sub(start.elapsed());
+        let mut dropped = false;
+        let response = wait_until(
+            WakeMode::Event,
+            remaining,
+            &self.wake_me,
+            ServiceKind::ControllerWake,
+            || {
+                if let Some(response) = pending
+                    .receive()
+                    .map_err(|source| IpcError::Receive { service, source })?
+                {
+                    return Ok(Poll::Ready(*response.payload()));
+                }
+                if !pending.is_connected() {
+                    // The server let go of the request; a response sent just before that is
+                    // already in the buffer.
+                    if let Some(response) = pending
+                        .receive()
+                        .map_err(|source| IpcError::Receive { service, source })?
+                    {
+                        return Ok(Poll::Ready(*response.payload()));
+                    }
+                    dropped = true;
+                    return Ok(Poll::Stop);
+                }
+                Ok(Poll::Pending)
+            },
+        )?;
+        match response {
+            Some(response) if response.id == request.id => Ok(response),
+            Some(response) => Err(IpcError::ResponseMismatch {
+                service,
+                expected: request.id,
+                got: response.id,
+            }),
+            None if dropped => Err(IpcError::NoResponse {
+                service,
+                id: request.id,
+            }),
+            None => Err(IpcError::Timeout {
+                service,
+                id: request.id,
+                waited: start.elapsed(),
+            }),
+        }
+    }
+}
+
+/// The controller's ports: receives states and diagnostics, sends commands, sends trial
+/// requests. `!Send`: keep it on the thread that opened it.
+///
+/// ```compile_fail
+/// fn needs_send<T: Send>() {}
+/// needs_send::<common::ipc::ControllerPorts>();
+/// ```
+#[derive(Debug)]
+pub struct ControllerPorts {
+    state: Subscriber<ipc::Service, StateSample, ()>,
+    diagnostics: Subscriber<ipc::Service, Diagnostics, ()>,
+    command: Publisher<ipc::Service, TorqueCommand, ()>,
+    /// Wakes the plant (`wake/plant`) after a command.
+    wake_plant: Notifier<ipc::Service>,
+    /// Woken by the plant (`wake/controller`) after a state.
+    wake_me: Listener<ipc::Service>,
+    trial: TrialClient,
+}
+
+impl ControllerPorts {
+    /// Opens (or creates) all services of `instance` and the controller's ports on them.
+    pub fn open(node: &IpcNode, instance: &str) -> Result<Self, IpcError> {
+        let state_service = state_service(node, instance)?;
+        let diagnostics_service = diagnostics_service(node, instance)?;
+        let command_service = command_service(node, instance)?;
+        let plant_wake = plant_wake_service(node, instance)?;
+        let controller_wake = controller_wake_service(node, instance)?;
+        let state = state_service
+            .subscriber_builder()
+            .create()
+            .map_err(|e| port_error(instance, ServiceKind::State, "subscriber", e))?;
+        let diagnostics = diagnostics_service
+            .subscriber_builder()
+            .create()
+            .map_err(|e| port_error(instance, ServiceKind::Diagnostics, "subscriber", e))?;
+        let command = command_service
+            .publisher_builder()
+            .max_loaned_samples(1)
+            .create()
+            .map_err(|e| port_error(instance, ServiceKind::Command, "publisher", e))?;
+        let wake_plant = plant_wake
+            .notifier_builder()
+            .default_event_id(EVENT_COMMAND)
+            .create()
+            .map_err(|e| port_error(instance, ServiceKind::PlantWake, "notifier", e))?;
+        let wake_me = controller_wake
+            .listener_builder()
+            .create()
+            .map_err(|e| port_error(instance, ServiceKind::ControllerWake, "listener", e))?;
+        let trial = TrialClient::open(node, instance)?;
+        Ok(Self {
+            state,
+            diagnostics,
+            command,
+            wake_plant,
+            wake_me,
+            trial,
+        })
+    }
+
+    /// The newest state received since the last call, if any. Never blocks. Not validated:
+    /// use the [`StateSample`] accessors.
+    pub fn try_receive_state(&self) -> Result<Option<StateSample>, IpcError> {
+        newest(&self.state, ServiceKind::State)
+    }
+
+    /// Waits up to `timeout` for the next state (the newest, if several arrived). `None` on
+    /// timeout. No allocation.
+    pub fn wait_state(
+        &self,
+        mode: WakeMode,
+        timeout: Duration,
+    ) -> Result<Option<StateSample>, IpcError> {
+        wait_until(
+            mode,
+            timeout,
+            &self.wake_me,
+            ServiceKind::ControllerWake,
+            || {
+                Ok(match self.try_receive_state()? {
+                    Some(state) => Poll::Ready(state),
+                    None => Poll::Pending,
+                })
+            },
+        )
+    }
+
+    /// Publishes one command and wakes the plant. Per tick; no allocation. The command is
+    /// sent as given (build it with [`TorqueCommand::new`] to have it checked first).
+    pub fn send_command(&self, command: &TorqueCommand) -> Result<(), IpcError> {
+        publish(&self.command, ServiceKind::Command, *command)?;
+        notify(&self.wake_plant, ServiceKind::PlantWake, EVENT_COMMAND)
+    }
+
+    /// The oldest diagnostics record not yet received, if any (short FIFO, see module docs).
+    pub fn try_receive_diagnostics(&self) -> Result<Option<Diagnostics>, IpcError> {
+        self.diagnostics
+            .receive()
+            .map(|sample| sample.map(|s| *s.payload()))
+            .map_err(|source| IpcError::Receive {
+                service: ServiceKind::Diagnostics,
+                source,
+            })
+    }
+
+    /// Sends a trial request and waits for its response; see [`TrialClient::request`].
+    pub fn request(
+        &mut self,
+        kind: TrialKind,
+        trial: u32,
+        q0: &[f64],
+        qd0: &[f64],
+        timeout: Duration,
+    ) -> Result<TrialResponse, IpcError> {
+        self.trial.request(kind, trial, q0, qd0, timeout)
+    }
+}

@@ -1,0 +1,99 @@
+//! The process's iceoryx2 node: its config, its creation, dead-node cleanup, and the signal
+//! flag iceoryx2 keeps.
+
+use super::error::IpcError;
+use super::services::IpcNode;
+use core::time::Duration;
+use iceoryx2::config::Config;
+use iceoryx2::node::{NodeBuilder, NodeState};
+use iceoryx2::prelude::{
+    CallbackProgression, FilePath, LogLevel, NodeName, SemanticString, ipc,
+    set_log_level_from_env_or,
+};
+use std::sync::{Once, OnceLock};
+
+/// Environment variable naming an iceoryx2 config file (TOML) to use instead of the defaults.
+pub const CONFIG_ENV: &str = "TOL_IOX2_CONFIG";
+
+/// The config every node of this project uses: iceoryx2's defaults, or the file named by
+/// `$TOL_IOX2_CONFIG`. Loaded once per process.
+pub fn ipc_config() -> Result<&'static Config, IpcError> {
+    static CONFIG: OnceLock<Config> = OnceLock::new();
+    if let Some(config) = CONFIG.get() {
+        return Ok(config);
+    }
+    let config = match std::env::var(CONFIG_ENV) {
+        Ok(path) => {
+            let file = FilePath::new(path.as_bytes()).map_err(|e| IpcError::Config {
+                path: path.clone(),
+                detail: e.to_string(),
+            })?;
+            Config::from_file(&file).map_err(|e| IpcError::Config {
+                path: path.clone(),
+                detail: e.to_string(),
+            })?
+        }
+        Err(_) => Config::default(),
+    };
+    Ok(CONFIG.get_or_init(|| config))
+}
+
+/// Creates the process's iceoryx2 node with [`ipc_config`] and sets iceoryx2's log level
+/// once (from `IOX2_LOG_LEVEL`, default warn). Creating a node also removes the stale
+/// resources of dead nodes.
+pub fn make_node(name: &str) -> Result<IpcNode, IpcError> {
+    static LOG_LEVEL: Once = Once::new();
+    LOG_LEVEL.call_once(|| set_log_level_from_env_or(LogLevel::Warn));
+    let config = ipc_config()?;
+    let node_name = NodeName::new(name).map_err(|e| IpcError::InvalidName {
+        name: name.to_owned(),
+        detail: e.to_string(),
+    })?;
+    NodeBuilder::new()
+        .name(&node_name)
+        .config(config)
+        .create::<ipc::Service>()
+        .map_err(|e| IpcError::Node {
+            name: name.to_owned(),
+            detail: e.to_string(),
+        })
+}
+
+/// Outcome of [`cleanup_dead_nodes`].
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct DeadNodeCleanup {
+    /// Dead nodes whose resources were removed.
+    pub removed: u64,
+    /// Dead nodes whose resources could not be removed (permissions, or another process is
+    /// removing them right now).
+    pub failed: u64,
+}
+
+/// Removes the stale shared-memory resources of every dead node (a process that crashed or
+/// was killed). Safe to call at any time; live nodes are left alone.
+pub fn cleanup_dead_nodes() -> Result<DeadNodeCleanup, IpcError> {
+    let config = ipc_config()?;
+    let mut report = DeadNodeCleanup::default();
+    IpcNode::list(config, |state| {
+        if let NodeState::Dead(view) = state {
+            match view.try_remove_stale_resources() {
+                Ok(()) => report.removed += 1,
+                Err(_) => report.failed += 1,
+            }
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| IpcError::NodeList {
+        detail: e.to_string(),
+    })?;
+    Ok(report)
+}
+
+/// Whether SIGINT or SIGTERM arrived since the last call. The first call installs
+/// iceoryx2's capturing signal handlers (see the module docs): after it, those signals no
+/// longer end the process, so keep polling. Reading clears the flag: latch the answer. Costs
+/// a `nanosleep(0)` syscall: call it between trials or every few hundred ticks, not every
+/// tick.
+pub fn termination_requested(node: &IpcNode) -> bool {
+    node.wait(Duration::ZERO).is_err()
+}

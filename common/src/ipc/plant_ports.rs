@@ -1,0 +1,204 @@
+//! The plant's ports: publishes states and diagnostics, receives commands, serves trial
+//! requests.
+
+use super::error::IpcError;
+use super::services::{
+    EVENT_STATE, EVENT_TRIAL_RESPONSE, IpcNode, ServiceKind, command_service,
+    controller_wake_service, diagnostics_service, plant_wake_service, port_error, state_service,
+    trial_service,
+};
+use super::wait::{Poll, newest, notify, publish, wait_until};
+use crate::config::WakeMode;
+use crate::messages::{Diagnostics, StateSample, TorqueCommand, TrialRequest, TrialResponse};
+use core::time::Duration;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::server::Server;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::prelude::ipc;
+
+/// What [`PlantPorts::wait_command`] ended with.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum CommandWait {
+    /// The newest command (not yet validated: call [`TorqueCommand::torques`]).
+    Command(TorqueCommand),
+    /// A trial request is waiting: call [`PlantPorts::serve_trial_requests`].
+    TrialRequestPending,
+    /// Nothing arrived within the timeout.
+    TimedOut,
+}
+
+/// The plant's ports: publishes states and diagnostics, receives commands, serves trial
+/// requests. `!Send`: keep it on the thread that opened it.
+///
+/// ```compile_fail
+/// fn needs_send<T: Send>() {}
+/// needs_send::<common::ipc::PlantPorts>();
+/// ```
+#[derive(Debug)]
+pub struct PlantPorts {
+    state: Publisher<ipc::Service, StateSample, ()>,
+    diagnostics: Publisher<ipc::Service, Diagnostics, ()>,
+    command: Subscriber<ipc::Service, TorqueCommand, ()>,
+    trial: Server<ipc::Service, TrialRequest, (), TrialResponse, ()>,
+    /// Notifies the controller (`wake/controller`).
+    wake_controller: Notifier<ipc::Service>,
+    /// Woken by the controller (`wake/plant`).
+    wake_me: Listener<ipc::Service>,
+}
+
+impl PlantPorts {
+    /// Opens (or creates) all services of `instance` and the plant's ports on them.
+    pub fn open(node: &IpcNode, instance: &str) -> Result<Self, IpcError> {
+        let state_service = state_service(node, instance)?;
+        let diagnostics_service = diagnostics_service(node, instance)?;
+        let command_service = command_service(node, instance)?;
+        let trial_service = trial_service(node, instance)?;
+        let controller_wake = controller_wake_service(node, instance)?;
+        let plant_wake = plant_wake_service(node, instance)?;
+
+        let state = state_service
+            .publisher_builder()
+            .max_loaned_samples(1)
+            .create()
+            .map_err(|e| port_error(instance, ServiceKind::State, "publisher", e))?;
+        let diagnostics = diagnostics_service
+            .publisher_builder()
+            .max_loaned_samples(1)
+            .create()
+            .map_err(|e| port_error(instance, ServiceKind::Diagnostics, "publisher", e))?;
+        let command = command_service
+            .subscriber_builder()
+            .create()
+            .map_err(|e| port_error(instance, ServiceKind::Command, "subscriber", e))?;
+        let trial = trial_service
+            .server_builder()
+            .create()
+            .map_err(|e| port_error(instance, ServiceKind::Trial, "server", e))?;
+        let wake_controller = controller_wake
+            .notifier_builder()
+            .default_event_id(EVENT_STATE)
+            .create()
+            .map_err(|e| port_error(instance, ServiceKind::ControllerWake, "notifier", e))?;
+        let wake_me = plant_wake
+            .listener_builder()
+            .create()
+            .map_err(|e| port_error(instance, ServiceKind::PlantWake, "listener", e))?;
+        Ok(Self {
+            state,
+            diagnostics,
+            command,
+            trial,
+            wake_controller,
+            wake_me,
+        })
+    }
+
+    /// Publishes one state sample and wakes the controller. Per tick; no allocation.
+    pub fn publish_state(&self, state: &StateSample) -> Result<(), IpcError> {
+        publish(&self.state, ServiceKind::State, *state)?;
+        notify(
+            &self.wake_controller,
+            ServiceKind::ControllerWake,
+            EVENT_STATE,
+        )
+    }
+
+    /// Publishes one diagnostics record (no wake-up: nobody blocks on diagnostics).
+    pub fn publish_diagnostics(&self, diagnostics: &Diagnostics) -> Result<(), IpcError> {
+        publish(&self.diagnostics, ServiceKind::Diagnostics, *diagnostics)
+    }
+
+    /// The newest command received since the last call, if any. Never blocks.
+    pub fn try_receive_command(&self) -> Result<Option<TorqueCommand>, IpcError> {
+        newest(&self.command, ServiceKind::Command)
+    }
+
+    /// Waits up to `timeout` for a command, returning early when a trial request arrives.
+    /// Also delivers the state history to a controller that subscribed late (lockstep
+    /// restart). No allocation.
+    pub fn wait_command(&self, mode: WakeMode, timeout: Duration) -> Result<CommandWait, IpcError> {
+        self.state
+            .update_connections()
+            .map_err(|source| IpcError::Connection {
+                service: ServiceKind::State,
+                source,
+            })?;
+        let mut trial_pending = false;
+        let command = wait_until(mode, timeout, &self.wake_me, ServiceKind::PlantWake, || {
+            if let Some(command) = self.try_receive_command()? {
+                return Ok(Poll::Ready(command));
+            }
+            if self.trial_request_pending()? {
+                trial_pending = true;
+                return Ok(Poll::Stop);
+            }
+            Ok(Poll::Pending)
+        })?;
+        Ok(match command {
+            Some(command) => CommandWait::Command(command),
+            None if trial_pending => CommandWait::TrialRequestPending,
+            None => CommandWait::TimedOut,
+        })
+    }
+
+    /// Whether a trial request is waiting to be served.
+    pub fn trial_request_pending(&self) -> Result<bool, IpcError> {
+        self.trial
+            .has_requests()
+            .map_err(|source| IpcError::Connection {
+                service: ServiceKind::Trial,
+                source,
+            })
+    }
+
+    /// Serves every waiting trial request with `handler` (which must not block) and sends
+    /// its response; returns how many were served. Non-blocking. The handler gets the raw
+    /// request: validate it ([`TrialRequest::kind`], [`TrialRequest::initial_state`]) and
+    /// answer a malformed one with [`TrialResponse::refuse`] and [`MessageError::code`].
+    pub fn serve_trial_requests<F>(&self, mut handler: F) -> Result<usize, IpcError>
+    where
+        F: FnMut(&TrialRequest) -> TrialResponse,
+    {
+        let service = ServiceKind::Trial;
+        let mut served = 0;
+        while let Some(active) = self
+            .trial
+            .receive()
+            .map_err(|source| IpcError::Receive { service, source })?
+        {
+            let response = handler(active.payload());
+            active
+                .send_copy(response)
+                .map_err(|source| IpcError::Send { service, source })?;
+            served += 1;
+        }
+        if served > 0 {
+            notify(
+                &self.wake_controller,
+                ServiceKind::ControllerWake,
+                EVENT_TRIAL_RESPONSE,
+            )?;
+        }
+        Ok(served)
+    }
+
+    /// Establishes connections to newly joined peers now (and delivers the state history).
+    /// Sending does this implicitly; call it while idle for a long time.
+    pub fn update_connections(&self) -> Result<(), IpcError> {
+        self.state
+            .update_connections()
+            .map_err(|source| IpcError::Connection {
+                service: ServiceKind::State,
+                source,
+            })?;
+        self.diagnostics
+            .update_connections()
+            .map_err(|source| IpcError::Connection {
+                service: ServiceKind::Diagnostics,
+                source,
+            })
+    }
+}

@@ -1,0 +1,245 @@
+//! The services of one instance: their names, their QoS, and the one function per service
+//! that opens or creates it (used by both sides, so their QoS cannot drift apart).
+
+use super::error::IpcError;
+use crate::messages::{Diagnostics, StateSample, TorqueCommand, TrialRequest, TrialResponse};
+use core::fmt;
+use core::time::Duration;
+use iceoryx2::node::Node;
+use iceoryx2::prelude::{EventId, ServiceName, ipc};
+use iceoryx2::service::port_factory::{event, publish_subscribe, request_response};
+
+/// The iceoryx2 node type every port here is built on (single-threaded IPC service).
+pub type IpcNode = Node<ipc::Service>;
+
+/// Port factory of the state service.
+pub type StateService = publish_subscribe::PortFactory<ipc::Service, StateSample, ()>;
+
+/// Port factory of the command service.
+pub type CommandService = publish_subscribe::PortFactory<ipc::Service, TorqueCommand, ()>;
+
+/// Port factory of the diagnostics service.
+pub type DiagnosticsService = publish_subscribe::PortFactory<ipc::Service, Diagnostics, ()>;
+
+/// Port factory of the trial-control service.
+pub type TrialService =
+    request_response::PortFactory<ipc::Service, TrialRequest, (), TrialResponse, ()>;
+
+/// Port factory of a wake-up event service.
+pub type WakeService = event::PortFactory<ipc::Service>;
+
+/// Event id on `wake/controller`: a state sample was published.
+pub const EVENT_STATE: EventId = EventId::new(1);
+
+/// Event id on `wake/controller`: a trial response was sent.
+pub const EVENT_TRIAL_RESPONSE: EventId = EventId::new(2);
+
+/// Event id on `wake/plant`: a torque command was published.
+pub const EVENT_COMMAND: EventId = EventId::new(1);
+
+/// Event id on `wake/plant`: a trial request was sent.
+pub const EVENT_TRIAL_REQUEST: EventId = EventId::new(2);
+
+/// Largest event id the wake-up services support.
+const EVENT_ID_MAX: usize = 7;
+
+/// Maximum number of nodes (processes) that may open one service.
+const MAX_NODES: usize = 8;
+
+/// Longest single block in an event wait; bounds how late a deadline is noticed when
+/// notifications are lost or the peer does not notify (e.g. a driver that only publishes).
+pub(super) const MAX_WAIT_SLICE: Duration = Duration::from_millis(1);
+
+/// The services of one instance, for error messages and name building.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum ServiceKind {
+    /// `tol/state`
+    State,
+    /// `tol/command`
+    Command,
+    /// `tol/diagnostics`
+    Diagnostics,
+    /// `tol/trial`
+    Trial,
+    /// `tol/wake/controller`
+    ControllerWake,
+    /// `tol/wake/plant`
+    PlantWake,
+}
+
+impl ServiceKind {
+    /// The name suffix after `{instance}/`.
+    #[must_use]
+    pub const fn suffix(self) -> &'static str {
+        match self {
+            Self::State => "tol/state",
+            Self::Command => "tol/command",
+            Self::Diagnostics => "tol/diagnostics",
+            Self::Trial => "tol/trial",
+            Self::ControllerWake => "tol/wake/controller",
+            Self::PlantWake => "tol/wake/plant",
+        }
+    }
+}
+
+impl fmt::Display for ServiceKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.suffix())
+    }
+}
+
+/// The full name `{instance}/{kind.suffix()}`.
+pub fn service_name(instance: &str, kind: ServiceKind) -> Result<ServiceName, IpcError> {
+    let full = format!("{instance}/{}", kind.suffix());
+    if instance.is_empty() {
+        return Err(IpcError::InvalidName {
+            name: full,
+            detail: "empty instance name".to_owned(),
+        });
+    }
+    ServiceName::new(&full).map_err(|e| IpcError::InvalidName {
+        name: full,
+        detail: e.to_string(),
+    })
+}
+
+/// QoS of a publish-subscribe service; see the module docs for the values and reasons.
+struct PubSubQos {
+    history: usize,
+    buffer: usize,
+    publishers: usize,
+    subscribers: usize,
+}
+
+const STATE_QOS: PubSubQos = PubSubQos {
+    history: 1,
+    buffer: 1,
+    publishers: 1,
+    subscribers: 4,
+};
+
+const COMMAND_QOS: PubSubQos = PubSubQos {
+    history: 0,
+    buffer: 1,
+    publishers: 1,
+    subscribers: 2,
+};
+
+const DIAGNOSTICS_QOS: PubSubQos = PubSubQos {
+    history: 1,
+    buffer: 8,
+    publishers: 1,
+    subscribers: 4,
+};
+
+fn open_error(name: &ServiceName, e: impl fmt::Display) -> IpcError {
+    IpcError::OpenService {
+        service: name.to_string(),
+        detail: e.to_string(),
+    }
+}
+
+pub(super) fn port_error(
+    instance: &str,
+    kind: ServiceKind,
+    port: &'static str,
+    e: impl fmt::Display,
+) -> IpcError {
+    IpcError::CreatePort {
+        service: format!("{instance}/{kind}"),
+        port,
+        detail: e.to_string(),
+    }
+}
+
+fn pubsub<T>(
+    node: &IpcNode,
+    name: &ServiceName,
+    qos: &PubSubQos,
+) -> Result<publish_subscribe::PortFactory<ipc::Service, T, ()>, IpcError>
+where
+    T: fmt::Debug + iceoryx2::prelude::ZeroCopySend + 'static,
+{
+    node.service_builder(name)
+        .publish_subscribe::<T>()
+        .enable_safe_overflow(true)
+        .history_size(qos.history)
+        .subscriber_max_buffer_size(qos.buffer)
+        .subscriber_max_borrowed_samples(1)
+        .max_publishers(qos.publishers)
+        .max_subscribers(qos.subscribers)
+        .max_nodes(MAX_NODES)
+        .open_or_create()
+        .map_err(|e| open_error(name, e))
+}
+
+fn wake(node: &IpcNode, name: &ServiceName) -> Result<WakeService, IpcError> {
+    node.service_builder(name)
+        .event()
+        .max_notifiers(4)
+        .max_listeners(4)
+        .max_nodes(MAX_NODES)
+        .event_id_max_value(EVENT_ID_MAX)
+        .disable_deadline()
+        .disable_notifier_created_event()
+        .disable_notifier_dropped_event()
+        .disable_notifier_dead_event()
+        .open_or_create()
+        .map_err(|e| open_error(name, e))
+}
+
+/// Opens or creates `{instance}/tol/state` (plant -> controller, latest value).
+pub fn state_service(node: &IpcNode, instance: &str) -> Result<StateService, IpcError> {
+    pubsub(
+        node,
+        &service_name(instance, ServiceKind::State)?,
+        &STATE_QOS,
+    )
+}
+
+/// Opens or creates `{instance}/tol/command` (controller -> plant, latest value, no history).
+pub fn command_service(node: &IpcNode, instance: &str) -> Result<CommandService, IpcError> {
+    pubsub(
+        node,
+        &service_name(instance, ServiceKind::Command)?,
+        &COMMAND_QOS,
+    )
+}
+
+/// Opens or creates `{instance}/tol/diagnostics` (plant -> anyone, short FIFO).
+pub fn diagnostics_service(node: &IpcNode, instance: &str) -> Result<DiagnosticsService, IpcError> {
+    pubsub(
+        node,
+        &service_name(instance, ServiceKind::Diagnostics)?,
+        &DIAGNOSTICS_QOS,
+    )
+}
+
+/// Opens or creates `{instance}/tol/trial` (request-response, one server).
+pub fn trial_service(node: &IpcNode, instance: &str) -> Result<TrialService, IpcError> {
+    let name = service_name(instance, ServiceKind::Trial)?;
+    node.service_builder(&name)
+        .request_response::<TrialRequest, TrialResponse>()
+        .enable_safe_overflow_for_requests(true)
+        .enable_safe_overflow_for_responses(true)
+        .enable_fire_and_forget_requests(false)
+        .max_active_requests_per_client(2)
+        .max_loaned_requests(1)
+        .max_response_buffer_size(2)
+        .max_borrowed_responses_per_pending_response(1)
+        .max_servers(1)
+        .max_clients(4)
+        .max_nodes(MAX_NODES)
+        .open_or_create()
+        .map_err(|e| open_error(&name, e))
+}
+
+/// Opens or creates `{instance}/tol/wake/controller` (the plant wakes the controller).
+pub fn controller_wake_service(node: &IpcNode, instance: &str) -> Result<WakeService, IpcError> {
+    wake(node, &service_name(instance, ServiceKind::ControllerWake)?)
+}
+
+/// Opens or creates `{instance}/tol/wake/plant` (the controller wakes the plant).
+pub fn plant_wake_service(node: &IpcNode, instance: &str) -> Result<WakeService, IpcError> {
+    wake(node, &service_name(instance, ServiceKind::PlantWake)?)
+}

@@ -1,0 +1,116 @@
+//! The per-tick mechanics every port uses: waiting in either [`WakeMode`], taking the newest
+//! sample, publishing a copy, notifying the peer. Allocation-free.
+
+use super::error::IpcError;
+use super::services::{MAX_WAIT_SLICE, ServiceKind};
+use crate::config::WakeMode;
+use core::fmt;
+use core::time::Duration;
+use iceoryx2::port::listener::{Listener, ListenerWaitError};
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::{EventId, ipc};
+use std::time::Instant;
+
+/// One check of a wait loop.
+pub(super) enum Poll<T> {
+    /// Data arrived: return it.
+    Ready(T),
+    /// Stop waiting early without data.
+    Stop,
+    /// Nothing yet.
+    Pending,
+}
+
+/// Waits until `poll` is not pending or `timeout` has passed (`None` on timeout or stop).
+/// Allocates nothing.
+pub(super) fn wait_until<T>(
+    mode: WakeMode,
+    timeout: Duration,
+    listener: &Listener<ipc::Service>,
+    wake_service: ServiceKind,
+    mut poll: impl FnMut() -> Result<Poll<T>, IpcError>,
+) -> Result<Option<T>, IpcError> {
+    // `None`: a timeout too large to represent, i.e. wait forever.
+    let deadline = Instant::now().checked_add(timeout);
+    loop {
+        match poll()? {
+            Poll::Ready(value) => return Ok(Some(value)),
+            Poll::Stop => return Ok(None),
+            Poll::Pending => {}
+        }
+        let remaining = match deadline {
+            Some(d) => d.saturating_duration_since(Instant::now()),
+            None => MAX_WAIT_SLICE,
+        };
+        if remaining.is_zero() {
+            return Ok(None);
+        }
+        match mode {
+            WakeMode::Spin => core::hint::spin_loop(),
+            WakeMode::Event => match listener.timed_wait(|_| {}, remaining.min(MAX_WAIT_SLICE)) {
+                Ok(_) => {}
+                Err(ListenerWaitError::InterruptSignal) => {
+                    return Err(IpcError::Interrupted {
+                        service: wake_service,
+                    });
+                }
+                Err(source) => {
+                    return Err(IpcError::Wait {
+                        service: wake_service,
+                        source,
+                    });
+                }
+            },
+        }
+    }
+}
+
+/// Receives every queued sample and returns a copy of the last (newest) one.
+pub(super) fn newest<T>(
+    subscriber: &Subscriber<ipc::Service, T, ()>,
+    service: ServiceKind,
+) -> Result<Option<T>, IpcError>
+where
+    T: Copy + fmt::Debug + iceoryx2::prelude::ZeroCopySend,
+{
+    let mut newest = None;
+    while let Some(sample) = subscriber
+        .receive()
+        .map_err(|source| IpcError::Receive { service, source })?
+    {
+        newest = Some(*sample.payload());
+    }
+    Ok(newest)
+}
+
+/// Sends a copy of `value` through a loaned shared-memory sample (no heap allocation).
+pub(super) fn publish<T>(
+    publisher: &Publisher<ipc::Service, T, ()>,
+    service: ServiceKind,
+    value: T,
+) -> Result<(), IpcError>
+where
+    T: fmt::Debug + iceoryx2::prelude::ZeroCopySend,
+{
+    let sample = publisher
+        .loan_uninit()
+        .map_err(|source| IpcError::Loan { service, source })?;
+    sample
+        .write_payload(value)
+        .send()
+        .map_err(|source| IpcError::Send { service, source })?;
+    Ok(())
+}
+
+pub(super) fn notify(
+    notifier: &Notifier<ipc::Service>,
+    service: ServiceKind,
+    id: EventId,
+) -> Result<(), IpcError> {
+    notifier
+        .notify_with_custom_event_id(id)
+        .map(|_| ())
+        .map_err(|source| IpcError::Notify { service, source })
+}

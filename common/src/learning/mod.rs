@@ -1,0 +1,24 @@
+//! The learning law: switching sequences, the paper's learning algorithm (single and multi
+//! switch), a model-seeded learner, and what a trial produces. Pure: no IPC, clock or logging.
+//!
+//! Files, bottom up (each imports only the ones before it): [`sequence`] (phases, sequences,
+//! plans), [`error`], [`table`] (the paper's table), [`outcome`] (trial outcome, record and
+//! history), [`paper`] (the paper's law), [`seeded`] (the seeded learner), [`learner`] (either one).
+
+pub mod error;
+pub mod learner;
+pub mod outcome;
+pub mod paper;
+pub mod seeded;
+pub mod sequence;
+pub mod table;
+
+pub use error::LawError;
+pub use learner::Learner;
+pub use outcome::{History, TrialEnd, TrialOutcome, TrialRecord};
+pub use paper::{
+    MAX_SEGMENTS, OVERSHOOT_MARGIN, Pair, PaperLaw, PaperParams, pairs_to_sequence, paper_step,
+};
+pub use seeded::{SeededLearner, SeededState, sequence_from_profile};
+pub use sequence::{MAX_PHASES, Phase, Plan, Sequence, SequenceError, SequenceSpec, phase_target};
+pub use table::{TableRow, format_table};

@@ -1,0 +1,197 @@
+//! The model-seeded learner (beyond the paper): every trial runs the exact optimum of the
+//! controller's model, re-planned with two learned numbers (the planned end and a torque
+//! margin).
+
+use super::error::LawError;
+use super::outcome::TrialOutcome;
+use super::sequence::{MAX_PHASES, Phase, Plan, Sequence};
+use crate::constraints::Constraints;
+use crate::reference::{Arc, GridRows, Profile, Reachability};
+use serde::{Deserialize, Serialize};
+
+/// Sequence from a reference profile: its runs of Accel / Decel arcs (boundary arcs ride the MVC;
+/// they become cruise phases, the closest constant-speed stand-in).
+pub fn sequence_from_profile(profile: &Profile) -> Result<Sequence, LawError> {
+    let mut spec: Vec<(Phase, f64)> = Vec::new();
+    let n = profile.arcs.len();
+    for (i, arc) in profile.arcs.iter().enumerate() {
+        let phase = match arc {
+            Arc::Accel => Phase::Accel,
+            Arc::Decel => Phase::Decel,
+            Arc::Boundary => Phase::Cruise,
+        };
+        let end = profile.s[i + 1];
+        match spec.last_mut() {
+            Some((p, e)) if *p == phase => *e = end,
+            _ => spec.push((phase, end)),
+        }
+        let _ = n;
+    }
+    // Merge tiny runs (single grid intervals flickering at a contact) into their neighbours.
+    if spec.len() > MAX_PHASES {
+        return Err(LawError::Seed(format!(
+            "{} phases exceed {MAX_PHASES}",
+            spec.len()
+        )));
+    }
+    match spec.last() {
+        Some((Phase::Decel, _)) => {}
+        _ => spec.push((Phase::Decel, f64::INFINITY)),
+    }
+    Ok(Sequence::new(&spec)?)
+}
+
+/// The seeded learner's persistent state.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SeededState {
+    /// End of the planned rest-to-rest motion, path units (starts at `sf`).
+    pub target: f64,
+    /// Fraction of the torque box the plan may use (starts at 1); the rest is left to the
+    /// controller's tracking feedback.
+    pub limit_scale: f64,
+    /// `(target, delta)` of the last contact-free trial (for the secant step).
+    pub history: Option<(f64, f64)>,
+    /// Converged.
+    pub converged: bool,
+}
+
+/// Model-seeded learner (beyond the paper). Trial 1 runs the reference optimum of the
+/// controller's model (rest to rest on `[s0, sf]`). It then learns two numbers from the
+/// measured outcome, and every trial re-plans the exact optimum on the model with them, so all
+/// switch points move consistently:
+/// - the planned end `target`: the plan stops at `target`, and the final error moves it
+///   (eq. 9 for the first step, then a secant step, the stopping point being close to linear
+///   in the target);
+/// - the torque margin `limit_scale`: a contact (the plant could not follow the plan and went
+///   above the MVC: on the circle's deceleration arc into its critical point the bound weakens
+///   as the speed rises, so the slightest lag of a plan that uses the whole torque box runs
+///   away) shrinks the torque box the plan may use by the fraction `contact_backoff`, which
+///   leaves the controller's phase-plane feedback that much authority to hold the plan.
+///
+/// Converged when a trial without contact stops within `beta`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct SeededLearner {
+    state: SeededState,
+    beta: f64,
+    backoff: f64,
+    grid: usize,
+    sf: f64,
+    s0: f64,
+    #[serde(skip)]
+    cons: Option<Constraints>,
+}
+
+impl PartialEq for SeededLearner {
+    fn eq(&self, other: &Self) -> bool {
+        self.state == other.state
+            && self.beta == other.beta
+            && self.backoff == other.backoff
+            && self.grid == other.grid
+    }
+}
+
+impl SeededLearner {
+    /// A learner planning on `cons` (the controller's model and path) with a reference grid of
+    /// `grid` intervals. `contact_backoff` is the fraction of the torque box given up per
+    /// contact.
+    pub fn new(
+        cons: Constraints,
+        grid: usize,
+        beta: f64,
+        contact_backoff: f64,
+    ) -> Result<Self, LawError> {
+        let check = |name, value: f64, ok: bool, range| {
+            if ok {
+                Ok(())
+            } else {
+                Err(LawError::Param { name, value, range })
+            }
+        };
+        check("beta", beta, beta > 0.0 && beta.is_finite(), "(0, inf)")?;
+        check(
+            "contact_backoff",
+            contact_backoff,
+            contact_backoff > 0.0 && contact_backoff < 0.5,
+            "(0, 0.5)",
+        )?;
+        check("grid", grid as f64, grid >= 2, ">= 2")?;
+        let (s0, sf) = (cons.path().s0(), cons.path().sf());
+        Ok(Self {
+            state: SeededState {
+                target: sf,
+                limit_scale: 1.0,
+                history: None,
+                converged: false,
+            },
+            beta,
+            backoff: contact_backoff,
+            grid,
+            sf,
+            s0,
+            cons: Some(cons),
+        })
+    }
+
+    /// Re-attach the model after loading a persisted state.
+    pub fn attach(&mut self, cons: Constraints) {
+        self.cons = Some(cons);
+    }
+
+    /// The learned state.
+    pub fn state(&self) -> &SeededState {
+        &self.state
+    }
+
+    /// Converged.
+    pub fn converged(&self) -> bool {
+        self.state.converged
+    }
+
+    /// The plan of the next trial: the model's optimum to `target` within `limit_scale` of the
+    /// torque box.
+    pub fn plan(&self) -> Result<Plan, LawError> {
+        let cons = self.cons.as_ref().ok_or_else(|| {
+            LawError::Seed("no model attached (call attach after loading)".into())
+        })?;
+        let mut cons = cons.with_limit_scale(self.state.limit_scale);
+        let n = ((self.grid as f64) * (self.state.target - self.s0) / (self.sf - self.s0))
+            .round()
+            .max(2.0) as usize;
+        let rows = GridRows::new_range(&mut cons, self.s0, self.state.target, n)
+            .map_err(|e| LawError::Seed(e.to_string()))?;
+        let profile = Reachability::new(rows)
+            .solve()
+            .map_err(|e| LawError::Seed(e.to_string()))?;
+        let sequence = sequence_from_profile(&profile)?;
+        let x = profile.sdot.iter().map(|v| v * v).collect();
+        Ok(Plan::Profile {
+            s: profile.s,
+            x,
+            sequence,
+        })
+    }
+
+    /// Update after a trial.
+    pub fn update(&mut self, outcome: &TrialOutcome) {
+        let st = &mut self.state;
+        if outcome.contact() {
+            st.limit_scale = (st.limit_scale * (1.0 - self.backoff)).max(0.5);
+            st.converged = false;
+            return;
+        }
+        let delta = outcome.delta;
+        st.converged = delta.abs() < self.beta;
+        let mut next = st.target - delta;
+        if let Some((prev_target, prev_delta)) = st.history {
+            let slope = (delta - prev_delta) / (st.target - prev_target);
+            if slope.is_finite() && slope > 0.2 && slope < 5.0 {
+                next = st.target - delta / slope;
+            }
+        }
+        st.history = Some((st.target, delta));
+        // Keep the target within the overshoot margin of the path.
+        let l = self.sf - self.s0;
+        st.target = next.clamp(self.s0 + 0.5 * l, self.sf + 0.2 * l);
+    }
+}

@@ -1,0 +1,67 @@
+//! The per-trial table in the paper's columns (Tables 2 and 4).
+
+use serde::{Deserialize, Serialize};
+
+/// One row of the learning table (the paper's Table 2 / Table 4 columns).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TableRow {
+    /// Trial number.
+    pub step: u32,
+    /// Switch pairs `(s1, s2, ds, eps)`, one per segment.
+    pub pairs: Vec<(f64, f64, f64, f64)>,
+    /// `sdot` at the first switch.
+    pub sdot: f64,
+    /// Final error.
+    pub delta: f64,
+    /// Contact flag.
+    pub contact: bool,
+    /// Trial time, s.
+    pub time_s: f64,
+}
+
+/// The per-trial table in the paper's columns, one block of `s1 s2 ds eps` per switch pair
+/// (Table 4 for the multi-switch case), then `sdot`, `delta`, contact and `t`.
+pub fn format_table(rows: &[TableRow]) -> String {
+    let blocks = rows.iter().map(|r| r.pairs.len()).max().unwrap_or(1).max(1);
+    let mut out = String::from("step");
+    for b in 0..blocks {
+        let tag = if blocks > 1 {
+            ["a", "b", "c", "d", "e", "f"]
+                .get(b)
+                .copied()
+                .unwrap_or("x")
+        } else {
+            ""
+        };
+        out += &format!(
+            "  {:>7} {:>7} {:>7} {:>7}",
+            format!("s{tag}1"),
+            format!("s{tag}2"),
+            format!("ds{tag}"),
+            "eps"
+        );
+    }
+    out += &format!(
+        "  {:>8} {:>8} {:>7} {:>8}\n",
+        "sdot", "delta", "contact", "t [s]"
+    );
+    for r in rows {
+        out += &format!("{:4}", r.step);
+        for b in 0..blocks {
+            match r.pairs.get(b) {
+                Some((s1, s2, ds, eps)) => {
+                    out += &format!("  {s1:7.4} {s2:7.4} {ds:7.4} {eps:7.4}")
+                }
+                None => out += &format!("  {:>7} {:>7} {:>7} {:>7}", "-", "-", "-", "-"),
+            }
+        }
+        out += &format!(
+            "  {:8.4} {:+8.4} {:>7} {:8.4}\n",
+            r.sdot,
+            r.delta,
+            if r.contact { 1 } else { 0 },
+            r.time_s
+        );
+    }
+    out
+}

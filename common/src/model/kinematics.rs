@@ -1,0 +1,140 @@
+//! Planar two-link inverse kinematics (the building block of every arm here), its errors,
+//! and angle wrapping. The leaf of the model layer: it imports nothing of the crate.
+
+use thiserror::Error;
+
+/// Tolerance on `|sin q2|` below which a two-link inverse kinematics is called singular
+/// (the arm is stretched or folded: its Jacobian loses rank).
+pub const SINGULAR_SIN_Q2: f64 = 1e-5;
+
+/// Errors of kinematics along a path: each names the arm, the pose and the `s` where it failed.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum KinematicsError {
+    /// The pose is out of the arm's reach.
+    #[error(
+        "{arm} arm cannot reach pose (x = {:.4} m, y = {:.4} m, phi = {:.4} rad) at s = {s:.6}: \
+         wrist distance {distance:.4} m outside [{min_reach:.4}, {max_reach:.4}] m",
+        pose[0], pose[1], pose[2]
+    )]
+    Unreachable {
+        arm: &'static str,
+        pose: [f64; 3],
+        s: f64,
+        distance: f64,
+        min_reach: f64,
+        max_reach: f64,
+    },
+    /// The arm is at a singular configuration (stretched or folded elbow).
+    #[error(
+        "{arm} arm is singular at pose (x = {:.4} m, y = {:.4} m, phi = {:.4} rad) at s = {s:.6}: \
+         |sin q2| = {:.2e} < {SINGULAR_SIN_Q2:e}",
+        pose[0], pose[1], pose[2], sin_q2.abs()
+    )]
+    Singular {
+        arm: &'static str,
+        pose: [f64; 3],
+        s: f64,
+        sin_q2: f64,
+    },
+    /// Task-space paths need an arm with 2 or 3 links.
+    #[error("task-space paths need a serial arm of 2 or 3 links, this one has {links}")]
+    TaskSpaceUnsupported { links: usize },
+    /// The path's dimension does not fit the robot.
+    #[error("path has {got} coordinates but the robot needs {expected}")]
+    PathDimension { expected: usize, got: usize },
+    /// A non-finite value appeared (NaN state or torque).
+    #[error("non-finite value in {what} at s = {s}")]
+    NotFinite { what: &'static str, s: f64 },
+}
+
+/// Failure of the two-link inverse kinematics before it knows the arm, pose and `s`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum IkFail {
+    /// Out of reach.
+    Unreachable {
+        distance: f64,
+        min_reach: f64,
+        max_reach: f64,
+    },
+    /// Singular.
+    Singular { sin_q2: f64 },
+}
+
+impl IkFail {
+    /// Attach the arm name, pose and path parameter.
+    pub fn at(self, arm: &'static str, pose: [f64; 3], s: f64) -> KinematicsError {
+        match self {
+            IkFail::Unreachable {
+                distance,
+                min_reach,
+                max_reach,
+            } => KinematicsError::Unreachable {
+                arm,
+                pose,
+                s,
+                distance,
+                min_reach,
+                max_reach,
+            },
+            IkFail::Singular { sin_q2 } => KinematicsError::Singular {
+                arm,
+                pose,
+                s,
+                sin_q2,
+            },
+        }
+    }
+}
+
+/// Closed-form inverse kinematics of a planar two-link arm from `base` to `target`:
+/// returns `(q1, q2)` with `q1` absolute and `sign(q2) = elbow`.
+pub fn two_link_ik(
+    base: [f64; 2],
+    target: [f64; 2],
+    l1: f64,
+    l2: f64,
+    elbow: f64,
+) -> Result<(f64, f64), IkFail> {
+    let dx = target[0] - base[0];
+    let dy = target[1] - base[1];
+    let r2 = dx * dx + dy * dy;
+    let c2 = (r2 - l1 * l1 - l2 * l2) / (2.0 * l1 * l2);
+    let tol = 1e-12;
+    if !c2.is_finite() || !(-1.0 - tol..=1.0 + tol).contains(&c2) {
+        return Err(IkFail::Unreachable {
+            distance: r2.sqrt(),
+            min_reach: (l1 - l2).abs(),
+            max_reach: l1 + l2,
+        });
+    }
+    let c2 = c2.clamp(-1.0, 1.0);
+    let s2 = elbow.signum() * (1.0 - c2 * c2).sqrt();
+    if s2.abs() < SINGULAR_SIN_Q2 {
+        return Err(IkFail::Singular { sin_q2: s2 });
+    }
+    let q2 = s2.atan2(c2);
+    let q1 = dy.atan2(dx) - (l2 * s2).atan2(l1 + l2 * c2);
+    Ok((q1, q2))
+}
+
+/// `|sin q2|` of a two-link arm reaching from `base` to `target` (`None` when out of reach):
+/// the distance from a stretched or folded elbow, without the singularity check.
+pub fn two_link_sin_q2(base: [f64; 2], target: [f64; 2], l1: f64, l2: f64) -> Option<f64> {
+    let (dx, dy) = (target[0] - base[0], target[1] - base[1]);
+    let c2 = (dx * dx + dy * dy - l1 * l1 - l2 * l2) / (2.0 * l1 * l2);
+    if !c2.is_finite() || !(-1.0 - 1e-12..=1.0 + 1e-12).contains(&c2) {
+        return None;
+    }
+    let c2 = c2.clamp(-1.0, 1.0);
+    Some((1.0 - c2 * c2).sqrt())
+}
+
+/// Wrap an angle to `(-pi, pi]`.
+pub fn wrap_angle(a: f64) -> f64 {
+    let two_pi = std::f64::consts::TAU;
+    let mut r = a.rem_euclid(two_pi);
+    if r > std::f64::consts::PI {
+        r -= two_pi;
+    }
+    r
+}

@@ -1,0 +1,312 @@
+//! The robot models behind one enum ([`Model`]): equation (7) for each, forward dynamics,
+//! energy, and the map between joints and path coordinates.
+
+use super::coeffs::{GenPoint, MAX_DOF, PathCoeffs};
+use super::dual_arm::DualArm;
+use super::kinematics::KinematicsError;
+use super::serial::{PathSpace, SerialArm, SerialWorkspace};
+use crate::path::{Path, PathPoint};
+
+/// A robot model.
+#[derive(Debug, Clone, PartialEq)]
+#[expect(
+    clippy::large_enum_variant,
+    reason = "built once per process and never moved in the control loop; both variants are \
+              fixed-size arrays by design (no heap on the 1 kHz path)"
+)]
+pub enum Model {
+    /// A serial planar arm and how its paths are read.
+    Serial { arm: SerialArm, space: PathSpace },
+    /// The paper's two 3-link arms holding one payload.
+    DualArm(DualArm),
+}
+
+/// Preallocated buffers for a model's forward dynamics.
+#[derive(Debug)]
+pub struct ModelWorkspace {
+    serial: Option<SerialWorkspace>,
+}
+
+impl Model {
+    /// Number of equations `n` (= generalized coordinates).
+    pub fn n(&self) -> usize {
+        match self {
+            Model::Serial { arm, .. } => arm.n(),
+            Model::DualArm(_) => 3,
+        }
+    }
+
+    /// Number of actuators `m`.
+    pub fn m(&self) -> usize {
+        match self {
+            Model::Serial { arm, .. } => arm.n(),
+            Model::DualArm(_) => 6,
+        }
+    }
+
+    /// Number of measured joints.
+    pub fn joints(&self) -> usize {
+        self.m()
+    }
+
+    /// Dimension a path for this model must have.
+    pub fn path_dim(&self) -> usize {
+        match self {
+            Model::Serial { arm, .. } => arm.n(),
+            Model::DualArm(_) => 3,
+        }
+    }
+
+    /// Lower torque limits, N m.
+    pub fn tau_min(&self) -> &[f64] {
+        match self {
+            Model::Serial { arm, .. } => &arm.tau_min[..arm.n()],
+            Model::DualArm(d) => &d.tau_min,
+        }
+    }
+
+    /// Upper torque limits, N m.
+    pub fn tau_max(&self) -> &[f64] {
+        match self {
+            Model::Serial { arm, .. } => &arm.tau_max[..arm.n()],
+            Model::DualArm(d) => &d.tau_max,
+        }
+    }
+
+    /// A forward-dynamics workspace sized for this model.
+    pub fn workspace(&self) -> ModelWorkspace {
+        ModelWorkspace {
+            serial: match self {
+                Model::Serial { arm, .. } => Some(SerialWorkspace::new(arm.n())),
+                Model::DualArm(_) => None,
+            },
+        }
+    }
+
+    /// Check that a path fits this model.
+    pub fn check_path(&self, path: &Path) -> Result<(), KinematicsError> {
+        if path.dim() != self.path_dim() {
+            return Err(KinematicsError::PathDimension {
+                expected: self.path_dim(),
+                got: path.dim(),
+            });
+        }
+        if let Model::Serial {
+            arm,
+            space: PathSpace::Task,
+        } = self
+            && !(2..=3).contains(&arm.n())
+        {
+            return Err(KinematicsError::TaskSpaceUnsupported { links: arm.n() });
+        }
+        Ok(())
+    }
+
+    /// Generalized coordinates `g(s)`, `g'(s)`, `g''(s)` for a path point at `s`.
+    pub fn gen_on_path(&self, p: &PathPoint, s: f64) -> Result<GenPoint, KinematicsError> {
+        let n = self.n();
+        if p.dim != self.path_dim() {
+            return Err(KinematicsError::PathDimension {
+                expected: self.path_dim(),
+                got: p.dim,
+            });
+        }
+        let mut out = GenPoint {
+            n,
+            g: [0.0; MAX_DOF],
+            dg: [0.0; MAX_DOF],
+            ddg: [0.0; MAX_DOF],
+        };
+        match self {
+            Model::Serial {
+                arm,
+                space: PathSpace::Task,
+            } => {
+                arm.task_to_joint(
+                    &p.x,
+                    &p.dx,
+                    &p.ddx,
+                    s,
+                    &mut out.g,
+                    &mut out.dg,
+                    &mut out.ddg,
+                )?;
+            }
+            Model::Serial {
+                space: PathSpace::Joint,
+                ..
+            }
+            | Model::DualArm(_) => {
+                out.g[..n].copy_from_slice(&p.x[..n]);
+                out.dg[..n].copy_from_slice(&p.dx[..n]);
+                out.ddg[..n].copy_from_slice(&p.ddx[..n]);
+                if let Model::DualArm(d) = self {
+                    // Both arms must reach the pose: checked here so that a path through an
+                    // unreachable or singular pose fails with the s where it does.
+                    let mut q = [0.0; 6];
+                    d.inverse_kinematics(&p.x[..3], s, &mut q)?;
+                }
+            }
+        }
+        Ok(out)
+    }
+
+    /// Inverse dynamics in generalized coordinates: `M(g) gdd + C(g, gd) gd + gs * G(g)`.
+    pub fn inverse_dynamics(
+        &self,
+        g: &[f64],
+        gd: &[f64],
+        gdd: &[f64],
+        gravity_scale: f64,
+        s: f64,
+        out: &mut [f64],
+    ) -> Result<(), KinematicsError> {
+        match self {
+            Model::Serial { arm, .. } => {
+                arm.inverse_dynamics(g, gd, gdd, gravity_scale, out);
+                Ok(())
+            }
+            Model::DualArm(d) => d.inverse_dynamics(g, gd, gdd, gravity_scale, s, out),
+        }
+    }
+
+    /// The input matrix `B(g)` (row-major `n x m`).
+    pub fn input_matrix(
+        &self,
+        g: &[f64],
+        s: f64,
+        b: &mut [[f64; MAX_DOF]; MAX_DOF],
+    ) -> Result<(), KinematicsError> {
+        match self {
+            Model::Serial { arm, .. } => {
+                for (i, row) in b.iter_mut().enumerate().take(arm.n()) {
+                    row.fill(0.0);
+                    row[i] = 1.0;
+                }
+                Ok(())
+            }
+            Model::DualArm(d) => d.input_matrix(g, s, b),
+        }
+    }
+
+    /// Coefficients `c, d, e, B` of equation (7) at `s`.
+    pub fn path_coeffs(
+        &self,
+        path: &Path,
+        s: f64,
+        out: &mut PathCoeffs,
+    ) -> Result<(), KinematicsError> {
+        let mut p = PathPoint::zeros(path.dim());
+        path.eval(s, &mut p);
+        self.path_coeffs_at(&p, s, out)
+    }
+
+    /// Coefficients of equation (7) for an already evaluated path point.
+    pub fn path_coeffs_at(
+        &self,
+        p: &PathPoint,
+        s: f64,
+        out: &mut PathCoeffs,
+    ) -> Result<(), KinematicsError> {
+        out.n = self.n();
+        out.m = self.m();
+        match self {
+            Model::DualArm(d) => d.path_coeffs(&p.x[..3], &p.dx[..3], &p.ddx[..3], s, out),
+            Model::Serial { .. } => {
+                let gp = self.gen_on_path(p, s)?;
+                let z = [0.0; MAX_DOF];
+                self.inverse_dynamics(&gp.g, &z, &gp.dg, 0.0, s, &mut out.c)?;
+                self.inverse_dynamics(&gp.g, &gp.dg, &gp.ddg, 0.0, s, &mut out.d)?;
+                self.inverse_dynamics(&gp.g, &z, &z, 1.0, s, &mut out.e)?;
+                self.input_matrix(&gp.g, s, &mut out.b)
+            }
+        }
+    }
+
+    /// Forward dynamics: `gdd` from `g`, `gd` and the actuator torques.
+    pub fn forward_dynamics(
+        &self,
+        g: &[f64],
+        gd: &[f64],
+        tau: &[f64],
+        ws: &mut ModelWorkspace,
+        gdd: &mut [f64],
+    ) -> Result<(), KinematicsError> {
+        match self {
+            Model::Serial { arm, .. } => {
+                let ok = match ws.serial.as_mut() {
+                    Some(w) => arm.forward_dynamics(g, gd, tau, w, gdd),
+                    None => false,
+                };
+                if ok {
+                    Ok(())
+                } else {
+                    Err(KinematicsError::NotFinite {
+                        what: "serial mass matrix factorization",
+                        s: f64::NAN,
+                    })
+                }
+            }
+            Model::DualArm(d) => d.forward_dynamics(g, gd, tau, gdd),
+        }
+    }
+
+    /// Total mechanical energy (J) at `g`, `gd`.
+    pub fn energy(&self, g: &[f64], gd: &[f64]) -> Result<f64, KinematicsError> {
+        match self {
+            Model::Serial { arm, .. } => Ok(arm.energy(g, gd)),
+            Model::DualArm(d) => d.energy(g, gd),
+        }
+    }
+
+    /// Joint positions and velocities (what encoders report) from generalized coordinates.
+    pub fn joints_from_gen(
+        &self,
+        g: &[f64],
+        gd: &[f64],
+        q: &mut [f64],
+        qd: &mut [f64],
+    ) -> Result<(), KinematicsError> {
+        match self {
+            Model::Serial { arm, .. } => {
+                let n = arm.n();
+                q[..n].copy_from_slice(&g[..n]);
+                qd[..n].copy_from_slice(&gd[..n]);
+                Ok(())
+            }
+            Model::DualArm(d) => d.joints_from_pose(g, gd, q, qd),
+        }
+    }
+
+    /// Path-space coordinates and their rates (`X`, `Xdot`: what `f(s)` describes) from the
+    /// measured joints: forward kinematics (dual arm: the left arm's grasp; serial task space:
+    /// the tip), or the joints themselves for a joint-space path.
+    pub fn path_coords_from_joints(&self, q: &[f64], qd: &[f64], x: &mut [f64], xd: &mut [f64]) {
+        match self {
+            Model::Serial {
+                arm,
+                space: PathSpace::Joint,
+            } => {
+                let n = arm.n();
+                x[..n].copy_from_slice(&q[..n]);
+                xd[..n].copy_from_slice(&qd[..n]);
+            }
+            Model::Serial {
+                arm,
+                space: PathSpace::Task,
+            } => {
+                let pose = arm.chain.tool_pose(q);
+                let (v, _) = arm.chain.tool_rates(q, qd);
+                x[0] = pose.p[0];
+                x[1] = pose.p[1];
+                xd[0] = v[0];
+                xd[1] = v[1];
+                if arm.n() == 3 {
+                    x[2] = pose.theta;
+                    xd[2] = v[2];
+                }
+            }
+            Model::DualArm(d) => d.pose_from_joints(q, qd, x, xd),
+        }
+    }
+}

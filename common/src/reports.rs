@@ -1,0 +1,270 @@
+//! The outputs others rely on: each process's report (written with `--report PATH`) and the
+//! launcher's summary (`launch --summary PATH`), typed and serde both ways, so that the
+//! launcher that merges the reports, the tests and a user's own tools read the same fields.
+//!
+//! Summary keys (kept stable; new ones may be added): `scenario`, `mode`, `learner`,
+//! `optimal_time_s`, `learned_time_s`, `learned_trial`, `gap_percent`, `converged`,
+//! `trials_used`, `trials[]` (each with `trial`, `switch_points`, `delta`, `time_s`, `contact`,
+//! `max_path_deviation`, ...), and `loop` with `ticks`, `late_commands`, `tick_to_command_us`
+//! and `controller_compute_us` (each with `p50`, `p99`, `max`, ...).
+
+use crate::config::{Learner, Mode};
+use crate::learning::TrialRecord;
+use crate::runtime::{AllocReport, Percentiles, RtStatus};
+use serde::{Deserialize, Serialize};
+
+/// The plant's counters over its life.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct PlantCounters {
+    /// Ticks integrated.
+    pub ticks: u64,
+    /// Ticks without a fresh command (the last torque was held).
+    pub late_commands: u64,
+    /// Commands refused (malformed, non-finite, wrong actuator count).
+    pub refused_commands: u64,
+    /// Times the watchdog tripped.
+    pub watchdog_trips: u64,
+    /// Faults (integration or kinematics failed).
+    pub faults: u64,
+    /// Trials started.
+    pub trials_started: u64,
+    /// Trial requests refused.
+    pub requests_refused: u64,
+}
+
+/// How the plant process ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PlantEnd {
+    /// It acknowledged `REQ_SHUTDOWN`.
+    Shutdown,
+    /// SIGINT or SIGTERM.
+    Signal,
+}
+
+/// What the plant reports on exit.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PlantReport {
+    /// Process id.
+    pub pid: u32,
+    /// Scenario simulated.
+    pub scenario: String,
+    /// Loop mode.
+    pub mode: Mode,
+    /// Tick rate, Hz.
+    pub rate_hz: f64,
+    /// iceoryx2 instance.
+    pub instance: String,
+    /// Counters (ticks, late and refused commands, watchdog trips, faults, ...).
+    #[serde(flatten)]
+    pub counters: PlantCounters,
+    /// Realtime: deadlines skipped because the loop was more than a period behind.
+    pub overruns: u64,
+    /// Realtime: period between consecutive samples of a trial, us.
+    pub tick_period_us: Option<Percentiles>,
+    /// From publishing a sample to the first command answering it, us.
+    pub tick_to_command_us: Percentiles,
+    /// Heap allocations of the loop thread per tick.
+    pub allocations: AllocReport,
+    /// Real-time setup of the loop thread.
+    pub rt: RtStatus,
+    /// How the plant ended.
+    pub end: PlantEnd,
+}
+
+/// Telemetry facts of a run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TelemetryReport {
+    /// The sink used.
+    pub sink: String,
+    /// The `.rrd` written, if any.
+    pub rrd: Option<String>,
+    /// Events dropped because the channel was full.
+    pub dropped: u64,
+}
+
+/// How the controller process ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ControllerEnd {
+    /// Every trial ran (or the learner converged).
+    Done,
+    /// SIGINT or SIGTERM: the trials done so far are kept.
+    Interrupted,
+}
+
+/// What the controller reports on exit.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ControllerReport {
+    /// Process id.
+    pub pid: u32,
+    /// Scenario.
+    pub scenario: String,
+    /// Loop mode (as configured; the plant's report is authoritative).
+    pub mode: Mode,
+    /// Learning law.
+    pub learner: Learner,
+    /// iceoryx2 instance.
+    pub instance: String,
+    /// Reference optimum of the controller's model, s.
+    pub optimal_time_s: f64,
+    /// The learned motion's time (latest trial stopped within beta, no contact), s.
+    pub learned_time_s: Option<f64>,
+    /// Trial of the learned motion.
+    pub learned_trial: Option<u32>,
+    /// `100 (learned / optimal - 1)`.
+    pub gap_percent: Option<f64>,
+    /// Whether the learner converged.
+    pub converged: bool,
+    /// Trials loaded from the learning state (`--resume`).
+    pub resumed_trials: u32,
+    /// Every trial (loaded ones included).
+    pub trials: Vec<TrialRecord>,
+    /// From waking on a sample to having sent its command, us.
+    pub compute_us: Percentiles,
+    /// Heap allocations of the control thread per tick.
+    pub allocations: AllocReport,
+    /// Telemetry.
+    pub telemetry: TelemetryReport,
+    /// Real-time setup of the control thread.
+    pub rt: RtStatus,
+    /// How the controller ended.
+    pub end: ControllerEnd,
+}
+
+/// One value per process.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PerProcess<T> {
+    /// The plant's.
+    pub plant: T,
+    /// The controller's.
+    pub controller: T,
+}
+
+/// The loop figures of a run (the plant's clock, the controller's compute).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LoopSummary {
+    /// Tick rate, Hz.
+    pub rate_hz: f64,
+    /// Ticks integrated.
+    pub ticks: u64,
+    /// Ticks without a fresh command.
+    pub late_commands: u64,
+    /// Commands refused.
+    pub refused_commands: u64,
+    /// Watchdog trips.
+    pub watchdog_trips: u64,
+    /// Plant faults.
+    pub faults: u64,
+    /// Realtime deadlines skipped.
+    pub overruns: u64,
+    /// Realtime only: the tick period, us.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tick_period_us: Option<Percentiles>,
+    /// From a sample's publication to its command's arrival (measured by the plant), us.
+    pub tick_to_command_us: Percentiles,
+    /// From the controller's wake-up on a sample to its command sent, us.
+    pub controller_compute_us: Percentiles,
+    /// Heap allocations per tick of both loops.
+    pub allocations: PerProcess<AllocReport>,
+    /// Real-time setup of both control threads.
+    pub rt: PerProcess<RtStatus>,
+}
+
+/// The processes of a run.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Processes {
+    /// iceoryx2 instance.
+    pub instance: String,
+    /// The launcher's pid.
+    pub launch_pid: u32,
+    /// The plant's pid.
+    pub plant_pid: u32,
+    /// The controller's pid.
+    pub controller_pid: u32,
+}
+
+/// The summary of a launch (`launch --summary PATH`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    /// Scenario.
+    pub scenario: String,
+    /// Loop mode (the plant's).
+    pub mode: Mode,
+    /// Learning law.
+    pub learner: Learner,
+    /// Reference optimum of the controller's model, s.
+    pub optimal_time_s: f64,
+    /// The learned motion's time, s (none when no trial stopped within beta without contact).
+    pub learned_time_s: Option<f64>,
+    /// Its trial.
+    pub learned_trial: Option<u32>,
+    /// `100 (learned / optimal - 1)`.
+    pub gap_percent: Option<f64>,
+    /// Whether the learner converged.
+    pub converged: bool,
+    /// Trials in `trials`.
+    pub trials_used: usize,
+    /// Trials loaded from the learning state (`--resume`).
+    pub resumed_trials: u32,
+    /// Every trial.
+    pub trials: Vec<TrialRecord>,
+    /// The loop figures.
+    #[serde(rename = "loop")]
+    pub loop_: LoopSummary,
+    /// Telemetry.
+    pub telemetry: TelemetryReport,
+    /// The processes.
+    pub processes: Processes,
+}
+
+impl Summary {
+    /// Merges the two reports of a run.
+    pub fn new(c: &ControllerReport, p: &PlantReport, processes: Processes) -> Self {
+        let k = &p.counters;
+        Self {
+            scenario: c.scenario.clone(),
+            mode: p.mode,
+            learner: c.learner,
+            optimal_time_s: c.optimal_time_s,
+            learned_time_s: c.learned_time_s,
+            learned_trial: c.learned_trial,
+            gap_percent: c.gap_percent,
+            converged: c.converged,
+            trials_used: c.trials.len(),
+            resumed_trials: c.resumed_trials,
+            trials: c.trials.clone(),
+            loop_: LoopSummary {
+                rate_hz: p.rate_hz,
+                ticks: k.ticks,
+                late_commands: k.late_commands,
+                refused_commands: k.refused_commands,
+                watchdog_trips: k.watchdog_trips,
+                faults: k.faults,
+                overruns: p.overruns,
+                tick_period_us: p.tick_period_us,
+                tick_to_command_us: p.tick_to_command_us,
+                controller_compute_us: c.compute_us,
+                allocations: PerProcess {
+                    plant: p.allocations,
+                    controller: c.allocations,
+                },
+                rt: PerProcess {
+                    plant: p.rt.clone(),
+                    controller: c.rt.clone(),
+                },
+            },
+            telemetry: c.telemetry.clone(),
+            processes,
+        }
+    }
+
+    /// Reads a summary file.
+    pub fn read(path: &std::path::Path) -> anyhow::Result<Self> {
+        use anyhow::Context as _;
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("reading the summary {}", path.display()))?;
+        serde_json::from_str(&text)
+            .with_context(|| format!("parsing the summary {}", path.display()))
+    }
+}

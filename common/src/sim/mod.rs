@@ -1,0 +1,21 @@
+//! The plant simulation and the trial controller as pure state machines, and the in-process
+//! trial runner that ticks them against each other exactly as the two processes do.
+//!
+//! Files, bottom up: [`error`], [`projector`] (the path projection both use), [`plant`]
+//! ([`PlantSim`]: the robot's true dynamics), [`nominal`] (the phase-plane plan of a trial),
+//! [`trial`] ([`TrialController`]: estimate, phase, torque), [`runner`] ([`run_trial`]: one
+//! trial in process, no clock).
+
+pub mod error;
+pub mod nominal;
+pub mod plant;
+pub mod projector;
+pub mod runner;
+pub mod trial;
+
+pub use error::SimError;
+pub use nominal::NOMINAL_STEPS;
+pub use plant::{PlantConfig, PlantSim, plant_sim};
+pub use projector::PathProjector;
+pub use runner::run_trial;
+pub use trial::{MAX_CONTACTS, PLAN_FEEDBACK, TRACKING_HZ, TickInfo, TrialController};

@@ -1,0 +1,126 @@
+//! The nominal phase-plane curve of a trial on the controller's model: what the torque tracks.
+
+use super::error::SimError;
+use crate::constraints::{Constraints, Rows};
+use crate::learning::{Sequence, phase_target};
+use crate::path::Path;
+
+/// Steps of the nominal phase-plane plan over `[s0, sf + L/2]`.
+pub const NOMINAL_STEPS: usize = 6000;
+
+/// The nominal phase-plane curve of a sequence on the controller's model: `x(s) = sdot^2` on a
+/// uniform grid, from rest at `s0` until it stops, with each phase's `sddot` bound at the
+/// nominal state and the switches placed exactly (steps are split at switch points).
+#[derive(Debug, Clone)]
+pub(super) struct Nominal {
+    pub(super) s0: f64,
+    pub(super) h: f64,
+    /// `x` at the grid points (valid up to `len`).
+    pub(super) x: Vec<f64>,
+    /// Number of valid grid points.
+    pub(super) len: usize,
+    /// `s` where the plan stops (`x = 0`).
+    pub(super) s_stop: f64,
+}
+
+impl Nominal {
+    pub(super) fn new(path: &Path) -> Self {
+        let span = 1.5 * (path.sf() - path.s0());
+        Self {
+            s0: path.s0(),
+            h: span / NOMINAL_STEPS as f64,
+            x: vec![0.0; NOMINAL_STEPS + 1],
+            len: 0,
+            s_stop: path.s0(),
+        }
+    }
+
+    /// `(x, u)` of the plan at `s`: `x` linear between grid points, `u = dx/ds / 2`.
+    pub(super) fn at(&self, s: f64) -> Option<(f64, f64)> {
+        if self.len < 2 || s >= self.s_stop {
+            return None;
+        }
+        let f = ((s - self.s0) / self.h).max(0.0);
+        let k = (f.floor() as usize).min(self.len - 2);
+        let t = (f - k as f64).clamp(0.0, 1.0);
+        let (x0, x1) = (self.x[k], self.x[k + 1]);
+        Some((x0 + t * (x1 - x0), (x1 - x0) / (2.0 * self.h)))
+    }
+
+    /// Take a ready profile `x(s)` (linear between its points; zero beyond its end).
+    pub(super) fn take_profile(&mut self, ps: &[f64], px: &[f64]) {
+        let n = ps.len().min(px.len());
+        if n < 2 {
+            self.len = 0;
+            return;
+        }
+        let end = ps[n - 1];
+        self.s_stop = end;
+        let mut j = 0;
+        let mut len = 0;
+        for k in 0..=NOMINAL_STEPS {
+            let s = self.s0 + k as f64 * self.h;
+            if s > end {
+                self.x[k] = 0.0;
+                len = k + 1;
+                break;
+            }
+            while j + 2 < n && ps[j + 1] < s {
+                j += 1;
+            }
+            let t = ((s - ps[j]) / (ps[j + 1] - ps[j])).clamp(0.0, 1.0);
+            self.x[k] = (px[j] + t * (px[j + 1] - px[j])).max(0.0);
+            len = k + 1;
+        }
+        self.len = len;
+    }
+
+    /// Integrate the plan of `seq` (exact constant-`u` steps, split at switch points).
+    pub(super) fn plan(
+        &mut self,
+        cons: &mut Constraints,
+        rows: &mut Rows,
+        seq: &Sequence,
+    ) -> Result<(), SimError> {
+        self.len = 1;
+        self.x[0] = 0.0;
+        self.s_stop = self.s0 + self.h * NOMINAL_STEPS as f64;
+        let mut phase = 0;
+        for k in 0..NOMINAL_STEPS {
+            let (mut s, s_end) = (
+                self.s0 + k as f64 * self.h,
+                self.s0 + (k + 1) as f64 * self.h,
+            );
+            let mut x = self.x[k];
+            // Up to a few switches inside one step.
+            loop {
+                phase = seq.phase_index(s, phase);
+                let (ph, end) = seq.phase(phase);
+                let stop = if phase + 1 < seq.len() {
+                    end.min(s_end)
+                } else {
+                    s_end
+                };
+                cons.rows(s, rows)?;
+                let b = rows.accel_bounds(x.max(0.0));
+                let u = phase_target(ph, b.lo, b.hi);
+                let xn = x + 2.0 * (stop - s) * u;
+                if xn <= 0.0 && !(k == 0 && x == 0.0 && u > 0.0) {
+                    // Stops inside this piece: x reaches 0 at s + x / (-2u).
+                    self.s_stop = if u < 0.0 { s + x / (-2.0 * u) } else { s };
+                    self.x[k + 1] = 0.0;
+                    self.len = k + 2;
+                    return Ok(());
+                }
+                x = xn;
+                s = stop;
+                if stop >= s_end {
+                    break;
+                }
+            }
+            self.x[k + 1] = x;
+            self.len = k + 2;
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,380 @@
+//! [`TrialController`]: the controller's per-trial state machine. It estimates `(s, sdot)` from
+//! the joint state (forward kinematics, then a Newton projection onto the path from the
+//! previous estimate), picks the phase of the switching sequence, the `sddot` target between
+//! the bounds of the constraint rows and the torque that realizes it ([`Constraints`],
+//! redundant case: [`TorqueQp`]), and accumulates the [`TrialOutcome`].
+
+use super::error::SimError;
+use super::nominal::Nominal;
+use super::projector::PathProjector;
+use crate::constraints::{Constraints, Rows, TorqueQp};
+use crate::learning::{Plan, Sequence, TrialOutcome, phase_target};
+use crate::messages::{MAX_ACTUATORS, StateSample, TorqueCommand};
+use crate::model::{MAX_DOF, Model, PathSpace};
+use crate::path::Path;
+
+/// What the controller did on one tick (for telemetry and tables).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TickInfo {
+    /// Estimated `s`.
+    pub s: f64,
+    /// Estimated `sdot`.
+    pub sdot: f64,
+    /// `sddot` target.
+    pub u: f64,
+    /// Phase index in the sequence.
+    pub phase: usize,
+    /// The state was above the MVC (no admissible `sddot`).
+    pub contact: bool,
+    /// The trial ended on this tick.
+    pub done: bool,
+}
+
+/// The controller's per-trial state machine.
+#[derive(Debug)]
+pub struct TrialController {
+    cons: Constraints,
+    qp: Option<TorqueQp>,
+    projector: PathProjector,
+    rows: Rows,
+    seq: Sequence,
+    trial: u32,
+    cmd_seq: u64,
+    // Per-trial accumulation.
+    phase: usize,
+    s: f64,
+    sdot: f64,
+    t: f64,
+    ticks: u64,
+    in_contact: bool,
+    contacts: Vec<f64>,
+    contacts_cap: usize,
+    max_dev: f64,
+    peak_ratio: f64,
+    sdot_at_switch: f64,
+    switch_seen: bool,
+    end: Option<(f64, f64)>,
+    /// Path-tracking feedback gains `(kp, kd)` (1/s^2, 1/s), see [`TrialController::set_tracking`].
+    gains: (f64, f64),
+    /// Tick period, s (for sub-tick switching).
+    dt: f64,
+    last_tau: [f64; MAX_ACTUATORS],
+    solver_failures: u32,
+    nominal: Nominal,
+    /// Phase-plane feedback gain on `sdot^2` per unit `s` (see [`TrialController::step`]).
+    lambda: f64,
+}
+
+/// Default phase-plane feedback gain: an error in `sdot^2` decays over 1/40 of `s`.
+pub const PLAN_FEEDBACK: f64 = 40.0;
+
+/// Default bandwidth of the path-tracking feedback, Hz.
+pub const TRACKING_HZ: f64 = 15.0;
+
+/// Largest number of contact regions recorded per trial (preallocated).
+pub const MAX_CONTACTS: usize = 16;
+
+impl TrialController {
+    /// A controller for `model` (the controller's own) along `path`.
+    pub fn new(model: Model, path: Path) -> Result<Self, SimError> {
+        let cons = Constraints::new(model, path.clone())?;
+        let qp = if cons.is_square() {
+            None
+        } else {
+            let (lo, hi) = cons.box_limits();
+            Some(TorqueQp::new(lo, hi)?)
+        };
+        let margin = 0.5 * (path.sf() - path.s0());
+        let s0 = path.s0();
+        let seq = Sequence::single(s0, s0).map_err(|e| SimError::Message(e.to_string()))?;
+        Ok(Self {
+            cons,
+            qp,
+            projector: PathProjector::new(path.clone(), margin),
+            rows: Rows::default(),
+            seq,
+            trial: 0,
+            cmd_seq: 0,
+            phase: 0,
+            s: s0,
+            sdot: 0.0,
+            t: 0.0,
+            ticks: 0,
+            in_contact: false,
+            contacts: Vec::with_capacity(MAX_CONTACTS),
+            contacts_cap: MAX_CONTACTS,
+            max_dev: 0.0,
+            peak_ratio: 0.0,
+            sdot_at_switch: 0.0,
+            switch_seen: false,
+            end: None,
+            gains: tracking_gains(TRACKING_HZ),
+            dt: 1e-3,
+            last_tau: [0.0; MAX_ACTUATORS],
+            solver_failures: 0,
+            nominal: Nominal::new(&path),
+            lambda: PLAN_FEEDBACK,
+        })
+    }
+
+    /// Path-tracking feedback (beyond the paper, which is open loop): the bang-bang law's
+    /// generalized force `w = c u + d sdot^2 + e` is augmented by `M(g) (-kp e - kd edot)`, with
+    /// `e = X - f(s)` the deviation from the path at the projected `s` (perpendicular to `f'`),
+    /// critically damped at `hz` (0 turns it off). Without it the held torque of each tick
+    /// (zero-order hold) lets the off-path error grow over a trial. At a bang-bang bound the
+    /// torque QP trades a little of the path acceleration for the correction. Applies where the
+    /// path coordinates are the generalized ones (dual arm, joint-space paths).
+    pub fn set_tracking(&mut self, hz: f64) {
+        self.gains = tracking_gains(hz);
+    }
+
+    /// Phase-plane feedback gain (per unit `s`; 0 = open loop on the plan).
+    pub fn set_plan_feedback(&mut self, lambda: f64) {
+        if lambda.is_finite() && lambda >= 0.0 {
+            self.lambda = lambda;
+        }
+    }
+
+    /// Tick period of the plant, s (default 1 ms).
+    pub fn set_tick(&mut self, dt: f64) {
+        if dt.is_finite() && dt > 0.0 {
+            self.dt = dt;
+        }
+    }
+
+    /// The constraint rows (the controller's model).
+    pub fn constraints(&mut self) -> &mut Constraints {
+        &mut self.cons
+    }
+
+    /// Start trial `trial` with `seq`.
+    pub fn begin(&mut self, trial: u32, seq: Sequence) {
+        self.seq = seq;
+        self.trial = trial;
+        self.phase = 0;
+        self.s = self.cons.path().s0();
+        self.sdot = 0.0;
+        self.t = 0.0;
+        self.ticks = 0;
+        self.in_contact = false;
+        self.contacts.clear();
+        self.max_dev = 0.0;
+        self.peak_ratio = 0.0;
+        self.sdot_at_switch = 0.0;
+        self.switch_seen = false;
+        self.end = None;
+        self.last_tau = [0.0; MAX_ACTUATORS];
+        self.solver_failures = 0;
+        if self
+            .nominal
+            .plan(&mut self.cons, &mut self.rows, &seq)
+            .is_err()
+        {
+            // Rows failed along the plan (path out of reach): no plan, the law falls back to
+            // the bounds at the measured state.
+            self.nominal.len = 0;
+        }
+    }
+
+    /// Start trial `trial` with a [`Plan`]: a sequence (integrated on the model) or a ready
+    /// profile (used as the nominal curve directly).
+    pub fn begin_plan(&mut self, trial: u32, plan: &Plan) {
+        match plan {
+            Plan::Sequence(seq) => self.begin(trial, *seq),
+            Plan::Profile { s, x, sequence } => {
+                self.begin(trial, *sequence);
+                self.nominal.take_profile(s, x);
+            }
+        }
+    }
+
+    /// The nominal plan's `sdot^2` at `s` and its stopping point (for telemetry and tests).
+    pub fn nominal(&self, s: f64) -> Option<f64> {
+        self.nominal.at(s).map(|(x, _)| x)
+    }
+
+    /// Note the ground-truth path deviation (from the plant's diagnostics).
+    pub fn observe_deviation(&mut self, deviation: f64) {
+        if deviation.is_finite() {
+            self.max_dev = self.max_dev.max(deviation);
+        }
+    }
+
+    /// Answer one state sample with a torque command. No allocation.
+    pub fn step(&mut self, sample: &StateSample) -> Result<(TorqueCommand, TickInfo), SimError> {
+        let q = sample
+            .positions()
+            .map_err(|e| SimError::Message(e.to_string()))?;
+        let qd = sample
+            .velocities()
+            .map_err(|e| SimError::Message(e.to_string()))?;
+        let model = self.cons.model();
+        if q.len() != model.joints() {
+            return Err(SimError::Message(format!(
+                "sample has {} joints, the model {}",
+                q.len(),
+                model.joints()
+            )));
+        }
+        if let Ok(applied) = sample.applied_torques() {
+            let hi = model.tau_max();
+            for (i, t) in applied.iter().enumerate().take(hi.len()) {
+                self.peak_ratio = self.peak_ratio.max(t.abs() / hi[i].abs().max(1e-12));
+            }
+        }
+        let mut x = [0.0; MAX_DOF];
+        let mut xd = [0.0; MAX_DOF];
+        model.path_coords_from_joints(q, qd, &mut x, &mut xd);
+        let d = model.path_dim();
+        let (s, sdot, _) = self.projector.project(&x[..d], &xd[..d], self.s);
+        let (s_prev, sdot_prev, t_prev) = (self.s, self.sdot, self.t);
+        self.s = s;
+        self.sdot = sdot;
+        self.t = sample.plant_time;
+        self.ticks += 1;
+        // End: sdot <= 0 after the start, interpolated inside the tick.
+        let mut done = false;
+        if self.ticks > 1 && sdot <= 0.0 && self.end.is_none() {
+            let f = if sdot_prev > sdot {
+                sdot_prev / (sdot_prev - sdot)
+            } else {
+                1.0
+            };
+            self.end = Some((t_prev + f * (self.t - t_prev), s_prev + f * (s - s_prev)));
+            done = true;
+        }
+        let new_phase = self.seq.phase_index(s, self.phase);
+        if !self.switch_seen && new_phase > 0 {
+            self.switch_seen = true;
+            self.sdot_at_switch = sdot_prev.max(0.0);
+        }
+        self.phase = new_phase;
+        let (phase, _) = self.seq.phase(self.phase);
+        self.cons.rows(s, &mut self.rows)?;
+        let x2 = sdot.max(0.0) * sdot.max(0.0);
+        let b = self.rows.accel_bounds(x2);
+        let contact = !b.feasible();
+        if contact && !self.in_contact && self.contacts.len() < self.contacts_cap {
+            self.contacts.push(s);
+        }
+        self.in_contact = contact;
+        // The torque tracks the nominal plan of the trial in the phase plane: the plan's sddot,
+        // averaged over the tick it will be held for (zero-order hold: four points between s
+        // and the predicted s of the next sample, which also places a switch inside the tick
+        // exactly to first order), plus a feedback on the plan's sdot^2, u = u_plan +
+        // lambda / 2 (x_plan(s) - x), so that d(x_plan - x)/ds = -lambda (x_plan - x), clamped
+        // into the bounds at the measured state. Applying the bound at the measured state
+        // alone (pure bang-bang state feedback) diverges on deceleration arcs where the bound
+        // grows with sdot (the circle's arc into its critical point: one percent below it the
+        // bound is five times stronger and the robot stops short). Without a plan (or past
+        // its stop) the phase's bound at the measured state is used.
+        let mut u = phase_target(phase, b.lo, b.hi);
+        if let Some((xn, _)) = self.nominal.at(s) {
+            let s_pred = s + sdot.max(0.0) * self.dt;
+            const POINTS: usize = 4;
+            let mut un = 0.0;
+            for j in 0..POINTS {
+                let sj = s + (j as f64 + 0.5) / POINTS as f64 * (s_pred - s);
+                un += self.nominal.at(sj).map(|(_, uj)| uj).unwrap_or(u) / POINTS as f64;
+            }
+            u = un + 0.5 * self.lambda * (xn - x2);
+            if b.feasible() {
+                u = u.clamp(b.lo, b.hi);
+            }
+        }
+        let mut w = self.cons.required_force(u, x2);
+        let (kp, kd) = self.gains;
+        let direct = !matches!(
+            self.cons.model(),
+            Model::Serial {
+                space: PathSpace::Task,
+                ..
+            }
+        );
+        if kp > 0.0 && direct {
+            let p = self.projector.last_point();
+            let mut corr = [0.0; MAX_DOF];
+            for k in 0..d {
+                corr[k] = -kp * (x[k] - p.x[k]) - kd * (xd[k] - p.dx[k] * sdot);
+            }
+            let mut f = [0.0; MAX_DOF];
+            let zero = [0.0; MAX_DOF];
+            self.cons
+                .model()
+                .inverse_dynamics(&x, &zero, &corr, 0.0, s, &mut f)
+                .map_err(|e| SimError::Constraints(e.into()))?;
+            for k in 0..d {
+                w[k] += f[k];
+            }
+        }
+        let m = self.cons.model().m();
+        let mut tau = [0.0; MAX_ACTUATORS];
+        match self.qp.as_mut() {
+            None => {
+                let mut t = [0.0; MAX_DOF];
+                self.cons.square_torque(&w, s, &mut t)?;
+                let (lo, hi) = self.cons.box_limits();
+                for i in 0..m {
+                    tau[i] = t[i].clamp(lo[i], hi[i]);
+                }
+            }
+            Some(qp) => match qp.solve(self.cons.coeffs(), &w, s) {
+                Ok(sol) => tau[..m].copy_from_slice(&sol.tau[..m]),
+                // Far outside the zonotope (deep in a contact) the QP may not converge: hold the
+                // last torque (within the box) for this tick and count it, never abort.
+                Err(_) => {
+                    self.solver_failures += 1;
+                    tau[..m].copy_from_slice(&self.last_tau[..m]);
+                }
+            },
+        }
+        self.last_tau = tau;
+        self.cmd_seq += 1;
+        let cmd = TorqueCommand::new(
+            self.cmd_seq,
+            self.trial,
+            sample.seq,
+            sample.plant_time,
+            &tau[..m],
+        )
+        .map_err(|e| SimError::Message(e.to_string()))?;
+        Ok((
+            cmd,
+            TickInfo {
+                s,
+                sdot,
+                u,
+                phase: self.phase,
+                contact,
+                done,
+            },
+        ))
+    }
+
+    /// The outcome of the trial so far (`aborted` when it has not stopped).
+    pub fn outcome(&self) -> TrialOutcome {
+        let sf = self.cons.path().sf();
+        let (time_s, s_end, aborted) = match self.end {
+            Some((t, s)) => (t, s, false),
+            None => (self.t, self.s, true),
+        };
+        TrialOutcome {
+            trial: self.trial,
+            switch_points: self.seq.switch_points().collect(),
+            s_end,
+            delta: s_end - sf,
+            time_s,
+            contacts: self.contacts.clone(),
+            max_path_deviation: self.max_dev,
+            peak_torque_ratio: self.peak_ratio,
+            sdot_at_switch: self.sdot_at_switch,
+            aborted,
+            solver_failures: self.solver_failures,
+        }
+    }
+}
+
+fn tracking_gains(hz: f64) -> (f64, f64) {
+    let w = std::f64::consts::TAU * hz.max(0.0);
+    (w * w, 2.0 * w)
+}

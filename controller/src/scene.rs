@@ -1,0 +1,91 @@
+//! What the viewer draws of an experiment besides the ticks: the joint names and torque limits,
+//! the MVC and the reference optimum, and the robot (its links and payload) at a pose.
+
+use crate::experiment::Experiment;
+use crate::telemetry::{self, Event, Pose, Telemetry};
+use anyhow::Result;
+use common::model::Model;
+
+pub fn joint_names(model: &Model) -> Vec<String> {
+    match model {
+        Model::DualArm(_) => [
+            "left_q1", "left_q2", "left_q3", "right_q1", "right_q2", "right_q3",
+        ]
+        .iter()
+        .map(|s| (*s).to_string())
+        .collect(),
+        Model::Serial { .. } => (1..=model.m()).map(|k| format!("q{k}")).collect(),
+    }
+}
+
+/// The robot's links and payload for drawing (no allocation).
+pub fn robot_pose(model: &Model, q: &[f64], trial: u32, time: f64) -> Option<Pose> {
+    let mut pose = Pose {
+        trial,
+        time,
+        segments: [[[0.0; 2]; 2]; telemetry::MAX_POSE_SEGMENTS],
+        n_segments: 0,
+        payload: [[0.0; 2]; 2],
+    };
+    match model {
+        Model::DualArm(d) => {
+            if q.len() < 6 {
+                return None;
+            }
+            let pts = d.arm_points(q);
+            let mut k = 0;
+            for arm in &pts {
+                for w in arm.windows(2) {
+                    if let Some(seg) = pose.segments.get_mut(k) {
+                        *seg = [w[0], w[1]];
+                        k += 1;
+                    }
+                }
+            }
+            pose.n_segments = k as u8;
+            pose.payload = [pts[0][3], pts[1][3]];
+        }
+        Model::Serial { arm, .. } => {
+            let n = arm.chain.n;
+            if q.len() < n {
+                return None;
+            }
+            let (pts, _) = arm.chain.joint_points(q);
+            let n = n.min(telemetry::MAX_POSE_SEGMENTS);
+            for k in 0..n {
+                pose.segments[k] = [pts[k], pts[k + 1]];
+            }
+            pose.n_segments = n as u8;
+            pose.payload = [pts[n], pts[n]];
+        }
+    }
+    Some(pose)
+}
+
+/// The experiment's static telemetry: torque limits and joint names, the MVC, the optimum, the
+/// robot at the path start.
+pub fn push_static_telemetry(telemetry: &mut Telemetry, exp: &Experiment) -> Result<()> {
+    if !telemetry.is_active() {
+        return Ok(());
+    }
+    let p = &exp.profile;
+    telemetry.push(Event::TorqueLimits {
+        names: joint_names(&exp.model),
+        min: exp.model.tau_min().to_vec(),
+        max: exp.model.tau_max().to_vec(),
+    });
+    telemetry.push(Event::Mvc(
+        p.s.iter().zip(&p.mvc).map(|(s, v)| [*s, *v]).collect(),
+    ));
+    telemetry.push(Event::Optimal(
+        p.s.iter().zip(&p.sdot).map(|(s, v)| [*s, *v]).collect(),
+    ));
+    let (q, n) = exp.start_joints()?;
+    if let Some(pose) = robot_pose(&exp.model, &q[..n], 0, 0.0) {
+        telemetry.push(Event::Robot {
+            segments: pose.segments[..usize::from(pose.n_segments)].to_vec(),
+            payload: pose.payload,
+        });
+    }
+    Ok(())
+}

@@ -1,0 +1,401 @@
+//! The plant's two loops around [`PlantCore`]: lockstep and realtime, with their timing and
+//! allocation measurements. Only this file touches the ports and the clock.
+//!
+//! # Lockstep
+//! One tick per command, as fast as the two processes go. After publishing sample `k` the
+//! plant waits ([`ipc.plant_wake`](common::config::IpcConfig::plant_wake)) for the command
+//! answering it (`state_seq == k`, same trial; others are stale and dropped), applies it,
+//! integrates one tick and publishes the diagnostics, then the sample, of tick `k + 1`
+//! (diagnostics first, so that a controller that drains them after each sample has this
+//! tick's). No wall clock runs, so the watchdog is [`ipc.peer_timeout_s`](common::config::IpcConfig::peer_timeout_s)
+//! without a command: then the plant brakes to rest (as fast as it can compute) and holds.
+//!
+//! # Realtime
+//! The plant owns the wall clock: tick `k` is due at `t_start + k / rate_hz` (absolute
+//! deadlines: no drift). Between two deadlines it looks at the command subscriber and the
+//! trial service continuously: busy but yielding the core for the first 30 % of the period
+//! (when the answer normally arrives: its arrival is timed to the microsecond), then sleeping
+//! in slices of at most 100 us (`nanosleep`: an iceoryx2 event wait with a timeout oversleeps
+//! by milliseconds on this machine), and spinning for the last `loop.spin_us`. At the
+//! deadline it ticks with the newest command of the trial: fresh if it answers the last
+//! sample, otherwise the tick is counted late and the older command (or the last torque) is
+//! held; it is never waited for. A deadline that has already passed by more than a period
+//! (the process was descheduled) is skipped and counted as an overrun instead of ticking
+//! twice in a row.
+//!
+//! # Measured (into the report)
+//! - tick-to-command latency: from publishing sample `k` to the arrival of the first command
+//!   answering it (both modes; in realtime a late one is still measured);
+//! - tick period: between the publications of consecutive samples of a trial (realtime);
+//! - heap allocations on the loop thread per tick, ours apart from iceoryx2's
+//!   ([`AllocMeter`]): every iceoryx2 call is wrapped, the rest is ours.
+//!
+
+use crate::core::{Effect, PlantCore};
+use anyhow::Result;
+use common::config::{Config, Mode, WakeMode};
+use common::ipc::{self, CommandWait, IpcError, IpcNode, PlantPorts};
+use common::messages::TorqueCommand;
+use common::reports::PlantCounters;
+use common::runtime::{AllocMeter, AllocReport, LatencyHistogram, Percentiles};
+use std::time::{Duration, Instant};
+
+/// How long an idle plant (no trial running) blocks at most per wait.
+const IDLE_WAIT: Duration = Duration::from_millis(10);
+
+/// Longest single wait while running in lockstep (bounds how late a signal is noticed).
+const LOCKSTEP_SLICE: Duration = Duration::from_millis(50);
+
+/// Loop iterations between two checks for SIGINT / SIGTERM while running.
+const SIGNAL_POLL_TICKS: u32 = 200;
+
+/// Most ticks of a lockstep safe stop (10 s of plant time at 1 kHz).
+const MAX_BRAKE_TICKS: u32 = 10_000;
+
+/// Realtime: longest single sleep between two looks at the command subscriber and the trial
+/// service (a command arriving while the plant sleeps is timestamped this late at most).
+const SLEEP_SLICE: Duration = Duration::from_micros(100);
+
+/// Realtime: after publishing a sample the plant watches (busy, yielding the core to anyone
+/// runnable) for the answer for this fraction of a period, so that its arrival is timed to
+/// the microsecond; later answers are timed to [`SLEEP_SLICE`].
+const WATCH_FRACTION: f64 = 0.3;
+
+/// Publication times kept for the latency of late commands.
+const PUB_RING: usize = 16;
+
+/// The loop state (one per process; lives on the thread that opened the ports).
+#[derive(Debug)]
+pub struct PlantLoop<'a> {
+    core: PlantCore,
+    ports: &'a PlantPorts,
+    node: &'a IpcNode,
+    wake: WakeMode,
+    period: Duration,
+    spin: Duration,
+    watch: Duration,
+    peer_timeout: Duration,
+    latency: LatencyHistogram,
+    periods: LatencyHistogram,
+    meter: AllocMeter,
+    overruns: u64,
+    /// `((trial, seq), publication time)` of the last samples, for the latency of late
+    /// commands. (A trial's first sample has the seq of the previous trial's last one: the
+    /// reset does not tick.)
+    pub_ring: [((u32, u64), Option<Instant>); PUB_RING],
+    /// Latest `(trial, seq)` whose answer has been timed.
+    answered: Option<(u32, u64)>,
+    last_publish: Option<Instant>,
+    prev_tick_publish: Option<Instant>,
+    /// Incremented at every trial start (the realtime loop re-anchors its deadlines).
+    epoch: u64,
+    shutdown: bool,
+    interrupted: bool,
+    realtime: bool,
+}
+
+/// What the loop measured, for the plant's report.
+#[derive(Debug, Clone)]
+pub struct LoopFigures {
+    /// Counters of the core.
+    pub counters: PlantCounters,
+    /// Realtime deadlines skipped.
+    pub overruns: u64,
+    /// Realtime: the tick period (`None` in lockstep).
+    pub tick_period_us: Option<Percentiles>,
+    /// From a sample's publication to the first command answering it.
+    pub tick_to_command_us: Percentiles,
+    /// Allocations per tick.
+    pub allocations: AllocReport,
+    /// `REQ_SHUTDOWN` (true) or a signal (false) ended it.
+    pub shutdown: bool,
+}
+
+impl<'a> PlantLoop<'a> {
+    /// A loop around `core` on `ports`, with the timing of `cfg` and the wake mode of
+    /// `ipc.plant_wake`.
+    pub fn new(core: PlantCore, ports: &'a PlantPorts, node: &'a IpcNode, cfg: &Config) -> Self {
+        let period = Duration::from_secs_f64(1.0 / cfg.loop_.rate_hz);
+        Self {
+            core,
+            ports,
+            node,
+            wake: cfg.ipc.plant_wake,
+            period,
+            spin: Duration::from_secs_f64(cfg.loop_.spin_us * 1e-6),
+            watch: period.mul_f64(WATCH_FRACTION),
+            peer_timeout: Duration::from_secs_f64(cfg.ipc.peer_timeout_s),
+            latency: LatencyHistogram::new(),
+            periods: LatencyHistogram::new(),
+            meter: AllocMeter::new(),
+            overruns: 0,
+            pub_ring: [((u32::MAX, u64::MAX), None); PUB_RING],
+            answered: None,
+            last_publish: None,
+            prev_tick_publish: None,
+            epoch: 0,
+            shutdown: false,
+            interrupted: false,
+            realtime: false,
+        }
+    }
+
+    /// Runs in `mode` until `REQ_SHUTDOWN` or a signal, and returns what it measured.
+    pub fn run(mut self, mode: Mode) -> Result<LoopFigures> {
+        self.realtime = mode == Mode::Realtime;
+        match mode {
+            Mode::Lockstep => self.run_lockstep(),
+            Mode::Realtime => self.run_realtime(),
+        }?;
+        Ok(LoopFigures {
+            counters: self.core.counters(),
+            overruns: self.overruns,
+            tick_period_us: self.realtime.then(|| self.periods.percentiles()),
+            tick_to_command_us: self.latency.percentiles(),
+            allocations: self.meter.report(),
+            shutdown: self.shutdown,
+        })
+    }
+}
+
+impl PlantLoop<'_> {
+    /// Serves the waiting trial requests; a start publishes tick 0.
+    fn serve(&mut self) -> Result<(), IpcError> {
+        let mut effect = Effect::None;
+        let ports = self.ports;
+        let core = &mut self.core;
+        self.meter.ipc(|| {
+            ports.serve_trial_requests(|request| {
+                let (response, e) = core.handle(request);
+                match (effect, e) {
+                    (_, Effect::Shutdown) => effect = Effect::Shutdown,
+                    (Effect::None, Effect::Started) => effect = Effect::Started,
+                    _ => {}
+                }
+                response
+            })
+        })?;
+        if !self.core.running() {
+            self.meter.discard();
+        }
+        match effect {
+            Effect::Shutdown => self.shutdown = true,
+            Effect::Started => {
+                self.epoch += 1;
+                self.prev_tick_publish = None;
+                self.publish()?;
+            }
+            Effect::None => {}
+        }
+        Ok(())
+    }
+
+    /// Publishes the core's diagnostics, then its sample; closes the tick's allocation
+    /// window and opens the next.
+    fn publish(&mut self) -> Result<(), IpcError> {
+        let ports = self.ports;
+        let diag = *self.core.diagnostics();
+        let sample = *self.core.sample();
+        self.meter.send(|| ports.publish_diagnostics(&diag))?;
+        self.meter.send(|| ports.publish_state(&sample))?;
+        let now = Instant::now();
+        if let Some(prev) = self.prev_tick_publish.filter(|_| self.realtime) {
+            self.periods.record(now - prev);
+        }
+        self.prev_tick_publish = Some(now);
+        self.last_publish = Some(now);
+        let slot = (sample.seq as usize) % PUB_RING;
+        self.pub_ring[slot] = ((sample.trial, sample.seq), Some(now));
+        self.meter.end();
+        if self.core.running() {
+            self.meter.begin();
+        }
+        Ok(())
+    }
+
+    /// Times the first command answering each sample.
+    fn time_answer(&mut self, command: &TorqueCommand, arrived: Instant) {
+        let key = (command.trial, command.state_seq);
+        if self.answered.is_some_and(|done| key <= done) {
+            return;
+        }
+        let slot = (command.state_seq as usize) % PUB_RING;
+        if let (k, Some(published)) = self.pub_ring[slot]
+            && k == key
+        {
+            self.latency
+                .record(arrived.saturating_duration_since(published));
+            self.answered = Some(key);
+        }
+    }
+
+    /// Waits for a command; `None` when a signal interrupted the wait.
+    fn wait(&mut self, mode: WakeMode, timeout: Duration) -> Result<Option<CommandWait>> {
+        let ports = self.ports;
+        match self.meter.ipc(|| ports.wait_command(mode, timeout)) {
+            Ok(w) => Ok(Some(w)),
+            Err(IpcError::Interrupted { .. }) => {
+                self.interrupted = true;
+                Ok(None)
+            }
+            Err(e) => Err(e.into()),
+        }
+    }
+
+    fn poll_signal(&mut self) -> bool {
+        let node = self.node;
+        if self.meter.ipc(|| ipc::termination_requested(node)) {
+            self.interrupted = true;
+        }
+        self.interrupted
+    }
+
+    /// Runs the lockstep loop until `REQ_SHUTDOWN` or a signal.
+    fn run_lockstep(&mut self) -> Result<()> {
+        let mut polls = 0u32;
+        while !self.shutdown && !self.interrupted {
+            self.serve()?;
+            if self.shutdown {
+                break;
+            }
+            polls = polls.wrapping_add(1);
+            if (!self.core.running() || polls.is_multiple_of(SIGNAL_POLL_TICKS))
+                && self.poll_signal()
+            {
+                break;
+            }
+            if !self.core.running() {
+                // Idle: commands are stale; trial requests end the wait early.
+                self.wait(self.wake, IDLE_WAIT)?;
+                continue;
+            }
+            let since = self.last_publish.map_or(Duration::ZERO, |t| t.elapsed());
+            if since >= self.peer_timeout {
+                self.lockstep_safe_stop()?;
+                continue;
+            }
+            let timeout = (self.peer_timeout - since).min(LOCKSTEP_SLICE);
+            if let Some(CommandWait::Command(c)) = self.wait(self.wake, timeout)? {
+                let arrived = Instant::now();
+                if c.trial != self.core.trial() || c.state_seq != self.core.sample().seq {
+                    continue; // stale: answers another sample
+                }
+                self.time_answer(&c, arrived);
+                self.core.tick(Some(&c), true);
+                self.publish()?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Lockstep watchdog: brake to rest as fast as we can compute, publishing every tick,
+    /// then hold (not ticking) until the next reset.
+    fn lockstep_safe_stop(&mut self) -> Result<()> {
+        self.core.trip_watchdog();
+        for _ in 0..MAX_BRAKE_TICKS {
+            if !self.core.running() {
+                break;
+            }
+            self.core.tick(None, false);
+            self.publish()?;
+            if self.core.at_rest() {
+                break;
+            }
+        }
+        self.core.hold();
+        self.meter.discard();
+        Ok(())
+    }
+
+    /// Runs the realtime loop until `REQ_SHUTDOWN` or a signal.
+    fn run_realtime(&mut self) -> Result<()> {
+        let mut deadline = Instant::now();
+        let mut epoch = self.epoch;
+        let mut stash: Option<(TorqueCommand, bool)> = None;
+        let mut polls = 0u32;
+        'outer: while !self.shutdown && !self.interrupted {
+            if !self.core.running() {
+                self.serve()?;
+                if self.shutdown || self.poll_signal() {
+                    break;
+                }
+                if !self.core.running() {
+                    self.wait(WakeMode::Event, IDLE_WAIT)?;
+                }
+                continue;
+            }
+            if epoch != self.epoch {
+                // A trial started: tick 1 is due a period after tick 0 went out.
+                epoch = self.epoch;
+                deadline = self.last_publish.unwrap_or_else(Instant::now) + self.period;
+                stash = None;
+            }
+            // Until the deadline: watch for the answer (yielding), sleep in slices, spin.
+            let ports = self.ports;
+            let wake_at = deadline.checked_sub(self.spin).unwrap_or(deadline);
+            let watch_until = self
+                .last_publish
+                .map_or(wake_at, |t| (t + self.watch).min(wake_at));
+            loop {
+                let now = Instant::now();
+                if now >= deadline {
+                    break;
+                }
+                if let Some(c) = self.meter.ipc(|| ports.try_receive_command())? {
+                    self.stash(&mut stash, c, now);
+                }
+                if self.meter.ipc(|| ports.trial_request_pending())? {
+                    self.serve()?;
+                    if !self.core.running() || self.shutdown || epoch != self.epoch {
+                        continue 'outer;
+                    }
+                }
+                if now >= wake_at {
+                    std::hint::spin_loop();
+                } else if now < watch_until && !matches!(stash, Some((_, true))) {
+                    std::thread::yield_now();
+                } else {
+                    std::thread::sleep(SLEEP_SLICE.min(wake_at - now));
+                }
+            }
+            // The tick.
+            let held = stash.take();
+            self.core
+                .tick(held.as_ref().map(|(c, _)| c), held.is_some_and(|(_, f)| f));
+            self.publish()?;
+            if !self.core.running() {
+                // A fault ended the trial (the flagged sample went out).
+                continue;
+            }
+            deadline += self.period;
+            let now = Instant::now();
+            if now > deadline {
+                let behind = (now - deadline).as_nanos() / self.period.as_nanos().max(1);
+                let skip = u32::try_from(behind).unwrap_or(u32::MAX);
+                if skip > 0 {
+                    self.overruns += u64::from(skip);
+                    deadline += self.period * skip;
+                }
+            }
+            polls = polls.wrapping_add(1);
+            if polls.is_multiple_of(SIGNAL_POLL_TICKS) && self.poll_signal() {
+                break;
+            }
+        }
+        Ok(())
+    }
+
+    /// Keeps the newest command of the running trial for the coming tick (a fresh one, i.e.
+    /// answering the last sample, is not displaced by an older one).
+    fn stash(&mut self, slot: &mut Option<(TorqueCommand, bool)>, c: TorqueCommand, at: Instant) {
+        if c.trial != self.core.trial() {
+            return;
+        }
+        self.time_answer(&c, at);
+        let fresh = c.state_seq == self.core.sample().seq;
+        let keep_fresh = matches!(slot, Some((_, true))) && !fresh;
+        if !keep_fresh {
+            *slot = Some((c, fresh));
+        }
+    }
+}
