@@ -8,10 +8,12 @@
 //! intended, rewrite the files with `TOL_BLESS=1 cargo test --release -p system-tests --test
 //! golden` and say why in the commit.
 
+use common::learning::TrialOutcome;
+use common::reports::Summary;
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 use std::time::Duration;
-use system_tests::{TempDir, TestError, launch, read_json, serial, unique};
+use system_tests::{TempDir, TestError, launch, serial, unique};
 
 /// Generous bound for one lockstep launch (they take a few seconds).
 const TIMEOUT: Duration = Duration::from_secs(180);
@@ -27,6 +29,21 @@ struct GoldenTrial {
     contacts: Vec<f64>,
     sdot_at_switch: f64,
     aborted: bool,
+}
+
+impl From<TrialOutcome> for GoldenTrial {
+    fn from(o: TrialOutcome) -> Self {
+        Self {
+            trial: o.trial,
+            switch_points: o.switch_points,
+            s_end: o.s_end,
+            delta: o.delta,
+            time_s: o.time_s,
+            contacts: o.contacts,
+            sdot_at_switch: o.sdot_at_switch,
+            aborted: o.aborted,
+        }
+    }
 }
 
 fn golden_path(name: &str) -> PathBuf {
@@ -60,12 +77,11 @@ fn run(scenario: &str, learner: &str) -> Result<Vec<GoldenTrial>, TestError> {
         TIMEOUT,
     )?
     .check("launch")?;
-    let s = read_json(&summary)?;
-    let trials = s["trials"].as_array().ok_or("summary has no trials")?;
-    trials
-        .iter()
-        .map(|t| Ok(serde_json::from_value::<GoldenTrial>(t.clone())?))
-        .collect()
+    Ok(Summary::read(&summary)?
+        .trials
+        .into_iter()
+        .map(|t| GoldenTrial::from(t.outcome))
+        .collect())
 }
 
 fn bits(v: &[f64]) -> Vec<u64> {

@@ -2,8 +2,9 @@
 //! ([`TrialClient`], also usable alone, e.g. by a launcher sending a shutdown).
 
 use super::error::IpcError;
+use super::kind::ServiceKind;
 use super::services::{
-    EVENT_COMMAND, EVENT_TRIAL_REQUEST, IpcNode, MAX_WAIT_SLICE, ServiceKind, command_service,
+    EVENT_COMMAND, EVENT_TRIAL_REQUEST, IpcNode, MAX_WAIT_SLICE, command_service,
     controller_wake_service, diagnostics_service, plant_wake_service, port_error, state_service,
     trial_service,
 };

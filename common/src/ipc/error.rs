@@ -2,7 +2,7 @@
 //! iceoryx2's error text; per-tick variants carry the [`ServiceKind`] and iceoryx2's (`Copy`)
 //! error value, so that building them does not allocate.
 
-use super::services::ServiceKind;
+use super::kind::ServiceKind;
 use crate::messages::MessageError;
 use core::time::Duration;
 use iceoryx2::port::client::RequestSendError;

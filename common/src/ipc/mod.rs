@@ -92,12 +92,14 @@
 //! or every few hundred ticks) and exit when it returns true; a blocked event wait may
 //! then also end with [`IpcError::Interrupted`].
 //!
-//! Files, bottom up: [`services`] (names, QoS, one opener per service), [`error`], [`node`]
+//! Files, bottom up: [`kind`] (the services by kind), [`error`], [`services`] (names, QoS,
+//! one opener per service), [`node`]
 //! (config, node, dead-node cleanup, signals), [`wait`] (waiting, newest sample, publish,
 //! notify), [`plant_ports`] and [`controller_ports`] (the two sides' bundles).
 
 pub mod controller_ports;
 pub mod error;
+pub mod kind;
 pub mod node;
 pub mod plant_ports;
 pub mod services;
@@ -106,15 +108,16 @@ pub mod wait;
 pub use crate::config::WakeMode;
 pub use controller_ports::{ControllerPorts, TrialClient};
 pub use error::IpcError;
+pub use kind::ServiceKind;
 pub use node::{
     CONFIG_ENV, DeadNodeCleanup, cleanup_dead_nodes, ipc_config, make_node, termination_requested,
 };
 pub use plant_ports::{CommandWait, PlantPorts};
 pub use services::{
     CommandService, DiagnosticsService, EVENT_COMMAND, EVENT_STATE, EVENT_TRIAL_REQUEST,
-    EVENT_TRIAL_RESPONSE, IpcNode, ServiceKind, StateService, TrialService, WakeService,
-    command_service, controller_wake_service, diagnostics_service, plant_wake_service,
-    service_name, state_service, trial_service,
+    EVENT_TRIAL_RESPONSE, IpcNode, StateService, TrialService, WakeService, command_service,
+    controller_wake_service, diagnostics_service, plant_wake_service, service_name, state_service,
+    trial_service,
 };
 
 #[cfg(test)]

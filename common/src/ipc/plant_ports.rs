@@ -2,10 +2,10 @@
 //! requests.
 
 use super::error::IpcError;
+use super::kind::ServiceKind;
 use super::services::{
-    EVENT_STATE, EVENT_TRIAL_RESPONSE, IpcNode, ServiceKind, command_service,
-    controller_wake_service, diagnostics_service, plant_wake_service, port_error, state_service,
-    trial_service,
+    EVENT_STATE, EVENT_TRIAL_RESPONSE, IpcNode, command_service, controller_wake_service,
+    diagnostics_service, plant_wake_service, port_error, state_service, trial_service,
 };
 use super::wait::{Poll, newest, notify, publish, wait_until};
 use crate::config::WakeMode;

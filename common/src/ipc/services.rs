@@ -2,6 +2,7 @@
 //! that opens or creates it (used by both sides, so their QoS cannot drift apart).
 
 use super::error::IpcError;
+use super::kind::ServiceKind;
 use crate::messages::{Diagnostics, StateSample, TorqueCommand, TrialRequest, TrialResponse};
 use core::fmt;
 use core::time::Duration;
@@ -49,44 +50,6 @@ const MAX_NODES: usize = 8;
 /// Longest single block in an event wait; bounds how late a deadline is noticed when
 /// notifications are lost or the peer does not notify (e.g. a driver that only publishes).
 pub(super) const MAX_WAIT_SLICE: Duration = Duration::from_millis(1);
-
-/// The services of one instance, for error messages and name building.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum ServiceKind {
-    /// `tol/state`
-    State,
-    /// `tol/command`
-    Command,
-    /// `tol/diagnostics`
-    Diagnostics,
-    /// `tol/trial`
-    Trial,
-    /// `tol/wake/controller`
-    ControllerWake,
-    /// `tol/wake/plant`
-    PlantWake,
-}
-
-impl ServiceKind {
-    /// The name suffix after `{instance}/`.
-    #[must_use]
-    pub const fn suffix(self) -> &'static str {
-        match self {
-            Self::State => "tol/state",
-            Self::Command => "tol/command",
-            Self::Diagnostics => "tol/diagnostics",
-            Self::Trial => "tol/trial",
-            Self::ControllerWake => "tol/wake/controller",
-            Self::PlantWake => "tol/wake/plant",
-        }
-    }
-}
-
-impl fmt::Display for ServiceKind {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.suffix())
-    }
-}
 
 /// The full name `{instance}/{kind.suffix()}`.
 pub fn service_name(instance: &str, kind: ServiceKind) -> Result<ServiceName, IpcError> {

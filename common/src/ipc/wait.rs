@@ -2,7 +2,8 @@
 //! sample, publishing a copy, notifying the peer. Allocation-free.
 
 use super::error::IpcError;
-use super::services::{MAX_WAIT_SLICE, ServiceKind};
+use super::kind::ServiceKind;
+use super::services::MAX_WAIT_SLICE;
 use crate::config::WakeMode;
 use core::fmt;
 use core::time::Duration;
