@@ -64,6 +64,13 @@ pub struct PlantReport {
     pub tick_period_us: Option<Percentiles>,
     /// From publishing a sample to the first command answering it, us.
     pub tick_to_command_us: Percentiles,
+    /// The distribution of `tick_to_command_us`: `[us, fraction of samples at or below]`,
+    /// log-spaced (what the `latency` benchmark plots).
+    #[serde(default)]
+    pub tick_to_command_cdf: Vec<[f64; 2]>,
+    /// Realtime: the distribution of `tick_period_us`, likewise.
+    #[serde(default)]
+    pub tick_period_cdf: Option<Vec<[f64; 2]>>,
     /// Heap allocations of the loop thread per tick.
     pub allocations: AllocReport,
     /// Real-time setup of the loop thread.

@@ -28,11 +28,30 @@ use common::ipc::{self, TrialClient};
 use common::messages::TrialKind;
 use common::reports::{ControllerReport, PlantReport, Processes, Summary};
 use common::runtime::{Percentiles, write_json};
+use std::ffi::OsString;
 use std::io::{BufRead, BufReader, Read, Write};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
+
+/// Runs a process role when `args[1]` names one (`plant`, `controller`): `PROGRAM plant rest...`
+/// is the plant process with the arguments `rest...`, so a binary that launches the experiment
+/// can re-execute itself in both roles ([`Programs::this_executable`]). `None`: not a role.
+/// This is the one place of the controller crate that runs the plant's code.
+pub fn dispatch_role(args: &[OsString], program: &str) -> Option<std::process::ExitCode> {
+    let role = args.get(1).and_then(|a| a.to_str())?;
+    let role_args = |name: &str| -> Vec<OsString> {
+        std::iter::once(OsString::from(format!("{program} {name}")))
+            .chain(args.iter().skip(2).cloned())
+            .collect()
+    };
+    match role {
+        "plant" => Some(plant::process::main_with(role_args("plant"))),
+        "controller" => Some(crate::process::main_with(role_args("controller"))),
+        _ => None,
+    }
+}
 
 /// How often the launcher looks at its children.
 const POLL: Duration = Duration::from_millis(20);

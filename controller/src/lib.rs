@@ -13,10 +13,15 @@
 //! - [`session`]: the IPC session: ports, wall clock, telemetry and meter around the core;
 //! - [`process`]: the controller process (the `controller` binary and `launch controller`);
 //! - [`launcher`]: `launch`: starts the plant and the controller as OS processes, stops them,
-//!   writes the summary.
+//!   writes the summary; the one module that runs the plant's code (the `plant` role);
+//! - [`cli`]: the `launch` command line;
+//! - [`latency`]: the `latency` benchmark (round trips against bare iceoryx2 and sockets, and
+//!   `launch` runs through [`cli`]).
 
+pub mod cli;
 pub mod core;
 pub mod experiment;
+pub mod latency;
 pub mod launcher;
 pub mod plan;
 pub mod process;

@@ -105,6 +105,10 @@ pub struct LoopFigures {
     pub tick_period_us: Option<Percentiles>,
     /// From a sample's publication to the first command answering it.
     pub tick_to_command_us: Percentiles,
+    /// Its distribution, `[us, cumulative fraction]`.
+    pub tick_to_command_cdf: Vec<[f64; 2]>,
+    /// Realtime: the tick period's distribution.
+    pub tick_period_cdf: Option<Vec<[f64; 2]>>,
     /// Allocations per tick.
     pub allocations: AllocReport,
     /// `REQ_SHUTDOWN` (true) or a signal (false) ended it.
@@ -152,6 +156,8 @@ impl<'a> PlantLoop<'a> {
             overruns: self.overruns,
             tick_period_us: self.realtime.then(|| self.periods.percentiles()),
             tick_to_command_us: self.latency.percentiles(),
+            tick_to_command_cdf: self.latency.cdf(),
+            tick_period_cdf: self.realtime.then(|| self.periods.cdf()),
             allocations: self.meter.report(),
             shutdown: self.shutdown,
         })
@@ -197,8 +203,10 @@ impl PlantLoop<'_> {
         let diag = *self.core.diagnostics();
         let sample = *self.core.sample();
         self.meter.send(|| ports.publish_diagnostics(&diag))?;
-        self.meter.send(|| ports.publish_state(&sample))?;
+        // Timed before the publish call: it also notifies the controller, whose answer can
+        // arrive before the call returns.
         let now = Instant::now();
+        self.meter.send(|| ports.publish_state(&sample))?;
         if let Some(prev) = self.prev_tick_publish.filter(|_| self.realtime) {
             self.periods.record(now - prev);
         }

@@ -92,6 +92,8 @@ pub fn run(args: &PlantArgs) -> Result<PlantReport> {
         overruns: figures.overruns,
         tick_period_us: figures.tick_period_us,
         tick_to_command_us: figures.tick_to_command_us,
+        tick_to_command_cdf: figures.tick_to_command_cdf,
+        tick_period_cdf: figures.tick_period_cdf,
         allocations: figures.allocations,
         rt,
         end: if figures.shutdown {

@@ -76,6 +76,35 @@ impl LatencyHistogram {
         (v.min(self.max_ns)) as f64 * 1e-3
     }
 
+    /// The distribution as `[us, fraction of samples at or below]`, at the upper edges of
+    /// log-spaced buckets (5 % apart, from 50 ns up to the largest sample), starting at the last
+    /// empty bucket before the first sample: a step-like curve of a few hundred points for a
+    /// loop's range. Empty when nothing was recorded.
+    pub fn cdf(&self) -> Vec<[f64; 2]> {
+        let total = self.hist.len();
+        if total == 0 {
+            return Vec::new();
+        }
+        let mut out: Vec<[f64; 2]> = Vec::new();
+        let mut seen = 0u64;
+        for v in self.hist.iter_log(50, 1.05) {
+            seen += v.count_since_last_iteration();
+            let point = [
+                (v.value_iterated_to().min(self.max_ns)) as f64 * 1e-3,
+                seen as f64 / total as f64,
+            ];
+            // Keep one zero point before the first sample, none before it.
+            if point[1] == 0.0 && out.last().is_some_and(|p| p[1] == 0.0) {
+                out.pop();
+            }
+            out.push(point);
+        }
+        if out.last().is_none_or(|p| p[1] < 1.0) {
+            out.push([self.max_ns as f64 * 1e-3, 1.0]);
+        }
+        out
+    }
+
     /// The percentiles.
     pub fn percentiles(&self) -> Percentiles {
         let count = self.count();
@@ -120,6 +149,33 @@ mod tests {
         }
         assert!((p.max - 1000.0).abs() < 1e-9);
         assert!((p.mean - 500.5).abs() < 1e-6);
+    }
+
+    #[test]
+    fn cdf_rises_to_one_at_the_max() {
+        let mut h = LatencyHistogram::new();
+        for us in 1..=1000u64 {
+            h.record(Duration::from_micros(us));
+        }
+        let cdf = h.cdf();
+        assert!(cdf.len() > 10 && cdf.len() < 400, "{} points", cdf.len());
+        assert!(
+            cdf.windows(2)
+                .all(|w| w[0][0] <= w[1][0] && w[0][1] <= w[1][1])
+        );
+        let last = cdf.last().copied().unwrap_or_default();
+        assert!(
+            (last[1] - 1.0).abs() < 1e-12 && (last[0] - 1000.0).abs() < 1.0,
+            "{last:?}"
+        );
+        // Half the samples lie at or below 500 us, within the bucket width.
+        let half = cdf
+            .iter()
+            .find(|p| p[1] >= 0.5)
+            .copied()
+            .unwrap_or_default();
+        assert!((half[0] - 500.0).abs() < 30.0, "{half:?}");
+        assert!(LatencyHistogram::new().cdf().is_empty());
     }
 
     #[test]

@@ -234,6 +234,14 @@ impl PlantSim {
         Ok(diag)
     }
 
+    /// Puts the robot at generalized state `(g, gd)` (first `n` entries each), keeping the
+    /// time and the held torque: e.g. to tick from a recorded state again.
+    pub fn set_state(&mut self, g: &[f64], gd: &[f64]) {
+        let n = self.model.n().min(g.len()).min(gd.len());
+        self.g[..n].copy_from_slice(&g[..n]);
+        self.gd[..n].copy_from_slice(&gd[..n]);
+    }
+
     /// Generalized state `(g, gd)`.
     pub fn state(&self) -> (&[f64], &[f64]) {
         let n = self.model.n();

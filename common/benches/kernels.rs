@@ -1,0 +1,151 @@
+//! Criterion benches of the per-tick kernels on the paper's dual arm along its line, at a
+//! state from the middle of the first trial of the paper's law (`cargo bench -p common --bench
+//! kernels`):
+//!
+//! - `path_dynamics`: equation (7) at one `s` (`Model::path_coeffs_at`: both arms' inverse
+//!   kinematics and three inverse-dynamics evaluations);
+//! - `constraint_rows`: the rows at one `s` (`Constraints::rows`: the coefficients plus the
+//!   zonotope's facets);
+//! - `torque_allocation`: the redundant torque QP for one required force (`TorqueQp::solve`);
+//! - `controller_tick`: `TrialController::step` on one state sample (estimate, phase, rows,
+//!   target, tracking feedback, torque);
+//! - `plant_tick`: the plant's tick from that state (`PlantSim::apply`, `tick` with its RK4
+//!   substeps, `sample`, `diagnostics`).
+//!
+//! The reference solve (rows on the grid and the solve apart) is in the `reference` bench.
+
+use common::config::{Config, DEFAULT_CONFIG};
+use common::constraints::{Constraints, Rows, TorqueQp};
+use common::learning::{PaperLaw, Plan};
+use common::messages::StateSample;
+use common::model::PathCoeffs;
+use common::path::PathPoint;
+use common::sim::{PlantSim, TrialController, plant_sim, run_trial};
+use criterion::{Criterion, criterion_group, criterion_main};
+use std::hint::black_box;
+use std::time::Duration;
+
+/// The middle of trial 1 of the paper's line: the plant's state there, the sample it gives,
+/// and the trial controller that has answered every sample before it.
+struct Midway {
+    plant: PlantSim,
+    ctrl: TrialController,
+    sample: StateSample,
+    g: Vec<f64>,
+    gd: Vec<f64>,
+    s: f64,
+}
+
+fn setup(cfg: &Config) -> Midway {
+    let path = cfg.path("paper-line").expect("path");
+    let law = PaperLaw::new(cfg.paper_params(Some("paper-line")), path.s0(), path.sf())
+        .expect("paper law");
+    let plan = Plan::Sequence(law.sequence().expect("sequence"));
+    let fresh = || {
+        let (plant, _) = plant_sim(cfg, "paper-line").expect("plant");
+        let model = cfg.model("paper-line", false).expect("model");
+        let ctrl = TrialController::new(model, path.clone()).expect("trial controller");
+        (plant, ctrl)
+    };
+    let (mut plant, mut ctrl) = fresh();
+    let mut ticks = 0u64;
+    run_trial(&mut plant, &mut ctrl, &path, 1, &plan, 2000, |_, _| {
+        ticks += 1
+    })
+    .expect("trial");
+    // Again, stopping halfway: the plant is at the state of tick `ticks / 2`.
+    let (mut plant, mut ctrl) = fresh();
+    let mut s = 0.0;
+    run_trial(
+        &mut plant,
+        &mut ctrl,
+        &path,
+        1,
+        &plan,
+        ticks / 2,
+        |_, info| s = info.s,
+    )
+    .expect("half a trial");
+    let sample = plant.sample().expect("sample");
+    let (g, gd) = plant.state();
+    let (g, gd) = (g.to_vec(), gd.to_vec());
+    Midway {
+        plant,
+        ctrl,
+        sample,
+        g,
+        gd,
+        s,
+    }
+}
+
+fn kernels(c: &mut Criterion) {
+    let cfg = Config::from_toml(DEFAULT_CONFIG, "launch.toml").expect("built-in config");
+    let Midway {
+        mut plant,
+        mut ctrl,
+        sample,
+        g,
+        gd,
+        s,
+    } = setup(&cfg);
+    let model = cfg.model("paper-line", false).expect("model");
+    let path = cfg.path("paper-line").expect("path");
+    let mut group = c.benchmark_group("kernels");
+    group
+        .warm_up_time(Duration::from_millis(500))
+        .measurement_time(Duration::from_secs(2));
+
+    let mut point = PathPoint::zeros(path.dim());
+    path.eval(s, &mut point);
+    let mut coeffs = PathCoeffs::zeros(model.n(), model.m());
+    group.bench_function("path_dynamics", |b| {
+        b.iter(|| {
+            model
+                .path_coeffs_at(black_box(&point), s, &mut coeffs)
+                .expect("coefficients");
+            black_box(coeffs.c[0])
+        })
+    });
+
+    let mut cons = Constraints::new(model.clone(), path.clone()).expect("constraints");
+    let mut rows = Rows::default();
+    group.bench_function("constraint_rows", |b| {
+        b.iter(|| {
+            cons.rows(black_box(s), &mut rows).expect("rows");
+            black_box(rows.count)
+        })
+    });
+
+    let (lo, hi) = cons.box_limits();
+    let mut qp = TorqueQp::new(lo, hi).expect("torque QP");
+    cons.rows(s, &mut rows).expect("rows");
+    // The bang-bang case: the largest sddot at the MVC's speed there (on a zonotope facet).
+    let x = rows.velocity_range().x_hi.min(1e4) * 0.95;
+    let u = rows.accel_bounds(x).hi;
+    let w = cons.required_force(u, x);
+    let at = *cons.coeffs();
+    group.bench_function("torque_allocation", |b| {
+        b.iter(|| black_box(qp.solve(&at, black_box(&w), s).expect("QP").tau[0]))
+    });
+
+    group.bench_function("controller_tick", |b| {
+        b.iter(|| black_box(ctrl.step(black_box(&sample)).expect("step").0.tau[0]))
+    });
+
+    let (cmd, _) = ctrl.step(&sample).expect("step");
+    group.bench_function("plant_tick", |b| {
+        b.iter(|| {
+            plant.set_state(&g, &gd);
+            plant.apply(black_box(&cmd)).expect("apply");
+            plant.tick().expect("tick");
+            let s = plant.sample().expect("sample");
+            let d = plant.diagnostics().expect("diagnostics");
+            black_box((s.q[0], d.path_deviation))
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(benches, kernels);
+criterion_main!(benches);

@@ -1,0 +1,171 @@
+//! `latency`: the loop's latency against bare iceoryx2, UDP and Unix sockets, in one run (see
+//! [`controller::latency`] for what each measurement times).
+//!
+//! `cargo run --release --bin latency -- [--seconds N] [--json PATH] [--plot PATH]`
+//!
+//! The binary also runs, hidden, the roles it starts: `latency peer TRANSPORT ENDPOINT` (the
+//! other end of a round trip), `latency launch ...` (the `launch` command line, for the
+//! lockstep and realtime runs) and `latency plant ...` / `latency controller ...` (their
+//! processes).
+
+#[global_allocator]
+static ALLOC: common::runtime::CountingAlloc = common::runtime::CountingAlloc;
+
+use anyhow::{Context, Result};
+use clap::Parser;
+use controller::latency::pingpong::{self, Transport};
+use controller::latency::report::Ratios;
+use controller::latency::runs::{self, RunSpec};
+use controller::latency::{Measurement, Report, plot};
+use std::ffi::OsString;
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// The benchmark's command line.
+#[derive(Debug, Parser)]
+#[command(
+    name = "latency",
+    about = "Latency of the plant-controller loop against bare iceoryx2, UDP and Unix sockets"
+)]
+struct Cli {
+    /// Realtime runs last about this long each (telemetry off, then on); the round-trip
+    /// measurements take 2000 round trips per second of this. 1..=600.
+    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(1..=600))]
+    seconds: u32,
+    /// Also write the results as JSON to this file.
+    #[arg(long)]
+    json: Option<PathBuf>,
+    /// Also plot the distributions to this SVG file.
+    #[arg(long)]
+    plot: Option<PathBuf>,
+}
+
+/// The hidden peer role.
+#[derive(Debug, Parser)]
+#[command(name = "latency peer")]
+struct PeerCli {
+    /// The transport.
+    #[arg(value_enum)]
+    transport: Transport,
+    /// Where the main process listens (an instance name, an address or a directory).
+    endpoint: String,
+}
+
+fn main() -> std::process::ExitCode {
+    let args: Vec<OsString> = std::env::args_os().collect();
+    if let Some(code) = controller::launcher::dispatch_role(&args, "latency") {
+        return code;
+    }
+    let role = args.get(1).and_then(|a| a.to_str());
+    let result = match role {
+        Some("launch") => {
+            let rest =
+                std::iter::once(OsString::from("latency launch")).chain(args[2..].iter().cloned());
+            return controller::cli::main_with(rest.collect());
+        }
+        Some("peer") => {
+            let rest =
+                std::iter::once(OsString::from("latency peer")).chain(args[2..].iter().cloned());
+            PeerCli::try_parse_from(rest)
+                .map_err(anyhow::Error::from)
+                .and_then(|p| pingpong::peer(p.transport, &p.endpoint))
+        }
+        _ => run(Cli::parse_from(args)),
+    };
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("latency: error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    let start = Instant::now();
+    let exe = std::env::current_exe().context("locating the latency executable")?;
+    let config = runs::local_config();
+    let count = 2000 * cli.seconds as usize;
+    let warmup = 200;
+    let round_trip = |t: Transport| -> Result<Measurement> {
+        eprintln!("latency: {} ({count} round trips)", t.name());
+        Ok(Measurement::from_histogram(&pingpong::measure(
+            &exe, t, count, warmup,
+        )?))
+    };
+    let iceoryx2_poll = round_trip(Transport::Iceoryx2Poll)?;
+    let iceoryx2_event = round_trip(Transport::Iceoryx2Event)?;
+    let udp = round_trip(Transport::Udp)?;
+    let uds = round_trip(Transport::Uds)?;
+    let loop_lockstep = round_trip(Transport::Protocol)?;
+    let loop_lockstep_spin = round_trip(Transport::ProtocolSpin)?;
+    // The paper's line lasts about 0.17 s a trial plus a few ms between trials.
+    let realtime_trials = (cli.seconds * 5).max(1);
+    eprintln!("latency: launch --mode lockstep (30 trials, real compute)");
+    let lockstep = runs::run(
+        &exe,
+        config.as_deref(),
+        &RunSpec {
+            mode: "lockstep",
+            trials: 30,
+            rerun: false,
+            tag: "lockstep",
+        },
+    )?;
+    eprintln!("latency: launch --mode realtime ({realtime_trials} trials, telemetry off)");
+    let realtime = runs::run(
+        &exe,
+        config.as_deref(),
+        &RunSpec {
+            mode: "realtime",
+            trials: realtime_trials,
+            rerun: false,
+            tag: "realtime",
+        },
+    )?;
+    eprintln!("latency: launch --mode realtime ({realtime_trials} trials, recording to a file)");
+    let realtime_rerun = runs::run(
+        &exe,
+        config.as_deref(),
+        &RunSpec {
+            mode: "realtime",
+            trials: realtime_trials,
+            rerun: true,
+            tag: "realtime-rerun",
+        },
+    )?;
+    let realtime_period = realtime
+        .period
+        .clone()
+        .context("the realtime run reported no tick period")?;
+    let ratios = Ratios::of(
+        (&iceoryx2_poll, &iceoryx2_event),
+        (&udp, &uds),
+        (&loop_lockstep, &loop_lockstep_spin),
+        (&realtime.tick_to_command, &realtime_rerun.tick_to_command),
+    );
+    let report = Report {
+        iceoryx2_poll,
+        iceoryx2_event,
+        udp,
+        uds,
+        loop_lockstep,
+        loop_lockstep_spin,
+        loop_lockstep_compute: lockstep.tick_to_command,
+        realtime_tick_to_command: realtime.tick_to_command,
+        realtime_period,
+        realtime_tick_to_command_rerun: realtime_rerun.tick_to_command,
+        ratios,
+    };
+    print!("{}", report.text());
+    if let Some(path) = &cli.json {
+        common::runtime::write_json(path, &report)?;
+        println!("latency: JSON written to {}", path.display());
+    }
+    if let Some(path) = &cli.plot {
+        plot::write_svg(&report, path)?;
+        println!("latency: plot written to {}", path.display());
+    }
+    println!("latency: done in {:.1} s", start.elapsed().as_secs_f64());
+    Ok(())
+}

@@ -1,0 +1,95 @@
+//! The `launch` command line: the learning experiment, or `launch plan`. The `launch` binary
+//! is this module's [`main_with`]; the `latency` benchmark runs it too, as `latency launch`.
+
+use crate::launcher::{LaunchArgs, Programs, Status, dispatch_role};
+use anyhow::{Context, Result};
+use clap::{Parser, Subcommand};
+use common::config::{ExperimentArgs, RunArgs, parse_grid};
+use std::ffi::OsString;
+use std::path::PathBuf;
+
+/// The `launch` command line.
+#[derive(Debug, Parser)]
+#[command(
+    name = "launch",
+    about = "Learn time-optimal motions along a path: plant and controller at 1 kHz over iceoryx2"
+)]
+struct Cli {
+    #[command(flatten)]
+    experiment: ExperimentArgs,
+    #[command(flatten)]
+    run: RunArgs,
+    /// Write the summary (trials, times, loop figures) as JSON to this file.
+    #[arg(long)]
+    summary: Option<PathBuf>,
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Print the reference optimum of the scenario without starting a plant.
+    Plan {
+        /// Grid intervals (default: the config's reference.grid; 2..=100000).
+        #[arg(long, value_parser = parse_grid)]
+        grid: Option<usize>,
+        /// Print one JSON object instead of the report.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+/// `launch`'s `main`: `args` as from `std::env::args_os()`. The process roles (`launch plant`,
+/// `launch controller`) are dispatched first ([`dispatch_role`]), then the command line is
+/// parsed (help and bad arguments exit as clap decides).
+pub fn main_with(args: Vec<OsString>) -> std::process::ExitCode {
+    if let Some(code) = dispatch_role(&args, "launch") {
+        return code;
+    }
+    match run(Cli::parse_from(args)) {
+        Ok(Status::Success) => std::process::ExitCode::SUCCESS,
+        Ok(Status::Failure) => std::process::ExitCode::FAILURE,
+        Ok(Status::Interrupted) => std::process::ExitCode::from(130),
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+/// Print to stdout; a closed pipe (`launch plan --json | head`) ends quietly.
+fn emit(text: &str) -> Result<()> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    match out.write_all(text.as_bytes()).and_then(|_| out.flush()) {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(e.into()),
+        _ => Ok(()),
+    }
+}
+
+fn run(cli: Cli) -> Result<Status> {
+    match cli.command {
+        Some(Command::Plan { grid, json }) => {
+            let cfg = cli.experiment.load().context("loading the configuration")?;
+            let scenario = cli.experiment.scenario_in(&cfg);
+            cfg.scenario(&scenario)?;
+            let grid = grid.unwrap_or(cfg.reference.grid);
+            let profile = crate::plan::solve(&cfg, &scenario, grid)?;
+            if json {
+                let report = crate::plan::PlanReport::new(&scenario, grid, &profile);
+                emit(&(serde_json::to_string(&report)? + "\n"))?;
+            } else {
+                emit(&crate::plan::report(&scenario, grid, &profile))?;
+            }
+            Ok(Status::Success)
+        }
+        None => {
+            let args = LaunchArgs {
+                experiment: cli.experiment,
+                run: cli.run,
+                summary: cli.summary,
+            };
+            crate::launcher::run(&args, &Programs::this_executable()?)
+        }
+    }
+}

@@ -1,0 +1,37 @@
+//! The `latency` benchmark (`cargo run --release --bin latency -- [--seconds N] [--json PATH]
+//! [--plot PATH]`): the loop's latency against what a user would build instead, each between
+//! two OS processes, in one run.
+//!
+//! | key | what is timed | where |
+//! |---|---|---|
+//! | `iceoryx2_poll`, `iceoryx2_event` | a [`StateSample`] out and a [`TorqueCommand`] back over bare iceoryx2 publish-subscribe (busy-poll, or an event wake-up each way) | the sending process, send to receipt |
+//! | `udp`, `uds` | the same payloads over a UDP loopback socket and a Unix datagram socket (blocking receive) | likewise |
+//! | `loop_lockstep` | the project's protocol without compute: this process plays the plant ([`PlantPorts`]: publish, wait for the command), the peer the controller ([`ControllerPorts`]: wait for the sample, send a command), event wake-up both ways as in lockstep | the plant side, publish to command |
+//! | `loop_lockstep_spin` | the same with both sides spinning (`ipc.*_wake = "spin"`) | likewise |
+//! | `loop_lockstep_compute` | the real loop: `launch --mode lockstep` on the paper's line, real plant and controller processes, the dual arm's compute | the plant's tick-to-command |
+//! | `realtime_tick_to_command`, `realtime_period` | `launch` in realtime at 1 kHz for `--seconds`, telemetry off | the plant's tick-to-command and tick period |
+//! | `realtime_tick_to_command_rerun` | the same with the rerun telemetry recording to a file | likewise |
+//!
+//! The bare iceoryx2 pair is the one place besides [`common::ipc`] that builds iceoryx2
+//! services: it is the baseline our ports are measured against. Nothing here asserts a
+//! timing; the numbers are printed, written as JSON and plotted.
+//!
+//! Files: [`measurement`] (percentiles and distribution of one measurement), [`wire`] (the
+//! payloads as bytes, for the sockets), [`pingpong`] (the two-process round trips and their
+//! peer), [`runs`] (the launcher runs), [`plot`] (the distributions as an SVG), [`report`]
+//! (table, ratios, JSON).
+//!
+//! [`StateSample`]: common::messages::StateSample
+//! [`TorqueCommand`]: common::messages::TorqueCommand
+//! [`PlantPorts`]: common::ipc::PlantPorts
+//! [`ControllerPorts`]: common::ipc::ControllerPorts
+
+pub mod measurement;
+pub mod pingpong;
+pub mod plot;
+pub mod report;
+pub mod runs;
+pub mod wire;
+
+pub use measurement::Measurement;
+pub use report::Report;

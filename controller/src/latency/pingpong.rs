@@ -1,0 +1,565 @@
+//! Two-process round trips: this process sends a [`StateSample`] (the ping) and times the
+//! [`TorqueCommand`] that answers it (the pong); the peer, this same binary started as
+//! `latency peer TRANSPORT ENDPOINT`, answers every ping at once. Strict alternation, so
+//! nothing queues; the first round trips (warm-up) are not counted.
+//!
+//! Start-up: the first ping is re-sent every 10 ms until a pong comes back (a ping sent before
+//! the peer listens is lost on every transport), so no side waits for a fixed time.
+
+use super::wire::{bytes_of, from_bytes};
+use anyhow::{Context, Result, bail};
+use common::config::WakeMode;
+use common::ipc::{self, CommandWait, ControllerPorts, IpcNode, PlantPorts};
+use common::messages::{StateSample, TorqueCommand};
+use common::runtime::LatencyHistogram;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::{ServiceName, ipc as iox};
+use std::net::UdpSocket;
+use std::os::unix::net::UnixDatagram;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// Sequence number of the ping that tells the peer to exit.
+const STOP: u64 = u64::MAX;
+/// Longest wait for one pong (or ping, in the peer) before giving up.
+const WAIT: Duration = Duration::from_secs(10);
+/// How often the first ping is re-sent while the peer starts.
+const RETRY: Duration = Duration::from_millis(10);
+/// The peer exits after this long whatever happens.
+const PEER_LIFETIME: Duration = Duration::from_secs(300);
+
+/// What carries the round trips.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Transport {
+    /// Bare iceoryx2 publish-subscribe, both sides busy-polling.
+    Iceoryx2Poll,
+    /// Bare iceoryx2 publish-subscribe, an event notification each way.
+    Iceoryx2Event,
+    /// A UDP socket on the loopback, blocking receive.
+    Udp,
+    /// A Unix datagram socket, blocking receive.
+    Uds,
+    /// The project's ports (this side the plant's, the peer the controller's), event wake-up.
+    Protocol,
+    /// The project's ports, both sides spinning.
+    ProtocolSpin,
+}
+
+impl Transport {
+    /// The name on the peer's command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Iceoryx2Poll => "iceoryx2-poll",
+            Self::Iceoryx2Event => "iceoryx2-event",
+            Self::Udp => "udp",
+            Self::Uds => "uds",
+            Self::Protocol => "protocol",
+            Self::ProtocolSpin => "protocol-spin",
+        }
+    }
+}
+
+/// One side of a transport: send a ping or pong, wait for the other.
+trait Side {
+    /// Sends the ping (this process) or the pong (the peer).
+    fn send(&mut self, seq: u64) -> Result<()>;
+    /// Waits up to `timeout` for the other side's message; its sequence number (the ping's
+    /// `seq`, or the pong's `state_seq`).
+    fn receive(&mut self, timeout: Duration) -> Result<Option<u64>>;
+}
+
+fn ping(seq: u64) -> StateSample {
+    StateSample {
+        seq,
+        trial: 1,
+        joint_count: 6,
+        actuator_count: 6,
+        plant_time: seq as f64 * 1e-3,
+        ..StateSample::default()
+    }
+}
+
+fn pong(state_seq: u64) -> TorqueCommand {
+    TorqueCommand {
+        seq: state_seq,
+        trial: 1,
+        actuator_count: 6,
+        state_seq,
+        ..TorqueCommand::default()
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// Bare iceoryx2
+
+fn raw_name(instance: &str, what: &str) -> Result<ServiceName> {
+    ServiceName::new(&format!("{instance}/raw/{what}"))
+        .map_err(|e| anyhow::anyhow!("service name {instance}/raw/{what}: {e}"))
+}
+
+/// Bare iceoryx2: one publish-subscribe service each way (history 0, buffer 1, safe
+/// overflow: latest value, like ours) and, for the event variant, one event service each way.
+struct RawSide<
+    Out: std::fmt::Debug + iceoryx2::prelude::ZeroCopySend + 'static,
+    In: std::fmt::Debug + iceoryx2::prelude::ZeroCopySend + 'static,
+> {
+    publisher: Publisher<iox::Service, Out, ()>,
+    subscriber: Subscriber<iox::Service, In, ()>,
+    notifier: Option<Notifier<iox::Service>>,
+    listener: Option<Listener<iox::Service>>,
+    make: fn(u64) -> Out,
+    seq_of: fn(&In) -> u64,
+}
+
+fn raw_side<Out, In>(
+    node: &IpcNode,
+    instance: &str,
+    (out_name, in_name): (&str, &str),
+    (wake_other, wake_me): (&str, &str),
+    event: bool,
+    make: fn(u64) -> Out,
+    seq_of: fn(&In) -> u64,
+) -> Result<RawSide<Out, In>>
+where
+    Out: std::fmt::Debug + iceoryx2::prelude::ZeroCopySend + 'static,
+    In: std::fmt::Debug + iceoryx2::prelude::ZeroCopySend + 'static,
+{
+    let pubsub = |name: &str| raw_name(instance, name);
+    let out = node
+        .service_builder(&pubsub(out_name)?)
+        .publish_subscribe::<Out>()
+        .history_size(0)
+        .subscriber_max_buffer_size(1)
+        .enable_safe_overflow(true)
+        .open_or_create()
+        .map_err(|e| anyhow::anyhow!("raw {out_name} service: {e}"))?;
+    let inn = node
+        .service_builder(&pubsub(in_name)?)
+        .publish_subscribe::<In>()
+        .history_size(0)
+        .subscriber_max_buffer_size(1)
+        .enable_safe_overflow(true)
+        .open_or_create()
+        .map_err(|e| anyhow::anyhow!("raw {in_name} service: {e}"))?;
+    let publisher = out
+        .publisher_builder()
+        .create()
+        .map_err(|e| anyhow::anyhow!("raw publisher: {e}"))?;
+    let subscriber = inn
+        .subscriber_builder()
+        .create()
+        .map_err(|e| anyhow::anyhow!("raw subscriber: {e}"))?;
+    let (notifier, listener) = if event {
+        let other = node
+            .service_builder(&pubsub(wake_other)?)
+            .event()
+            .open_or_create()
+            .map_err(|e| anyhow::anyhow!("raw event {wake_other}: {e}"))?;
+        let me = node
+            .service_builder(&pubsub(wake_me)?)
+            .event()
+            .open_or_create()
+            .map_err(|e| anyhow::anyhow!("raw event {wake_me}: {e}"))?;
+        (
+            Some(
+                other
+                    .notifier_builder()
+                    .create()
+                    .map_err(|e| anyhow::anyhow!("raw notifier: {e}"))?,
+            ),
+            Some(
+                me.listener_builder()
+                    .create()
+                    .map_err(|e| anyhow::anyhow!("raw listener: {e}"))?,
+            ),
+        )
+    } else {
+        (None, None)
+    };
+    Ok(RawSide {
+        publisher,
+        subscriber,
+        notifier,
+        listener,
+        make,
+        seq_of,
+    })
+}
+
+impl<Out, In> Side for RawSide<Out, In>
+where
+    Out: std::fmt::Debug + iceoryx2::prelude::ZeroCopySend + 'static,
+    In: std::fmt::Debug + iceoryx2::prelude::ZeroCopySend + 'static,
+{
+    fn send(&mut self, seq: u64) -> Result<()> {
+        self.publisher
+            .send_copy((self.make)(seq))
+            .map_err(|e| anyhow::anyhow!("raw send: {e}"))?;
+        if let Some(n) = &self.notifier {
+            n.notify().map_err(|e| anyhow::anyhow!("raw notify: {e}"))?;
+        }
+        Ok(())
+    }
+
+    fn receive(&mut self, timeout: Duration) -> Result<Option<u64>> {
+        let deadline = Instant::now() + timeout;
+        loop {
+            if let Some(sample) = self
+                .subscriber
+                .receive()
+                .map_err(|e| anyhow::anyhow!("raw receive: {e}"))?
+            {
+                return Ok(Some((self.seq_of)(sample.payload())));
+            }
+            let now = Instant::now();
+            if now >= deadline {
+                return Ok(None);
+            }
+            match &self.listener {
+                Some(l) => {
+                    l.timed_wait(|_| {}, (deadline - now).min(Duration::from_millis(1)))
+                        .map_err(|e| anyhow::anyhow!("raw wait: {e}"))?;
+                }
+                None => std::hint::spin_loop(),
+            }
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// The project's ports
+
+/// This process as the plant: publish the sample, wait for the command.
+struct PlantSide {
+    ports: PlantPorts,
+    wake: WakeMode,
+}
+
+impl Side for PlantSide {
+    fn send(&mut self, seq: u64) -> Result<()> {
+        Ok(self.ports.publish_state(&ping(seq))?)
+    }
+
+    fn receive(&mut self, timeout: Duration) -> Result<Option<u64>> {
+        match self.ports.wait_command(self.wake, timeout)? {
+            CommandWait::Command(c) => Ok(Some(c.state_seq)),
+            CommandWait::TrialRequestPending | CommandWait::TimedOut => Ok(None),
+        }
+    }
+}
+
+/// The peer as the controller: wait for the sample, send the command.
+struct ControllerSide {
+    ports: ControllerPorts,
+    wake: WakeMode,
+}
+
+impl Side for ControllerSide {
+    fn send(&mut self, seq: u64) -> Result<()> {
+        Ok(self.ports.send_command(&pong(seq))?)
+    }
+
+    fn receive(&mut self, timeout: Duration) -> Result<Option<u64>> {
+        Ok(self.ports.wait_state(self.wake, timeout)?.map(|s| s.seq))
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// Sockets
+
+/// A datagram socket either side (`ping` says which message this side sends).
+struct SocketSide<S> {
+    socket: S,
+    ping: bool,
+    buf: [u8; 1024],
+}
+
+/// What UDP and Unix datagram sockets have in common here.
+trait Datagram {
+    fn send_bytes(&self, bytes: &[u8]) -> std::io::Result<usize>;
+    fn recv_bytes(&self, buf: &mut [u8]) -> std::io::Result<usize>;
+    fn set_timeout(&self, timeout: Duration) -> std::io::Result<()>;
+}
+
+impl Datagram for UdpSocket {
+    fn send_bytes(&self, bytes: &[u8]) -> std::io::Result<usize> {
+        self.send(bytes)
+    }
+    fn recv_bytes(&self, buf: &mut [u8]) -> std::io::Result<usize> {
+        self.recv(buf)
+    }
+    fn set_timeout(&self, timeout: Duration) -> std::io::Result<()> {
+        self.set_read_timeout(Some(timeout))
+    }
+}
+
+impl Datagram for UnixDatagram {
+    fn send_bytes(&self, bytes: &[u8]) -> std::io::Result<usize> {
+        self.send(bytes)
+    }
+    fn recv_bytes(&self, buf: &mut [u8]) -> std::io::Result<usize> {
+        self.recv(buf)
+    }
+    fn set_timeout(&self, timeout: Duration) -> std::io::Result<()> {
+        self.set_read_timeout(Some(timeout))
+    }
+}
+
+impl<S: Datagram> Side for SocketSide<S> {
+    fn send(&mut self, seq: u64) -> Result<()> {
+        let sent = if self.ping {
+            self.socket.send_bytes(bytes_of(&ping(seq)))
+        } else {
+            self.socket.send_bytes(bytes_of(&pong(seq)))
+        };
+        match sent {
+            Ok(_) => Ok(()),
+            // The peer's socket is not bound yet (Unix datagram) or was closed: a lost message,
+            // as on a real network; the start-up retry covers it.
+            Err(e) if e.kind() == std::io::ErrorKind::ConnectionRefused => Ok(()),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(()),
+            Err(e) => Err(e).context("sending a datagram"),
+        }
+    }
+
+    fn receive(&mut self, timeout: Duration) -> Result<Option<u64>> {
+        self.socket
+            .set_timeout(timeout.max(Duration::from_micros(1)))
+            .context("setting the receive timeout")?;
+        let n = match self.socket.recv_bytes(&mut self.buf) {
+            Ok(n) => n,
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    std::io::ErrorKind::WouldBlock
+                        | std::io::ErrorKind::TimedOut
+                        | std::io::ErrorKind::ConnectionRefused
+                ) =>
+            {
+                return Ok(None);
+            }
+            Err(e) => return Err(e).context("receiving a datagram"),
+        };
+        let bytes = &self.buf[..n];
+        Ok(if self.ping {
+            from_bytes::<TorqueCommand>(bytes).map(|c| c.state_seq)
+        } else {
+            from_bytes::<StateSample>(bytes).map(|s| s.seq)
+        })
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// The two roles
+
+/// A peer process, killed if it is still running when dropped.
+struct Peer(Option<Child>);
+
+impl Drop for Peer {
+    fn drop(&mut self) {
+        if let Some(mut c) = self.0.take() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+fn start_peer(exe: &Path, transport: Transport, endpoint: &str) -> Result<Peer> {
+    let child = Command::new(exe)
+        .args(["peer", transport.name(), endpoint])
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .with_context(|| format!("starting the {} peer", transport.name()))?;
+    Ok(Peer(Some(child)))
+}
+
+/// Runs `warmup + count` round trips over `transport` with a peer started from `exe` (this
+/// binary) and returns the last `count` round trips' times.
+pub fn measure(
+    exe: &Path,
+    transport: Transport,
+    count: usize,
+    warmup: usize,
+) -> Result<LatencyHistogram> {
+    let tag = format!("tol-latency-{}-{}", std::process::id(), transport.name());
+    let node = ipc::make_node(&tag)?;
+    let scratch = std::env::temp_dir().join(&tag);
+    let (mut side, mut peer): (Box<dyn Side>, Peer) = match transport {
+        Transport::Iceoryx2Poll | Transport::Iceoryx2Event => {
+            let event = transport == Transport::Iceoryx2Event;
+            let side = raw_side(
+                &node,
+                &tag,
+                ("ping", "pong"),
+                ("wake_peer", "wake_main"),
+                event,
+                ping,
+                |c: &TorqueCommand| c.state_seq,
+            )?;
+            (Box::new(side), start_peer(exe, transport, &tag)?)
+        }
+        Transport::Protocol | Transport::ProtocolSpin => {
+            let wake = if transport == Transport::Protocol {
+                WakeMode::Event
+            } else {
+                WakeMode::Spin
+            };
+            let ports = PlantPorts::open(&node, &tag)?;
+            (
+                Box::new(PlantSide { ports, wake }),
+                start_peer(exe, transport, &tag)?,
+            )
+        }
+        Transport::Udp => {
+            let socket = UdpSocket::bind("127.0.0.1:0").context("binding a UDP socket")?;
+            let addr = socket.local_addr()?.to_string();
+            let peer = start_peer(exe, transport, &addr)?;
+            // The peer's first datagram tells us its address.
+            socket.set_read_timeout(Some(WAIT))?;
+            let mut buf = [0u8; 64];
+            let (_, from) = socket
+                .recv_from(&mut buf)
+                .context("waiting for the UDP peer's hello")?;
+            socket.connect(from)?;
+            let side = SocketSide {
+                socket,
+                ping: true,
+                buf: [0; 1024],
+            };
+            (Box::new(side), peer)
+        }
+        Transport::Uds => {
+            std::fs::create_dir_all(&scratch)
+                .with_context(|| format!("creating {}", scratch.display()))?;
+            let main = scratch.join("main.sock");
+            let _ = std::fs::remove_file(&main);
+            let socket = UnixDatagram::bind(&main).context("binding a Unix datagram socket")?;
+            let peer = start_peer(exe, transport, &scratch.display().to_string())?;
+            socket.set_read_timeout(Some(WAIT))?;
+            let mut buf = [0u8; 64];
+            let (_, from) = socket
+                .recv_from(&mut buf)
+                .context("waiting for the Unix socket peer's hello")?;
+            let path = from
+                .as_pathname()
+                .map(Path::to_path_buf)
+                .context("the peer's socket has no path")?;
+            socket.connect(&path)?;
+            let side = SocketSide {
+                socket,
+                ping: true,
+                buf: [0; 1024],
+            };
+            (Box::new(side), peer)
+        }
+    };
+    let result = round_trips(side.as_mut(), count, warmup);
+    // Tell the peer to go, then reap it (killed on drop if it does not).
+    let _ = side.send(STOP);
+    if let Some(mut child) = peer.0.take() {
+        let start = Instant::now();
+        while start.elapsed() < Duration::from_secs(5) {
+            if child.try_wait()?.is_some() {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        peer.0 = Some(child);
+    }
+    drop(peer);
+    let _ = std::fs::remove_dir_all(&scratch);
+    result.with_context(|| format!("{} round trips", transport.name()))
+}
+
+fn round_trips(side: &mut dyn Side, count: usize, warmup: usize) -> Result<LatencyHistogram> {
+    // Start-up: ping 0 until a pong answers it.
+    let start = Instant::now();
+    loop {
+        side.send(0)?;
+        if side.receive(RETRY)? == Some(0) {
+            break;
+        }
+        if start.elapsed() > WAIT {
+            bail!("the peer did not answer within {} s", WAIT.as_secs());
+        }
+    }
+    let mut hist = LatencyHistogram::new();
+    for k in 1..=(warmup + count) as u64 {
+        let t0 = Instant::now();
+        side.send(k)?;
+        loop {
+            match side.receive(WAIT)? {
+                Some(seq) if seq == k => break,
+                Some(_) => continue, // a late answer to an earlier ping
+                None => bail!("no answer to ping {k} within {} s", WAIT.as_secs()),
+            }
+        }
+        let dt = t0.elapsed();
+        if k as usize > warmup {
+            hist.record(dt);
+        }
+    }
+    Ok(hist)
+}
+
+/// The peer role: answers every ping over `transport` at `endpoint` until the stop ping.
+pub fn peer(transport: Transport, endpoint: &str) -> Result<()> {
+    let node = ipc::make_node(&format!("tol-latency-peer-{}", std::process::id()))?;
+    let mut side: Box<dyn Side> = match transport {
+        Transport::Iceoryx2Poll | Transport::Iceoryx2Event => Box::new(raw_side(
+            &node,
+            endpoint,
+            ("pong", "ping"),
+            ("wake_main", "wake_peer"),
+            transport == Transport::Iceoryx2Event,
+            pong,
+            |s: &StateSample| s.seq,
+        )?),
+        Transport::Protocol | Transport::ProtocolSpin => Box::new(ControllerSide {
+            ports: ControllerPorts::open(&node, endpoint)?,
+            wake: if transport == Transport::Protocol {
+                WakeMode::Event
+            } else {
+                WakeMode::Spin
+            },
+        }),
+        Transport::Udp => {
+            let socket = UdpSocket::bind("127.0.0.1:0")?;
+            socket.connect(endpoint)?;
+            socket.send(b"hello")?;
+            Box::new(SocketSide {
+                socket,
+                ping: false,
+                buf: [0; 1024],
+            })
+        }
+        Transport::Uds => {
+            let dir = PathBuf::from(endpoint);
+            let me = dir.join("peer.sock");
+            let _ = std::fs::remove_file(&me);
+            let socket = UnixDatagram::bind(&me)?;
+            socket.connect(dir.join("main.sock"))?;
+            socket.send(b"hello")?;
+            Box::new(SocketSide {
+                socket,
+                ping: false,
+                buf: [0; 1024],
+            })
+        }
+    };
+    let give_up = Instant::now() + PEER_LIFETIME;
+    while Instant::now() < give_up {
+        match side.receive(Duration::from_millis(100))? {
+            Some(STOP) => return Ok(()),
+            Some(seq) => side.send(seq)?,
+            None => {}
+        }
+    }
+    bail!("peer: no stop within {} s", PEER_LIFETIME.as_secs())
+}

@@ -1,0 +1,129 @@
+//! The benchmark's results: one [`Measurement`] per key, the table, the ratios and the JSON.
+
+use super::measurement::Measurement;
+use serde::{Deserialize, Serialize};
+
+/// Every measurement of one run, keyed as in the JSON.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Report {
+    /// Bare iceoryx2, busy-poll.
+    pub iceoryx2_poll: Measurement,
+    /// Bare iceoryx2, event wake-up.
+    pub iceoryx2_event: Measurement,
+    /// UDP loopback.
+    pub udp: Measurement,
+    /// Unix datagram socket.
+    pub uds: Measurement,
+    /// Our protocol without compute, event wake-up (as lockstep).
+    pub loop_lockstep: Measurement,
+    /// Our protocol without compute, both sides spinning.
+    pub loop_lockstep_spin: Measurement,
+    /// The real lockstep loop with the dual arm's compute.
+    pub loop_lockstep_compute: Measurement,
+    /// Realtime at 1 kHz, telemetry off: tick to command.
+    pub realtime_tick_to_command: Measurement,
+    /// Realtime at 1 kHz, telemetry off: tick period.
+    pub realtime_period: Measurement,
+    /// Realtime at 1 kHz, recording to a file: tick to command.
+    pub realtime_tick_to_command_rerun: Measurement,
+    /// The ratios of the issue's targets.
+    pub ratios: Ratios,
+}
+
+/// The comparisons the benchmark exists for (each `a / b` of two p50s or p99s).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Ratios {
+    /// `loop_lockstep.p50 / iceoryx2_event.p50`: our protocol against bare iceoryx2 with the
+    /// same payloads and the same wake-up (target <= 1.2).
+    pub loop_over_iceoryx2_event_p50: f64,
+    /// `loop_lockstep_spin.p50 / iceoryx2_poll.p50`: the same, both spinning.
+    pub loop_spin_over_iceoryx2_poll_p50: f64,
+    /// `udp.p50 / loop_lockstep.p50` (target >= 2).
+    pub udp_over_loop_p50: f64,
+    /// `uds.p50 / loop_lockstep.p50`.
+    pub uds_over_loop_p50: f64,
+    /// `realtime_tick_to_command_rerun.p99 / realtime_tick_to_command.p99`: what telemetry
+    /// costs the loop (target <= 1.1).
+    pub rerun_on_over_off_p99: f64,
+}
+
+impl Ratios {
+    /// From the measurements.
+    pub fn of(
+        raw: (&Measurement, &Measurement),
+        sockets: (&Measurement, &Measurement),
+        lockstep: (&Measurement, &Measurement),
+        realtime: (&Measurement, &Measurement),
+    ) -> Self {
+        let ratio = |a: f64, b: f64| if b > 0.0 { a / b } else { f64::NAN };
+        let ((poll, event), (udp, uds), (lock, spin), (off, on)) =
+            (raw, sockets, lockstep, realtime);
+        Self {
+            loop_over_iceoryx2_event_p50: ratio(lock.p50_us, event.p50_us),
+            loop_spin_over_iceoryx2_poll_p50: ratio(spin.p50_us, poll.p50_us),
+            udp_over_loop_p50: ratio(udp.p50_us, lock.p50_us),
+            uds_over_loop_p50: ratio(uds.p50_us, lock.p50_us),
+            rerun_on_over_off_p99: ratio(on.p99_us, off.p99_us),
+        }
+    }
+}
+
+impl Report {
+    /// `(key, measurement)` in table order.
+    pub fn rows(&self) -> [(&'static str, &Measurement); 10] {
+        [
+            ("iceoryx2_poll", &self.iceoryx2_poll),
+            ("iceoryx2_event", &self.iceoryx2_event),
+            ("udp", &self.udp),
+            ("uds", &self.uds),
+            ("loop_lockstep", &self.loop_lockstep),
+            ("loop_lockstep_spin", &self.loop_lockstep_spin),
+            ("loop_lockstep_compute", &self.loop_lockstep_compute),
+            ("realtime_tick_to_command", &self.realtime_tick_to_command),
+            ("realtime_period", &self.realtime_period),
+            (
+                "realtime_tick_to_command_rerun",
+                &self.realtime_tick_to_command_rerun,
+            ),
+        ]
+    }
+
+    /// The table and the ratios, as printed (Markdown, so that it pastes into
+    /// `BENCHMARKS.md`).
+    pub fn text(&self) -> String {
+        let mut out = String::from(
+            "| measurement | p50 us | p90 us | p99 us | p99.9 us | max us | samples |\n\
+             |---|---:|---:|---:|---:|---:|---:|\n",
+        );
+        for (key, m) in self.rows() {
+            out += &format!(
+                "| {key} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {} |\n",
+                m.p50_us, m.p90_us, m.p99_us, m.p999_us, m.max_us, m.samples
+            );
+        }
+        let r = &self.ratios;
+        let rt = &self.realtime_tick_to_command;
+        let rr = &self.realtime_tick_to_command_rerun;
+        out += &format!(
+            "\n| ratio | value | target |\n|---|---:|---|\n\
+             | loop_lockstep / iceoryx2_event (p50) | {:.2} | <= 1.2 |\n\
+             | loop_lockstep_spin / iceoryx2_poll (p50) | {:.2} | |\n\
+             | udp / loop_lockstep (p50) | {:.2} | >= 2 |\n\
+             | uds / loop_lockstep (p50) | {:.2} | |\n\
+             | rerun on / off (tick to command p99) | {:.2} | <= 1.1 |\n",
+            r.loop_over_iceoryx2_event_p50,
+            r.loop_spin_over_iceoryx2_poll_p50,
+            r.udp_over_loop_p50,
+            r.uds_over_loop_p50,
+            r.rerun_on_over_off_p99,
+        );
+        out += &format!(
+            "\nrealtime late commands: {} of {} ticks (telemetry off), {} of {} (on)\n",
+            rt.late_commands.unwrap_or(0),
+            rt.ticks.unwrap_or(0),
+            rr.late_commands.unwrap_or(0),
+            rr.ticks.unwrap_or(0),
+        );
+        out
+    }
+}

@@ -1,0 +1,78 @@
+//! The `latency` benchmark binary end to end, shortened (`--seconds 1`): it runs every
+//! measurement between real processes, and its JSON and plot hold what BENCHMARKS.md says.
+//! No timing is asserted: only that each measurement exists, has samples and ordered
+//! percentiles.
+
+use std::time::Duration;
+use system_tests::{Proc, TempDir, TestError, bin, read_json, serial};
+
+const KEYS: [&str; 9] = [
+    "iceoryx2_poll",
+    "iceoryx2_event",
+    "udp",
+    "uds",
+    "loop_lockstep",
+    "loop_lockstep_compute",
+    "realtime_tick_to_command",
+    "realtime_period",
+    "realtime_tick_to_command_rerun",
+];
+
+#[test]
+fn latency_benchmark_runs_and_reports_every_measurement() -> Result<(), TestError> {
+    let _serial = serial();
+    let dir = TempDir::new("latency")?;
+    let json = dir.join("latency.json");
+    let plot = dir.join("latency.svg");
+    let out = Proc::start(
+        &bin("latency")?,
+        &[
+            "--seconds",
+            "1",
+            "--json",
+            json.to_str().ok_or("utf8")?,
+            "--plot",
+            plot.to_str().ok_or("utf8")?,
+        ],
+        &dir.0,
+    )?
+    .finish(Duration::from_secs(300))?
+    .check("latency")?;
+    println!("{}", out.stdout);
+    let v = read_json(&json)?;
+    for key in KEYS {
+        let m = &v[key];
+        let samples = m["samples"].as_u64().ok_or(format!("{key}.samples"))?;
+        assert!(samples > 100, "{key}: {samples} samples");
+        let q: Vec<f64> = ["p50_us", "p90_us", "p99_us", "p999_us", "max_us"]
+            .iter()
+            .map(|k| m[*k].as_f64().unwrap_or(f64::NAN))
+            .collect();
+        assert!(
+            q[0] > 0.0 && q.windows(2).all(|w| w[0] <= w[1]),
+            "{key}: percentiles not ordered: {q:?}"
+        );
+    }
+    assert!(
+        v["realtime_tick_to_command"]["late_commands"]
+            .as_u64()
+            .is_some()
+    );
+    for r in [
+        "loop_over_iceoryx2_event_p50",
+        "udp_over_loop_p50",
+        "rerun_on_over_off_p99",
+    ] {
+        assert!(
+            v["ratios"][r].as_f64().is_some_and(|x| x > 0.0),
+            "ratio {r}"
+        );
+    }
+    let svg = std::fs::read_to_string(&plot)?;
+    assert!(svg.starts_with("<svg"), "not an SVG");
+    for key in KEYS {
+        assert!(svg.contains(key), "the plot has no curve labelled {key}");
+    }
+    assert!(out.stdout.contains("| loop_lockstep |"), "{}", out.stdout);
+    Ok(())
+}
