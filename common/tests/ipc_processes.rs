@@ -607,12 +607,171 @@ fn plant_restart_after_kill() -> TestResult {
     });
     rx.recv_timeout(WAIT)
         .map_err(|_| "the holding child did not get ready")?;
+    let pid = child.child.as_ref().map(Child::id).ok_or("no child")?;
     drop(child); // SIGKILL: no destructor runs in the child.
 
+    // What this test owns: the killed node and its ports. Other dead nodes on the machine
+    // (another test's, a user's) are not this test's to judge.
     let report = ipc::cleanup_dead_nodes()?;
     println!("dead-node cleanup after kill: {report:?}");
-    assert_eq!(report.failed, 0);
+    let name = format!("ipc-test-hold-{pid}");
+    assert_eq!(
+        nodes_named(&name)?,
+        0,
+        "the killed node {name} is still listed after the cleanup"
+    );
+    // Its publisher slots are free again: a new plant opens on the same instance (with the
+    // slots taken this fails with ExceedsMaxSupportedPublishers).
     let node = ipc::make_node(&format!("ipc-test-restart-{}", std::process::id()))?;
     PlantPorts::open(&node, &instance)?;
+    Ok(())
+}
+
+/// Nodes (alive or dead) whose details name them `name`.
+fn nodes_named(name: &str) -> Result<usize, Box<dyn Error>> {
+    use iceoryx2::node::{NodeState, NodeView};
+    use iceoryx2::prelude::CallbackProgression;
+    let mut found = 0;
+    ipc::IpcNode::list(ipc::ipc_config()?, |state| {
+        let details = match &state {
+            NodeState::Alive(v) => v.details().clone(),
+            NodeState::Dead(v) => v.details().clone(),
+            _ => None,
+        };
+        if details.is_some_and(|d| d.name().as_str() == name) {
+            found += 1;
+        }
+        CallbackProgression::Continue
+    })?;
+    Ok(found)
+}
+
+/// Environment variable that turns `child_cleanup_and_open` on and names the instance.
+const CLEANUP_ENV: &str = "TOL_IPC_TEST_CLEANUP_INSTANCE";
+
+/// Not a test on its own: cleans up dead nodes, then opens a plant's ports (what every
+/// process of the project does at start), and reports; started by
+/// `half_removed_dead_node_neither_breaks_nor_warns`.
+#[test]
+#[ignore = "child role of half_removed_dead_node_neither_breaks_nor_warns; it starts it"]
+fn child_cleanup_and_open() -> TestResult {
+    let Ok(instance) = std::env::var(CLEANUP_ENV) else {
+        return Ok(());
+    };
+    let report = ipc::cleanup_dead_nodes()?;
+    let node = ipc::make_node(&format!("ipc-test-cleanup-{}", std::process::id()))?;
+    let _ports = PlantPorts::open(&node, &instance)?;
+    println!(
+        "CLEANUP: removed {} failed {} open ok",
+        report.removed, report.failed
+    );
+    Ok(())
+}
+
+/// Regression (a half-removed dead node broke the suite and made every process warn): a
+/// node of a killed process, in a test-owned iceoryx2 root, with its directory left holding
+/// only one service tag (its details and port tags gone) and its monitor files beside it.
+/// A process that then cleans up dead nodes and opens its ports must succeed, twice, and
+/// print no iceoryx2 "No config file was loaded" warning.
+#[test]
+fn half_removed_dead_node_neither_breaks_nor_warns() -> TestResult {
+    let _serial = SERIAL
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    let root = std::env::temp_dir().join(unique_instance("iox-root"));
+    let nodes = root.join("nodes");
+    std::fs::create_dir_all(&root)?;
+    let config = root.join("iceoryx2.toml");
+    std::fs::write(
+        &config,
+        format!("[global]\nroot-path = \"{}/\"\n", root.display()),
+    )?;
+    let spawn = |role: &str, env: &str, instance: &str| -> Result<Child, Box<dyn Error>> {
+        Ok(Command::new(std::env::current_exe()?)
+            .args([role, "--exact", "--ignored", "--nocapture"])
+            .env(env, instance)
+            .env(ipc::CONFIG_ENV, &config)
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()?)
+    };
+    // A holder, killed with SIGKILL once its ports are open.
+    let mut holder = ChildGuard {
+        child: Some(spawn(
+            "child_hold_plant_ports",
+            HOLD_ENV,
+            &unique_instance("half"),
+        )?),
+    };
+    let stdout = holder
+        .child
+        .as_mut()
+        .and_then(|c| c.stdout.take())
+        .ok_or("no child stdout")?;
+    let ready = BufReader::new(stdout)
+        .lines()
+        .map_while(Result::ok)
+        .any(|line| line == "HOLD: ready");
+    assert!(ready, "the holding child did not get ready");
+    drop(holder);
+    // Half remove it: keep one service tag in its directory, and its monitor files.
+    let mut half_removed = 0;
+    for entry in std::fs::read_dir(&nodes)? {
+        let dir = entry?.path();
+        if !dir.is_dir() {
+            continue;
+        }
+        let mut kept = false;
+        for file in std::fs::read_dir(&dir)? {
+            let file = file?.path();
+            let is_tag = file.to_string_lossy().ends_with(".service_tag");
+            if is_tag && !kept {
+                kept = true;
+            } else {
+                std::fs::remove_file(&file)?;
+            }
+        }
+        half_removed += 1;
+    }
+    assert_eq!(
+        half_removed,
+        1,
+        "one node directory under {}",
+        nodes.display()
+    );
+    // The next processes run other instances (as the launches after the original leftover
+    // did): the services whose tags were taken away above keep the dead node's ports, which
+    // a real interrupted cleanup (it removes a service's tag only after cleaning the service)
+    // does not leave behind.
+    for run in 1..=2 {
+        let out = spawn(
+            "child_cleanup_and_open",
+            CLEANUP_ENV,
+            &unique_instance(&format!("after-{run}")),
+        )?
+        .wait_with_output()?;
+        let (stdout, stderr) = (
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr),
+        );
+        println!(
+            "run {run}: {}{stderr}",
+            stdout
+                .lines()
+                .find(|l| l.starts_with("CLEANUP"))
+                .unwrap_or("(no report)")
+        );
+        assert!(
+            out.status.success(),
+            "run {run} failed:\n{stdout}\n{stderr}"
+        );
+        assert!(stdout.contains("CLEANUP: removed"), "run {run}:\n{stdout}");
+        assert!(
+            !stderr.contains("No config file was loaded"),
+            "run {run} warned about the iceoryx2 config:\n{stderr}"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&root);
     Ok(())
 }

@@ -5,7 +5,7 @@ use super::error::IpcError;
 use super::services::IpcNode;
 use core::time::Duration;
 use iceoryx2::config::Config;
-use iceoryx2::node::{NodeBuilder, NodeState};
+use iceoryx2::node::{NodeBuilder, NodeState, NodeView};
 use iceoryx2::prelude::{
     CallbackProgression, FilePath, LogLevel, NodeName, SemanticString, ipc,
     set_log_level_from_env_or,
@@ -16,26 +16,46 @@ use std::sync::{Once, OnceLock};
 pub const CONFIG_ENV: &str = "TOL_IOX2_CONFIG";
 
 /// The config every node of this project uses: iceoryx2's defaults, or the file named by
-/// `$TOL_IOX2_CONFIG`. Loaded once per process.
+/// `$TOL_IOX2_CONFIG`. Loaded once per process, and installed as iceoryx2's global config too:
+/// iceoryx2 falls back to its global config where a node carries none (a dead node whose
+/// details file is gone), and left alone it would look for config files and warn "No config
+/// file was loaded" on every process. The global config can only be set from a file, so the
+/// defaults are written once to a file of this process under the temp dir, loaded, and the
+/// file removed.
 pub fn ipc_config() -> Result<&'static Config, IpcError> {
     static CONFIG: OnceLock<Config> = OnceLock::new();
     if let Some(config) = CONFIG.get() {
         return Ok(config);
     }
-    let config = match std::env::var(CONFIG_ENV) {
-        Ok(path) => {
-            let file = FilePath::new(path.as_bytes()).map_err(|e| IpcError::Config {
-                path: path.clone(),
-                detail: e.to_string(),
-            })?;
-            Config::from_file(&file).map_err(|e| IpcError::Config {
-                path: path.clone(),
-                detail: e.to_string(),
-            })?
-        }
-        Err(_) => Config::default(),
+    let config_error = |path: &str, detail: String| IpcError::Config {
+        path: path.to_string(),
+        detail,
     };
-    Ok(CONFIG.get_or_init(|| config))
+    let global = match std::env::var(CONFIG_ENV) {
+        Ok(path) => {
+            let file =
+                FilePath::new(path.as_bytes()).map_err(|e| config_error(&path, e.to_string()))?;
+            Config::setup_global_config_from_file(&file)
+                .map_err(|e| config_error(&path, format!("{e:?}")))?
+        }
+        Err(_) => {
+            let path =
+                std::env::temp_dir().join(format!("tol-iceoryx2-{}.toml", std::process::id()));
+            let shown = path.display().to_string();
+            let text = toml::to_string(&Config::default())
+                .map_err(|e| config_error(&shown, e.to_string()))?;
+            std::fs::write(&path, text).map_err(|e| config_error(&shown, e.to_string()))?;
+            let installed = FilePath::new(shown.as_bytes())
+                .map_err(|e| config_error(&shown, e.to_string()))
+                .and_then(|file| {
+                    Config::setup_global_config_from_file(&file)
+                        .map_err(|e| config_error(&shown, format!("{e:?}")))
+                });
+            let _ = std::fs::remove_file(&path);
+            installed?
+        }
+    };
+    Ok(CONFIG.get_or_init(|| global.clone()))
 }
 
 /// Creates the process's iceoryx2 node with [`ipc_config`] and sets iceoryx2's log level
@@ -70,15 +90,24 @@ pub struct DeadNodeCleanup {
 }
 
 /// Removes the stale shared-memory resources of every dead node (a process that crashed or
-/// was killed). Safe to call at any time; live nodes are left alone.
+/// was killed). Safe to call at any time; live nodes are left alone. A dead node whose
+/// resources cannot be removed (e.g. one left half removed by an earlier cleanup that was
+/// itself killed) is counted in `failed` and reported once per process on stderr, with where
+/// it lives; the caller goes on.
 pub fn cleanup_dead_nodes() -> Result<DeadNodeCleanup, IpcError> {
+    static REPORTED: Once = Once::new();
     let config = ipc_config()?;
     let mut report = DeadNodeCleanup::default();
+    let mut first_failure = None;
     IpcNode::list(config, |state| {
         if let NodeState::Dead(view) = state {
+            let id = format!("{:?}", view.id());
             match view.try_remove_stale_resources() {
                 Ok(()) => report.removed += 1,
-                Err(_) => report.failed += 1,
+                Err(e) => {
+                    report.failed += 1;
+                    first_failure.get_or_insert((id, format!("{e:?}")));
+                }
             }
         }
         CallbackProgression::Continue
@@ -86,6 +115,17 @@ pub fn cleanup_dead_nodes() -> Result<DeadNodeCleanup, IpcError> {
     .map_err(|e| IpcError::NodeList {
         detail: e.to_string(),
     })?;
+    if let Some((id, why)) = first_failure {
+        REPORTED.call_once(|| {
+            eprintln!(
+                "iceoryx2: {} dead node(s) could not be cleaned up (first: {id}, {why}); they \
+                 are harmless leftovers under {}; when no iceoryx2 process runs, removing that \
+                 node's files there removes them",
+                report.failed,
+                config.global.root_path()
+            );
+        });
+    }
     Ok(report)
 }
 
