@@ -42,6 +42,17 @@ pub enum PlantEnd {
     Signal,
 }
 
+/// The plant's safe stop on its way out, when it was stopped in the middle of a trial.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct BrakeReport {
+    /// Ticks of braking.
+    pub ticks: u32,
+    /// Whether the robot came to rest (else the brake gave up after its longest stop).
+    pub at_rest: bool,
+    /// Wall-clock seconds it took.
+    pub seconds: f64,
+}
+
 /// What the plant reports on exit.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PlantReport {
@@ -75,6 +86,9 @@ pub struct PlantReport {
     pub allocations: AllocReport,
     /// Real-time setup of the loop thread.
     pub rt: RtStatus,
+    /// Stopped mid-trial (shutdown or signal): how it braked to rest before exiting.
+    #[serde(default)]
+    pub braked_on_exit: Option<BrakeReport>,
     /// How the plant ended.
     pub end: PlantEnd,
 }
@@ -96,8 +110,11 @@ pub struct TelemetryReport {
 pub enum ControllerEnd {
     /// Every trial ran (or the learner converged).
     Done,
-    /// SIGINT or SIGTERM: the trials done so far are kept.
+    /// SIGINT, SIGTERM or SIGHUP: the trials done so far are kept.
     Interrupted,
+    /// The plant faulted (its state left the model's domain): the experiment stopped after
+    /// that trial, which is recorded; exit status 1.
+    Fault,
 }
 
 /// What the controller reports on exit.

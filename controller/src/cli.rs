@@ -5,6 +5,7 @@ use crate::launcher::{LaunchArgs, Programs, Status, dispatch_role};
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use common::config::{ExperimentArgs, RunArgs, parse_grid};
+use common::errln;
 use std::ffi::OsString;
 use std::path::PathBuf;
 
@@ -51,7 +52,7 @@ pub fn main_with(args: Vec<OsString>) -> std::process::ExitCode {
         Ok(Status::Failure) => std::process::ExitCode::FAILURE,
         Ok(Status::Interrupted) => std::process::ExitCode::from(130),
         Err(e) => {
-            eprintln!("error: {e:#}");
+            errln!("error: {e:#}");
             std::process::ExitCode::FAILURE
         }
     }

@@ -126,13 +126,28 @@ impl Experiment {
         Ok((q, self.model.joints()))
     }
 
-    /// The learning state file (`output.dir/<scenario>-<learner>.json`).
+    /// The learning state file (`output.dir/<instance>-<scenario>-<learner>.json`: one per
+    /// instance, so that two instances run from one folder keep theirs apart).
     pub fn state_path(&self) -> std::path::PathBuf {
         std::path::Path::new(&self.cfg.output.dir).join(format!(
-            "{}-{}.json",
+            "{}-{}-{}.json",
+            self.cfg.ipc.instance,
             self.scenario,
             self.learner.name()
         ))
+    }
+
+    /// The recording written when no viewer is found (`auto`): `output.dir/<instance>-
+    /// <scenario>.rrd`, or, resuming after trial `k`, `...<scenario>.from-trial-<k+1>.rrd`,
+    /// so that a resumed run never overwrites the recording of the trials before it.
+    pub fn fallback_rrd(&self, resumed_trials: u32) -> std::path::PathBuf {
+        let base = format!("{}-{}", self.cfg.ipc.instance, self.scenario);
+        let name = if resumed_trials > 0 {
+            format!("{base}.from-trial-{}.rrd", resumed_trials + 1)
+        } else {
+            format!("{base}.rrd")
+        };
+        std::path::Path::new(&self.cfg.output.dir).join(name)
     }
 }
 

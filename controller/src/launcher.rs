@@ -28,6 +28,7 @@ use common::ipc::{self, TrialClient};
 use common::messages::TrialKind;
 use common::reports::{ControllerReport, PlantReport, Processes, Summary};
 use common::runtime::{Percentiles, write_json};
+use common::{errln, out, outln};
 use std::ffi::OsString;
 use std::io::{BufRead, BufReader, Read, Write};
 use std::path::{Path, PathBuf};
@@ -174,7 +175,7 @@ impl ChildProc {
         let start = Instant::now();
         while !self.exited()? {
             if start.elapsed() >= timeout {
-                eprintln!(
+                errln!(
                     "launch: the {} (pid {}) did not exit within {:.1} s; killing it",
                     self.name,
                     self.pid(),
@@ -202,7 +203,7 @@ impl ChildProc {
             if f.is_finished() {
                 let _ = f.join();
             } else {
-                eprintln!(
+                errln!(
                     "launch: the {}'s output is still open (held by a process it started); not waiting for it",
                     self.name
                 );
@@ -309,6 +310,8 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
     let node = ipc::make_node(&format!("tol-launch-{}", std::process::id()))?;
     // Installs iceoryx2's SIGINT/SIGTERM handler (polled below).
     let _ = ipc::termination_requested(&node);
+    // A closed terminal (SIGHUP) reaches all three processes: each stops as on SIGTERM.
+    common::runtime::hangup_as_termination();
     if plant_serving(&node, &instance)? {
         bail!(
             "a plant is already running on instance `{instance}` (another launch?); \
@@ -349,7 +352,7 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
         controller_args.push("--all-trials".to_string());
     }
 
-    println!(
+    outln!(
         "launch: scenario {}, learner {}, {}, instance {instance}: starting the plant and the controller",
         exp.scenario,
         exp.learner.name(),
@@ -367,7 +370,7 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
         // exits on it is part of the interruption, not a failure.
         if ipc::termination_requested(&node) {
             interrupted = true;
-            eprintln!("launch: interrupted; stopping both processes");
+            errln!("launch: interrupted; stopping both processes");
             controller.terminate();
             plant.terminate();
             controller.wait_or_kill(grace)?;
@@ -380,7 +383,7 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
             interrupted = ipc::termination_requested(&node);
             plant_first = !interrupted;
             if plant_first {
-                eprintln!(
+                errln!(
                     "launch: the plant exited ({}) before the controller; stopping the controller",
                     plant.describe()
                 );
@@ -429,14 +432,14 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
                 controller_pid: pids.2,
             },
         );
-        print!("{}", summary_text(&summary));
+        out!("{}", summary_text(&summary));
         if let Some(path) = &args.summary {
             write_json(path, &summary)
                 .with_context(|| format!("writing the summary {}", path.display()))?;
-            println!("launch: summary written to {}", path.display());
+            outln!("launch: summary written to {}", path.display());
         }
     }
-    println!(
+    outln!(
         "launch: processes: launch pid {}, plant pid {} ({}), controller pid {} ({})",
         pids.0,
         pids.1,
@@ -445,7 +448,7 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
         controller.describe()
     );
     if status == Status::Failure {
-        eprintln!(
+        errln!(
             "launch: failed (plant {}, controller {}{}{})",
             plant.describe(),
             controller.describe(),
@@ -492,13 +495,13 @@ fn shutdown_plant(node: &ipc::IpcNode, instance: &str, timeout: Duration) {
     match TrialClient::open(node, instance) {
         Ok(mut client) => match client.request(TrialKind::Shutdown, 0, &[], &[], timeout) {
             Ok(r) if r.is_accepted() => {}
-            Ok(r) => eprintln!(
+            Ok(r) => errln!(
                 "launch: the plant refused REQ_SHUTDOWN (code {})",
                 r.error_code
             ),
-            Err(e) => eprintln!("launch: REQ_SHUTDOWN to the plant: {e}"),
+            Err(e) => errln!("launch: REQ_SHUTDOWN to the plant: {e}"),
         },
-        Err(e) => eprintln!("launch: opening the trial service for REQ_SHUTDOWN: {e}"),
+        Err(e) => errln!("launch: opening the trial service for REQ_SHUTDOWN: {e}"),
     }
 }
 
@@ -506,14 +509,14 @@ fn read_report<T: serde::de::DeserializeOwned>(path: &Path, who: &str) -> Option
     let text = match std::fs::read_to_string(path) {
         Ok(t) => t,
         Err(e) => {
-            eprintln!("launch: no {who} report at {}: {e}", path.display());
+            errln!("launch: no {who} report at {}: {e}", path.display());
             return None;
         }
     };
     match serde_json::from_str(&text) {
         Ok(r) => Some(r),
         Err(e) => {
-            eprintln!("launch: unreadable {who} report {}: {e}", path.display());
+            errln!("launch: unreadable {who} report {}: {e}", path.display());
             None
         }
     }

@@ -17,7 +17,8 @@ use clap::Parser;
 use common::config::{ExperimentArgs, RunArgs};
 use common::learning::{History, format_table};
 use common::reports::{ControllerEnd, ControllerReport, TelemetryReport};
-use common::runtime::{role_main, write_json};
+use common::runtime::{InstanceLock, RoleEnd, check_writable, role_main, write_json};
+use common::{out, outln};
 use std::ffi::OsString;
 use std::path::PathBuf;
 
@@ -51,7 +52,11 @@ pub struct ControllerArgs {
 /// Entry point of the `controller` binary and of `launch controller`.
 pub fn main_with(args: impl IntoIterator<Item = OsString>) -> std::process::ExitCode {
     role_main(args, "controller", |a: &ControllerArgs| {
-        run(a).map(|report| report.end == ControllerEnd::Done)
+        run(a).map(|report| match report.end {
+            ControllerEnd::Done => RoleEnd::Done,
+            ControllerEnd::Interrupted => RoleEnd::Interrupted,
+            ControllerEnd::Fault => RoleEnd::Failed,
+        })
     })
 }
 
@@ -62,6 +67,8 @@ pub fn run(args: &ControllerArgs) -> Result<ControllerReport> {
         .load()
         .context("loading the configuration")?;
     let exp = Experiment::new(cfg, &args.experiment, &args.run)?;
+    // This process is the instance's controller (a second one is refused here, by name).
+    let _lock = InstanceLock::acquire(&exp.cfg.ipc.instance, "controller")?;
     let state_path = args.state.clone().unwrap_or_else(|| exp.state_path());
     let (mut learner, mut history) = if args.run.resume {
         let state = LearningState::load(&state_path, &exp)?;
@@ -72,7 +79,7 @@ pub fn run(args: &ControllerArgs) -> Result<ControllerReport> {
     let resumed_trials = u32::try_from(history.trials.len()).unwrap_or(u32::MAX);
     let instance = exp.cfg.ipc.instance.clone();
     let mode = exp.cfg.loop_.mode;
-    println!(
+    outln!(
         "controller: scenario {}, learner {}, {}, instance {instance}, pid {}; reference optimum {:.6} s",
         exp.scenario,
         exp.learner.name(),
@@ -81,7 +88,7 @@ pub fn run(args: &ControllerArgs) -> Result<ControllerReport> {
         exp.profile.time
     );
     if resumed_trials > 0 {
-        println!(
+        outln!(
             "controller: resuming after trial {resumed_trials} from {}",
             state_path.display()
         );
@@ -102,12 +109,17 @@ pub fn run(args: &ControllerArgs) -> Result<ControllerReport> {
             exp.learner.name(),
             mode.name()
         )),
-        fallback_rrd: std::path::Path::new(&exp.cfg.output.dir)
-            .join(format!("{}.rrd", exp.scenario)),
+        fallback_rrd: exp.fallback_rrd(resumed_trials),
         ..TelemetryOptions::default()
     };
-    if let Some(dir) = options.fallback_rrd.parent() {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    // Everything this run writes is checked before the robot moves.
+    let mut outputs = vec![state_path.clone(), options.fallback_rrd.clone()];
+    outputs.extend(args.report.clone());
+    if let Sink::Save(path) = &sink {
+        outputs.push(path.clone());
+    }
+    for path in &outputs {
+        check_writable(path).with_context(|| format!("output {}", path.display()))?;
     }
     let mut telemetry = Telemetry::start(&sink, &options).context("starting the telemetry")?;
     push_static_telemetry(&mut telemetry, &exp)?;
@@ -152,13 +164,15 @@ pub fn run(args: &ControllerArgs) -> Result<ControllerReport> {
         rt: session.rt,
         end: if session.interrupted {
             ControllerEnd::Interrupted
+        } else if session.faulted {
+            ControllerEnd::Fault
         } else {
             ControllerEnd::Done
         },
     };
-    print!("{}", final_text(&report, &history, &exp));
+    out!("{}", final_text(&report, &history, &exp));
     if let Some(rrd) = &rrd {
-        println!("telemetry: recording saved to {rrd} (open it with: rerun {rrd})");
+        outln!("telemetry: recording saved to {rrd} (open it with: rerun {rrd})");
     }
     if let Some(path) = &args.report {
         write_json(path, &report)?;

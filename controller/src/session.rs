@@ -24,6 +24,7 @@ use crate::state::LearningState;
 use crate::telemetry::{Event, Telemetry, Tick};
 use anyhow::{Context, Result, bail};
 use common::config::WakeMode;
+use common::errln;
 use common::ipc::{self, ControllerPorts, IpcError, IpcNode};
 use common::learning::{History, Learner, Plan, TrialEnd, TrialRecord};
 use common::messages::{MAX_JOINTS, TrialKind};
@@ -49,6 +50,8 @@ pub struct SessionResult {
     pub rt: RtStatus,
     /// A signal ended the session.
     pub interrupted: bool,
+    /// A plant fault ended it.
+    pub faulted: bool,
 }
 
 /// What the session is asked to do besides learning.
@@ -77,9 +80,11 @@ pub fn run_session(
     if ipc::termination_requested(&node) {
         bail!("interrupted while starting");
     }
+    // A closed terminal (SIGHUP) stops it like SIGTERM: cleanly, with its report.
+    common::runtime::hangup_as_termination();
     let rt = configure_thread(exp.cfg.loop_.rt_priority);
     for w in &rt.warnings {
-        eprintln!("controller: warning: {w}");
+        errln!("controller: warning: {w}");
     }
     let (q0, joints) = exp.start_joints()?;
     let mut session = Session {
@@ -98,6 +103,7 @@ pub fn run_session(
         interrupted: false,
     };
     let optimal = exp.profile.time;
+    let faulted = std::cell::Cell::new(false);
     learn(
         learner,
         history,
@@ -106,7 +112,7 @@ pub fn run_session(
         |trial, plan| session.trial(trial, plan),
         |record, learner, history| {
             let o = &record.outcome;
-            eprintln!(
+            errln!(
                 "trial {:3}: t = {:.5} s ({:+.2} % vs optimum), delta = {:+.5}, contact {}, {:?}{}",
                 o.trial,
                 o.time_s,
@@ -121,6 +127,15 @@ pub fn run_session(
                 }
             );
             LearningState::new(exp, learner, history).save(state_path)?;
+            if record.end == TrialEnd::Fault {
+                errln!(
+                    "controller: the plant faulted in trial {} (see the plant's message); the \
+                     experiment stops here",
+                    o.trial
+                );
+                faulted.set(true);
+                return Ok(Flow::Stop);
+            }
             Ok(Flow::Continue)
         },
     )?;
@@ -131,11 +146,11 @@ pub fn run_session(
             .request(TrialKind::Shutdown, 0, &[], &[], session.peer_timeout)
         {
             Ok(r) if r.is_accepted() => {}
-            Ok(r) => eprintln!(
+            Ok(r) => errln!(
                 "controller: the plant refused the shutdown (code {})",
                 r.error_code
             ),
-            Err(e) => eprintln!("controller: shutting the plant down: {e}"),
+            Err(e) => errln!("controller: shutting the plant down: {e}"),
         }
     }
     Ok(SessionResult {
@@ -143,6 +158,7 @@ pub fn run_session(
         meter: session.meter,
         rt,
         interrupted,
+        faulted: faulted.get(),
     })
 }
 
@@ -283,7 +299,7 @@ impl Session<'_> {
                 }
                 Step::Failed { error, .. } => {
                     self.meter.discard();
-                    eprintln!(
+                    errln!(
                         "controller: trial {trial}, tick {}: {error}",
                         self.core.ticks()
                     );

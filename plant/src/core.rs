@@ -15,7 +15,9 @@
 //!   watchdog: safe stop ([`crate::brake`]), [`FLAG_WATCHDOG`] on every sample, commands
 //!   ignored until the next reset.
 //! - The integration failing (the state left the model's domain) is a fault: ticking stops,
-//!   the last good sample is published once more with [`FLAG_FAULT`], until the next reset.
+//!   the last good state is published once more with [`FLAG_FAULT`] under the next sequence
+//!   number (so that a controller that answered the last sample sees it), until the next
+//!   reset; [`PlantCore::take_fault`] gives the cause.
 //! - Reset accepts only the path start at rest (what [`PlantSim::reset_on_path`] offers):
 //!   `q0` within 1e-6 rad of it, `qd0` within 1e-9 rad/s of zero; others are refused.
 
@@ -61,6 +63,8 @@ pub struct PlantCore {
     running: bool,
     safe_stop: bool,
     fault: bool,
+    /// Why the last fault happened, until the loop takes it.
+    fault_cause: Option<SimError>,
     misses: u64,
     counters: PlantCounters,
     sample: StateSample,
@@ -92,6 +96,7 @@ impl PlantCore {
             running: false,
             safe_stop: false,
             fault: false,
+            fault_cause: None,
             misses: 0,
             counters: PlantCounters::default(),
             sample,
@@ -195,7 +200,13 @@ impl PlantCore {
                 (TrialResponse::accept(request, now), Effect::None)
             }
             TrialKind::Shutdown => {
-                self.running = false;
+                // Mid-trial the robot is moving: the loop brakes it to rest before it exits
+                // (safe stop), whoever asked; at rest it just stops.
+                if self.running && !self.at_rest() {
+                    self.trip_watchdog();
+                } else {
+                    self.running = false;
+                }
                 (TrialResponse::accept(request, now), Effect::Shutdown)
             }
         }
@@ -264,20 +275,20 @@ impl PlantCore {
                 self.sim.set_torque(&[0.0; MAX_ACTUATORS][..self.actuators]);
             }
         }
-        if self.sim.tick().is_err() {
-            self.enter_fault();
+        if let Err(e) = self.sim.tick() {
+            self.enter_fault(e);
             return;
         }
         self.counters.ticks += 1;
-        if self.measure(flags).is_err() {
-            self.enter_fault();
+        if let Err(e) = self.measure(flags) {
+            self.enter_fault(e);
         }
     }
 
     /// Samples and diagnoses the current state, in `run_trial`'s order.
-    fn measure(&mut self, flags: u32) -> Result<(), ()> {
-        let mut sample = self.sim.sample().map_err(|_| ())?;
-        let diag = self.sim.diagnostics().map_err(|_| ())?;
+    fn measure(&mut self, flags: u32) -> Result<(), SimError> {
+        let mut sample = self.sim.sample()?;
+        let diag = self.sim.diagnostics()?;
         sample.flags |= flags;
         if self.safe_stop {
             sample.flags |= FLAG_WATCHDOG;
@@ -289,11 +300,15 @@ impl PlantCore {
         Ok(())
     }
 
-    /// Fault: stop ticking; the last good sample goes out once more, flagged.
-    fn enter_fault(&mut self) {
+    /// Fault: stop ticking; the last good state goes out once more, flagged, as a new sample
+    /// (the next sequence number: a controller that already answered the last one must see
+    /// it), and the cause is kept for the loop to report ([`PlantCore::take_fault`]).
+    fn enter_fault(&mut self, cause: SimError) {
         self.fault = true;
         self.running = false;
         self.counters.faults += 1;
+        self.fault_cause = Some(cause);
+        self.sample.seq += 1;
         self.sample.flags |= FLAG_FAULT;
         self.sample.late_commands = self.counters.late_commands;
         self.sample.refused_commands = self.counters.refused_commands;
@@ -307,5 +322,10 @@ impl PlantCore {
     /// Whether the last tick faulted (the loop publishes the flagged sample once).
     pub fn faulted(&self) -> bool {
         self.fault
+    }
+
+    /// The cause of the last fault, once (for the loop to print; not on the per-tick path).
+    pub fn take_fault(&mut self) -> Option<SimError> {
+        self.fault_cause.take()
     }
 }

@@ -34,9 +34,10 @@
 use crate::core::{Effect, PlantCore};
 use anyhow::Result;
 use common::config::{Config, Mode, WakeMode};
+use common::errln;
 use common::ipc::{self, CommandWait, IpcError, IpcNode, PlantPorts};
 use common::messages::TorqueCommand;
-use common::reports::PlantCounters;
+use common::reports::{BrakeReport, PlantCounters};
 use common::runtime::{AllocMeter, AllocReport, LatencyHistogram, Percentiles};
 use std::time::{Duration, Instant};
 
@@ -113,6 +114,8 @@ pub struct LoopFigures {
     pub allocations: AllocReport,
     /// `REQ_SHUTDOWN` (true) or a signal (false) ended it.
     pub shutdown: bool,
+    /// Stopped mid-trial: the safe stop on the way out.
+    pub braked: Option<BrakeReport>,
 }
 
 impl<'a> PlantLoop<'a> {
@@ -151,6 +154,7 @@ impl<'a> PlantLoop<'a> {
             Mode::Lockstep => self.run_lockstep(),
             Mode::Realtime => self.run_realtime(),
         }?;
+        let braked = self.brake_before_exit()?;
         Ok(LoopFigures {
             counters: self.core.counters(),
             overruns: self.overruns,
@@ -160,7 +164,53 @@ impl<'a> PlantLoop<'a> {
             tick_period_cdf: self.realtime.then(|| self.periods.cdf()),
             allocations: self.meter.report(),
             shutdown: self.shutdown,
+            braked,
         })
+    }
+
+    /// On the way out (shutdown or signal) in the middle of a trial: the safe stop, ticking
+    /// (paced at the tick rate in realtime, as fast as it computes in lockstep) and publishing
+    /// until the robot is at rest, so that a robot is never left moving. `None` when it was
+    /// not moving.
+    fn brake_before_exit(&mut self) -> Result<Option<BrakeReport>> {
+        if !self.core.running() || self.core.at_rest() {
+            return Ok(None);
+        }
+        self.core.trip_watchdog();
+        let start = Instant::now();
+        let mut deadline = start;
+        let mut ticks = 0u32;
+        while ticks < MAX_BRAKE_TICKS && self.core.running() && !self.core.at_rest() {
+            if self.realtime {
+                deadline += self.period;
+                let now = Instant::now();
+                if deadline > now {
+                    std::thread::sleep(deadline - now);
+                }
+            }
+            self.core.tick(None, false);
+            self.publish()?;
+            ticks += 1;
+        }
+        self.core.hold();
+        self.meter.discard();
+        let report = BrakeReport {
+            ticks,
+            at_rest: self.core.at_rest(),
+            seconds: start.elapsed().as_secs_f64(),
+        };
+        errln!(
+            "plant: stopped in the middle of trial {}: braked {} in {} ticks ({:.3} s)",
+            self.core.trial(),
+            if report.at_rest {
+                "to rest"
+            } else {
+                "(not yet at rest)"
+            },
+            report.ticks,
+            report.seconds
+        );
+        Ok(Some(report))
     }
 }
 
@@ -217,6 +267,13 @@ impl PlantLoop<'_> {
         self.meter.end();
         if self.core.running() {
             self.meter.begin();
+        }
+        if let Some(cause) = self.core.take_fault() {
+            // The fault path (not a tick): printing is fine here.
+            errln!(
+                "plant: trial {}: {cause}; holding until the next reset",
+                sample.trial
+            );
         }
         Ok(())
     }

@@ -14,8 +14,11 @@ use clap::Parser;
 use common::config::ExperimentArgs;
 use common::ipc::{self, PlantPorts};
 use common::reports::{PlantEnd, PlantReport};
-use common::runtime::{configure_thread, role_main, write_json};
+use common::runtime::{
+    InstanceLock, RoleEnd, check_writable, configure_thread, role_main, write_json,
+};
 use common::sim::plant_sim;
+use common::{errln, outln};
 use std::ffi::OsString;
 use std::path::PathBuf;
 
@@ -39,7 +42,10 @@ pub struct PlantArgs {
 /// `std::env::args_os()` (the first is the program name).
 pub fn main_with(args: impl IntoIterator<Item = OsString>) -> std::process::ExitCode {
     role_main(args, "plant", |a: &PlantArgs| {
-        run(a).map(|report| report.end == PlantEnd::Shutdown)
+        run(a).map(|report| match report.end {
+            PlantEnd::Shutdown => RoleEnd::Done,
+            PlantEnd::Signal => RoleEnd::Interrupted,
+        })
     })
 }
 
@@ -58,6 +64,12 @@ pub fn run(args: &PlantArgs) -> Result<PlantReport> {
         .with_context(|| format!("the plant of scenario `{scenario}`"))?;
     let core = PlantCore::new(sim, path, cfg.loop_.watchdog_ticks)
         .with_context(|| format!("the start of scenario `{scenario}`'s path"))?;
+    // This process is the instance's plant (a second one is refused here, by name), and its
+    // report's place is checked before anything moves.
+    let _lock = InstanceLock::acquire(&instance, "plant")?;
+    if let Some(path) = &args.report {
+        check_writable(path).with_context(|| format!("--report {}", path.display()))?;
+    }
     let node = ipc::make_node(&format!("tol-plant-{}", std::process::id()))?;
     let ports = PlantPorts::open(&node, &instance).with_context(|| {
         format!(
@@ -68,11 +80,13 @@ pub fn run(args: &PlantArgs) -> Result<PlantReport> {
     if ipc::termination_requested(&node) {
         bail!("interrupted while starting");
     }
+    // A closed terminal (SIGHUP) stops it like SIGTERM: cleanly, with its report.
+    common::runtime::hangup_as_termination();
     let rt = configure_thread(cfg.loop_.rt_priority);
     for w in &rt.warnings {
-        eprintln!("plant: warning: {w}");
+        errln!("plant: warning: {w}");
     }
-    println!(
+    outln!(
         "plant: scenario {scenario}, {} at {} Hz ({} substeps), instance {instance}, pid {}",
         mode.name(),
         cfg.loop_.rate_hz,
@@ -96,6 +110,7 @@ pub fn run(args: &PlantArgs) -> Result<PlantReport> {
         tick_period_cdf: figures.tick_period_cdf,
         allocations: figures.allocations,
         rt,
+        braked_on_exit: figures.braked,
         end: if figures.shutdown {
             PlantEnd::Shutdown
         } else {
@@ -133,5 +148,5 @@ fn print_summary(r: &PlantReport) {
             a.ticks, a.ours, a.ipc_send, a.sends, a.ipc_other
         );
     }
-    println!("{line}");
+    outln!("{line}");
 }

@@ -40,7 +40,8 @@ pub struct LoopConfig {
     pub mode: Mode,
     /// RK4 sub-steps of the plant integrator per tick.
     pub substeps: usize,
-    /// Ticks without a command before the plant's safe stop.
+    /// Ticks without a command before the plant's safe stop, `1..=rate_hz` (at most one
+    /// second: a longer watchdog is no safety).
     pub watchdog_ticks: u64,
     /// Longest trial, s (a trial that has not stopped by then is aborted).
     pub max_trial_s: f64,

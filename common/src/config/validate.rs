@@ -5,6 +5,7 @@
 use super::error::ConfigError;
 use super::schema::{Config, RobotConfig};
 use crate::learning::LawError;
+use crate::model::check_path_kinematics;
 use std::fmt::Display;
 use std::ops::RangeInclusive;
 
@@ -14,6 +15,9 @@ pub const TRIALS: RangeInclusive<u32> = 1..=1000;
 pub const GRID: RangeInclusive<usize> = 2..=100_000;
 /// Links of a serial arm.
 pub const LINKS: RangeInclusive<usize> = 1..=8;
+/// Samples of a scenario's path checked for reach and singularities (every local minimum
+/// of the distance from a singular pose is refined between them).
+const PATH_CHECK_SAMPLES: usize = 400;
 
 /// `Ok` when `ok`, else the range error naming `key`, the value and what is expected.
 pub fn check(key: &str, value: impl Display, ok: bool, expected: &str) -> Result<(), ConfigError> {
@@ -272,6 +276,13 @@ impl Config {
             key: format!("scenarios.{name}.path"),
             value: format!("{} coordinates", path.dim()),
             expected: e.to_string(),
+        })?;
+        // Reachable and away from singular poses everywhere on [s0, sf], also between the
+        // samples (the check refines every local minimum of the distance from a singularity).
+        check_path_kinematics(&model, &path, PATH_CHECK_SAMPLES).map_err(|e| ConfigError::Range {
+            key: format!("scenarios.{name}.path"),
+            value: "a path the robot cannot follow".to_string(),
+            expected: format!("reachable poses away from singular ones: {e}"),
         })
     }
 }

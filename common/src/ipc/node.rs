@@ -117,7 +117,7 @@ pub fn cleanup_dead_nodes() -> Result<DeadNodeCleanup, IpcError> {
     })?;
     if let Some((id, why)) = first_failure {
         REPORTED.call_once(|| {
-            eprintln!(
+            crate::errln!(
                 "iceoryx2: {} dead node(s) could not be cleaned up (first: {id}, {why}); they \
                  are harmless leftovers under {}; when no iceoryx2 process runs, removing that \
                  node's files there removes them",

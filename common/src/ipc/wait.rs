@@ -12,6 +12,7 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::{EventId, ipc};
+use iceoryx2_bb_posix::signal::SignalHandler;
 use std::time::Instant;
 
 /// One check of a wait loop.
@@ -35,6 +36,7 @@ pub(super) fn wait_until<T>(
 ) -> Result<Option<T>, IpcError> {
     // `None`: a timeout too large to represent, i.e. wait forever.
     let deadline = Instant::now().checked_add(timeout);
+    let mut spins = 0u32;
     loop {
         match poll()? {
             Poll::Ready(value) => return Ok(Some(value)),
@@ -47,6 +49,21 @@ pub(super) fn wait_until<T>(
         };
         if remaining.is_zero() {
             return Ok(None);
+        }
+        // SIGINT / SIGTERM while waiting (the flag iceoryx2's handler sets; an atomic swap,
+        // no syscall): a waiting process answers a stop within a slice, not after its timeout.
+        // Reading clears the flag, so the caller latches `Interrupted`.
+        let check = match mode {
+            WakeMode::Event => true,
+            WakeMode::Spin => {
+                spins = spins.wrapping_add(1);
+                spins.is_multiple_of(4096)
+            }
+        };
+        if check && SignalHandler::termination_requested() {
+            return Err(IpcError::Interrupted {
+                service: wake_service,
+            });
         }
         match mode {
             WakeMode::Spin => core::hint::spin_loop(),

@@ -4,6 +4,7 @@
 use super::event::Event;
 use super::options::{TelemetryError, TelemetryOptions};
 use super::sink::Sink;
+use common::errln;
 use std::collections::VecDeque;
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -68,7 +69,7 @@ impl Telemetry {
 
     #[cfg(not(feature = "viewer"))]
     fn start_impl(sink: &Sink, _options: &TelemetryOptions) -> Result<Self, TelemetryError> {
-        eprintln!(
+        errln!(
             "telemetry: built without the `viewer` feature; sink {sink} ignored, telemetry is off"
         );
         Ok(Self::off())
@@ -188,14 +189,14 @@ impl Telemetry {
         if let Some(worker) = self.worker.take() {
             let left = deadline.saturating_duration_since(std::time::Instant::now());
             match worker.done.recv_timeout(left) {
-                Err(std::sync::mpsc::RecvTimeoutError::Timeout) => eprintln!(
+                Err(std::sync::mpsc::RecvTimeoutError::Timeout) => errln!(
                     "telemetry: the logging thread did not finish within {} s (is the viewer \
                      still reachable?); leaving it behind, the recording may be incomplete",
                     self.close_timeout.as_secs_f64()
                 ),
                 Ok(()) | Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => {
                     if worker.handle.join().is_err() {
-                        eprintln!(
+                        errln!(
                             "telemetry: the logging thread panicked; the recording may be incomplete"
                         );
                     }

@@ -12,6 +12,7 @@ use super::style::{
     OPTIMAL_COLOR, PALETTE, PAYLOAD_COLOR, POLL_PERIOD, POSE_PERIOD, SWITCH_COLOR, TIME, TRIAL,
 };
 use crate::telemetry::event::{Event, Pose, Tick};
+use common::errln;
 use common::messages::MAX_JOINTS;
 use rerun::blueprint::BlueprintActivation;
 use rerun::components::{MarkerShape, Radius};
@@ -173,17 +174,17 @@ impl Logger {
         self.log_trial_path(None);
         self.ensure_blueprint();
         if let Err(err) = self.rec.flush_with_timeout(Duration::from_secs(10)) {
-            eprintln!("telemetry: flushing the recording failed: {err}");
+            errln!("telemetry: flushing the recording failed: {err}");
         }
         if self.errors > 0 {
-            eprintln!("telemetry: {} rerun calls failed", self.errors);
+            errln!("telemetry: {} rerun calls failed", self.errors);
         }
     }
 
     fn check<E: std::fmt::Display>(&mut self, result: Result<(), E>) {
         if let Err(err) = result {
             if self.errors == 0 {
-                eprintln!("telemetry: rerun call failed: {err}");
+                errln!("telemetry: rerun call failed: {err}");
             }
             self.errors += 1;
         }

@@ -3,6 +3,7 @@
 
 use crate::telemetry::options::{TelemetryError, TelemetryOptions};
 use crate::telemetry::sink::Sink;
+use common::errln;
 use rerun::{ApplicationId, RecordingStream, RecordingStreamBuilder};
 use std::net::{Ipv4Addr, SocketAddr, TcpStream};
 use std::path::PathBuf;
@@ -56,7 +57,7 @@ pub(in crate::telemetry) fn open(
             Err(reason) => {
                 let opened = save(&options.fallback_rrd)?;
                 let file = options.fallback_rrd.display();
-                eprintln!(
+                errln!(
                     "telemetry: no rerun viewer ({reason}); saving {file}, open it with: rerun {file}"
                 );
                 opened
