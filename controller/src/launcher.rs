@@ -27,6 +27,7 @@ use common::config::{ExperimentArgs, Mode, RunArgs};
 use common::ipc::{self, TrialClient};
 use common::messages::TrialKind;
 use common::reports::{ControllerReport, PlantReport, Processes, Summary};
+use common::runtime::{InstanceLock, check_writable};
 use common::runtime::{Percentiles, write_json};
 use common::{errln, out, outln};
 use std::ffi::OsString;
@@ -55,7 +56,7 @@ pub fn dispatch_role(args: &[OsString], program: &str) -> Option<std::process::E
 }
 
 /// How often the launcher looks at its children.
-const POLL: Duration = Duration::from_millis(20);
+const POLL: Duration = Duration::from_millis(2);
 
 /// What `launch` (without a subcommand) was asked to do.
 #[derive(Debug, Clone, Default)]
@@ -291,16 +292,34 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
     let out_dir = PathBuf::from(&exp.cfg.output.dir);
     std::fs::create_dir_all(&out_dir)
         .with_context(|| format!("creating the output directory {}", out_dir.display()))?;
-    // The summary's place and the learning state to resume from are checked now too: a run
-    // must not end in an error that was known before it started.
-    if let Some(path) = &args.summary {
-        check_writable(path).with_context(|| format!("--summary {}", path.display()))?;
+    // One launch per instance: the lock is held until this process ends (however it ends), so
+    // two launches started together cannot both pass; the plant's and the controller's locks
+    // must be free too (a plant or controller started by hand on this instance).
+    let _launch_lock = InstanceLock::acquire(&instance, "launch")?;
+    for role in ["plant", "controller"] {
+        InstanceLock::check_free(&instance, role)?;
     }
-    if args.run.resume && !exp.state_path().exists() {
-        bail!(
-            "--resume: no learning state at {} (run without --resume first)",
-            exp.state_path().display()
-        );
+    // Everything the run will write is checked now: a run must not end in an error that was
+    // known before it started (the controller checks its own outputs again before the robot
+    // moves).
+    let resumed_trials = if args.run.resume {
+        if !exp.state_path().exists() {
+            bail!(
+                "--resume: no learning state at {} (run without --resume first)",
+                exp.state_path().display()
+            );
+        }
+        crate::state::check_resumable(&exp)?
+    } else {
+        0
+    };
+    let mut outputs = vec![exp.state_path(), exp.fallback_rrd(resumed_trials)];
+    outputs.extend(args.summary.clone());
+    if let Ok(crate::telemetry::Sink::Save(path)) = exp.cfg.viewer.sink.parse() {
+        outputs.push(path);
+    }
+    for path in &outputs {
+        check_writable(path).with_context(|| format!("output {}", path.display()))?;
     }
     let plant_report = out_dir.join(format!("{instance}-plant.report.json"));
     let controller_report = out_dir.join(format!("{instance}-controller.report.json"));
@@ -461,20 +480,6 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
         );
     }
     Ok(status)
-}
-
-/// Creates `path`'s directory and checks that a file can be written there (without touching
-/// an existing `path`).
-fn check_writable(path: &Path) -> Result<()> {
-    let dir = path
-        .parent()
-        .filter(|d| !d.as_os_str().is_empty())
-        .unwrap_or_else(|| Path::new("."));
-    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    let probe = dir.join(format!(".tol-launch-{}.probe", std::process::id()));
-    std::fs::write(&probe, b"").with_context(|| format!("writing in {}", dir.display()))?;
-    let _ = std::fs::remove_file(&probe);
-    Ok(())
 }
 
 /// Whether a plant already serves the trial service of `instance` (checked before starting

@@ -37,6 +37,9 @@ pub const POSE_EVERY: u64 = 20;
 /// Ticks between two checks for SIGINT / SIGTERM.
 const SIGNAL_POLL_TICKS: u64 = 200;
 /// The first trial request may wait this long for the plant to come up.
+/// Longest wait for the answer to the `REQ_STOP` sent after an interruption.
+const INTERRUPTED_STOP_TIMEOUT: Duration = Duration::from_millis(25);
+
 const STARTUP_TIMEOUT: Duration = Duration::from_secs(15);
 
 /// What the session measured.
@@ -237,10 +240,13 @@ impl Session<'_> {
         let end = self.ticks(trial)?;
         self.push_switches(trial);
         let Some(end) = end else {
-            // Leave the plant holding, not ticking; a failure here changes nothing.
+            // Leave the plant holding, not ticking; a failure here changes nothing (without
+            // commands the plant's watchdog stops it anyway). Bounded short: a live plant
+            // answers within a tick or two, and a dead one (the launcher stops us because it
+            // died) must not hold the exit for the whole peer timeout.
             let _ = self
                 .ports
-                .request(TrialKind::Stop, trial, &[], &[], self.peer_timeout);
+                .request(TrialKind::Stop, trial, &[], &[], INTERRUPTED_STOP_TIMEOUT);
             return Ok(None);
         };
         if !self.request(TrialKind::Stop, trial)? {

@@ -1,5 +1,9 @@
-//! The persisted learning state (`output.dir/<scenario>-<learner>.json`): what `--resume`
-//! reads back, checked against the experiment it is resumed into.
+//! The persisted learning state (`output.dir/<instance>-<scenario>-<learner>.json`): what
+//! `--resume` reads back, checked against the experiment it is resumed into: same version,
+//! scenario and learner, the same learning parameters and path as the configuration (an
+//! edited launch.toml is not silently overridden by the file: the differing keys are named
+//! and the resume refused), and a learner state inside its ranges (switch points within the
+//! path and its overshoot margin, in order). A refused file is never modified.
 
 use crate::experiment::Experiment;
 use anyhow::{Context, Result, bail};
@@ -92,5 +96,22 @@ fn load_state(path: &std::path::Path, exp: &Experiment) -> Result<LearningState>
         );
     }
     exp.attach(&mut state.learner)?;
+    let problems = state.learner.resume_problems(&exp.new_learner()?);
+    if !problems.is_empty() {
+        bail!(
+            "--resume: {} cannot continue this experiment:\n  - {}\n(restore the \
+             configuration it was learned with, or run without --resume to start over; the \
+             file is left as it is)",
+            path.display(),
+            problems.join("\n  - ")
+        );
+    }
     Ok(state)
+}
+
+/// Checks that `exp`'s learning state can be resumed (what the controller will check, done by
+/// the launcher before it starts anything); returns the number of trials it holds.
+pub fn check_resumable(exp: &Experiment) -> Result<u32> {
+    let state = load_state(&exp.state_path(), exp)?;
+    Ok(u32::try_from(state.history.trials.len()).unwrap_or(u32::MAX))
 }

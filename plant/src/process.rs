@@ -71,11 +71,11 @@ pub fn run(args: &PlantArgs) -> Result<PlantReport> {
         check_writable(path).with_context(|| format!("--report {}", path.display()))?;
     }
     let node = ipc::make_node(&format!("tol-plant-{}", std::process::id()))?;
-    let ports = PlantPorts::open(&node, &instance).with_context(|| {
-        format!(
-            "opening the plant's ports on instance `{instance}` (is another plant running on it?)"
-        )
-    })?;
+    let ports = PlantPorts::open(&node, &instance)
+        .with_context(|| format!("opening the plant's ports on instance `{instance}`"))?;
+    if let Some(e) = ports.observers_unavailable() {
+        errln!("plant: running without observers (tol/observe/* unavailable): {e}");
+    }
     // Installs iceoryx2's SIGINT/SIGTERM handler: from here on the loops poll it.
     if ipc::termination_requested(&node) {
         bail!("interrupted while starting");

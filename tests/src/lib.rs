@@ -233,6 +233,8 @@ pub struct Standalone {
     pub plant_report: PathBuf,
     /// Where the controller writes its report.
     pub controller_report: PathBuf,
+    /// The instance both run on.
+    pub instance: String,
 }
 
 impl Standalone {
@@ -259,6 +261,7 @@ impl Standalone {
             controller,
             plant_report,
             controller_report,
+            instance,
         })
     }
 }

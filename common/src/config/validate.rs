@@ -118,12 +118,19 @@ impl Config {
             "10..=100000 Hz",
         )?;
         check_in("loop.substeps", l.substeps, &(1..=1000))?;
-        check(
-            "loop.watchdog_ticks",
-            l.watchdog_ticks,
-            l.watchdog_ticks >= 1,
-            ">= 1",
-        )?;
+        // The safe stop must come within a second of the last command: a watchdog of more
+        // ticks than one second holds would in effect disable it.
+        let max_watchdog = l.rate_hz.floor().max(1.0);
+        if !(l.watchdog_ticks >= 1 && (l.watchdog_ticks as f64) <= max_watchdog) {
+            return Err(ConfigError::Range {
+                key: "loop.watchdog_ticks".to_string(),
+                value: l.watchdog_ticks.to_string(),
+                expected: format!(
+                    "1..={max_watchdog} (at most one second at loop.rate_hz = {})",
+                    l.rate_hz
+                ),
+            });
+        }
         check(
             "loop.max_trial_s",
             l.max_trial_s,

@@ -91,6 +91,12 @@ impl TrialClient {
             if waited >= timeout {
                 return Err(IpcError::NoServer { service, waited });
             }
+            // A stop while no plant serves (it died, or stopped first) ends the wait now.
+            if iceoryx2_bb_posix::signal::SignalHandler::termination_requested() {
+                return Err(IpcError::Interrupted {
+                    service: ServiceKind::ControllerWake,
+                });
+            }
             std::thread::sleep(MAX_WAIT_SLICE.min(timeout - waited));
         };
         notify(

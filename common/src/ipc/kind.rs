@@ -18,6 +18,10 @@ pub enum ServiceKind {
     ControllerWake,
     /// `tol/wake/plant`
     PlantWake,
+    /// `tol/observe/state`: the plant's states again, for observers (many subscribers).
+    ObserveState,
+    /// `tol/observe/diagnostics`: the plant's diagnostics again, for observers.
+    ObserveDiagnostics,
 }
 
 impl ServiceKind {
@@ -31,6 +35,8 @@ impl ServiceKind {
             Self::Trial => "tol/trial",
             Self::ControllerWake => "tol/wake/controller",
             Self::PlantWake => "tol/wake/plant",
+            Self::ObserveState => "tol/observe/state",
+            Self::ObserveDiagnostics => "tol/observe/diagnostics",
         }
     }
 }

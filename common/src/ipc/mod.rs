@@ -13,6 +13,20 @@
 //! | `{instance}/tol/trial`           | request-response | [`TrialRequest`] / [`TrialResponse`] | controller -> plant |
 //! | `{instance}/tol/wake/controller` | event            | [`EVENT_STATE`], [`EVENT_TRIAL_RESPONSE`] | plant -> controller |
 //! | `{instance}/tol/wake/plant`      | event            | [`EVENT_COMMAND`], [`EVENT_TRIAL_REQUEST`] | controller -> plant |
+//! | `{instance}/tol/observe/state`   | publish-subscribe| [`StateSample`]                  | plant -> observers   |
+//! | `{instance}/tol/observe/diagnostics` | publish-subscribe | [`Diagnostics`]             | plant -> observers   |
+//!
+//! # Observers
+//! The loop's own services have room for exactly the loop: one subscriber on `tol/state`
+//! and `tol/diagnostics` (the controller), one publisher on `tol/command`. Third-party
+//! clients (a logger, a dashboard, a Python script) subscribe to the `tol/observe/*`
+//! services instead, where the plant publishes every sample again (latest value, up to
+//! [`OBSERVE_SUBSCRIBERS`] subscribers): whatever observers do, they cannot take the
+//! controller's place, and a slow observer never slows the loop. Observers must *open* the
+//! services (the plant creates them), never create them; a service created first by another
+//! program with other QoS is refused by ours with an error naming the service and the cause,
+//! and an observe service the plant cannot open costs the observers only (the plant says so
+//! once and runs). `tests/clients/observe_state.py` is such a client.
 //!
 //! Each service is opened-or-created by exactly one function in [`services`] ([`state_service`],
 //! [`command_service`], ...), used by both sides: when a service already exists iceoryx2
@@ -39,8 +53,9 @@
 //!   notifications while the listener has not drained them, so notifying a peer that spins
 //!   costs one syscall and then only atomics.
 //!
-//! Port counts are small (one publisher per data service, a few subscribers for loggers
-//! or viewers) because the data segments are sized from them.
+//! Port counts are small (one publisher per data service, the controller as the only
+//! subscriber of the loop's services, observers on their own services) because the data
+//! segments are sized from them.
 //!
 //! # Wake modes
 //! The receiving side waits for data in one of two ways ([`WakeMode`]):
@@ -115,12 +130,11 @@ pub use node::{
 pub use plant_ports::{CommandWait, PlantPorts};
 pub use services::{
     CommandService, DiagnosticsService, EVENT_COMMAND, EVENT_STATE, EVENT_TRIAL_REQUEST,
-    EVENT_TRIAL_RESPONSE, IpcNode, StateService, TrialService, WakeService, command_service,
-    controller_wake_service, diagnostics_service, plant_wake_service, service_name, state_service,
-    trial_service,
+    EVENT_TRIAL_RESPONSE, IpcNode, OBSERVE_SUBSCRIBERS, StateService, TrialService, WakeService,
+    command_service, controller_wake_service, diagnostics_service, observe_diagnostics_service,
+    observe_state_service, plant_wake_service, service_name, state_service, trial_service,
 };
 
-#[cfg(test)]
 #[cfg(test)]
 mod tests {
     use super::*;

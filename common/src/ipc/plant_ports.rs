@@ -5,7 +5,8 @@ use super::error::IpcError;
 use super::kind::ServiceKind;
 use super::services::{
     EVENT_STATE, EVENT_TRIAL_RESPONSE, IpcNode, command_service, controller_wake_service,
-    diagnostics_service, plant_wake_service, port_error, state_service, trial_service,
+    diagnostics_service, observe_diagnostics_service, observe_state_service, plant_wake_service,
+    port_error, state_service, trial_service,
 };
 use super::wait::{Poll, newest, notify, publish, wait_until};
 use crate::config::WakeMode;
@@ -47,6 +48,34 @@ pub struct PlantPorts {
     wake_controller: Notifier<ipc::Service>,
     /// Woken by the controller (`wake/plant`).
     wake_me: Listener<ipc::Service>,
+    /// The same samples again on `tol/observe/*`, for observers (`None` if those services
+    /// could not be opened: see [`PlantPorts::observers_unavailable`]).
+    observe: Option<Observe>,
+    /// Why the observe services could not be opened.
+    observe_error: Option<IpcError>,
+}
+
+/// The plant's publishers on the observe services.
+#[derive(Debug)]
+struct Observe {
+    state: Publisher<ipc::Service, StateSample, ()>,
+    diagnostics: Publisher<ipc::Service, Diagnostics, ()>,
+}
+
+impl Observe {
+    fn open(node: &IpcNode, instance: &str) -> Result<Self, IpcError> {
+        let state = observe_state_service(node, instance)?
+            .publisher_builder()
+            .max_loaned_samples(1)
+            .create()
+            .map_err(|e| port_error(instance, ServiceKind::ObserveState, "publisher", e))?;
+        let diagnostics = observe_diagnostics_service(node, instance)?
+            .publisher_builder()
+            .max_loaned_samples(1)
+            .create()
+            .map_err(|e| port_error(instance, ServiceKind::ObserveDiagnostics, "publisher", e))?;
+        Ok(Self { state, diagnostics })
+    }
 }
 
 impl PlantPorts {
@@ -86,6 +115,10 @@ impl PlantPorts {
             .listener_builder()
             .create()
             .map_err(|e| port_error(instance, ServiceKind::PlantWake, "listener", e))?;
+        let (observe, observe_error) = match Observe::open(node, instance) {
+            Ok(o) => (Some(o), None),
+            Err(e) => (None, Some(e)),
+        };
         Ok(Self {
             state,
             diagnostics,
@@ -93,12 +126,23 @@ impl PlantPorts {
             trial,
             wake_controller,
             wake_me,
+            observe,
+            observe_error,
         })
+    }
+
+    /// Why the `tol/observe/*` services could not be opened (the loop runs without them:
+    /// observers see nothing), if so.
+    pub fn observers_unavailable(&self) -> Option<&IpcError> {
+        self.observe_error.as_ref()
     }
 
     /// Publishes one state sample and wakes the controller. Per tick; no allocation.
     pub fn publish_state(&self, state: &StateSample) -> Result<(), IpcError> {
         publish(&self.state, ServiceKind::State, *state)?;
+        if let Some(o) = &self.observe {
+            publish(&o.state, ServiceKind::ObserveState, *state)?;
+        }
         notify(
             &self.wake_controller,
             ServiceKind::ControllerWake,
@@ -108,7 +152,15 @@ impl PlantPorts {
 
     /// Publishes one diagnostics record (no wake-up: nobody blocks on diagnostics).
     pub fn publish_diagnostics(&self, diagnostics: &Diagnostics) -> Result<(), IpcError> {
-        publish(&self.diagnostics, ServiceKind::Diagnostics, *diagnostics)
+        publish(&self.diagnostics, ServiceKind::Diagnostics, *diagnostics)?;
+        if let Some(o) = &self.observe {
+            publish(
+                &o.diagnostics,
+                ServiceKind::ObserveDiagnostics,
+                *diagnostics,
+            )?;
+        }
+        Ok(())
     }
 
     /// The newest command received since the last call, if any. Never blocks.

@@ -72,13 +72,16 @@ struct PubSubQos {
     buffer: usize,
     publishers: usize,
     subscribers: usize,
+    nodes: usize,
 }
 
+/// The loop's state service: the plant publishes, the controller alone subscribes.
 const STATE_QOS: PubSubQos = PubSubQos {
     history: 1,
     buffer: 1,
     publishers: 1,
-    subscribers: 4,
+    subscribers: 1,
+    nodes: MAX_NODES,
 };
 
 const COMMAND_QOS: PubSubQos = PubSubQos {
@@ -86,19 +89,86 @@ const COMMAND_QOS: PubSubQos = PubSubQos {
     buffer: 1,
     publishers: 1,
     subscribers: 2,
+    nodes: MAX_NODES,
 };
 
+/// The loop's diagnostics service: the plant publishes, the controller alone subscribes.
 const DIAGNOSTICS_QOS: PubSubQos = PubSubQos {
     history: 1,
     buffer: 8,
     publishers: 1,
-    subscribers: 4,
+    subscribers: 1,
+    nodes: MAX_NODES,
+};
+
+/// Subscribers each `tol/observe/*` service has room for.
+pub const OBSERVE_SUBSCRIBERS: usize = 16;
+
+/// Nodes that may open one observe service (the plant and its observers).
+const OBSERVE_NODES: usize = OBSERVE_SUBSCRIBERS + 2;
+
+/// `tol/observe/state`: latest value for any number of observers.
+const OBSERVE_STATE_QOS: PubSubQos = PubSubQos {
+    history: 1,
+    buffer: 1,
+    publishers: 1,
+    subscribers: OBSERVE_SUBSCRIBERS,
+    nodes: OBSERVE_NODES,
+};
+
+/// `tol/observe/diagnostics`: a short FIFO, as the loop's.
+const OBSERVE_DIAGNOSTICS_QOS: PubSubQos = PubSubQos {
+    history: 1,
+    buffer: 8,
+    publishers: 1,
+    subscribers: OBSERVE_SUBSCRIBERS,
+    nodes: OBSERVE_NODES,
 };
 
 fn open_error(name: &ServiceName, e: impl fmt::Display) -> IpcError {
+    let detail = e.to_string();
+    let hint = if detail.contains("DoesNotSupportRequested")
+        || detail.contains("Incompatible")
+        || detail.contains("ExceedsMaxNumberOfNodes")
+    {
+        " (the service exists with other types or QoS than this project's: another program \
+         created it, e.g. an observer that created a service instead of opening it, or a build \
+         of another version; stop that program and start again, or choose another --instance)"
+    } else {
+        ""
+    };
     IpcError::OpenService {
         service: name.to_string(),
-        detail: e.to_string(),
+        detail: format!("{detail}{hint}"),
+    }
+}
+
+/// What a port-creation failure most likely means, for the user.
+fn port_hint(kind: ServiceKind, detail: &str) -> &'static str {
+    let publishers = detail.contains("ExceedsMaxSupportedPublishers");
+    let subscribers = detail.contains("ExceedsMaxSupportedSubscribers");
+    match kind {
+        ServiceKind::Command if publishers => {
+            " (another controller is already commanding this instance's plant)"
+        }
+        ServiceKind::State | ServiceKind::Diagnostics if publishers => {
+            " (another plant is already running on this instance)"
+        }
+        ServiceKind::Trial if detail.contains("ExceedsMaxSupportedServers") => {
+            " (another plant is already running on this instance)"
+        }
+        ServiceKind::State | ServiceKind::Diagnostics if subscribers => {
+            " (its one subscriber is taken: another controller, or an observer that subscribed \
+             to the loop's service; observers subscribe to tol/observe/state and \
+             tol/observe/diagnostics)"
+        }
+        ServiceKind::Command if subscribers => {
+            " (another plant is already running on this instance)"
+        }
+        ServiceKind::ObserveState | ServiceKind::ObserveDiagnostics if subscribers => {
+            " (all observer places are taken)"
+        }
+        _ => "",
     }
 }
 
@@ -108,10 +178,12 @@ pub(super) fn port_error(
     port: &'static str,
     e: impl fmt::Display,
 ) -> IpcError {
+    let detail = e.to_string();
+    let hint = port_hint(kind, &detail);
     IpcError::CreatePort {
         service: format!("{instance}/{kind}"),
         port,
-        detail: e.to_string(),
+        detail: format!("{detail}{hint}"),
     }
 }
 
@@ -131,7 +203,7 @@ where
         .subscriber_max_borrowed_samples(1)
         .max_publishers(qos.publishers)
         .max_subscribers(qos.subscribers)
-        .max_nodes(MAX_NODES)
+        .max_nodes(qos.nodes)
         .open_or_create()
         .map_err(|e| open_error(name, e))
 }
@@ -175,6 +247,27 @@ pub fn diagnostics_service(node: &IpcNode, instance: &str) -> Result<Diagnostics
         node,
         &service_name(instance, ServiceKind::Diagnostics)?,
         &DIAGNOSTICS_QOS,
+    )
+}
+
+/// Opens or creates `{instance}/tol/observe/state` (plant -> observers, latest value).
+pub fn observe_state_service(node: &IpcNode, instance: &str) -> Result<StateService, IpcError> {
+    pubsub(
+        node,
+        &service_name(instance, ServiceKind::ObserveState)?,
+        &OBSERVE_STATE_QOS,
+    )
+}
+
+/// Opens or creates `{instance}/tol/observe/diagnostics` (plant -> observers, short FIFO).
+pub fn observe_diagnostics_service(
+    node: &IpcNode,
+    instance: &str,
+) -> Result<DiagnosticsService, IpcError> {
+    pubsub(
+        node,
+        &service_name(instance, ServiceKind::ObserveDiagnostics)?,
+        &OBSERVE_DIAGNOSTICS_QOS,
     )
 }
 

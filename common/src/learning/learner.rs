@@ -76,3 +76,16 @@ impl Learner {
         }
     }
 }
+
+impl Learner {
+    /// What makes this (persisted) learner unfit to continue in place of `fresh`, the learner
+    /// the current configuration would start (see [`PaperLaw::resume_problems`] and
+    /// [`SeededLearner::resume_problems`]). Empty when it can be resumed.
+    pub fn resume_problems(&self, fresh: &Learner) -> Vec<String> {
+        match (self, fresh) {
+            (Learner::Paper(a), Learner::Paper(b)) => a.resume_problems(b),
+            (Learner::Seeded(a), Learner::Seeded(b)) => a.resume_problems(b),
+            _ => vec!["the state holds another learner than the configuration's".to_string()],
+        }
+    }
+}

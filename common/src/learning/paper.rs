@@ -373,3 +373,81 @@ pub fn pairs_to_sequence(pairs: &[Pair], splits: &[f64]) -> Result<Sequence, Seq
     }
     Sequence::new(&spec)
 }
+
+impl PaperLaw {
+    /// What makes this (persisted) law unfit to continue in place of `fresh`, the law the
+    /// current configuration starts: parameters or path range that differ (named with both
+    /// values), and switch points or splits that are not finite, leave `[s0, sf + margin]`,
+    /// or are out of order. Empty when it can be resumed.
+    pub fn resume_problems(&self, fresh: &PaperLaw) -> Vec<String> {
+        let mut problems = Vec::new();
+        let (a, b) = (&self.params, &fresh.params);
+        for (key, state, config) in [
+            ("alpha", a.alpha, b.alpha),
+            ("gamma", a.gamma, b.gamma),
+            ("beta", a.beta, b.beta),
+            ("cruise_tol", a.cruise_tol, b.cruise_tol),
+            ("alpha_near", a.alpha_near, b.alpha_near),
+        ] {
+            if state != config {
+                problems.push(format!(
+                    "learning.{key} is {state} in the state but {config} in the configuration"
+                ));
+            }
+        }
+        if self.s0 != fresh.s0 || self.sf != fresh.sf {
+            problems.push(format!(
+                "the path runs over [{}, {}] in the state but [{}, {}] in the configuration",
+                self.s0, self.sf, fresh.s0, fresh.sf
+            ));
+        }
+        let l = fresh.sf - fresh.s0;
+        let (lo, hi) = (fresh.s0, fresh.sf + OVERSHOOT_MARGIN * l);
+        if self.pairs.is_empty() || self.pairs.len() != self.splits.len() + 1 {
+            problems.push(format!(
+                "{} switch pairs for {} splits (expected one more pair than splits)",
+                self.pairs.len(),
+                self.splits.len()
+            ));
+        }
+        if self.pairs.len() > MAX_SEGMENTS {
+            problems.push(format!(
+                "{} segments, at most {MAX_SEGMENTS} are supported",
+                self.pairs.len()
+            ));
+        }
+        for (k, p) in self.pairs.iter().enumerate() {
+            for (name, v) in [("s1", p.s1), ("s2", p.s2)] {
+                if !(v.is_finite() && v >= lo && v <= hi) {
+                    problems.push(format!(
+                        "pair {k}: switch point {name} = {v} is outside [{lo}, {hi}]"
+                    ));
+                }
+            }
+            for (name, v) in [("eps", p.eps), ("step", p.step)] {
+                if !(v.is_finite() && v >= 0.0 && v <= l) {
+                    problems.push(format!("pair {k}: {name} = {v} is outside [0, {l}]"));
+                }
+            }
+            if p.s1 > p.s2 {
+                problems.push(format!("pair {k}: s1 = {} is after s2 = {}", p.s1, p.s2));
+            }
+        }
+        let mut prev = fresh.s0;
+        for (k, &c) in self.splits.iter().enumerate() {
+            if !(c.is_finite() && c > prev && c < fresh.sf) {
+                problems.push(format!(
+                    "split {k} = {c} is not inside ({prev}, {}) in increasing order",
+                    fresh.sf
+                ));
+            }
+            prev = c;
+        }
+        if problems.is_empty()
+            && let Err(e) = self.sequence()
+        {
+            problems.push(format!("its next trial is not a valid sequence: {e}"));
+        }
+        problems
+    }
+}

@@ -195,3 +195,51 @@ impl SeededLearner {
         st.target = next.clamp(self.s0 + 0.5 * l, self.sf + 0.2 * l);
     }
 }
+
+impl SeededLearner {
+    /// What makes this (persisted) learner unfit to continue in place of `fresh`, the learner
+    /// the current configuration starts: parameters or path range that differ (named with
+    /// both values), a planned end outside `(s0, sf + margin]` or a torque fraction outside
+    /// `(0, 1]`. Empty when it can be resumed.
+    pub fn resume_problems(&self, fresh: &SeededLearner) -> Vec<String> {
+        let mut problems = Vec::new();
+        for (key, state, config) in [
+            ("learning.beta", self.beta, fresh.beta),
+            ("learning.contact_backoff", self.backoff, fresh.backoff),
+            ("reference.grid", self.grid as f64, fresh.grid as f64),
+        ] {
+            if state != config {
+                problems.push(format!(
+                    "{key} is {state} in the state but {config} in the configuration"
+                ));
+            }
+        }
+        if self.s0 != fresh.s0 || self.sf != fresh.sf {
+            problems.push(format!(
+                "the path runs over [{}, {}] in the state but [{}, {}] in the configuration",
+                self.s0, self.sf, fresh.s0, fresh.sf
+            ));
+        }
+        let l = fresh.sf - fresh.s0;
+        let hi = fresh.sf + super::paper::OVERSHOOT_MARGIN * l;
+        let t = self.state.target;
+        if !(t.is_finite() && t > fresh.s0 && t <= hi) {
+            problems.push(format!(
+                "the planned end {t} is outside ({}, {hi}]",
+                fresh.s0
+            ));
+        }
+        let k = self.state.limit_scale;
+        if !(k.is_finite() && k > 0.0 && k <= 1.0) {
+            problems.push(format!(
+                "the torque fraction limit_scale = {k} is outside (0, 1]"
+            ));
+        }
+        if let Some((ht, hd)) = self.state.history
+            && !(ht.is_finite() && hd.is_finite())
+        {
+            problems.push(format!("the last trial ({ht}, {hd}) is not finite"));
+        }
+        problems
+    }
+}
