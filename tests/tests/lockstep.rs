@@ -244,6 +244,7 @@ fn standalone_plant_and_controller_binaries() -> Result<(), TestError> {
         controller,
         plant_report,
         controller_report,
+        ..
     } = Standalone::start(
         &dir,
         "standalone",

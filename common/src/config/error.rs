@@ -25,6 +25,12 @@ pub enum ConfigError {
     /// Unknown scenario.
     #[error("unknown scenario `{name}`; the config has: {known}")]
     UnknownScenario { name: String, known: String },
+    /// The robot cannot follow a scenario's path (out of reach or through a singular pose).
+    #[error(
+        "config key `{key}`: the robot cannot follow this path: {detail} (every pose on the \
+         path must be reachable and away from singular ones)"
+    )]
+    Unfollowable { key: String, detail: String },
     /// A path could not be built.
     #[error("scenario `{scenario}` path: {source}")]
     Path { scenario: String, source: PathError },

@@ -286,10 +286,11 @@ impl Config {
         })?;
         // Reachable and away from singular poses everywhere on [s0, sf], also between the
         // samples (the check refines every local minimum of the distance from a singularity).
-        check_path_kinematics(&model, &path, PATH_CHECK_SAMPLES).map_err(|e| ConfigError::Range {
-            key: format!("scenarios.{name}.path"),
-            value: "a path the robot cannot follow".to_string(),
-            expected: format!("reachable poses away from singular ones: {e}"),
+        check_path_kinematics(&model, &path, PATH_CHECK_SAMPLES).map_err(|e| {
+            ConfigError::Unfollowable {
+                key: format!("scenarios.{name}.path"),
+                detail: e.to_string(),
+            }
         })
     }
 }
