@@ -1,18 +1,16 @@
 //! Per-trial tables of both learning laws on the paper's line and circle (in-process runner),
-//! and the seeded learner against a mismatched plant. `cargo run --release -p common --example
-//! learning_tables`.
+//! the seeded learner against a mismatched plant, and both on the noisy plants. Each run stops
+//! where a user's run stops (the learner's stop rule, or its trial budget).
+//! `cargo run --release -p common --example learning_tables [-- FILTER]`: only the cases whose
+//! `scenario/learner` name contains FILTER.
 use common::config::{Config, DEFAULT_CONFIG};
 use common::constraints::Constraints;
-use common::learning::{Learner, PaperLaw, SeededLearner, format_table};
+use common::learning::{Learner, PaperLaw, SeededLearner, TrialRecord, TrialEnd, format_table};
 use common::reference::{GridRows, Reachability};
 use common::sim::{TrialController, run_trial};
 
-fn run(
-    cfg: &Config,
-    scenario: &str,
-    seeded: bool,
-    trials: u32,
-) -> Result<(), Box<dyn std::error::Error>> {
+fn run(cfg: &Config, scenario: &str, seeded: bool) -> Result<(), Box<dyn std::error::Error>> {
+    let trials = cfg.trials(scenario);
     let model = cfg.model(scenario, false)?;
     let plant_model = cfg.model(scenario, true)?;
     let path = cfg.path(scenario)?;
@@ -27,11 +25,13 @@ fn run(
     let (model_opt, plant_opt) = (opt(&model)?, opt(&plant_model)?);
     let (mut plant, _) = common::sim::plant_sim(cfg, scenario)?;
     let mut ctrl = TrialController::new(model.clone(), path.clone())?;
+    ctrl.set_tick(1.0 / cfg.loop_.rate_hz);
+    let beta = cfg.paper_params(Some(scenario)).beta;
     let mut learner = if seeded {
         Learner::Seeded(SeededLearner::new(
             Constraints::new(model, path.clone())?,
             cfg.reference.grid,
-            cfg.learning.beta,
+            beta,
             cfg.learning.contact_backoff,
         )?)
     } else {
@@ -41,38 +41,81 @@ fn run(
             path.sf(),
         )?)
     };
+    let max_ticks = (cfg.loop_.max_trial_s * cfg.loop_.rate_hz).ceil() as u64;
     let mut rows = Vec::new();
-    let mut best = f64::INFINITY;
+    let mut records = Vec::new();
+    let started = std::time::Instant::now();
     for k in 1..=trials {
         let plan = learner.plan()?;
-        let o = run_trial(&mut plant, &mut ctrl, &path, k, &plan, 3000, |_, _| {})?;
-        rows.push(learner.table_row(&o));
-        if !o.contact() && !o.aborted && o.delta.abs() < cfg.learning.beta {
-            best = best.min(o.time_s);
+        let o = run_trial(&mut plant, &mut ctrl, &path, k, &plan, max_ticks, |_, _| {})?;
+        let end = if o.aborted {
+            TrialEnd::Timeout
+        } else {
+            TrialEnd::Stopped
+        };
+        let record = TrialRecord::new(o, end).with_gap(model_opt);
+        let mut row = learner.table_row(&record.outcome);
+        row.gap_percent = record.gap_percent;
+        rows.push(row);
+        learner.update(&record.outcome);
+        if std::env::var_os("TOL_DEBUG").is_some() {
+            let o = &record.outcome;
+            println!("   trial {k}: switch_s {:?} sdot {:?} by_speed {:?} contacts {:?}", o.switch_s, o.switch_sdot, o.switch_by_speed, o.contacts);
+            println!("   state {}", serde_json::to_string(&learner).unwrap_or_default());
         }
-        learner.update(&o);
-        if learner.converged() && !seeded {
+        records.push(record);
+        if learner.converged() {
             break;
         }
     }
     println!(
-        "== {scenario}, {} law",
-        if seeded { "seeded" } else { "paper's" }
+        "== {scenario}, {} law ({:.1} s)",
+        if seeded { "seeded" } else { "paper's" },
+        started.elapsed().as_secs_f64()
     );
     print!("{}", format_table(&rows));
-    println!(
-        "reference optimum {model_opt:.5} s (plant's own {plant_opt:.5} s); best trial within beta {best:.5} s: {:+.2} % above the plant's optimum\n",
-        100.0 * (best / plant_opt - 1.0)
-    );
+    let learned = records.iter().rev().find(|t| {
+        !t.contact && !t.outcome.aborted && t.end == TrialEnd::Stopped && t.outcome.delta.abs() < beta
+    });
+    match learned {
+        Some(t) => println!(
+            "stop after {} trials, converged {}: learned trial {} t {:.5} s: {:+.3} % above the model's optimum {model_opt:.5} s, {:+.3} % above the plant's own {plant_opt:.5} s\n",
+            records.len(),
+            learner.converged(),
+            t.outcome.trial,
+            t.outcome.time_s,
+            100.0 * (t.outcome.time_s / model_opt - 1.0),
+            100.0 * (t.outcome.time_s / plant_opt - 1.0),
+        ),
+        None => println!(
+            "stop after {} trials, converged {}: no trial within beta without contact (optimum {model_opt:.5} s, plant's {plant_opt:.5} s)\n",
+            records.len(),
+            learner.converged()
+        ),
+    }
     Ok(())
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let cfg = Config::from_toml(DEFAULT_CONFIG, "launch.toml")?;
-    run(&cfg, "paper-line", false, 10)?;
-    run(&cfg, "paper-circle", false, 30)?;
-    run(&cfg, "paper-line", true, 4)?;
-    run(&cfg, "paper-circle", true, 12)?;
-    run(&cfg, "paper-line-mismatch", true, 8)?;
+    let filter = std::env::args().nth(1).unwrap_or_default();
+    let cases = [
+        ("paper-line", false),
+        ("paper-circle", false),
+        ("paper-line", true),
+        ("paper-circle", true),
+        ("paper-line-mismatch", true),
+        ("paper-line-noisy", false),
+        ("paper-line-noisy", true),
+        ("paper-circle-noisy", false),
+        ("paper-circle-noisy", true),
+    ];
+    for (scenario, seeded) in cases {
+        let name = format!("{scenario}/{}", if seeded { "seeded" } else { "paper" });
+        if !name.contains(&filter) || !cfg.scenarios.contains_key(scenario) {
+            continue;
+        }
+        run(&cfg, scenario, seeded)?;
+    }
     Ok(())
 }

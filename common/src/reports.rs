@@ -4,11 +4,13 @@
 //!
 //! Summary keys (kept stable; new ones may be added): `scenario`, `mode`, `learner`,
 //! `optimal_time_s`, `learned_time_s`, `learned_trial`, `gap_percent`, `converged`,
+//! (where the plant differs from the model: `plant_optimal_time_s`, `plant_gap_percent`,
+//! `noise_seed`, `plant_noise`),
 //! `trials_used`, `trials[]` (each with `trial`, `switch_points`, `delta`, `time_s`, `contact`,
 //! `max_path_deviation`, ...), and `loop` with `ticks`, `late_commands`, `tick_to_command_us`
 //! and `controller_compute_us` (each with `p50`, `p99`, `max`, ...).
 
-use crate::config::{Learner, Mode};
+use crate::config::{Learner, Mode, PlantNoise};
 use crate::learning::TrialRecord;
 use crate::runtime::{AllocReport, Percentiles, RtStatus};
 use serde::{Deserialize, Serialize};
@@ -114,6 +116,16 @@ pub struct ControllerReport {
     pub learned_trial: Option<u32>,
     /// `100 (learned / optimal - 1)`.
     pub gap_percent: Option<f64>,
+    /// Where the plant differs from the model (mismatch, noise): the reference optimum of the
+    /// plant's own model, s.
+    #[serde(default)]
+    pub plant_optimal_time_s: Option<f64>,
+    /// `100 (learned / plant_optimal - 1)`.
+    #[serde(default)]
+    pub plant_gap_percent: Option<f64>,
+    /// The plant's noise, delay and ripple, when any.
+    #[serde(default)]
+    pub plant_noise: Option<PlantNoise>,
     /// Whether the learner converged.
     pub converged: bool,
     /// Trials loaded from the learning state (`--resume`).
@@ -201,6 +213,19 @@ pub struct Summary {
     pub learned_trial: Option<u32>,
     /// `100 (learned / optimal - 1)`.
     pub gap_percent: Option<f64>,
+    /// Where the plant differs from the model (mismatch, noise): the reference optimum of the
+    /// plant's own model, s.
+    #[serde(default)]
+    pub plant_optimal_time_s: Option<f64>,
+    /// `100 (learned / plant_optimal - 1)`.
+    #[serde(default)]
+    pub plant_gap_percent: Option<f64>,
+    /// The seed of the plant's noise, when it has any.
+    #[serde(default)]
+    pub noise_seed: Option<u64>,
+    /// The plant's noise, delay and ripple, when any.
+    #[serde(default)]
+    pub plant_noise: Option<PlantNoise>,
     /// Whether the learner converged.
     pub converged: bool,
     /// Trials in `trials`.
@@ -230,6 +255,10 @@ impl Summary {
             learned_time_s: c.learned_time_s,
             learned_trial: c.learned_trial,
             gap_percent: c.gap_percent,
+            plant_optimal_time_s: c.plant_optimal_time_s,
+            plant_gap_percent: c.plant_gap_percent,
+            noise_seed: c.plant_noise.as_ref().map(|n| n.seed),
+            plant_noise: c.plant_noise.clone(),
             converged: c.converged,
             trials_used: c.trials.len(),
             resumed_trials: c.resumed_trials,

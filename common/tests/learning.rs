@@ -175,8 +175,8 @@ fn paper_law_on_the_circle_detects_contact_and_splits() {
             best = best.min(o.time_s);
         }
         law.update(&o);
-        if o.contact() {
-            split_seen |= law.split().is_some() && law.pairs().len() == 2;
+        if o.contact() || law.split().is_some() {
+            split_seen |= law.split().is_some();
         }
     }
     println!(

@@ -18,6 +18,9 @@ fn outcome(trial: u32, delta: f64, contact: Option<f64>) -> TrialOutcome {
         max_path_deviation: 0.0,
         peak_torque_ratio: 1.0,
         sdot_at_switch: 5.0,
+        switch_s: vec![],
+        switch_sdot: vec![],
+        switch_by_speed: vec![],
         aborted: false,
         solver_failures: 0,
     }

@@ -148,12 +148,14 @@ pub enum Flow {
 /// The trial loop shared by the process and the in-process runner: from the trial after the
 /// last in `history` up to `trials`, stopping at convergence unless `all_trials`. `run`
 /// executes one trial (`trial`, the plan; `None`: interrupted, nothing recorded, the loop
-/// ends); `after` sees each record with the updated learner and history.
+/// ends); `after` sees each record with the updated learner and history. Each record and
+/// table row carries its percent above `optimal_time_s` (the reference optimum).
 pub fn learn(
     learner: &mut Learner,
     history: &mut History,
     trials: u32,
     all_trials: bool,
+    optimal_time_s: f64,
     mut run: impl FnMut(u32, &Plan) -> Result<Option<TrialRecord>>,
     mut after: impl FnMut(&TrialRecord, &Learner, &History) -> Result<Flow>,
 ) -> Result<()> {
@@ -170,7 +172,9 @@ pub fn learn(
         let Some(record) = run(trial, &plan)? else {
             return Ok(());
         };
-        let row = learner.table_row(&record.outcome);
+        let record = record.with_gap(optimal_time_s);
+        let mut row = learner.table_row(&record.outcome);
+        row.gap_percent = record.gap_percent;
         if record.end.learnable() {
             learner.update(&record.outcome);
         }
@@ -197,6 +201,7 @@ pub fn run_in_process(exp: &Experiment) -> Result<Vec<TrialRecord>> {
         &mut history,
         exp.trials,
         false,
+        exp.profile.time,
         |trial, plan| {
             let outcome = run_trial(
                 &mut plant,

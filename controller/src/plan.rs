@@ -6,9 +6,22 @@ use common::constraints::Constraints;
 use common::reference::{GridRows, Profile, Reachability};
 use serde::{Deserialize, Serialize};
 
-/// Solve the reference optimum of `scenario` on `grid` intervals.
+/// Solve the reference optimum of `scenario` on `grid` intervals (the controller's model).
 pub fn solve(cfg: &Config, scenario: &str, grid: usize) -> Result<Profile> {
-    let model = cfg.model(scenario, false)?;
+    solve_for(cfg, scenario, grid, false)
+}
+
+/// Whether the plant of `scenario` differs from the controller's model (a mismatch, or
+/// noise, delay or ripple).
+pub fn plant_differs(cfg: &Config, scenario: &str) -> Result<bool> {
+    let sc = cfg.scenario(scenario)?;
+    Ok(sc.plant_mismatch != common::config::Mismatch::default() || sc.plant_noise.any())
+}
+
+/// The reference optimum of `scenario` for the controller's model (`plant = false`) or the
+/// plant's own (`true`: the mismatch applied; noise and ripple have no optimum of their own).
+pub fn solve_for(cfg: &Config, scenario: &str, grid: usize, plant: bool) -> Result<Profile> {
+    let model = cfg.model(scenario, plant)?;
     let path = cfg.path(scenario)?;
     let mut cons =
         Constraints::new(model, path).with_context(|| format!("scenario `{scenario}`"))?;

@@ -129,6 +129,12 @@ pub fn run(args: &ControllerArgs) -> Result<ControllerReport> {
 
     let learned = history.learned(exp.beta);
     let optimal = exp.profile.time;
+    let plant_optimal = if crate::plan::plant_differs(&exp.cfg, &exp.scenario)? {
+        Some(crate::plan::solve_for(&exp.cfg, &exp.scenario, exp.cfg.reference.grid, true)?.time)
+    } else {
+        None
+    };
+    let noise = exp.cfg.scenario(&exp.scenario)?.plant_noise.clone();
     let report = ControllerReport {
         pid: std::process::id(),
         scenario: exp.scenario.clone(),
@@ -139,6 +145,11 @@ pub fn run(args: &ControllerArgs) -> Result<ControllerReport> {
         learned_time_s: learned.map(|t| t.outcome.time_s),
         learned_trial: learned.map(|t| t.outcome.trial),
         gap_percent: learned.map(|t| 100.0 * (t.outcome.time_s / optimal - 1.0)),
+        plant_optimal_time_s: plant_optimal,
+        plant_gap_percent: plant_optimal
+            .zip(learned)
+            .map(|(p, t)| 100.0 * (t.outcome.time_s / p - 1.0)),
+        plant_noise: noise.any().then_some(noise),
         converged: learner.converged(),
         resumed_trials,
         trials: history.trials.clone(),
@@ -195,6 +206,21 @@ pub fn final_text(report: &ControllerReport, history: &History, exp: &Experiment
                 exp.beta
             );
         }
+    }
+    if let Some(p) = report.plant_optimal_time_s {
+        out += &format!(
+            "plant's optimum     {p:.6} s (the plant's own model){}\n",
+            report
+                .plant_gap_percent
+                .map(|g| format!(", learned {g:+.3} % vs it"))
+                .unwrap_or_default()
+        );
+    }
+    if let Some(n) = &report.plant_noise {
+        out += &format!(
+            "plant noise         q {:.1e} rad, qd {:.1e} rad/s, delay {} ticks, ripple {} (seed {})\n",
+            n.q_std, n.qd_std, n.delay_ticks, n.ripple, n.seed
+        );
     }
     out += &format!(
         "trials used         {} of {}, converged: {}\n",

@@ -103,6 +103,7 @@ pub fn run_session(
         history,
         exp.trials,
         options.all_trials,
+        optimal,
         |trial, plan| session.trial(trial, plan),
         |record, learner, history| {
             let o = &record.outcome;

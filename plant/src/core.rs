@@ -72,7 +72,8 @@ impl PlantCore {
     /// row without a valid command.
     pub fn new(mut sim: PlantSim, path: Path, watchdog_ticks: u64) -> Result<Self, SimError> {
         sim.reset_on_path(&path, path.s0(), 0)?;
-        let sample = sim.sample()?;
+        // The true start (a reset request is checked against it), not a noisy measurement.
+        let sample = sim.sample_exact()?;
         let joints = sim.model().joints();
         let actuators = sim.model().m();
         let mut start_q = [0.0; MAX_JOINTS];

@@ -288,6 +288,52 @@ impl Default for Mismatch {
     }
 }
 
+/// Longest command delay of a plant, ticks.
+pub const MAX_DELAY_TICKS: u32 = 16;
+
+/// What makes the simulated plant a real one (`plant_noise = { .. }` of a scenario; every key
+/// optional, all off by default): measurement noise on the encoders, a transport delay of the
+/// commands, a torque ripple of the drives. Seeded: a run is reproducible, and the plant
+/// process and the in-process runner simulate the same bits.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlantNoise {
+    /// Standard deviation of the white Gaussian noise on each measured joint position, rad.
+    pub q_std: f64,
+    /// Standard deviation of the white Gaussian noise on each measured joint velocity, rad/s.
+    pub qd_std: f64,
+    /// Whole ticks between a command's arrival and its application (0..=[`MAX_DELAY_TICKS`]).
+    pub delay_ticks: u32,
+    /// Torque ripple amplitude of each drive, as a fraction of its torque limit: the drive
+    /// adds `ripple * tau_max * sin(ripple_periods * q + phase)` to the commanded torque
+    /// (unmeasured: the sample reports the commanded, saturated torque).
+    pub ripple: f64,
+    /// Ripple periods per radian of joint rotation.
+    pub ripple_periods: f64,
+    /// Seed of the noise (each trial draws from `(seed, trial)`).
+    pub seed: u64,
+}
+
+impl Default for PlantNoise {
+    fn default() -> Self {
+        Self {
+            q_std: 0.0,
+            qd_std: 0.0,
+            delay_ticks: 0,
+            ripple: 0.0,
+            ripple_periods: 0.0,
+            seed: 0,
+        }
+    }
+}
+
+impl PlantNoise {
+    /// Whether any disturbance is on.
+    pub fn any(&self) -> bool {
+        self.q_std > 0.0 || self.qd_std > 0.0 || self.delay_ticks > 0 || self.ripple > 0.0
+    }
+}
+
 /// A named scenario.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -299,6 +345,9 @@ pub struct Scenario {
     /// The plant's deviation from the model (none by default).
     #[serde(default)]
     pub plant_mismatch: Mismatch,
+    /// The plant's measurement noise, command delay and torque ripple (none by default).
+    #[serde(default)]
+    pub plant_noise: PlantNoise,
     /// Learning overrides.
     #[serde(default)]
     pub learning: LearningOverride,

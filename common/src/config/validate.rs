@@ -193,6 +193,25 @@ impl Config {
                 "(0, 10)",
             )?;
         }
+        let pn = &sc.plant_noise;
+        for (k, v, hi) in [
+            ("q_std", pn.q_std, 0.1),
+            ("qd_std", pn.qd_std, 10.0),
+            ("ripple", pn.ripple, 0.5),
+            ("ripple_periods", pn.ripple_periods, 1000.0),
+        ] {
+            check(
+                &format!("scenarios.{name}.plant_noise.{k}"),
+                v,
+                v.is_finite() && (0.0..=hi).contains(&v),
+                &format!("0..={hi}"),
+            )?;
+        }
+        check_in(
+            &format!("scenarios.{name}.plant_noise.delay_ticks"),
+            pn.delay_ticks,
+            &(0..=super::schema::MAX_DELAY_TICKS),
+        )?;
         // The scenario's learning parameters as they will run, each error under the key that
         // set the offending value (the scenario's override, else the global one).
         let o = &sc.learning;

@@ -57,7 +57,7 @@ impl Learner {
     /// The table row of a trial that ran with the current state (call before [`Self::update`]).
     pub fn table_row(&self, outcome: &TrialOutcome) -> TableRow {
         match self {
-            Learner::Paper(p) => PaperLaw::table_row(p.pairs(), outcome),
+            Learner::Paper(p) => p.table_row(outcome),
             Learner::Seeded(_) => {
                 let sw = &outcome.switch_points;
                 let pairs = sw.chunks(2).map(|c| {
@@ -71,6 +71,8 @@ impl Learner {
                     delta: outcome.delta,
                     contact: outcome.contact(),
                     time_s: outcome.time_s,
+                    split: None,
+                    gap_percent: None,
                 }
             }
         }

@@ -17,7 +17,8 @@ pub use error::LawError;
 pub use learner::Learner;
 pub use outcome::{History, TrialEnd, TrialOutcome, TrialRecord};
 pub use paper::{
-    MAX_SEGMENTS, OVERSHOOT_MARGIN, Pair, PaperLaw, PaperParams, pairs_to_sequence, paper_step,
+    FLOOR_SPEED_TOL, FloorSearch, OVERSHOOT_MARGIN, Pair, PaperLaw, PaperParams, Probe,
+    SWITCH_BRACKET_TOL, Split, Stage, paper_step,
 };
 pub use seeded::{SeededLearner, SeededState, sequence_from_profile};
 pub use sequence::{MAX_PHASES, Phase, Plan, Sequence, SequenceError, SequenceSpec, phase_target};

@@ -25,6 +25,17 @@ pub struct TrialOutcome {
     pub peak_torque_ratio: f64,
     /// `sdot` at the first switch point (the paper's `sdot^i` column).
     pub sdot_at_switch: f64,
+    /// Measured `s` where each phase of the sequence ended, in order (interpolated inside the
+    /// tick; a phase left on its speed end ends where `sdot` reached that speed); phases never
+    /// left are missing at the end.
+    #[serde(default)]
+    pub switch_s: Vec<f64>,
+    /// Measured `sdot` where each phase ended (same entries as `switch_s`).
+    #[serde(default)]
+    pub switch_sdot: Vec<f64>,
+    /// Whether each ended phase was left on its speed end (same entries as `switch_s`).
+    #[serde(default)]
+    pub switch_by_speed: Vec<bool>,
     /// Ended by timeout or fault rather than by stopping.
     pub aborted: bool,
     /// Ticks on which the torque QP failed and the last torque was held.
@@ -76,6 +87,9 @@ pub struct TrialRecord {
     pub contact: bool,
     /// How it ended.
     pub end: TrialEnd,
+    /// Percent above the reference optimum (the controller's model), `100 (t / t_opt - 1)`.
+    #[serde(default)]
+    pub gap_percent: Option<f64>,
 }
 
 impl TrialRecord {
@@ -85,7 +99,17 @@ impl TrialRecord {
             contact: outcome.contact(),
             outcome,
             end,
+            gap_percent: None,
         }
+    }
+
+    /// With its percent above the optimum `optimal_time_s`.
+    #[must_use]
+    pub fn with_gap(mut self, optimal_time_s: f64) -> Self {
+        if optimal_time_s > 0.0 && optimal_time_s.is_finite() {
+            self.gap_percent = Some(100.0 * (self.outcome.time_s / optimal_time_s - 1.0));
+        }
+        self
     }
 }
 

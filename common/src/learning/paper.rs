@@ -1,7 +1,8 @@
-//! The paper's learning law (sections 3 and 4): one single-switch pair `(s1, s2)` per segment,
-//! closing in on the switch point by eq. (10)-(12), and the split at a contact.
+//! The paper's learning law (sections 3 and 4): the single-switch algorithm (eq. 9-12), and
+//! after a contact with the non-feasible region the split at the critical point into one
+//! switch before it and one after it.
 //!
-//! ## Readings of the paper's garbled formulas (documented choices)
+//! ## Section 3: readings of the paper's garbled formulas (documented choices)
 //! - Eq. (11), second case: printed as `gamma (s2 - s1) / (2 (sf - ds + delta))`. With `s` in
 //!   `[0, 1]` this is a length only if the numerator is read against the path length, so we
 //!   use the dimensionally consistent `eps = gamma ds L / (2 (L - ds + delta))`, `L = sf - s0`,
@@ -9,21 +10,78 @@
 //!   `gamma ds / 2`: the pair closes by the fraction `gamma` of the gap per trial, as the text
 //!   says ("how fast the switch points approach each other at final stages").
 //! - Eq. (11), first case: `eps = alpha L` while `ds > 2 alpha L`.
-//! - Eq. (12): `s1 += eps`, `s2 -= eps + delta` (the step of this update and the last final
-//!   error). If that would put `s2` before `s1`, both collapse onto one switch at the corrected
-//!   `s2` (the end error wins: the robot must stop at `sf`).
-//! - Convergence: `ds < cruise_tol` and `|delta| < beta`.
-//! - Contact (the trial crossed the MVC): the trial's switch points are discarded (fall back to
-//!   the last trial without contact) and the problem is split at the first contact point `s_c`
-//!   into two single-switch problems, each started with the cruise of the fallback trial and
-//!   updated with its own step `eps_near` (smaller, "increase of velocity must be slow near a
-//!   difficult portion of the path"); a further contact in a sub-problem halves that
-//!   sub-problem's step and falls back again. Segment a has no final error of its own (it ends
-//!   at `s_c` by construction), so only its cruise is shrunk; segment b takes the final error.
+//! - Eq. (12): `s1 += eps`, `s2 -= eps + delta / k`. The paper's eq. (9) assumes parallel
+//!   deceleration curves (`k = 1`: moving the deceleration start by `d` moves the stop by
+//!   `d`), and eq. (12) that moving `s1` up and `s2` down by the same `eps` leaves the stop
+//!   where it was: together, the final error is a function of `s1 + s2` with slope 1. We keep
+//!   that model but measure its slope: `k` is the secant of `delta` over `s1 + s2` between
+//!   this pair's last two contact-free trials, when it lies in [`K_MIN`]`..=`[`K_MAX`] (else
+//!   1, as in the paper). On the line `k` comes out near 1; on the circle's last deceleration
+//!   it is about 2.5, where eq. (9) with slope 1 overshoots by 150 % and its iteration
+//!   diverges (`delta = -0.013, +0.019, ...`).
+//! - The paper is silent on a pair that would cross: then the end error wins, `s1` holds and
+//!   `s2 -= delta / k`; if even that crosses, the pair collapses onto one switch at
+//!   `(s1 + s2 - delta / k) / 2`, where the sum has moved by the same correction (a single
+//!   switch moves the end of the acceleration and the start of the deceleration together).
+//!   Collapsing onto the corrected `s2` instead throws away the progress of `s1` and
+//!   oscillates: on the circle's segment b it alternated `delta = -0.009, +0.006` for ten
+//!   trials.
+//! - Done: the cruise of the trial that ran is below `cruise_tol` and `|delta| < beta`.
+//!
+//! ## Section 4: the reading we keep, and why
+//! The paper says only: after a contact at `s_c1`, run the single-switch algorithm once
+//! between `(s1, sdot)` and `(s_c1, sdot)` and once between `(s_c1, sdot)` and `(s2, sdot)`,
+//! with `epsilon` reduced near the difficult portion. Two literal readings failed on the
+//! circle (+6.6 % after 30 trials): near the MVC's corner the maximum-deceleration curves
+//! diverge (from the acceleration curve, switching at `s = 0.1435` arrives at the corner with
+//! `sdot = 1.2`, at `0.1440` with `4.4`, at `0.1441` it touches the MVC), so "where it stops"
+//! and "how fast it arrives" are almost discontinuous in the switch point, and eq. (9)'s
+//! parallel-curves assumption overshoots into contact again and again. What we keep gives each
+//! segment a measured target that is continuous and known to be feasible:
+//!
+//! 1. **Speed floor** (stage [`Stage::Floor`]). The first contact brackets the first switch
+//!    `s1` between the last contact-free single-switch trial and the contacting one. Bisect
+//!    `s1` (each probe is a single-switch trial: accelerate to `s1`, cruise, decelerate) until
+//!    the measured speeds at `s1` of the two ends agree within [`FLOOR_SPEED_TOL`]: the
+//!    feasible end's speed `v_b` is a cruise speed known to pass the critical region (a floor).
+//!    The feasible probes also correct `s2` by eq. (9).
+//! 2. **Split point.** `s_c` is estimated from the measured first contact points of the
+//!    probes that touched: a cruise at `v` touches where the MVC has come down to `v`, so the
+//!    contact point moves right towards the corner as `v` falls; it is extrapolated linearly
+//!    (from the two slowest touching probes) to `v_b`, and never left of the rightmost measured
+//!    contact (left of the corner, segment b's acceleration from `v_b` would hit the MVC). If a
+//!    trial's acceleration right after `s_c` still touches (a contact between `s_c` and `s_b1`),
+//!    `s_c` moves to that contact point.
+//! 3. **Segment a** (stage [`Stage::Split`]): accelerate to `s_ad`, decelerate until `sdot`
+//!    reaches `v_b` (a speed end, [`Sequence::set_speed_end`]), cruise at `v_b` to `s_c`; a
+//!    deceleration that arrives at `s_c` faster than `v_b` goes on until `v_b`, so segment b
+//!    always starts from the floor (otherwise its final error would follow segment a's arrival
+//!    speed, which is nearly discontinuous in `s_ad`, and it could not converge). Its
+//!    single switch `s_ad` starts at the floor probe's `s1` (where the acceleration reaches
+//!    `v_b`: no deceleration, all cruise) and grows by `alpha_near L` per trial (Table 4's
+//!    `epsilon = 0.005`: "increase of velocity must be slow" near the difficult portion) until a
+//!    trial touches the MVC; then it is bisected between the last switch that
+//!    landed on the floor (no contact) and the last that touched, until the bracket is below
+//!    [`SWITCH_BRACKET_TOL`] `L`; it then stays at the feasible end. The floor turns a near
+//!    miss into a short cruise (a fraction of a percent) instead of a stall.
+//! 4. **Segment b**: the single-switch law (eq. 9-12) on `[s_c, sf]`, starting at `v_b`:
+//!    accelerate to `s_b1`, cruise to `s_b2`, decelerate to rest, with `alpha` and `gamma` on
+//!    the segment's length. A contact inside segment b (past `s_b1`) falls back to its last
+//!    contact-free pair with half the step (the paper's "epsilon reduced effectively").
+//!
+//! A trial that touches in segment a says nothing about segment b (the state left the path
+//! before it), so segment b learns only from trials without contact in segment a.
+//!
+//! Done (split): segment a's bracket has closed and the trial ran its feasible end, segment b's
+//! cruise was below `cruise_tol`, no contact, and `|delta| < beta`.
+//!
+//! The law uses only what a trial measures ([`TrialOutcome`]): contacts and where, the speed
+//! at the first switch, where a deceleration reached its speed end, and the final error; never
+//! the model's optimum.
 
 use super::error::LawError;
 use super::outcome::TrialOutcome;
-use super::sequence::{MAX_PHASES, Phase, Sequence, SequenceError};
+use super::sequence::{Phase, Sequence};
 use super::table::TableRow;
 use serde::{Deserialize, Serialize};
 
@@ -39,7 +97,8 @@ pub struct PaperParams {
     pub beta: f64,
     /// Cruise-length tolerance, path units.
     pub cruise_tol: f64,
-    /// Step of the sub-problems after a split, as a fraction of the path length (Table 4: 0.005).
+    /// First step of segment a's switch after a split, as a fraction of the path length
+    /// (Table 4: 0.005).
     pub alpha_near: f64,
 }
 
@@ -98,6 +157,16 @@ impl PaperParams {
     }
 }
 
+/// The floor search ends when the speeds at `s1` of its two ends agree within this fraction.
+pub const FLOOR_SPEED_TOL: f64 = 0.03;
+
+/// Segment a's bisection ends when its bracket is below this fraction of the path length.
+pub const SWITCH_BRACKET_TOL: f64 = 2e-4;
+
+/// How far beyond `sf` switch points may go, as a fraction of the path length (paths are
+/// defined that far; a plant that stops short needs its switches late).
+pub const OVERSHOOT_MARGIN: f64 = 0.2;
+
 /// One single-switch pair being learned.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Pair {
@@ -109,6 +178,9 @@ pub struct Pair {
     pub eps: f64,
     /// Step size while far (`alpha L`).
     pub step: f64,
+    /// `(s1 + s2, delta)` of the last contact-free trial of this pair.
+    #[serde(default)]
+    pub prev: Option<(f64, f64)>,
 }
 
 impl Pair {
@@ -116,7 +188,51 @@ impl Pair {
     pub fn ds(&self) -> f64 {
         self.s2 - self.s1
     }
+
+    /// Eq. (10)-(12) on `[lo, hi]` (segment length `l`) after a contact-free trial with final
+    /// error `delta`: the next pair (see the module docs for the measured slope `k`).
+    fn next(&self, delta: f64, gamma: f64, lo: f64, hi: f64, l: f64) -> Self {
+        let sum = self.s1 + self.s2;
+        let k = self
+            .prev
+            .and_then(|(psum, pdelta)| {
+                let k = (delta - pdelta) / (sum - psum);
+                ((sum - psum).abs() > 1e-6 * l && (K_MIN..=K_MAX).contains(&k)).then_some(k)
+            })
+            .unwrap_or(1.0);
+        let corr = delta / k;
+        let mut eps = paper_step(self.ds(), delta, self.step, gamma, l);
+        let mut s1 = self.s1 + eps;
+        let mut s2 = self.s2 - eps - corr;
+        if s2 < s1 {
+            // The pair would cross: the end error wins, s1 holds and s2 takes all of the
+            // correction.
+            eps = 0.0;
+            s1 = self.s1;
+            s2 = self.s2 - corr;
+            if s2 < s1 {
+                // Even the whole cruise is too much: one switch, where the pair's sum has
+                // moved by the correction.
+                s1 = (0.5 * (self.s1 + self.s2 - corr)).max(lo);
+                s2 = s1;
+            }
+        }
+        let s1 = s1.clamp(lo, hi);
+        Self {
+            s1,
+            s2: s2.clamp(s1, hi),
+            eps,
+            step: self.step,
+            prev: Some((sum, delta)),
+        }
+    }
 }
+
+/// Range of the measured slope of the final error over the pair's sum `s1 + s2` that eq. (9)
+/// uses (outside it the paper's slope 1).
+pub const K_MIN: f64 = 0.3;
+/// See [`K_MIN`].
+pub const K_MAX: f64 = 5.0;
 
 /// Eq. (11): the step for a pair with cruise length `ds`, final error `delta`, path length `l`.
 pub fn paper_step(ds: f64, delta: f64, step_far: f64, gamma: f64, l: f64) -> f64 {
@@ -132,28 +248,93 @@ pub fn paper_step(ds: f64, delta: f64, step_far: f64, gamma: f64, l: f64) -> f64
     }
 }
 
-/// The paper's learning state: one single-switch pair per segment, the segments separated by
-/// the contact points found so far (section 4).
+/// A single-switch trial as it ran and what it measured (for the floor search).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Probe {
+    /// Its first switch.
+    pub s1: f64,
+    /// The measured speed there.
+    pub sdot: f64,
+}
+
+/// Stage 1 of section 4: bisecting `s1` for a speed floor.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FloorSearch {
+    /// The fastest contact-free probe so far.
+    pub lo: Probe,
+    /// The slowest contacting probe so far.
+    pub hi: Probe,
+    /// `s2` of the probes (eq. 9 on the contact-free ones).
+    pub s2: f64,
+    /// `(speed at s1, first contact point)` of every probe that touched.
+    pub touched: Vec<(f64, f64)>,
+    /// `s1` of the next probe.
+    pub next: f64,
+}
+
+/// Stages 2-4 of section 4: split at `s_c` with the speed floor `v_b`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Split {
+    /// The split point.
+    pub sc: f64,
+    /// The speed floor.
+    pub vb: f64,
+    /// Segment a's switch of the next trial.
+    pub sad: f64,
+    /// The last switch that landed on the floor without contact.
+    pub lo: f64,
+    /// The last switch that touched the MVC.
+    pub hi: Option<f64>,
+    /// The step while no switch has touched yet.
+    pub grow: f64,
+    /// Segment b's pair of the next trial.
+    pub b: Pair,
+    /// Segment b's last pair that ran without contact.
+    pub b_good: Option<Pair>,
+}
+
+impl Split {
+    /// Whether segment a's bisection has closed.
+    pub fn a_closed(&self, l: f64) -> bool {
+        self.hi
+            .is_some_and(|hi| hi - self.lo < SWITCH_BRACKET_TOL * l)
+    }
+
+    fn next_sad(&mut self, l: f64) {
+        self.sad = match self.hi {
+            None => self.lo + self.grow,
+            Some(_) if self.a_closed(l) => self.lo,
+            Some(hi) => 0.5 * (self.lo + hi),
+        };
+    }
+}
+
+/// Where the law is.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "stage", rename_all = "snake_case")]
+pub enum Stage {
+    /// Section 3: one single-switch pair on `[s0, sf]`.
+    Single {
+        /// The pair of the next trial.
+        pair: Pair,
+        /// The last contact-free trial: its pair, measured speed at `s1` and final error.
+        good: Option<(Pair, f64, f64)>,
+    },
+    /// Section 4, after the first contact: the floor search.
+    Floor(FloorSearch),
+    /// Section 4: split at the critical point.
+    Split(Split),
+}
+
+/// The paper's learning state.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PaperLaw {
     params: PaperParams,
     s0: f64,
     sf: f64,
-    /// One pair per segment (`splits.len() + 1` of them).
-    pairs: Vec<Pair>,
-    /// Contact points separating the segments, increasing.
-    splits: Vec<f64>,
-    /// Pairs of the last trial that ran without contact (with the same splits).
-    last_good: Option<Vec<Pair>>,
+    stage: Stage,
     converged: bool,
 }
-
-/// How far beyond `sf` switch points may go, as a fraction of the path length (paths are
-/// defined that far; a plant that stops short needs its switches late).
-pub const OVERSHOOT_MARGIN: f64 = 0.2;
-
-/// Largest number of segments (each takes three phases of a [`Sequence`]).
-pub const MAX_SEGMENTS: usize = MAX_PHASES / 3;
 
 impl PaperLaw {
     /// Start: `s1 = s0 + alpha L`, `s2 = sf - alpha L` (the paper's first trial).
@@ -166,14 +347,13 @@ impl PaperLaw {
             s2: sf - step,
             eps: step,
             step,
+            prev: None,
         };
         Ok(Self {
             params,
             s0,
             sf,
-            pairs: vec![pair],
-            splits: Vec::new(),
-            last_good: None,
+            stage: Stage::Single { pair, good: None },
             converged: false,
         })
     }
@@ -183,193 +363,280 @@ impl PaperLaw {
         &self.params
     }
 
-    /// Pairs of the next trial, one per segment.
-    pub fn pairs(&self) -> &[Pair] {
-        &self.pairs
+    /// The stage.
+    pub fn stage(&self) -> &Stage {
+        &self.stage
     }
 
-    /// The first split point, if split.
-    pub fn split(&self) -> Option<f64> {
-        self.splits.first().copied()
+    /// The split point and speed floor, once split.
+    pub fn split(&self) -> Option<(f64, f64)> {
+        match &self.stage {
+            Stage::Split(sp) => Some((sp.sc, sp.vb)),
+            _ => None,
+        }
     }
 
-    /// All split points.
-    pub fn splits(&self) -> &[f64] {
-        &self.splits
-    }
-
-    /// Converged (every cruise and the final error within tolerance).
+    /// Done (see the module docs).
     pub fn converged(&self) -> bool {
         self.converged
     }
 
-    /// The sequence of the next trial.
-    pub fn sequence(&self) -> Result<Sequence, LawError> {
-        Ok(pairs_to_sequence(&self.pairs, &self.splits)?)
+    fn len(&self) -> f64 {
+        self.sf - self.s0
     }
 
-    fn segment_of(&self, s: f64) -> usize {
-        self.splits.iter().take_while(|&&c| s >= c).count()
+    fn hi(&self) -> f64 {
+        self.sf + OVERSHOOT_MARGIN * self.len()
+    }
+
+    /// The sequence of the next trial.
+    pub fn sequence(&self) -> Result<Sequence, LawError> {
+        let hi = self.hi();
+        let clamp = |s: f64, lo: f64| s.clamp(lo, hi);
+        Ok(match &self.stage {
+            Stage::Single { pair, .. } => {
+                let s1 = clamp(pair.s1, self.s0);
+                Sequence::single(s1, clamp(pair.s2, s1))?
+            }
+            Stage::Floor(f) => {
+                let s1 = clamp(f.next, self.s0);
+                Sequence::single(s1, clamp(f.s2, s1))?
+            }
+            Stage::Split(sp) => {
+                let sad = clamp(sp.sad, self.s0);
+                let sc = clamp(sp.sc, sad);
+                let b1 = clamp(sp.b.s1, sc);
+                let b2 = clamp(sp.b.s2, b1);
+                // Decelerate until the floor (past s_c if it arrives faster), cruise on it to
+                // s_c, then segment b.
+                let mut seq = Sequence::new(&[
+                    (Phase::Accel, sad),
+                    (Phase::Decel, sc),
+                    (Phase::Cruise, sc),
+                    (Phase::Decel, b1),
+                    (Phase::Accel, b1),
+                    (Phase::Cruise, b2),
+                    (Phase::Decel, f64::INFINITY),
+                ])?;
+                seq.set_speed_end(1, sp.vb)?;
+                seq.set_speed_end(3, sp.vb)?;
+                seq
+            }
+        })
     }
 
     /// Update after a trial (equations 9-12 and section 4).
     pub fn update(&mut self, outcome: &TrialOutcome) {
-        let l = self.sf - self.s0;
         let p = self.params;
+        let (s0, sf, l) = (self.s0, self.sf, self.len());
+        let hi = self.hi();
         self.converged = false;
-        if outcome.contact() {
-            self.on_contact(outcome.contacts[0]);
-            return;
-        }
-        self.last_good = Some(self.pairs.clone());
+        // The measured speed at the first switch (interpolated when measured).
+        let v1 = outcome
+            .switch_sdot
+            .first()
+            .copied()
+            .unwrap_or(outcome.sdot_at_switch);
+        let contact = outcome.contacts.first().copied();
         let delta = outcome.delta;
-        let last = self.pairs.len() - 1;
-        let mut all_closed = true;
-        for k in 0..self.pairs.len() {
-            let pr = self.pairs[k];
-            let ds = pr.ds();
-            // Only the last segment ends at sf and takes the final error (eq. 12).
-            let d = if k == last { delta } else { 0.0 };
-            let eps = paper_step(ds, d, pr.step, p.gamma, l);
-            let lo = if k == 0 { self.s0 } else { self.splits[k - 1] };
-            let mut s1 = pr.s1 + eps;
-            let mut s2 = pr.s2 - eps - d;
-            if k < last {
-                s2 = s2.min(self.splits[k]);
-            }
-            if s2 < s1 {
-                // Collapse onto one switch at the corrected s2 (the end error wins).
-                s1 = s2.max(lo);
-                s2 = s1;
-            }
-            if ds >= p.cruise_tol {
-                all_closed = false;
-            }
-            self.pairs[k] = Pair {
-                s1,
-                s2,
-                eps,
-                step: pr.step,
-            };
-        }
-        self.clamp_pairs();
-        self.converged = all_closed && delta.abs() < p.beta;
-    }
-
-    /// Keep every switch inside its segment and within `[s0, sf + OVERSHOOT_MARGIN L]`.
-    fn clamp_pairs(&mut self) {
-        let hi = self.sf + OVERSHOOT_MARGIN * (self.sf - self.s0);
-        for k in 0..self.pairs.len() {
-            let lo = if k == 0 { self.s0 } else { self.splits[k - 1] };
-            let top = self.splits.get(k).copied().unwrap_or(hi);
-            let pr = &mut self.pairs[k];
-            pr.s1 = pr.s1.clamp(lo, top);
-            pr.s2 = pr.s2.clamp(pr.s1, top);
-        }
-    }
-
-    /// Section 4: a contact at `sc`. Far from the known contact points it becomes a new split
-    /// (the segment holding it becomes two single-switch problems, each starting from the
-    /// fallback trial's cruise, with the small step `alpha_near L`); at a known split it means
-    /// the segment before it approached too fast: fall back and halve that segment's step.
-    fn on_contact(&mut self, sc: f64) {
-        let l = self.sf - self.s0;
-        let near = self.params.alpha_near * l;
-        let known = self
-            .splits
-            .iter()
-            .position(|&c| (c - sc).abs() <= 4.0 * near);
-        match known {
-            None if self.pairs.len() < MAX_SEGMENTS => {
-                if let Some(good) = self.last_good.clone() {
-                    self.pairs = good;
-                }
-                let k = self.segment_of(sc);
-                let base = self.pairs[k];
-                let lo = if k == 0 { self.s0 } else { self.splits[k - 1] };
-                let sc = sc.clamp(lo + 2.0 * near, self.sf - 2.0 * near);
-                // Left part: keep its acceleration, cruise up to just before the contact.
-                let a1 = base.s1.min(sc - near);
-                let a = Pair {
-                    s1: a1,
-                    s2: (sc - near).max(a1),
-                    eps: 0.0,
-                    step: near,
-                };
-                // Right part: accelerate again just after it, keep the old end of the cruise.
-                let b1 = sc + near;
-                let b = Pair {
-                    s1: b1,
-                    s2: base.s2.max(b1),
-                    eps: 0.0,
-                    step: near,
-                };
-                self.pairs[k] = a;
-                self.pairs.insert(k + 1, b);
-                self.splits.insert(k, sc);
-                for pr in &mut self.pairs {
-                    pr.step = pr.step.min(near.max(pr.step * 0.5));
-                }
-                self.last_good = None;
-            }
-            _ => {
-                // Contact at (or near) a known split, or no room for more segments: every
-                // segment up to that split shaped the speed with which the motion arrived
-                // there, so those fall back to the last contact-free trial and learn on with
-                // half their step; the segments after it keep their last update (it came from
-                // a contact-free trial; this trial says nothing about them).
-                let i = match known {
-                    Some(i) => i,
-                    None => self.segment_of(sc),
-                }
-                .min(self.pairs.len() - 1);
-                for k in 0..=i {
-                    if let Some(g) = self.last_good.as_ref().and_then(|g| g.get(k)) {
-                        self.pairs[k] = *g;
+        match &mut self.stage {
+            Stage::Single { pair, good } => {
+                let ran = *pair;
+                match contact {
+                    None => {
+                        *good = Some((ran, v1, delta));
+                        *pair = ran.next(delta, p.gamma, s0, hi, l);
+                        self.converged = ran.ds() < p.cruise_tol && delta.abs() < p.beta;
                     }
-                    self.pairs[k].step *= 0.5;
-                    self.pairs[k].eps = 0.0;
+                    Some(c) => {
+                        // Bracket s1 between the last contact-free trial and this one.
+                        let (lo, s2) = match good {
+                            Some((g, v, d)) => (Probe { s1: g.s1, sdot: *v }, g.s2 - *d),
+                            None => (Probe { s1: s0, sdot: 0.0 }, ran.s2),
+                        };
+                        let hi_probe = Probe {
+                            s1: ran.s1,
+                            sdot: v1,
+                        };
+                        if hi_probe.s1 <= lo.s1 {
+                            // Contact at or before the feasible switch: nothing to bracket;
+                            // fall back with half the step (section 4's smaller epsilon).
+                            if let Some((g, _, _)) = good {
+                                *pair = *g;
+                            }
+                            pair.step *= 0.5;
+                            pair.eps = 0.0;
+                            return;
+                        }
+                        let mut f = FloorSearch {
+                            lo,
+                            hi: hi_probe,
+                            s2: s2.clamp(hi_probe.s1, hi),
+                            touched: vec![(v1, c)],
+                            next: 0.5 * (lo.s1 + hi_probe.s1),
+                        };
+                        self.stage = match Self::floor_done(&f, p, s0, l) {
+                            Some(sp) => Stage::Split(sp),
+                            None => {
+                                f.next = 0.5 * (f.lo.s1 + f.hi.s1);
+                                Stage::Floor(f)
+                            }
+                        };
+                    }
+                }
+            }
+            Stage::Floor(f) => {
+                let probe = Probe {
+                    s1: f.next,
+                    sdot: v1,
+                };
+                match contact {
+                    None => {
+                        f.lo = probe;
+                        f.s2 = (f.s2 - delta).clamp(f.hi.s1, hi);
+                    }
+                    Some(c) => {
+                        f.hi = probe;
+                        f.touched.push((v1, c));
+                    }
+                }
+                if let Some(sp) = Self::floor_done(f, p, s0, l) {
+                    self.stage = Stage::Split(sp);
+                } else {
+                    f.next = 0.5 * (f.lo.s1 + f.hi.s1);
+                }
+            }
+            Stage::Split(sp) => {
+                let ran_sad = sp.sad;
+                let ran_b = sp.b;
+                let lb = sf - sp.sc;
+                let a_touched = contact.is_some_and(|c| c <= sp.sc);
+                if a_touched {
+                    sp.hi = Some(ran_sad);
+                } else {
+                    sp.lo = sp.lo.max(ran_sad);
+                    match contact {
+                        None => {
+                            self.converged = sp.a_closed(l)
+                                && ran_sad == sp.lo
+                                && ran_b.ds() < p.cruise_tol
+                                && delta.abs() < p.beta;
+                            sp.b_good = Some(ran_b);
+                            sp.b = ran_b.next(delta, p.gamma, sp.sc, hi, lb);
+                        }
+                        Some(c) if c <= ran_b.s1 => {
+                            // Segment b's acceleration right after s_c touched: s_c is left of
+                            // the corner; move it to the contact.
+                            let shift = c - sp.sc;
+                            sp.sc = c;
+                            sp.b.s1 = (sp.b.s1 + shift).clamp(sp.sc, hi);
+                            sp.b.s2 = sp.b.s2.clamp(sp.b.s1, hi);
+                        }
+                        Some(_) => {
+                            // Segment b went too fast: its last contact-free pair, half the step.
+                            if let Some(g) = sp.b_good {
+                                sp.b = g;
+                            }
+                            sp.b.step *= 0.5;
+                            sp.b.eps = 0.0;
+                        }
+                    }
+                }
+                // Segment a may not pass the split.
+                if let Some(h) = sp.hi {
+                    sp.hi = Some(h.min(sp.sc));
+                }
+                sp.lo = sp.lo.min(sp.sc);
+                sp.next_sad(l);
+                sp.sad = sp.sad.min(sp.sc);
+            }
+        }
+    }
+
+    /// The split, once the floor search has closed.
+    fn floor_done(f: &FloorSearch, p: PaperParams, s0: f64, l: f64) -> Option<Split> {
+        if f.hi.sdot - f.lo.sdot > FLOOR_SPEED_TOL * f.hi.sdot.abs() {
+            return None;
+        }
+        let vb = f.lo.sdot;
+        // The split: the contact points extrapolated to v_b, never left of the rightmost.
+        let mut t = f.touched.clone();
+        t.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let right = t.iter().map(|c| c.1).fold(f64::NEG_INFINITY, f64::max);
+        let mut sc = right;
+        if t.len() >= 2 {
+            let ((v1, c1), (v2, c2)) = (t[0], t[1]);
+            if v2 - v1 > 1e-9 {
+                let slope = (c2 - c1) / (v2 - v1);
+                let ext = c1 + slope * (vb - v1);
+                if ext.is_finite() {
+                    sc = ext.clamp(right, right + 2.0 * p.alpha_near * l);
                 }
             }
         }
-        self.clamp_pairs();
+        let sc = sc.max(f.lo.s1);
+        // Segment b: the single-switch law on [s_c, sf], its first pair alpha L_b in from the
+        // split, ending its cruise where the probes did.
+        let step = p.alpha * ((s0 + l) - sc).max(0.0);
+        let b1 = sc + step;
+        let b = Pair {
+            s1: b1,
+            s2: f.s2.max(b1),
+            eps: step,
+            step,
+            prev: None,
+        };
+        let mut sp = Split {
+            sc,
+            vb,
+            sad: f.lo.s1,
+            lo: f.lo.s1,
+            hi: None,
+            grow: p.alpha_near * l,
+            b,
+            b_good: None,
+        };
+        sp.next_sad(l);
+        sp.sad = sp.sad.min(sp.sc);
+        Some(sp)
     }
 
-    /// Table row for a finished trial (pairs as they ran).
-    pub fn table_row(ran: &[Pair], outcome: &TrialOutcome) -> TableRow {
+    /// Table row for a finished trial, with the state that ran (call before
+    /// [`Self::update`]).
+    pub fn table_row(&self, outcome: &TrialOutcome) -> TableRow {
+        let (pairs, split) = match &self.stage {
+            Stage::Single { pair, .. } => (vec![(pair.s1, pair.s2, pair.ds(), pair.eps)], None),
+            Stage::Floor(f) => (
+                vec![(f.next, f.s2, f.s2 - f.next, f.hi.s1 - f.lo.s1)],
+                None,
+            ),
+            Stage::Split(sp) => {
+                // Segment a: its switch, where the deceleration reached the floor (measured),
+                // the cruise on the floor up to s_c, and the bracket (or growing step).
+                let land = [1, 3]
+                    .into_iter()
+                    .find(|&i| outcome.switch_by_speed.get(i).copied().unwrap_or(false))
+                    .and_then(|i| outcome.switch_s.get(i).copied())
+                    .unwrap_or(sp.sc);
+                let width = sp.hi.map_or(sp.grow, |h| h - sp.lo);
+                (
+                    vec![
+                        (sp.sad, land, (sp.sc - land).max(0.0), width),
+                        (sp.b.s1, sp.b.s2, sp.b.ds(), sp.b.eps),
+                    ],
+                    Some((sp.sc, sp.vb)),
+                )
+            }
+        };
         TableRow {
             step: outcome.trial,
-            pairs: ran.iter().map(|p| (p.s1, p.s2, p.ds(), p.eps)).collect(),
+            pairs,
             sdot: outcome.sdot_at_switch,
             delta: outcome.delta,
             contact: outcome.contact(),
             time_s: outcome.time_s,
+            split,
+            gap_percent: None,
         }
     }
-}
-
-/// The sequence of single-switch pairs separated by split points:
-/// `[Accel s1, Cruise s2, Decel split_1, Accel s1', Cruise s2', Decel split_2, .., Decel]`,
-/// with every end clamped so the ends are non-decreasing.
-pub fn pairs_to_sequence(pairs: &[Pair], splits: &[f64]) -> Result<Sequence, SequenceError> {
-    if pairs.is_empty() || pairs.len() != splits.len() + 1 || 3 * pairs.len() > MAX_PHASES {
-        return Err(SequenceError::Count(3 * pairs.len()));
-    }
-    let mut spec: Vec<(Phase, f64)> = Vec::with_capacity(3 * pairs.len());
-    let mut floor = f64::NEG_INFINITY;
-    for (k, p) in pairs.iter().enumerate() {
-        let s1 = p.s1.max(floor);
-        let s2 = p.s2.max(s1);
-        spec.push((Phase::Accel, s1));
-        spec.push((Phase::Cruise, s2));
-        match splits.get(k) {
-            Some(&c) => {
-                let c = c.max(s2);
-                spec.push((Phase::Decel, c));
-                floor = c;
-            }
-            None => spec.push((Phase::Decel, f64::INFINITY)),
-        }
-    }
-    Sequence::new(&spec)
 }

@@ -41,6 +41,10 @@ pub fn sequence_from_profile(profile: &Profile) -> Result<Sequence, LawError> {
     Ok(Sequence::new(&spec)?)
 }
 
+/// The seeded learner stops when another trial is predicted to change the time by less than
+/// this fraction of it (0.05 %).
+pub const GAIN_TOL: f64 = 5e-4;
+
 /// The seeded learner's persistent state.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -69,7 +73,9 @@ pub struct SeededState {
 ///   away) shrinks the torque box the plan may use by the fraction `contact_backoff`, which
 ///   leaves the controller's phase-plane feedback that much authority to hold the plan.
 ///
-/// Converged when a trial without contact stops within `beta`.
+/// Done when a trial without contact stops within `beta` and the learner's own predicted
+/// change of the time from another trial (the model's planned time at the next target minus
+/// at this one) is below [`GAIN_TOL`] of the trial time.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct SeededLearner {
     state: SeededState,
@@ -80,6 +86,8 @@ pub struct SeededLearner {
     s0: f64,
     #[serde(skip)]
     cons: Option<Constraints>,
+    #[serde(skip)]
+    last_gain: Option<f64>,
 }
 
 impl PartialEq for SeededLearner {
@@ -130,6 +138,7 @@ impl SeededLearner {
             sf,
             s0,
             cons: Some(cons),
+            last_gain: None,
         })
     }
 
@@ -148,21 +157,26 @@ impl SeededLearner {
         self.state.converged
     }
 
-    /// The plan of the next trial: the model's optimum to `target` within `limit_scale` of the
-    /// torque box.
-    pub fn plan(&self) -> Result<Plan, LawError> {
+    /// The model's optimum to `target` within `limit_scale` of the torque box.
+    fn profile(&self, target: f64, limit_scale: f64) -> Result<Profile, LawError> {
         let cons = self.cons.as_ref().ok_or_else(|| {
             LawError::Seed("no model attached (call attach after loading)".into())
         })?;
-        let mut cons = cons.with_limit_scale(self.state.limit_scale);
-        let n = ((self.grid as f64) * (self.state.target - self.s0) / (self.sf - self.s0))
+        let mut cons = cons.with_limit_scale(limit_scale);
+        let n = ((self.grid as f64) * (target - self.s0) / (self.sf - self.s0))
             .round()
             .max(2.0) as usize;
-        let rows = GridRows::new_range(&mut cons, self.s0, self.state.target, n)
+        let rows = GridRows::new_range(&mut cons, self.s0, target, n)
             .map_err(|e| LawError::Seed(e.to_string()))?;
-        let profile = Reachability::new(rows)
+        Reachability::new(rows)
             .solve()
-            .map_err(|e| LawError::Seed(e.to_string()))?;
+            .map_err(|e| LawError::Seed(e.to_string()))
+    }
+
+    /// The plan of the next trial: the model's optimum to `target` within `limit_scale` of the
+    /// torque box.
+    pub fn plan(&self) -> Result<Plan, LawError> {
+        let profile = self.profile(self.state.target, self.state.limit_scale)?;
         let sequence = sequence_from_profile(&profile)?;
         let x = profile.sdot.iter().map(|v| v * v).collect();
         Ok(Plan::Profile {
@@ -174,6 +188,7 @@ impl SeededLearner {
 
     /// Update after a trial.
     pub fn update(&mut self, outcome: &TrialOutcome) {
+        self.last_gain = None;
         let st = &mut self.state;
         if outcome.contact() {
             st.limit_scale = (st.limit_scale * (1.0 - self.backoff)).max(0.5);
@@ -181,7 +196,6 @@ impl SeededLearner {
             return;
         }
         let delta = outcome.delta;
-        st.converged = delta.abs() < self.beta;
         let mut next = st.target - delta;
         if let Some((prev_target, prev_delta)) = st.history {
             let slope = (delta - prev_delta) / (st.target - prev_target);
@@ -192,6 +206,23 @@ impl SeededLearner {
         st.history = Some((st.target, delta));
         // Keep the target within the overshoot margin of the path.
         let l = self.sf - self.s0;
-        st.target = next.clamp(self.s0 + 0.5 * l, self.sf + 0.2 * l);
+        let next = next.clamp(self.s0 + 0.5 * l, self.sf + 0.2 * l);
+        let (now, scale) = (st.target, st.limit_scale);
+        st.target = next;
+        // Done when the trial stopped within beta and the next trial is predicted to change
+        // the time by less than GAIN_TOL of it: the model's planned time at the next target
+        // minus at this one (the plant's time moves with the plan's).
+        let gain = match (self.profile(next, scale), self.profile(now, scale)) {
+            (Ok(a), Ok(b)) => Some((b.time - a.time).abs()),
+            _ => None,
+        };
+        self.last_gain = gain;
+        self.state.converged = delta.abs() < self.beta
+            && gain.is_some_and(|g| g < GAIN_TOL * outcome.time_s.abs());
+    }
+
+    /// The predicted change of the trial time from the last update's next trial, s.
+    pub fn last_gain(&self) -> Option<f64> {
+        self.last_gain
     }
 }

@@ -5,6 +5,10 @@
 //! `sdot <= 0`. Single switch (paper section 3): `[Accel to s1, Cruise to s2, Decel]`. Multi
 //! switch (section 4), split at a contact point `s_c`:
 //! `[Accel to sa1, Cruise to sa2, Decel to s_c, Accel to sb1, Cruise to sb2, Decel]`.
+//!
+//! A phase may also end on a speed ([`Sequence::set_speed_end`]): it is left when `sdot`
+//! falls to that speed, or at its `s` end, whichever comes first. The paper's law uses it for
+//! "decelerate until the speed floor, then cruise on it" (see [`super::paper`]).
 
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -33,6 +37,8 @@ pub struct Sequence {
     count: usize,
     phases: [Phase; MAX_PHASES],
     ends: [f64; MAX_PHASES],
+    /// Speed at which each phase ends early (0: none).
+    speeds: [f64; MAX_PHASES],
 }
 
 /// Errors building a sequence.
@@ -50,6 +56,9 @@ pub enum SequenceError {
     /// A switch point is not finite.
     #[error("switch point {index} is not finite: {end}")]
     NotFinite { index: usize, end: f64 },
+    /// A speed end is not a positive finite speed, or is set on the last phase.
+    #[error("phase {index}: a speed end must be finite and > 0 on a phase before the last, got {speed}")]
+    Speed { index: usize, speed: f64 },
 }
 
 /// Serialized form of a [`Sequence`].
@@ -60,13 +69,22 @@ pub struct SequenceSpec {
     pub phases: Vec<Phase>,
     /// End of every phase but the last.
     pub ends: Vec<f64>,
+    /// Speed end of every phase but the last (0: none); empty when there is none.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub speeds: Vec<f64>,
 }
 
 impl From<Sequence> for SequenceSpec {
     fn from(s: Sequence) -> Self {
+        let speeds = &s.speeds[..s.count - 1];
         Self {
             phases: s.phases[..s.count].to_vec(),
             ends: s.ends[..s.count - 1].to_vec(),
+            speeds: if speeds.iter().any(|v| *v > 0.0) {
+                speeds.to_vec()
+            } else {
+                Vec::new()
+            },
         }
     }
 }
@@ -83,7 +101,13 @@ impl TryFrom<SequenceSpec> for Sequence {
             .enumerate()
             .map(|(i, p)| (*p, spec.ends.get(i).copied().unwrap_or(f64::INFINITY)))
             .collect();
-        Sequence::new(&pairs)
+        let mut seq = Sequence::new(&pairs)?;
+        for (i, v) in spec.speeds.iter().enumerate() {
+            if *v != 0.0 {
+                seq.set_speed_end(i, *v)?;
+            }
+        }
+        Ok(seq)
     }
 }
 
@@ -97,6 +121,7 @@ impl Sequence {
             count: spec.len(),
             phases: [Phase::Decel; MAX_PHASES],
             ends: [f64::INFINITY; MAX_PHASES],
+            speeds: [0.0; MAX_PHASES],
         };
         for (i, &(p, e)) in spec.iter().enumerate() {
             seq.phases[i] = p;
@@ -146,13 +171,44 @@ impl Sequence {
     }
 
     /// Index of the phase active at `s` at or after phase `from` (phases are left when `s`
-    /// reaches their end; the index never goes back within a trial).
+    /// reaches their end; the index never goes back within a trial). Speed ends are ignored:
+    /// see [`Self::phase_index_at`].
     pub fn phase_index(&self, s: f64, from: usize) -> usize {
         let mut i = from.min(self.count - 1);
         while i + 1 < self.count && s >= self.ends[i] {
             i += 1;
         }
         i
+    }
+
+    /// Index of the phase active at the state `(s, sdot)` at or after phase `from`: a phase is
+    /// left when `s` reaches its end or `sdot` falls to its speed end.
+    pub fn phase_index_at(&self, s: f64, sdot: f64, from: usize) -> usize {
+        let mut i = from.min(self.count - 1);
+        while i + 1 < self.count && (s >= self.ends[i] || self.leaves_on_speed(i, sdot)) {
+            i += 1;
+        }
+        i
+    }
+
+    /// Whether phase `i` ends at the speed `sdot` (it has a speed end at or above it, to a
+    /// relative 1e-9: a cruise held at the speed leaves it).
+    pub fn leaves_on_speed(&self, i: usize, sdot: f64) -> bool {
+        i < self.count && self.speeds[i] > 0.0 && sdot <= self.speeds[i] * (1.0 + 1e-9)
+    }
+
+    /// Makes phase `i` (not the last) also end when `sdot` falls to `speed`.
+    pub fn set_speed_end(&mut self, i: usize, speed: f64) -> Result<(), SequenceError> {
+        if i + 1 >= self.count || !speed.is_finite() || speed <= 0.0 {
+            return Err(SequenceError::Speed { index: i, speed });
+        }
+        self.speeds[i] = speed;
+        Ok(())
+    }
+
+    /// The speed end of phase `i`, if it has one.
+    pub fn speed_end(&self, i: usize) -> Option<f64> {
+        (i < self.count && self.speeds[i] > 0.0).then(|| self.speeds[i])
     }
 
     /// The finite switch points (phase ends).

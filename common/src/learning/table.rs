@@ -17,12 +17,26 @@ pub struct TableRow {
     pub contact: bool,
     /// Trial time, s.
     pub time_s: f64,
+    /// The paper's law after a split: the split point `s_c` and the speed floor `v_b`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub split: Option<(f64, f64)>,
+    /// Percent above the reference optimum.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gap_percent: Option<f64>,
 }
 
 /// The per-trial table in the paper's columns, one block of `s1 s2 ds eps` per switch pair
-/// (Table 4 for the multi-switch case), then `sdot`, `delta`, contact and `t`.
+/// (Table 4 for the multi-switch case), then `sdot`, `delta`, contact and `t`, and, when any
+/// row has them, the split point and speed floor (`sc`, `vb`) and the percent above the
+/// optimum (`gap %`).
+///
+/// After a split (the paper's law, section 4) block a is `sad` (the switch), `land` (where the
+/// deceleration reached the floor), `cruise` (on the floor, up to `sc`) and the bracket of the
+/// bisection; block b is segment b's single-switch pair.
 pub fn format_table(rows: &[TableRow]) -> String {
     let blocks = rows.iter().map(|r| r.pairs.len()).max().unwrap_or(1).max(1);
+    let with_split = rows.iter().any(|r| r.split.is_some());
+    let with_gap = rows.iter().any(|r| r.gap_percent.is_some());
     let mut out = String::from("step");
     for b in 0..blocks {
         let tag = if blocks > 1 {
@@ -42,9 +56,16 @@ pub fn format_table(rows: &[TableRow]) -> String {
         );
     }
     out += &format!(
-        "  {:>8} {:>8} {:>7} {:>8}\n",
+        "  {:>8} {:>8} {:>7} {:>8}",
         "sdot", "delta", "contact", "t [s]"
     );
+    if with_split {
+        out += &format!("  {:>7} {:>7}", "sc", "vb");
+    }
+    if with_gap {
+        out += &format!("  {:>8}", "gap %");
+    }
+    out.push('\n');
     for r in rows {
         out += &format!("{:4}", r.step);
         for b in 0..blocks {
@@ -56,12 +77,25 @@ pub fn format_table(rows: &[TableRow]) -> String {
             }
         }
         out += &format!(
-            "  {:8.4} {:+8.4} {:>7} {:8.4}\n",
+            "  {:8.4} {:+8.4} {:>7} {:8.4}",
             r.sdot,
             r.delta,
             if r.contact { 1 } else { 0 },
             r.time_s
         );
+        if with_split {
+            match r.split {
+                Some((sc, vb)) => out += &format!("  {sc:7.4} {vb:7.4}"),
+                None => out += &format!("  {:>7} {:>7}", "-", "-"),
+            }
+        }
+        if with_gap {
+            match r.gap_percent {
+                Some(g) => out += &format!("  {g:+8.3}"),
+                None => out += &format!("  {:>8}", "-"),
+            }
+        }
+        out.push('\n');
     }
     out
 }

@@ -92,11 +92,12 @@ impl Nominal {
                 self.s0 + (k + 1) as f64 * self.h,
             );
             let mut x = self.x[k];
-            // Up to a few switches inside one step.
+            // Up to a few switches inside one step (at `s` ends, or where `x` falls to a
+            // phase's speed end).
             loop {
-                phase = seq.phase_index(s, phase);
+                phase = seq.phase_index_at(s, x.max(0.0).sqrt(), phase);
                 let (ph, end) = seq.phase(phase);
-                let stop = if phase + 1 < seq.len() {
+                let mut stop = if phase + 1 < seq.len() {
                     end.min(s_end)
                 } else {
                     s_end
@@ -104,7 +105,22 @@ impl Nominal {
                 cons.rows(s, rows)?;
                 let b = rows.accel_bounds(x.max(0.0));
                 let u = phase_target(ph, b.lo, b.hi);
-                let xn = x + 2.0 * (stop - s) * u;
+                // A speed end inside the piece: x reaches v^2 at s + (v^2 - x) / (2u).
+                let mut on_speed = None;
+                if let Some(v) = seq.speed_end(phase)
+                    && u < 0.0
+                    && x > v * v
+                {
+                    let at = s + (v * v - x) / (2.0 * u);
+                    if at < stop {
+                        stop = at.max(s);
+                        on_speed = Some(v * v);
+                    }
+                }
+                let xn = on_speed.unwrap_or(x + 2.0 * (stop - s) * u);
+                if on_speed.is_some() {
+                    phase = (phase + 1).min(seq.len() - 1);
+                }
                 if xn <= 0.0 && !(k == 0 && x == 0.0 && u > 0.0) {
                     // Stops inside this piece: x reaches 0 at s + x / (-2u).
                     self.s_stop = if u < 0.0 { s + x / (-2.0 * u) } else { s };

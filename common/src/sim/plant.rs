@@ -2,13 +2,91 @@
 //! controller's) integrated with classical RK4 in `substeps` steps per tick, with zero-order
 //! hold of the last command and saturation at the plant's torque limits. It reports what a
 //! robot's encoders give ([`StateSample`]) and simulation ground truth ([`Diagnostics`]).
+//!
+//! A real plant ([`PlantNoise`], off by default): white Gaussian noise on the sampled joint
+//! positions and velocities; a transport delay of whole ticks (the command that arrives for
+//! tick `k` acts from tick `k + delay`; before the first command of a trial has come through,
+//! the drives hold the robot at rest with its static torque, as they did before the start);
+//! a torque ripple of each drive, `ripple * tau_max * sin(ripple_periods * q + phase)`, with
+//! the joint angle of the tick's start (not measured: the sample reports the commanded,
+//! saturated torque, as a drive reports its current). The noise is drawn from a generator
+//! seeded with `(seed, trial)` at every reset, so the plant process and the in-process runner
+//! draw the same numbers in the same order: a lockstep run stays bit-identical.
 
+use super::brake::brake_torque;
 use super::error::SimError;
 use super::projector::PathProjector;
-use crate::config::{Config, ConfigError};
-use crate::messages::{Diagnostics, FLAG_SATURATED, MAX_JOINTS, StateSample, TorqueCommand};
+use crate::config::{Config, ConfigError, MAX_DELAY_TICKS, PlantNoise};
+use crate::messages::{
+    Diagnostics, FLAG_SATURATED, MAX_ACTUATORS, MAX_JOINTS, StateSample, TorqueCommand,
+};
 use crate::model::{MAX_DOF, Model, ModelWorkspace};
 use crate::path::Path;
+
+/// Length of the command delay line.
+const DELAY_LINE: usize = MAX_DELAY_TICKS as usize + 1;
+
+/// A small deterministic generator (xoshiro256++, seeded by splitmix64) with Gaussian draws
+/// (Marsaglia's polar method): the same numbers on every platform and in every process.
+#[derive(Debug, Clone)]
+pub struct NoiseRng {
+    s: [u64; 4],
+    spare: Option<f64>,
+}
+
+impl NoiseRng {
+    /// A generator for `seed` and `stream` (the trial).
+    pub fn new(seed: u64, stream: u64) -> Self {
+        let mut x = seed ^ stream.wrapping_mul(0xA076_1D64_78BD_642F);
+        let mut next = || {
+            x = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let mut z = x;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            z ^ (z >> 31)
+        };
+        Self {
+            s: [next(), next(), next(), next()],
+            spare: None,
+        }
+    }
+
+    /// Next 64 random bits.
+    pub fn next_u64(&mut self) -> u64 {
+        let s = &mut self.s;
+        let out = s[0].wrapping_add(s[3]).rotate_left(23).wrapping_add(s[0]);
+        let t = s[1] << 17;
+        s[2] ^= s[0];
+        s[3] ^= s[1];
+        s[1] ^= s[2];
+        s[0] ^= s[3];
+        s[2] ^= t;
+        s[3] = s[3].rotate_left(45);
+        out
+    }
+
+    /// Uniform in `[0, 1)`.
+    pub fn uniform(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+    }
+
+    /// Standard normal.
+    pub fn normal(&mut self) -> f64 {
+        if let Some(v) = self.spare.take() {
+            return v;
+        }
+        loop {
+            let u = 2.0 * self.uniform() - 1.0;
+            let v = 2.0 * self.uniform() - 1.0;
+            let r = u * u + v * v;
+            if r > 0.0 && r < 1.0 {
+                let f = (-2.0 * r.ln() / r).sqrt();
+                self.spare = Some(v * f);
+                return u * f;
+            }
+        }
+    }
+}
 
 /// Plant settings.
 #[derive(Debug, Clone, PartialEq)]
@@ -35,6 +113,17 @@ pub struct PlantSim {
     trial: u32,
     path_s: f64,
     deviation: f64,
+    noise: PlantNoise,
+    rng: NoiseRng,
+    /// The torque acting over the current tick (the held one plus the ripple).
+    acting: [f64; MAX_DOF],
+    /// Saturated commands waiting for their tick (ring buffer), newest at `head`.
+    line: [[f64; MAX_DOF]; DELAY_LINE],
+    head: usize,
+    /// The latest command (what the delay line is fed each tick).
+    commanded: [f64; MAX_DOF],
+    /// The drives' ripple phase of each actuator, rad.
+    ripple_phase: [f64; MAX_DOF],
 }
 
 impl PlantSim {
@@ -58,7 +147,32 @@ impl PlantSim {
             trial: 0,
             path_s: s0,
             deviation: 0.0,
+            noise: PlantNoise::default(),
+            rng: NoiseRng::new(0, 0),
+            acting: [0.0; MAX_DOF],
+            line: [[0.0; MAX_DOF]; DELAY_LINE],
+            head: 0,
+            commanded: [0.0; MAX_DOF],
+            ripple_phase: [0.0; MAX_DOF],
         }
+    }
+
+    /// Makes it a real plant: measurement noise, command delay, torque ripple (see the module
+    /// docs). Takes effect at the next reset.
+    pub fn set_noise(&mut self, noise: PlantNoise) {
+        let mut n = noise;
+        n.delay_ticks = n.delay_ticks.min(MAX_DELAY_TICKS);
+        // The ripple's phases are fixed per drive (from the seed), the same for every trial.
+        let mut rng = NoiseRng::new(n.seed, u64::MAX);
+        for p in &mut self.ripple_phase {
+            *p = std::f64::consts::TAU * rng.uniform();
+        }
+        self.noise = n;
+    }
+
+    /// The plant's noise settings.
+    pub fn noise(&self) -> &PlantNoise {
+        &self.noise
     }
 
     /// The plant's model.
@@ -87,7 +201,33 @@ impl PlantSim {
         self.trial = trial;
         self.path_s = s;
         self.deviation = 0.0;
+        self.rng = NoiseRng::new(self.noise.seed, u64::from(trial));
+        // With a delay, the drives hold the robot at rest until the first command acts.
+        let hold = if self.noise.delay_ticks > 0 {
+            self.static_torque()
+        } else {
+            [0.0; MAX_DOF]
+        };
+        self.tau = hold;
+        self.commanded = hold;
+        self.line = [hold; DELAY_LINE];
+        self.head = 0;
         Ok(())
+    }
+
+    /// The torque that holds the robot at rest where it is (the safe stop's at rest; zero
+    /// where it cannot be computed).
+    fn static_torque(&self) -> [f64; MAX_DOF] {
+        let mut tau = [0.0; MAX_ACTUATORS];
+        let zero = [0.0; MAX_DOF];
+        let mut out = [0.0; MAX_DOF];
+        if brake_torque(&self.model, &self.g, &zero, &mut tau).is_ok() {
+            let (lo, hi) = (self.model.tau_min(), self.model.tau_max());
+            for j in 0..self.model.m() {
+                out[j] = tau[j].clamp(lo[j], hi[j]);
+            }
+        }
+        out
     }
 
     /// Hold `tau` (saturated at the plant's limits) over the next tick. Returns whether any
@@ -109,19 +249,25 @@ impl PlantSim {
         for i in 0..m {
             let t = tau[i].clamp(lo[i], hi[i]);
             sat |= t != tau[i];
-            self.tau[i] = t;
+            self.commanded[i] = t;
+        }
+        if self.noise.delay_ticks == 0 {
+            self.tau = self.commanded;
         }
         self.saturated = sat;
         Ok(sat)
     }
 
     /// Hold zero torque? No: a plant holds its last torque. This sets it explicitly (safe stop).
+    /// The drive's own safe stop acts at once (no transport delay).
     pub fn set_torque(&mut self, tau: &[f64]) {
         let m = self.model.m();
         let (lo, hi) = (self.model.tau_min(), self.model.tau_max());
         for i in 0..m {
             self.tau[i] = tau[i].clamp(lo[i], hi[i]);
         }
+        self.commanded = self.tau;
+        self.line = [self.tau; DELAY_LINE];
     }
 
     fn accel(
@@ -130,7 +276,7 @@ impl PlantSim {
         gd: &[f64; MAX_DOF],
     ) -> Result<[f64; MAX_DOF], SimError> {
         let mut a = [0.0; MAX_DOF];
-        let tau = self.tau;
+        let tau = self.acting;
         let t = self.time;
         self.model
             .forward_dynamics(g, gd, &tau[..self.model.m()], &mut self.ws, &mut a)
@@ -141,9 +287,34 @@ impl PlantSim {
         Ok(a)
     }
 
-    /// Integrate one tick (RK4, `substeps` steps) under the held torque.
+    /// Integrate one tick (RK4, `substeps` steps) under the held torque (the command of
+    /// `delay_ticks` ticks ago, plus the ripple).
     pub fn tick(&mut self) -> Result<(), SimError> {
         let n = self.model.n();
+        let d = self.noise.delay_ticks as usize;
+        if d > 0 {
+            self.head = (self.head + 1) % DELAY_LINE;
+            self.line[self.head] = self.commanded;
+            self.tau = self.line[(self.head + DELAY_LINE - d) % DELAY_LINE];
+        }
+        self.acting = self.tau;
+        if self.noise.ripple > 0.0 {
+            let mut q = [0.0; MAX_JOINTS];
+            let mut qd = [0.0; MAX_JOINTS];
+            if self
+                .model
+                .joints_from_gen(&self.g, &self.gd, &mut q, &mut qd)
+                .is_ok()
+            {
+                let hi = self.model.tau_max();
+                let m = self.model.m().min(self.model.joints());
+                for i in 0..m {
+                    self.acting[i] += self.noise.ripple
+                        * hi[i].abs()
+                        * (self.noise.ripple_periods * q[i] + self.ripple_phase[i]).sin();
+                }
+            }
+        }
         let h = self.dt() / self.cfg.substeps.max(1) as f64;
         for _ in 0..self.cfg.substeps.max(1) {
             let (g, gd) = (self.g, self.gd);
@@ -179,9 +350,23 @@ impl PlantSim {
         Ok(())
     }
 
-    /// The encoder sample at the current time (joint positions and velocities) and the torque
-    /// held over the tick that just ended.
+    /// The encoder sample at the current time (joint positions and velocities, with the
+    /// measurement noise) and the torque held over the tick that just ended.
     pub fn sample(&mut self) -> Result<StateSample, SimError> {
+        let mut s = self.sample_exact()?;
+        let (qs, qds) = (self.noise.q_std, self.noise.qd_std);
+        if qs > 0.0 || qds > 0.0 {
+            let j = s.joint_count as usize;
+            for k in 0..j {
+                s.q[k] += qs * self.rng.normal();
+                s.qd[k] += qds * self.rng.normal();
+            }
+        }
+        Ok(s)
+    }
+
+    /// The sample without measurement noise (the true joint state).
+    pub fn sample_exact(&self) -> Result<StateSample, SimError> {
         let mut q = [0.0; MAX_JOINTS];
         let mut qd = [0.0; MAX_JOINTS];
         let j = self.model.joints();
@@ -252,7 +437,7 @@ impl PlantSim {
 pub fn plant_sim(cfg: &Config, scenario: &str) -> Result<(PlantSim, Path), ConfigError> {
     let model = cfg.model(scenario, true)?;
     let path = cfg.path(scenario)?;
-    let sim = PlantSim::new(
+    let mut sim = PlantSim::new(
         model,
         path.clone(),
         PlantConfig {
@@ -260,5 +445,6 @@ pub fn plant_sim(cfg: &Config, scenario: &str) -> Result<(PlantSim, Path), Confi
             substeps: cfg.loop_.substeps,
         },
     );
+    sim.set_noise(cfg.scenario(scenario)?.plant_noise.clone());
     Ok((sim, path))
 }

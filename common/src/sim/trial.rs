@@ -8,7 +8,7 @@ use super::error::SimError;
 use super::nominal::Nominal;
 use super::projector::PathProjector;
 use crate::constraints::{Constraints, Rows, TorqueQp};
-use crate::learning::{Plan, Sequence, TrialOutcome, phase_target};
+use crate::learning::{MAX_PHASES, Plan, Sequence, TrialOutcome, phase_target};
 use crate::messages::{MAX_ACTUATORS, StateSample, TorqueCommand};
 use crate::model::{MAX_DOF, Model, PathSpace};
 use crate::path::Path;
@@ -47,12 +47,17 @@ pub struct TrialController {
     t: f64,
     ticks: u64,
     in_contact: bool,
+    /// `hi - lo` of the admissible `sddot` interval at the previous sample.
+    last_width: f64,
     contacts: Vec<f64>,
     contacts_cap: usize,
     max_dev: f64,
     peak_ratio: f64,
     sdot_at_switch: f64,
     switch_seen: bool,
+    switch_s: Vec<f64>,
+    switch_sdot: Vec<f64>,
+    switch_by_speed: Vec<bool>,
     end: Option<(f64, f64)>,
     /// Path-tracking feedback gains `(kp, kd)` (1/s^2, 1/s), see [`TrialController::set_tracking`].
     gains: (f64, f64),
@@ -73,6 +78,11 @@ pub const TRACKING_HZ: f64 = 15.0;
 
 /// Largest number of contact regions recorded per trial (preallocated).
 pub const MAX_CONTACTS: usize = 16;
+
+/// Before the last phase, a trial ends on `sdot <= 0` only once it has covered this fraction
+/// of the path (so that a noisy speed at the start, or a delayed first command, never ends it;
+/// a motion that stalls further on still ends).
+pub const END_MIN_TRAVEL: f64 = 0.01;
 
 impl TrialController {
     /// A controller for `model` (the controller's own) along `path`.
@@ -101,12 +111,16 @@ impl TrialController {
             t: 0.0,
             ticks: 0,
             in_contact: false,
+            last_width: f64::INFINITY,
             contacts: Vec::with_capacity(MAX_CONTACTS),
             contacts_cap: MAX_CONTACTS,
             max_dev: 0.0,
             peak_ratio: 0.0,
             sdot_at_switch: 0.0,
             switch_seen: false,
+            switch_s: Vec::with_capacity(MAX_PHASES),
+            switch_sdot: Vec::with_capacity(MAX_PHASES),
+            switch_by_speed: Vec::with_capacity(MAX_PHASES),
             end: None,
             gains: tracking_gains(TRACKING_HZ),
             dt: 1e-3,
@@ -157,11 +171,15 @@ impl TrialController {
         self.t = 0.0;
         self.ticks = 0;
         self.in_contact = false;
+        self.last_width = f64::INFINITY;
         self.contacts.clear();
         self.max_dev = 0.0;
         self.peak_ratio = 0.0;
         self.sdot_at_switch = 0.0;
         self.switch_seen = false;
+        self.switch_s.clear();
+        self.switch_sdot.clear();
+        self.switch_by_speed.clear();
         self.end = None;
         self.last_tau = [0.0; MAX_ACTUATORS];
         self.solver_failures = 0;
@@ -232,9 +250,14 @@ impl TrialController {
         self.sdot = sdot;
         self.t = sample.plant_time;
         self.ticks += 1;
-        // End: sdot <= 0 after the start, interpolated inside the tick.
+        // End: sdot <= 0 after the start, interpolated inside the tick: in the last phase, or
+        // anywhere once the motion has covered END_MIN_TRAVEL of the path.
         let mut done = false;
-        if self.ticks > 1 && sdot <= 0.0 && self.end.is_none() {
+        let path = self.cons.path();
+        let (s0, len) = (path.s0(), path.sf() - path.s0());
+        let new_phase = self.seq.phase_index_at(s, sdot, self.phase);
+        let armed = new_phase + 1 == self.seq.len() || s - s0 > END_MIN_TRAVEL * len;
+        if self.ticks > 1 && sdot <= 0.0 && self.end.is_none() && armed {
             let f = if sdot_prev > sdot {
                 sdot_prev / (sdot_prev - sdot)
             } else {
@@ -243,10 +266,33 @@ impl TrialController {
             self.end = Some((t_prev + f * (self.t - t_prev), s_prev + f * (s - s_prev)));
             done = true;
         }
-        let new_phase = self.seq.phase_index(s, self.phase);
         if !self.switch_seen && new_phase > 0 {
             self.switch_seen = true;
             self.sdot_at_switch = sdot_prev.max(0.0);
+        }
+        // Where each phase left ended, between the previous sample and this one: at its `s`
+        // end, or where `sdot` fell to its speed end.
+        for i in self.phase..new_phase {
+            if self.switch_s.len() >= MAX_PHASES {
+                break;
+            }
+            let (_, end) = self.seq.phase(i);
+            let by_speed = self.ticks > 1 && self.seq.leaves_on_speed(i, sdot) && s < end;
+            let f = if by_speed {
+                let v = self.seq.speed_end(i).unwrap_or(0.0);
+                if sdot_prev > sdot {
+                    ((sdot_prev - v) / (sdot_prev - sdot)).clamp(0.0, 1.0)
+                } else {
+                    1.0
+                }
+            } else if s > s_prev {
+                ((end - s_prev) / (s - s_prev)).clamp(0.0, 1.0)
+            } else {
+                1.0
+            };
+            self.switch_s.push(s_prev + f * (s - s_prev));
+            self.switch_sdot.push(sdot_prev + f * (sdot - sdot_prev));
+            self.switch_by_speed.push(by_speed);
         }
         self.phase = new_phase;
         let (phase, _) = self.seq.phase(self.phase);
@@ -254,10 +300,19 @@ impl TrialController {
         let x2 = sdot.max(0.0) * sdot.max(0.0);
         let b = self.rows.accel_bounds(x2);
         let contact = !b.feasible();
+        let width = b.hi - b.lo;
         if contact && !self.in_contact && self.contacts.len() < self.contacts_cap {
-            self.contacts.push(s);
+            // Where the state crossed the MVC, between the previous sample (width of the
+            // admissible sddot interval >= 0) and this one (< 0), to first order.
+            let f = if self.ticks > 1 && self.last_width.is_finite() && self.last_width >= 0.0 {
+                (self.last_width / (self.last_width - width)).clamp(0.0, 1.0)
+            } else {
+                1.0
+            };
+            self.contacts.push(s_prev + f * (s - s_prev));
         }
         self.in_contact = contact;
+        self.last_width = width;
         // The torque tracks the nominal plan of the trial in the phase plane: the plan's sddot,
         // averaged over the tick it will be held for (zero-order hold: four points between s
         // and the predicted s of the next sample, which also places a switch inside the tick
@@ -368,6 +423,9 @@ impl TrialController {
             max_path_deviation: self.max_dev,
             peak_torque_ratio: self.peak_ratio,
             sdot_at_switch: self.sdot_at_switch,
+            switch_s: self.switch_s.clone(),
+            switch_sdot: self.switch_sdot.clone(),
+            switch_by_speed: self.switch_by_speed.clone(),
             aborted,
             solver_failures: self.solver_failures,
         }
