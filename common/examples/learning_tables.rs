@@ -5,7 +5,7 @@
 //! `scenario/learner` name contains FILTER.
 use common::config::{Config, DEFAULT_CONFIG};
 use common::constraints::Constraints;
-use common::learning::{Learner, PaperLaw, SeededLearner, TrialRecord, TrialEnd, format_table};
+use common::learning::{Learner, PaperLaw, SeededLearner, TrialEnd, TrialRecord, format_table};
 use common::reference::{GridRows, Reachability};
 use common::sim::{TrialController, run_trial};
 
@@ -22,7 +22,13 @@ fn run(cfg: &Config, scenario: &str, seeded: bool) -> Result<(), Box<dyn std::er
                 .time,
         )
     };
-    let (model_opt, plant_opt) = (opt(&model)?, opt(&plant_model)?);
+    // The plant's own optimum: its model's (the mismatch applied) plus the command delay,
+    // during which it holds the robot at rest.
+    let delay = cfg
+        .scenario(scenario)?
+        .plant_noise
+        .delay_s(cfg.loop_.rate_hz);
+    let (model_opt, plant_opt) = (opt(&model)?, opt(&plant_model)? + delay);
     let (mut plant, _) = common::sim::plant_sim(cfg, scenario)?;
     let mut ctrl = TrialController::new(model.clone(), path.clone())?;
     ctrl.set_tick(1.0 / cfg.loop_.rate_hz);
@@ -58,11 +64,6 @@ fn run(cfg: &Config, scenario: &str, seeded: bool) -> Result<(), Box<dyn std::er
         row.gap_percent = record.gap_percent;
         rows.push(row);
         learner.update(&record.outcome);
-        if std::env::var_os("TOL_DEBUG").is_some() {
-            let o = &record.outcome;
-            println!("   trial {k}: switch_s {:?} sdot {:?} by_speed {:?} contacts {:?}", o.switch_s, o.switch_sdot, o.switch_by_speed, o.contacts);
-            println!("   state {}", serde_json::to_string(&learner).unwrap_or_default());
-        }
         records.push(record);
         if learner.converged() {
             break;
@@ -75,7 +76,10 @@ fn run(cfg: &Config, scenario: &str, seeded: bool) -> Result<(), Box<dyn std::er
     );
     print!("{}", format_table(&rows));
     let learned = records.iter().rev().find(|t| {
-        !t.contact && !t.outcome.aborted && t.end == TrialEnd::Stopped && t.outcome.delta.abs() < beta
+        !t.contact
+            && !t.outcome.aborted
+            && t.end == TrialEnd::Stopped
+            && t.outcome.delta.abs() < beta
     });
     match learned {
         Some(t) => println!(

@@ -2,11 +2,11 @@
 
 use common::config::{Config, DEFAULT_CONFIG};
 use common::constraints::Constraints;
-use common::learning::{PaperLaw, PaperParams, Plan, SeededLearner, TrialOutcome};
+use common::learning::{Learner, PaperLaw, PaperParams, Plan, SeededLearner, TrialOutcome};
 use common::model::Model;
 use common::path::Path;
 use common::reference::{GridRows, Profile, Reachability};
-use common::sim::{PlantConfig, PlantSim, TrialController, run_trial};
+use common::sim::{PlantConfig, PlantSim, TrialController, plant_sim, run_trial};
 
 fn optimum(model: &Model, path: &Path) -> Profile {
     let mut cons =
@@ -137,135 +137,236 @@ fn paper_law_on_the_line() {
     );
 }
 
-/// Paper's circle, alpha = 0.08: contact is detected and the law splits there (section 4).
-/// The 30-trial target (within 1.3 % of the optimum) is reported, not yet met: see the issue note.
-#[test]
-fn paper_law_on_the_circle_detects_contact_and_splits() {
-    let (cfg, model, plant_model, path) = setup("paper-circle");
-    let params = cfg.paper_params(Some("paper-circle"));
-    let opt = optimum(&model, &path).time;
-    let mut plant = PlantSim::new(
-        plant_model,
-        path.clone(),
-        PlantConfig {
-            rate_hz: cfg.loop_.rate_hz,
-            substeps: cfg.loop_.substeps,
-        },
-    );
-    let mut ctrl = TrialController::new(model, path.clone()).expect("controller");
-    let mut law = PaperLaw::new(params, path.s0(), path.sf()).expect("law");
-    let mut split_seen = false;
-    let mut contact_seen = false;
-    let mut best = f64::INFINITY;
-    for k in 1..=30 {
-        let seq = law.sequence().expect("sequence");
-        let o = run_trial(
-            &mut plant,
-            &mut ctrl,
-            &path,
-            k,
-            &Plan::Sequence(seq),
-            3000,
-            |_, _| {},
-        )
-        .expect("trial");
-        print_row(&o, opt);
-        contact_seen |= o.contact();
-        if !o.contact() && !o.aborted && o.delta.abs() < params.beta {
-            best = best.min(o.time_s);
-        }
-        law.update(&o);
-        if o.contact() || law.split().is_some() {
-            split_seen |= law.split().is_some();
-        }
-    }
-    println!(
-        "circle: optimum {opt:.4} s, best contact-free trial within beta {best:.4} s ({:+.2} %)",
-        100.0 * (best / opt - 1.0)
-    );
-    assert!(contact_seen, "the circle's first trials must touch the MVC");
-    assert!(split_seen, "the law must split at the contact point");
+/// A run as a user gets it: the scenario's plant (mismatch, noise), the scenario's learning
+/// parameters, trials until the learner's stop rule or the scenario's budget.
+struct Run {
+    out: Vec<TrialOutcome>,
+    converged: bool,
+    beta: f64,
+    /// The reference optimum (the controller's model), s.
+    opt: f64,
+    /// The plant's own: its model's optimum plus the command delay, s.
+    plant_opt: f64,
+    /// Whether the paper's law split (section 4).
+    split: bool,
 }
 
-fn run_seeded(scenario: &str, max_trials: u32) -> (Vec<TrialOutcome>, f64, f64) {
+impl Run {
+    /// The learned trial: the latest among the first `n` that stopped within beta without
+    /// contact.
+    fn learned_by(&self, n: usize) -> Option<&TrialOutcome> {
+        self.out
+            .iter()
+            .take(n)
+            .rev()
+            .find(|o| !o.contact() && !o.aborted && o.delta.abs() < self.beta)
+    }
+
+    fn gap(&self, o: &TrialOutcome) -> f64 {
+        100.0 * (o.time_s / self.opt - 1.0)
+    }
+
+    fn plant_gap(&self, o: &TrialOutcome) -> f64 {
+        100.0 * (o.time_s / self.plant_opt - 1.0)
+    }
+}
+
+fn run(scenario: &str, seeded: bool) -> Run {
     let (cfg, model, plant_model, path) = setup(scenario);
     let opt = optimum(&model, &path).time;
-    let plant_opt = optimum(&plant_model, &path).time;
-    let mut plant = PlantSim::new(
-        plant_model,
-        path.clone(),
-        PlantConfig {
-            rate_hz: cfg.loop_.rate_hz,
-            substeps: cfg.loop_.substeps,
-        },
-    );
+    let delay = cfg
+        .scenario(scenario)
+        .expect("scenario")
+        .plant_noise
+        .delay_s(cfg.loop_.rate_hz);
+    let plant_opt = optimum(&plant_model, &path).time + delay;
+    let (mut plant, _) = plant_sim(&cfg, scenario).expect("plant");
     let mut ctrl = TrialController::new(model.clone(), path.clone()).expect("controller");
-    let cons = Constraints::new(model, path.clone()).expect("constraints");
-    let mut learner = SeededLearner::new(
-        cons,
-        cfg.reference.grid,
-        cfg.learning.beta,
-        cfg.learning.contact_backoff,
-    )
-    .expect("seed");
+    let params = cfg.paper_params(Some(scenario));
+    let mut learner = if seeded {
+        Learner::Seeded(
+            SeededLearner::new(
+                Constraints::new(model, path.clone()).expect("constraints"),
+                cfg.reference.grid,
+                params.beta,
+                cfg.learning.contact_backoff,
+            )
+            .expect("seed"),
+        )
+    } else {
+        Learner::Paper(PaperLaw::new(params, path.s0(), path.sf()).expect("law"))
+    };
+    let max_ticks = (cfg.loop_.max_trial_s * cfg.loop_.rate_hz).ceil() as u64;
     let mut out = Vec::new();
-    for k in 1..=max_trials {
+    let mut split = false;
+    println!("{scenario}, seeded {seeded}:");
+    for k in 1..=cfg.trials(scenario) {
         let plan = learner.plan().expect("plan");
-        let o = run_trial(&mut plant, &mut ctrl, &path, k, &plan, 3000, |_, _| {}).expect("trial");
-        print_row(&o, plant_opt);
+        let o =
+            run_trial(&mut plant, &mut ctrl, &path, k, &plan, max_ticks, |_, _| {}).expect("trial");
+        print_row(&o, opt);
         learner.update(&o);
         out.push(o);
+        if let Learner::Paper(p) = &learner {
+            split |= p.split().is_some();
+        }
+        if learner.converged() {
+            break;
+        }
     }
-    (out, opt, plant_opt)
+    Run {
+        out,
+        converged: learner.converged(),
+        beta: params.beta,
+        opt,
+        plant_opt,
+        split,
+    }
 }
 
-/// Best trial that stopped within beta of sf without contact.
-fn best(out: &[TrialOutcome], beta: f64) -> Option<&TrialOutcome> {
-    out.iter()
-        .filter(|o| !o.contact() && !o.aborted && o.delta.abs() < beta)
-        .min_by(|a, b| a.time_s.total_cmp(&b.time_s))
-}
-
-/// The model-seeded learner on exact plants (the issue's targets: line within 0.1 % in at
-/// most 4 trials, circle within 0.5 % in at most 12).
+/// Paper's circle, alpha = 0.08 (Table 4; the issue's targets: within 1.3 % of the optimum by
+/// trial 20, within 0.5 % at its stop within 30 trials): the first trials touch the MVC, the
+/// law splits, and its stop rule ends the run within the budget with the cruise closed.
 #[test]
-fn seeded_learner_on_exact_plants() {
-    for (scenario, max_trials, target) in [("paper-line", 4, 0.001), ("paper-circle", 12, 0.005)] {
-        let (out, opt, _) = run_seeded(scenario, max_trials);
-        let b = best(&out, 0.005).expect("a trial within beta");
-        let gap = b.time_s / opt - 1.0;
-        println!(
-            "{scenario}: seeded best trial {} t = {:.5} s vs optimum {opt:.5} s ({:+.3} %), delta {:+.4}",
-            b.trial,
-            b.time_s,
-            100.0 * gap,
-            b.delta
-        );
-        assert!(
-            gap.abs() < target,
-            "{scenario}: gap {gap} vs target {target}"
-        );
-    }
+fn paper_law_on_the_circle_splits_and_converges() {
+    let r = run("paper-circle", false);
+    assert!(
+        r.out.iter().take(6).any(|o| o.contact()),
+        "the circle's first trials must touch the MVC"
+    );
+    assert!(r.split, "the law must split at the contact point");
+    let by20 = r.learned_by(20).expect("a learned trial by trial 20");
+    println!(
+        "learned by trial 20: trial {} {:+.3} %",
+        by20.trial,
+        r.gap(by20)
+    );
+    assert!(r.gap(by20) <= 1.3, "by trial 20: {:+.3} %", r.gap(by20));
+    assert!(r.converged, "no stop within {} trials", r.out.len());
+    let last = r.out.last().expect("trials");
+    assert!(
+        !last.contact() && last.delta.abs() < r.beta,
+        "the stop trial is not feasible"
+    );
+    println!("stop: trial {} {:+.3} %", last.trial, r.gap(last));
+    assert!(
+        r.gap(last).abs() <= 0.5,
+        "at the stop: {:+.3} %",
+        r.gap(last)
+    );
 }
 
-/// Plant heavier than the model (payload +20 %, link inertias -10 %): the seeded learner still
-/// stops at sf within beta; the gap is measured against the plant's own optimum.
+/// The model-seeded learner on exact plants, run to its stop rule. Line (the issue's target):
+/// within 0.05 % at its stop in at most 3 trials. Circle: within 0.5 % at its stop (the issue's
+/// 0.2 % is not reached: see the issue note).
+#[test]
+fn seeded_learner_on_exact_plants_stops_when_done() {
+    let line = run("paper-line", true);
+    let last = line.out.last().expect("trials");
+    println!(
+        "line: stop at trial {} {:+.3} %",
+        last.trial,
+        line.gap(last)
+    );
+    assert!(
+        line.converged && line.out.len() <= 3,
+        "line: {} trials",
+        line.out.len()
+    );
+    assert!(
+        line.gap(last).abs() <= 0.05,
+        "line: {:+.3} %",
+        line.gap(last)
+    );
+
+    let circle = run("paper-circle", true);
+    let last = circle.out.last().expect("trials");
+    println!(
+        "circle: stop at trial {} {:+.3} %",
+        last.trial,
+        circle.gap(last)
+    );
+    assert!(
+        circle.converged && circle.out.len() <= 12,
+        "circle: {} trials",
+        circle.out.len()
+    );
+    assert!(!last.contact() && last.delta.abs() < circle.beta);
+    assert!(
+        circle.gap(last).abs() < 0.5,
+        "circle: {:+.3} %",
+        circle.gap(last)
+    );
+}
+
+/// Plant heavier than the model (payload +20 %, link inertias -10 %): the seeded learner stops
+/// within 0.1 % of the plant's own optimum in at most 4 trials (the issue's target).
 #[test]
 fn seeded_learner_with_model_mismatch() {
-    let (out, opt, plant_opt) = run_seeded("paper-line-mismatch", 8);
-    let b = best(&out, 0.005).expect("a trial within beta");
+    let r = run("paper-line-mismatch", true);
+    let last = r.out.last().expect("trials");
     println!(
-        "mismatch: model optimum {opt:.5} s, plant optimum {plant_opt:.5} s, best trial {} t = {:.5} s ({:+.3} % above the plant's optimum), delta {:+.4}",
-        b.trial,
-        b.time_s,
-        100.0 * (b.time_s / plant_opt - 1.0),
-        b.delta
+        "mismatch: model optimum {:.5} s, plant optimum {:.5} s, stop at trial {} ({:+.3} % vs the plant's)",
+        r.opt,
+        r.plant_opt,
+        last.trial,
+        r.plant_gap(last)
     );
-    let last = out.last().expect("trials");
+    assert!(r.converged && r.out.len() <= 4, "{} trials", r.out.len());
+    assert!(!last.contact() && last.delta.abs() < r.beta);
     assert!(
-        !last.contact() && last.delta.abs() < 0.005,
-        "last trial: delta {} contacts {:?}",
-        last.delta,
-        last.contacts
+        r.plant_gap(last).abs() <= 0.1,
+        "{:+.3} %",
+        r.plant_gap(last)
+    );
+}
+
+/// The noisy plants (encoder noise, one tick of delay, torque ripple): both learners stop by
+/// their own rule within the budget, on a trial that stopped within beta without contact. The
+/// figures (percent above the plant's optimum) are printed; the issue's noisy targets are not
+/// all met (see the issue note).
+#[test]
+fn both_learners_converge_on_the_noisy_plants() {
+    for scenario in ["paper-line-noisy", "paper-circle-noisy"] {
+        for seeded in [false, true] {
+            let r = run(scenario, seeded);
+            let last = r.out.last().expect("trials");
+            println!(
+                "{scenario}, seeded {seeded}: stop at trial {} ({:+.3} % vs the model's optimum, {:+.3} % vs the plant's)",
+                last.trial,
+                r.gap(last),
+                r.plant_gap(last)
+            );
+            assert!(
+                r.converged,
+                "{scenario}, seeded {seeded}: no stop in {} trials",
+                r.out.len()
+            );
+            assert!(!last.contact() && last.delta.abs() < r.beta);
+        }
+    }
+}
+
+/// Paper's line with the default parameters, run to the law's stop rule (cruise closed and
+/// `|delta| < beta`): the learned motion after 6 trials is within 0.3 % of the optimum (the
+/// issue's target, Table 2), and so is the trial it stops on.
+#[test]
+fn paper_law_on_the_line_stops_when_done() {
+    let r = run("paper-line", false);
+    let by6 = r.learned_by(6).expect("a learned trial by trial 6");
+    println!(
+        "learned by trial 6: trial {} {:+.3} %",
+        by6.trial,
+        r.gap(by6)
+    );
+    assert!(r.gap(by6).abs() <= 0.3, "by trial 6: {:+.3} %", r.gap(by6));
+    assert!(r.converged, "no stop within {} trials", r.out.len());
+    let last = r.out.last().expect("trials");
+    println!("stop: trial {} {:+.3} %", last.trial, r.gap(last));
+    assert!(!last.contact() && last.delta.abs() < r.beta);
+    assert!(
+        r.gap(last).abs() <= 0.3,
+        "at the stop: {:+.3} %",
+        r.gap(last)
     );
 }

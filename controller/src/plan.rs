@@ -18,6 +18,21 @@ pub fn plant_differs(cfg: &Config, scenario: &str) -> Result<bool> {
     Ok(sc.plant_mismatch != common::config::Mismatch::default() || sc.plant_noise.any())
 }
 
+/// Where the plant of `scenario` differs from the controller's model: the plant's own
+/// optimum, s (the reference optimum of the plant's model, the mismatch applied, plus the
+/// command delay, during which the robot is held at rest; noise and ripple have no optimum of
+/// their own).
+pub fn plant_optimal_time(cfg: &Config, scenario: &str, grid: usize) -> Result<Option<f64>> {
+    if !plant_differs(cfg, scenario)? {
+        return Ok(None);
+    }
+    let delay = cfg
+        .scenario(scenario)?
+        .plant_noise
+        .delay_s(cfg.loop_.rate_hz);
+    Ok(Some(solve_for(cfg, scenario, grid, true)?.time + delay))
+}
+
 /// The reference optimum of `scenario` for the controller's model (`plant = false`) or the
 /// plant's own (`true`: the mismatch applied; noise and ripple have no optimum of their own).
 pub fn solve_for(cfg: &Config, scenario: &str, grid: usize, plant: bool) -> Result<Profile> {

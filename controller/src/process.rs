@@ -141,11 +141,8 @@ pub fn run(args: &ControllerArgs) -> Result<ControllerReport> {
 
     let learned = history.learned(exp.beta);
     let optimal = exp.profile.time;
-    let plant_optimal = if crate::plan::plant_differs(&exp.cfg, &exp.scenario)? {
-        Some(crate::plan::solve_for(&exp.cfg, &exp.scenario, exp.cfg.reference.grid, true)?.time)
-    } else {
-        None
-    };
+    let plant_optimal =
+        crate::plan::plant_optimal_time(&exp.cfg, &exp.scenario, exp.cfg.reference.grid)?;
     let noise = exp.cfg.scenario(&exp.scenario)?.plant_noise.clone();
     let report = ControllerReport {
         pid: std::process::id(),

@@ -7,9 +7,9 @@ pub use common::sim::brake::{BRAKE_RATE, BrakeError, brake_torque};
 #[cfg(test)]
 mod tests {
     use super::*;
+    use common::config::{Config, DEFAULT_CONFIG};
     use common::messages::MAX_ACTUATORS;
     use common::model::MAX_DOF;
-    use common::config::{Config, DEFAULT_CONFIG};
 
     #[test]
     fn at_rest_the_brake_holds_the_dual_arm_against_gravity() {

@@ -48,14 +48,26 @@ fn outcomes(summary: &Summary) -> Vec<TrialOutcome> {
     summary.trials.iter().map(|t| t.outcome.clone()).collect()
 }
 
-/// Runs `launch` in lockstep in a fresh directory; returns the summary (and its raw JSON).
+/// Runs `launch` in lockstep in a fresh directory on a fresh instance; returns the summary
+/// (and its raw JSON).
 fn run_lockstep(
     dir: &TempDir,
     scenario: &str,
     learner: &str,
     extra: &[&str],
 ) -> Result<(Summary, serde_json::Value), TestError> {
-    let instance = unique(scenario);
+    run_lockstep_as(dir, &unique(scenario), scenario, learner, extra)
+}
+
+/// [`run_lockstep`] on `instance` (the learning state file is per instance: a resumed run must
+/// use the instance of the run it resumes).
+fn run_lockstep_as(
+    dir: &TempDir,
+    instance: &str,
+    scenario: &str,
+    learner: &str,
+    extra: &[&str],
+) -> Result<(Summary, serde_json::Value), TestError> {
     let summary = dir.join("summary.json");
     let summary_arg = summary.to_str().ok_or("utf8")?.to_string();
     let mut args = vec![
@@ -68,7 +80,7 @@ fn run_lockstep(
         "--learner",
         learner,
         "--instance",
-        &instance,
+        instance,
         "--summary",
         &summary_arg,
     ];
@@ -199,15 +211,48 @@ fn paper_circle_over_ipc_matches_the_in_process_runner() -> Result<(), TestError
     Ok(())
 }
 
-/// Three trials, then `--resume` up to the configured ten: the same trials as one
-/// uninterrupted in-process run.
+/// The noisy plant (encoder noise, a tick of delay, ripple) is seeded per trial: over IPC it
+/// draws the same numbers as in process, so lockstep stays bit-identical; the summary names the
+/// seed and gives the plant's own optimum (its model's plus the delay) and the gap to it.
+#[test]
+fn noisy_plant_over_ipc_matches_the_in_process_runner() -> Result<(), TestError> {
+    let _serial = serial();
+    let dir = TempDir::new("noisy")?;
+    let (summary, raw) = run_lockstep(&dir, "paper-line-noisy", "seeded", &[])?;
+    assert_same(
+        &outcomes(&summary),
+        &in_process("paper-line-noisy", LearnerKind::Seeded, None)?,
+    );
+    assert_eq!(raw["noise_seed"], 1);
+    let opt = summary.optimal_time_s;
+    let plant_opt = summary
+        .plant_optimal_time_s
+        .ok_or("no plant_optimal_time_s")?;
+    // One tick of delay at 1 kHz on top of the (unchanged) model's optimum.
+    assert!(
+        (plant_opt - opt - 1e-3).abs() < 1e-12,
+        "plant optimum {plant_opt} vs {opt}"
+    );
+    let learned = summary.learned_time_s.ok_or("nothing learned")?;
+    let gap = summary.plant_gap_percent.ok_or("no plant_gap_percent")?;
+    assert!((gap - 100.0 * (learned / plant_opt - 1.0)).abs() < 1e-9);
+    assert!(
+        summary.converged,
+        "the seeded learner stops on the noisy line"
+    );
+    Ok(())
+}
+
+/// Three trials, then `--resume` on the same instance up to the law's stop: the same trials
+/// as one uninterrupted in-process run.
 #[test]
 fn resume_continues_bit_identically() -> Result<(), TestError> {
     let _serial = serial();
     let dir = TempDir::new("resume")?;
-    let (first, _) = run_lockstep(&dir, "paper-line", "paper", &["--trials", "3"])?;
+    let instance = unique("resume");
+    let (first, _) = run_lockstep_as(&dir, &instance, "paper-line", "paper", &["--trials", "3"])?;
     assert_eq!(outcomes(&first).len(), 3);
-    let (resumed, _) = run_lockstep(&dir, "paper-line", "paper", &["--resume"])?;
+    let (resumed, _) = run_lockstep_as(&dir, &instance, "paper-line", "paper", &["--resume"])?;
     assert_eq!(resumed.resumed_trials, 3);
     assert_same(
         &outcomes(&resumed),

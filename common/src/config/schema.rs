@@ -333,6 +333,17 @@ impl PlantNoise {
     pub fn any(&self) -> bool {
         self.q_std > 0.0 || self.qd_std > 0.0 || self.delay_ticks > 0 || self.ripple > 0.0
     }
+
+    /// The command delay in seconds at the tick rate `rate_hz`: the plant holds the robot at
+    /// rest that long before the first command acts, so no trial can be faster than the
+    /// plant model's optimum plus this.
+    pub fn delay_s(&self, rate_hz: f64) -> f64 {
+        if rate_hz > 0.0 {
+            f64::from(self.delay_ticks) / rate_hz
+        } else {
+            0.0
+        }
+    }
 }
 
 /// A named scenario.

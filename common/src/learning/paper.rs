@@ -606,10 +606,7 @@ impl PaperLaw {
     pub fn table_row(&self, outcome: &TrialOutcome) -> TableRow {
         let (pairs, split) = match &self.stage {
             Stage::Single { pair, .. } => (vec![(pair.s1, pair.s2, pair.ds(), pair.eps)], None),
-            Stage::Floor(f) => (
-                vec![(f.next, f.s2, f.s2 - f.next, f.hi.s1 - f.lo.s1)],
-                None,
-            ),
+            Stage::Floor(f) => (vec![(f.next, f.s2, f.s2 - f.next, f.hi.s1 - f.lo.s1)], None),
             Stage::Split(sp) => {
                 // Segment a: its switch, where the deceleration reached the floor (measured),
                 // the cruise on the floor up to s_c, and the bracket (or growing step).

@@ -217,8 +217,8 @@ impl SeededLearner {
             _ => None,
         };
         self.last_gain = gain;
-        self.state.converged = delta.abs() < self.beta
-            && gain.is_some_and(|g| g < GAIN_TOL * outcome.time_s.abs());
+        self.state.converged =
+            delta.abs() < self.beta && gain.is_some_and(|g| g < GAIN_TOL * outcome.time_s.abs());
     }
 
     /// The predicted change of the trial time from the last update's next trial, s.

@@ -57,7 +57,9 @@ pub enum SequenceError {
     #[error("switch point {index} is not finite: {end}")]
     NotFinite { index: usize, end: f64 },
     /// A speed end is not a positive finite speed, or is set on the last phase.
-    #[error("phase {index}: a speed end must be finite and > 0 on a phase before the last, got {speed}")]
+    #[error(
+        "phase {index}: a speed end must be finite and > 0 on a phase before the last, got {speed}"
+    )]
     Speed { index: usize, speed: f64 },
 }
 
