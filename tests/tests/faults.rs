@@ -466,13 +466,14 @@ fn a_bad_or_mismatched_resume_is_refused_and_the_state_kept() -> Result<(), Test
 
     // A switch point far outside the path.
     let mut v: serde_json::Value = serde_json::from_str(&good)?;
-    v["learner"]["pairs"][0]["s1"] = serde_json::json!(5.0);
+    let s1 = first_key(&mut v["learner"], "s1").ok_or("no switch point s1 in the state")?;
+    *s1 = serde_json::json!(5.0);
     let bad = serde_json::to_string_pretty(&v)?;
     std::fs::write(&state, &bad)?;
     let mut resume = base.to_vec();
     resume.extend(["--trials", "4", "--resume"]);
     let f = launch(&resume, &dir.0, TIMEOUT)?;
-    assert_refused_before_start(&f, &["--resume", "pair 0: switch point s1 = 5"]);
+    assert_refused_before_start(&f, &["--resume", "switch point s1 = 5 is outside"]);
     assert_eq!(
         std::fs::read_to_string(&state)?,
         bad,
@@ -494,6 +495,20 @@ fn a_bad_or_mismatched_resume_is_refused_and_the_state_kept() -> Result<(), Test
     // Unchanged, it resumes.
     launch(&resume, &dir.0, TIMEOUT)?.check("resume")?;
     Ok(())
+}
+
+/// The first value under `key` in `v`, depth first.
+fn first_key<'a>(v: &'a mut serde_json::Value, key: &str) -> Option<&'a mut serde_json::Value> {
+    match v {
+        serde_json::Value::Object(map) => {
+            if map.contains_key(key) {
+                return map.get_mut(key);
+            }
+            map.values_mut().find_map(|x| first_key(x, key))
+        }
+        serde_json::Value::Array(items) => items.iter_mut().find_map(|x| first_key(x, key)),
+        _ => None,
+    }
 }
 
 /// Case 9: a scenario's learning override out of range is refused before anything starts,
