@@ -44,6 +44,9 @@ const WARMUP: usize = 10;
 /// waiting and notifying allocate nothing. If this budget is exceeded, something in our
 /// per-tick path started allocating; if iceoryx2 stops allocating, lower it to 0.
 const ALLOCATIONS_PER_SEND: u64 = 1;
+/// Sends per `PlantPorts::publish_state`: the loop's `tol/state` and the observers' copy on
+/// `tol/observe/state`.
+const SENDS_PER_STATE: u64 = 2;
 /// Generous bound for one wait; only reached when something is broken.
 const WAIT: Duration = Duration::from_secs(10);
 /// How long a child may live at most before it is killed (it also stops itself).
@@ -482,7 +485,7 @@ fn run_two_process_scenario(mode: WakeMode, plant_mode: WakeMode) -> TestResult 
         "wait_command allocated in the child"
     );
     assert!(
-        field("publish_allocations")? <= ALLOCATIONS_PER_SEND * counted,
+        field("publish_allocations")? <= ALLOCATIONS_PER_SEND * SENDS_PER_STATE * counted,
         "publish_state allocated more than iceoryx2's loan"
     );
 
