@@ -313,13 +313,16 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
     } else {
         0
     };
-    let mut outputs = vec![exp.state_path(), exp.fallback_rrd(resumed_trials)];
-    outputs.extend(args.summary.clone());
+    let mut outputs = vec![
+        ("the learning state", exp.state_path()),
+        ("the fallback recording", exp.fallback_rrd(resumed_trials)),
+    ];
+    outputs.extend(args.summary.clone().map(|p| ("--summary", p)));
     if let Ok(crate::telemetry::Sink::Save(path)) = exp.cfg.viewer.sink.parse() {
-        outputs.push(path);
+        outputs.push(("--rerun save=", path));
     }
-    for path in &outputs {
-        check_writable(path).with_context(|| format!("output {}", path.display()))?;
+    for (what, path) in &outputs {
+        check_writable(path).with_context(|| format!("{what} {}", path.display()))?;
     }
     let plant_report = out_dir.join(format!("{instance}-plant.report.json"));
     let controller_report = out_dir.join(format!("{instance}-controller.report.json"));

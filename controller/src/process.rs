@@ -18,7 +18,7 @@ use common::config::{ExperimentArgs, RunArgs};
 use common::learning::{History, format_table};
 use common::reports::{ControllerEnd, ControllerReport, TelemetryReport};
 use common::runtime::{InstanceLock, RoleEnd, check_writable, role_main, write_json};
-use common::{out, outln};
+use common::{errln, out, outln};
 use std::ffi::OsString;
 use std::path::PathBuf;
 
@@ -141,8 +141,16 @@ pub fn run(args: &ControllerArgs) -> Result<ControllerReport> {
 
     let learned = history.learned(exp.beta);
     let optimal = exp.profile.time;
+    // The plant's own optimum is a figure of the report, never a reason to lose it: a plant
+    // model with no feasible motion (a heavy mismatch) has none.
     let plant_optimal =
-        crate::plan::plant_optimal_time(&exp.cfg, &exp.scenario, exp.cfg.reference.grid)?;
+        match crate::plan::plant_optimal_time(&exp.cfg, &exp.scenario, exp.cfg.reference.grid) {
+            Ok(p) => p,
+            Err(e) => {
+                errln!("controller: the plant's own optimum is not defined: {e:#}");
+                None
+            }
+        };
     let noise = exp.cfg.scenario(&exp.scenario)?.plant_noise.clone();
     let report = ControllerReport {
         pid: std::process::id(),

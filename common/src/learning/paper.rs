@@ -677,8 +677,8 @@ impl PaperLaw {
                 amounts.extend([("pair 0: eps", pair.eps), ("pair 0: step", pair.step)]);
                 if let Some((g, _, _)) = good {
                     points.extend([
-                        ("the last good pair: s1", g.s1),
-                        ("the last good pair: s2", g.s2),
+                        ("the last good pair: switch point s1", g.s1),
+                        ("the last good pair: switch point s2", g.s2),
                     ]);
                 }
             }
