@@ -5,7 +5,8 @@
 //! One exception, outside our code: clarabel 0.11's `solve` allocates exactly one small block
 //! per call (its timers reset the "solve" timer, dropping the nested sub-timer maps, which
 //! the next solve re-creates). The redundant (dual-arm) torque QP therefore costs one
-//! allocation per tick; the tests measure it separately and require exactly that many.
+//! allocation per tick; the tests measure it separately and require exactly that many. The
+//! active-set allocator that solves the same QP (`TorqueAllocator`) allocates nothing at all.
 
 use common::runtime::{CountingAlloc, thread_allocations};
 
@@ -19,7 +20,7 @@ fn allocations<R>(f: impl FnOnce() -> R) -> (R, u64) {
 }
 
 use common::config::{Config, DEFAULT_CONFIG};
-use common::constraints::{Constraints, Rows, TorqueQp};
+use common::constraints::{Constraints, Rows, TorqueAllocator, TorqueQp};
 use common::learning::{Plan, Sequence};
 use common::model::PathCoeffs;
 use common::path::PathPoint;
@@ -79,6 +80,55 @@ fn core_evaluation_does_not_allocate() {
                 "{scenario}: clarabel's solve allocated {in_qp} times in 200 solves (expected exactly 1 each)"
             );
         }
+    }
+}
+
+#[test]
+fn torque_allocator_does_not_allocate() {
+    let cfg = Config::from_toml(DEFAULT_CONFIG, "launch.toml").expect("config");
+    for scenario in ["paper-line", "paper-circle"] {
+        let model = cfg.model(scenario, false).expect("model");
+        let path = cfg.path(scenario).expect("path");
+        let (s0, sf) = (path.s0(), path.sf());
+        let mut cons = Constraints::new(model, path).expect("constraints");
+        let mut rows = Rows::default();
+        let (lo, hi) = cons.box_limits();
+        let (lo, hi) = (lo.to_vec(), hi.to_vec());
+        // Construction may allocate (reported, not asserted); the solves may not.
+        let (al, at_new) = allocations(|| TorqueAllocator::new(&lo, &hi).expect("allocator"));
+        let mut al = al;
+        let mut solves = 0;
+        let mut iterations = 0;
+        let mut in_solve = 0;
+        for i in 0..400 {
+            let s = s0 + (sf - s0) * (i as f64 + 0.5) / 400.0;
+            cons.rows(s, &mut rows).expect("rows");
+            let xh = rows.velocity_range().x_hi.min(100.0);
+            // Bang-bang at both bounds, inside, above the MVC (contact), and from a cold start.
+            let x = if i % 4 == 3 { 1.5 * xh + 0.1 } else { 0.5 * xh };
+            let b = rows.accel_bounds(x);
+            let u = match i % 4 {
+                0 => b.hi,
+                1 => b.lo,
+                _ => 0.5 * (b.lo + b.hi),
+            };
+            let w = cons.required_force(u, x);
+            if i % 10 == 0 {
+                al.reset();
+            }
+            let (r, k) = allocations(|| al.solve(cons.coeffs(), &w, s));
+            r.expect("allocator");
+            in_solve += k;
+            solves += 1;
+            iterations += al.last_iterations();
+        }
+        println!(
+            "{scenario}: TorqueAllocator: {at_new} allocations in new, {in_solve} in {solves} solves ({iterations} active-set iterations)"
+        );
+        assert_eq!(
+            in_solve, 0,
+            "{scenario}: TorqueAllocator::solve allocated {in_solve} times in {solves} solves"
+        );
     }
 }
 

@@ -23,6 +23,9 @@ pub enum ConstraintError {
     /// The torque limits are inverted or not finite.
     #[error("torque limits of actuator {index} are invalid: min {min} > max {max} or not finite")]
     BadLimits { index: usize, min: f64, max: f64 },
+    /// A non-finite number reached the torque allocation (`what`: `B`, `w` or the solution).
+    #[error("non-finite {what} in the torque allocation at s = {s}")]
+    NonFinite { s: f64, what: &'static str },
     /// The torque QP failed.
     #[error("torque QP failed at s = {s}: {status}")]
     Qp { s: f64, status: String },

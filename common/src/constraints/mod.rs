@@ -14,18 +14,21 @@
 //! admissible), and the torque that realizes a chosen `sddot` (redundant case: a clarabel QP).
 //!
 //! Everything is evaluated allocation-free after construction; the QP solver is built once
-//! and updated in place.
+//! and updated in place; [`TorqueAllocator`] solves the same QP exactly without a conic solver
+//! (an active-set method warm-started from the previous tick, fixed-size, no heap).
 //!
 //! Files, bottom up: [`rows`] (the rows and what they alone give), [`error`], [`builder`]
 //! ([`Constraints`]: the rows of a model along a path), [`torque_qp`] (the redundant case's
-//! torque allocation).
+//! torque allocation, clarabel), [`allocation`] (the same allocation, active set).
 
+pub mod allocation;
 pub mod builder;
 pub mod error;
 pub mod rows;
 pub mod torque_qp;
 
+pub use allocation::TorqueAllocator;
 pub use builder::Constraints;
 pub use error::ConstraintError;
 pub use rows::{AccelBounds, MAX_POINT_ROWS, MAX_ROWS, Rows, VelocityRange};
-pub use torque_qp::{QpTorque, TorqueQp};
+pub use torque_qp::{QP_RHO, QpTorque, TorqueQp};

@@ -43,7 +43,8 @@ pub struct QpTorque {
     pub residual: f64,
 }
 
-const QP_RHO: f64 = 1e6;
+/// Weight `rho` of the slack `sigma` in the torque QP (both solvers).
+pub const QP_RHO: f64 = 1e6;
 
 impl TorqueQp {
     /// Solver for `m` actuators with the given limits (`n = 3`).
