@@ -4,9 +4,10 @@
 //!
 //! One exception, outside our code: clarabel 0.11's `solve` allocates exactly one small block
 //! per call (its timers reset the "solve" timer, dropping the nested sub-timer maps, which
-//! the next solve re-creates). The redundant (dual-arm) torque QP therefore costs one
-//! allocation per tick; the tests measure it separately and require exactly that many. The
-//! active-set allocator that solves the same QP (`TorqueAllocator`) allocates nothing at all.
+//! the next solve re-creates). Clarabel's torque QP therefore costs one allocation per solve;
+//! the tests measure it separately and require exactly that many. The active-set allocator
+//! that solves the same QP (`TorqueAllocator`, the trial controller's default) allocates
+//! nothing at all, so a dual-arm tick allocates nothing either.
 
 use common::runtime::{CountingAlloc, thread_allocations};
 
@@ -24,7 +25,7 @@ use common::constraints::{Constraints, Rows, TorqueAllocator, TorqueQp};
 use common::learning::{Plan, Sequence};
 use common::model::PathCoeffs;
 use common::path::PathPoint;
-use common::sim::{PlantConfig, PlantSim, TrialController};
+use common::sim::{Allocation, PlantConfig, PlantSim, TrialController};
 
 #[test]
 fn core_evaluation_does_not_allocate() {
@@ -135,7 +136,11 @@ fn torque_allocator_does_not_allocate() {
 #[test]
 fn controller_step_and_plant_tick_do_not_allocate() {
     let cfg = Config::from_toml(DEFAULT_CONFIG, "launch.toml").expect("config");
-    for (scenario, qp_per_tick) in [("paper-line", 1), ("arm3-joint", 0)] {
+    for (scenario, allocation, qp_per_tick) in [
+        ("paper-line", Allocation::ActiveSet, 0),
+        ("paper-line", Allocation::Clarabel, 1),
+        ("arm3-joint", Allocation::ActiveSet, 0),
+    ] {
         let model = cfg.model(scenario, false).expect("model");
         let path = cfg.path(scenario).expect("path");
         let mut plant = PlantSim::new(
@@ -147,6 +152,7 @@ fn controller_step_and_plant_tick_do_not_allocate() {
             },
         );
         let mut ctrl = TrialController::new(model, path.clone()).expect("controller");
+        ctrl.set_allocation(allocation).expect("allocation");
         plant.reset_on_path(&path, 0.0, 1).expect("reset");
         ctrl.begin_plan(
             1,
@@ -175,14 +181,14 @@ fn controller_step_and_plant_tick_do_not_allocate() {
             ticks
         });
         println!(
-            "{scenario}: {ticks} ticks of controller step + plant sample/diagnostics/tick: {n} allocations"
+            "{scenario} ({allocation:?}): {ticks} ticks of controller step + plant sample/diagnostics/tick: {n} allocations"
         );
-        // The dual arm's torque QP costs clarabel's one allocation per solve (module docs);
-        // the serial arm (no QP) must allocate nothing at all.
+        // With clarabel the dual arm's torque QP costs its one allocation per solve (module
+        // docs); with the active set, and on the serial arm (no QP), nothing at all.
         assert_eq!(
             n,
             qp_per_tick * ticks,
-            "{scenario}: {n} allocations in {ticks} ticks"
+            "{scenario} ({allocation:?}): {n} allocations in {ticks} ticks"
         );
     }
 }

@@ -14,9 +14,7 @@
 //! A tiny xorshift generator keeps the points deterministic without a dependency.
 
 use common::config::{Config, DEFAULT_CONFIG};
-use common::constraints::{
-    ConstraintError, Constraints, QP_RHO, Rows, TorqueAllocator, TorqueQp,
-};
+use common::constraints::{ConstraintError, Constraints, QP_RHO, Rows, TorqueAllocator, TorqueQp};
 use common::model::{MAX_DOF, PathCoeffs};
 use nalgebra::{Matrix3, Vector3};
 
@@ -68,7 +66,10 @@ impl Problem<'_> {
     fn slack(&self, tau: &[f64]) -> [f64; 3] {
         let mut s = [0.0; 3];
         for (r, sr) in s.iter_mut().enumerate() {
-            *sr = self.w[r] - (0..self.m()).map(|j| self.coeffs.b[r][j] * tau[j]).sum::<f64>();
+            *sr = self.w[r]
+                - (0..self.m())
+                    .map(|j| self.coeffs.b[r][j] * tau[j])
+                    .sum::<f64>();
         }
         s
     }
@@ -114,7 +115,13 @@ impl Problem<'_> {
     /// the maximum is one however these are computed.
     fn dual_bound(&self, tau: &[f64], touch: f64) -> f64 {
         let m = self.m();
-        let col = |j: usize| Vector3::new(self.coeffs.b[0][j], self.coeffs.b[1][j], self.coeffs.b[2][j]);
+        let col = |j: usize| {
+            Vector3::new(
+                self.coeffs.b[0][j],
+                self.coeffs.b[1][j],
+                self.coeffs.b[2][j],
+            )
+        };
         let wv = Vector3::new(self.w[0], self.w[1], self.w[2]);
         let g = |l: &Vector3<f64>| self.dual(&[l[0], l[1], l[2]]);
         let s = self.slack(tau);
@@ -162,7 +169,9 @@ impl Problem<'_> {
         }
         best = best.max(g(&mixed));
         for _ in 0..2 {
-            let v: Vec<f64> = (0..m).map(|j| self.scale(j).powi(2) * col(j).dot(&l)).collect();
+            let v: Vec<f64> = (0..m)
+                .map(|j| self.scale(j).powi(2) * col(j).dot(&l))
+                .collect();
             let inside = |j: usize| self.lo[j] < v[j] && v[j] < self.hi[j];
             let Some((_, next)) = reduced(&inside, &|j| v[j].clamp(self.lo[j], self.hi[j])) else {
                 break;
@@ -249,8 +258,10 @@ fn check_point(
     st.iters_max = st.iters_max.max(cold.last_iterations());
     let f_new = p.objective(&new.tau[..m]);
     let f_cold = p.objective(&new_cold.tau[..m]);
-    st.warm_cold
-        .see((f_new - f_cold).abs() / f_new.abs().max(f_cold.abs()), &label);
+    st.warm_cold.see(
+        (f_new - f_cold).abs() / f_new.abs().max(f_cold.abs()),
+        &label,
+    );
     st.viol_new.see(p.box_violation(&new.tau[..m]), &label);
     st.viol_new.see(p.box_violation(&new_cold.tau[..m]), &label);
     // residual is |w - B tau|
@@ -270,9 +281,10 @@ fn check_point(
             st.compared += 1;
             let f_ref = p.objective(&r.tau[..m]);
             lower = lower.max(p.dual_bound(&r.tau[..m], 1e-7));
-            st.obj_diff.see((f_new - f_ref).abs() / f_ref.abs().max(f_new.abs()), || {
-                format!("{} (f_new {f_new:.15e}, f_ref {f_ref:.15e})", label())
-            });
+            st.obj_diff
+                .see((f_new - f_ref).abs() / f_ref.abs().max(f_new.abs()), || {
+                    format!("{} (f_new {f_new:.15e}, f_ref {f_ref:.15e})", label())
+                });
             st.new_worse.see((f_new - f_ref) / f_ref.abs(), &label);
             let rel = (f_new - f_ref).abs() / f_ref.abs().max(f_new.abs());
             if p.box_violation(&r.tau[..m]) <= 1e-9 {
@@ -281,7 +293,8 @@ fn check_point(
                 st.ref_infeasible += 1;
             }
             let clamped: Vec<f64> = (0..m).map(|j| r.tau[j].clamp(p.lo[j], p.hi[j])).collect();
-            st.vs_clamped.see((f_new - p.objective(&clamped)) / f_new.abs(), &label);
+            st.vs_clamped
+                .see((f_new - p.objective(&clamped)) / f_new.abs(), &label);
             st.ref_gap.see((f_ref - lower) / f_ref.abs(), &label);
             st.viol_ref.see(p.box_violation(&r.tau[..m]), &label);
         }
@@ -335,7 +348,10 @@ fn report_kinds(name: &str, st: [Stats; 3]) -> Stats {
     let mut total = Stats::default();
     for (k, s) in st.into_iter().enumerate() {
         if s.points > 0 {
-            report(&format!("{name} [{}]", ["bang-bang", "inside", "outside"][k]), &s);
+            report(
+                &format!("{name} [{}]", ["bang-bang", "inside", "outside"][k]),
+                &s,
+            );
         }
         merge(&mut total, s);
     }
@@ -345,9 +361,6 @@ fn report_kinds(name: &str, st: [Stats; 3]) -> Stats {
 
 /// The tolerances of the brief, asserted.
 fn assert_stats(name: &str, st: &Stats) {
-    if std::env::var_os("NO_ASSERT").is_some() {
-        return;
-    }
     assert_eq!(st.points, st.kinds.iter().sum::<usize>());
     assert!(
         st.obj_diff.value <= 1e-8,
@@ -395,7 +408,7 @@ fn active_set_matches_clarabel_on_the_paper_paths() {
         let mut cons = Constraints::new(model, path).expect("constraints");
         let (lo, hi) = cons.box_limits();
         let (lo, hi) = (lo.to_vec(), hi.to_vec());
-        let mut qp = TorqueQp::new(&lo, &hi).expect("qp");
+        let mut qp = TorqueQp::precise(&lo, &hi).expect("qp");
         let mut warm = TorqueAllocator::new(&lo, &hi).expect("allocator");
         let mut cold = TorqueAllocator::new(&lo, &hi).expect("allocator");
         let mut rows = Rows::default();
@@ -480,7 +493,7 @@ fn warm_start_along_a_sweep() {
         let mut cons = Constraints::new(model, path).expect("constraints");
         let (lo, hi) = cons.box_limits();
         let (lo, hi) = (lo.to_vec(), hi.to_vec());
-        let mut qp = TorqueQp::new(&lo, &hi).expect("qp");
+        let mut qp = TorqueQp::precise(&lo, &hi).expect("qp");
         let mut warm = TorqueAllocator::new(&lo, &hi).expect("allocator");
         let mut cold = TorqueAllocator::new(&lo, &hi).expect("allocator");
         let mut rows = Rows::default();
@@ -536,11 +549,15 @@ fn active_set_matches_clarabel_on_random_problems() {
             let mut hi = vec![0.0; m];
             for j in 0..m {
                 let half = rng.range(5.0, 80.0);
-                let mid = if case % 3 == 0 { rng.range(-0.5, 0.5) * half } else { 0.0 };
+                let mid = if case % 3 == 0 {
+                    rng.range(-0.5, 0.5) * half
+                } else {
+                    0.0
+                };
                 lo[j] = mid - half;
                 hi[j] = mid + half;
             }
-            let mut qp = TorqueQp::new(&lo, &hi).expect("qp");
+            let mut qp = TorqueQp::precise(&lo, &hi).expect("qp");
             let mut warm = TorqueAllocator::new(&lo, &hi).expect("allocator");
             let mut cold = TorqueAllocator::new(&lo, &hi).expect("allocator");
             for k in 0..5 {

@@ -20,7 +20,7 @@ use common::messages::MAX_JOINTS;
 use common::model::{MAX_DOF, Model};
 use common::path::Path;
 use common::reference::Profile;
-use common::sim::{TrialController, plant_sim, run_trial};
+use common::sim::{Allocation, TrialController, plant_sim, run_trial};
 
 /// The experiment of one scenario.
 #[derive(Debug, Clone)]
@@ -43,6 +43,8 @@ pub struct Experiment {
     pub max_ticks: u64,
     /// Final-error tolerance, path units (the scenario's `beta`).
     pub beta: f64,
+    /// The redundant case's torque solver (the active set; clarabel for cross-checks).
+    pub allocation: Allocation,
 }
 
 impl Experiment {
@@ -69,6 +71,7 @@ impl Experiment {
             profile,
             max_ticks,
             beta,
+            allocation: Allocation::default(),
         })
     }
 
@@ -77,6 +80,8 @@ impl Experiment {
         let mut ctrl = TrialController::new(self.model.clone(), self.path.clone())
             .with_context(|| format!("the trial controller of scenario `{}`", self.scenario))?;
         ctrl.set_tick(1.0 / self.cfg.loop_.rate_hz);
+        ctrl.set_allocation(self.allocation)
+            .with_context(|| format!("the torque allocation of scenario `{}`", self.scenario))?;
         Ok(ctrl)
     }
 

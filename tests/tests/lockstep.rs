@@ -159,8 +159,9 @@ fn paper_line_over_ipc_matches_the_in_process_runner() -> Result<(), TestError> 
     );
 
     // Our per-tick code allocates nothing. iceoryx2's send does (one block per sample, now
-    // and then a few more: printed, not asserted: it is not our code), and so does clarabel's
-    // solve inside the dual arm's torque QP (`lib`, one per tick: pinned in common's tests).
+    // and then a few more: printed, not asserted: it is not our code). The dual arm's torque
+    // allocation (`lib`) is the active set, which allocates nothing (pinned in common's
+    // tests; clarabel's solve, the cross-check, would allocate once per tick).
     for (who, a) in [
         ("plant", &lp.allocations.plant),
         ("controller", &lp.allocations.controller),

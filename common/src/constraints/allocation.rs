@@ -40,10 +40,21 @@
 //! the redundant actuators) and `~rho |B|^2 ~ 1e6` on its range, a condition number `~1e10`,
 //! and a Cholesky of `H` would lose about ten digits exactly in the load distribution. `K` has
 //! the condition of `B_F D_F B_F^T` (independent of `rho`) while `B_F` has rank 3; when it has
-//! less (fewer than three free actuators, e.g. the vertices of the zonotope), the small
-//! eigenvalue `1 / rho` of `K` belongs to a direction `nu` with `B_F^T nu = 0`, so the large
-//! error of `lambda` along `nu` does not reach `tau_F = D_F B_F^T lambda`. A 3 x 3 Cholesky per
-//! iteration, whatever `m`.
+//! less, `K` has the small eigenvalue `1 / rho` on a direction `nu` with `B_F^T nu = 0`.
+//!
+//! # Few free actuators
+//!
+//! With at most two free actuators (at saturation: the zonotope's facets and edges, and every
+//! `w` far outside it) `K` is ill-conditioned (`~1e10`) and `lambda = rho sigma` is large (`1e7`
+//! at a force far outside the zonotope): the backward error of the Cholesky, `eps |K| |lambda|`,
+//! then reaches the well-determined directions and moves `tau_F` by `~1e-5 N m` (seen: the
+//! objective `2e-10` above clarabel's at tight tolerances). There the solver uses the primal
+//! form instead, `(W_F / rho + B_F^T B_F) tau_F = B_F^T r` (`|F| x |F|`, at most 2 x 2, the
+//! condition of `B_F^T B_F`), and `lambda = rho (r - B_F tau_F)` for the fixed actuators'
+//! multipliers (accurate to `rho eps (|r| + |B_F tau_F|)`, which the tolerances below carry).
+//! With three or more free actuators the 3 x 3 system in `lambda` (where `lambda` is small
+//! and `sigma ~ 0`, which the primal form would compute by cancellation). One small Cholesky
+//! per iteration, whatever `m`.
 //!
 //! # The active-set iteration (primal, as quadprog/eiquadprog do for general constraints)
 //!
@@ -85,7 +96,7 @@
 use super::error::ConstraintError;
 use super::torque_qp::{QP_RHO, QpTorque};
 use crate::model::{MAX_DOF, PathCoeffs};
-use nalgebra::{Cholesky, Matrix3, Vector3};
+use nalgebra::{Cholesky, Matrix2, Matrix3, Vector2, Vector3};
 
 /// Primal-dual active-set steps before the primal active-set phase takes over.
 const PDAS_STEPS: usize = 6;
@@ -266,17 +277,29 @@ impl TorqueAllocator {
         }
     }
 
-    /// The minimizer over the free torques of one working set (module docs).
+    /// The minimizer over the free torques of one working set (module docs): the 3 x 3 system
+    /// in `lambda` with three or more free actuators, the `|F| x |F|` one in `tau_F` with fewer.
     fn candidate(&self, input: &Input, set: &[Bound; MAX_DOF]) -> Result<Candidate, Failure> {
         let mut k = Matrix3::identity() * (1.0 / QP_RHO);
         let mut r = input.w;
+        let mut free = [0usize; 2];
+        let mut nfree = 0;
         for j in 0..self.m {
             let b = &input.cols[j];
             match set[j] {
-                Bound::Free => k += (b * self.d[j]) * b.transpose(),
+                Bound::Free => {
+                    k += (b * self.d[j]) * b.transpose();
+                    if nfree < free.len() {
+                        free[nfree] = j;
+                    }
+                    nfree += 1;
+                }
                 Bound::Lower => r -= b * self.lo[j],
                 Bound::Upper => r -= b * self.hi[j],
             }
+        }
+        if nfree <= free.len() {
+            return self.candidate_few(input, r, &free[..nfree]);
         }
         let lambda = Cholesky::new(k).ok_or(Failure::Singular)?.solve(&r);
         if !lambda.iter().all(|x| x.is_finite()) {
@@ -288,6 +311,62 @@ impl TorqueAllocator {
         for j in 0..self.m {
             v[j] = self.d[j] * input.cols[j].dot(&lambda);
             tol[j] = 1e-12 * self.scale[j] + input.round[j] * lmax;
+        }
+        Ok(Candidate { v, tol })
+    }
+
+    /// [`Self::candidate`] for at most two free actuators `free` (module docs, "Few free
+    /// actuators"): `(W_F / rho + B_F^T B_F) tau_F = B_F^T r`, then `lambda = rho (r - B_F tau_F)`
+    /// for the fixed actuators' `v_j`.
+    fn candidate_few(
+        &self,
+        input: &Input,
+        r: Vector3<f64>,
+        free: &[usize],
+    ) -> Result<Candidate, Failure> {
+        let mut tau_f = [0.0; 2];
+        match *free {
+            [] => {}
+            [i] => {
+                let b = &input.cols[i];
+                let h = 1.0 / (QP_RHO * self.d[i]) + b.norm_squared();
+                tau_f[0] = b.dot(&r) / h;
+            }
+            [i, j, ..] => {
+                let (bi, bj) = (&input.cols[i], &input.cols[j]);
+                let off = bi.dot(bj);
+                let h = Matrix2::new(
+                    1.0 / (QP_RHO * self.d[i]) + bi.norm_squared(),
+                    off,
+                    off,
+                    1.0 / (QP_RHO * self.d[j]) + bj.norm_squared(),
+                );
+                let t = Cholesky::new(h)
+                    .ok_or(Failure::Singular)?
+                    .solve(&Vector2::new(bi.dot(&r), bj.dot(&r)));
+                tau_f = [t[0], t[1]];
+            }
+        }
+        let mut sigma = r;
+        // The size of what was subtracted: the rounding of sigma (and of lambda, times rho).
+        let mut size = r.amax();
+        for (&j, &t) in free.iter().zip(&tau_f) {
+            sigma -= input.cols[j] * t;
+            size += input.cols[j].amax() * t.abs();
+        }
+        let lambda = sigma * QP_RHO;
+        if !(lambda.iter().all(|x| x.is_finite()) && tau_f.iter().all(|x| x.is_finite())) {
+            return Err(Failure::Singular);
+        }
+        let lmax = QP_RHO * size;
+        let mut v = [0.0; MAX_DOF];
+        let mut tol = [0.0; MAX_DOF];
+        for j in 0..self.m {
+            v[j] = self.d[j] * input.cols[j].dot(&lambda);
+            tol[j] = 1e-12 * self.scale[j] + input.round[j] * lmax;
+        }
+        for (&j, &t) in free.iter().zip(&tau_f) {
+            v[j] = t;
         }
         Ok(Candidate { v, tol })
     }

@@ -11,7 +11,8 @@
 //!
 //! From the rows: the `sddot` bounds at `(s, sdot)`, the maximum velocity curve `MVC(s)` (the
 //! boundary of the non-feasible region: the largest `sdot` at which some `sddot` is
-//! admissible), and the torque that realizes a chosen `sddot` (redundant case: a clarabel QP).
+//! admissible), and the torque that realizes a chosen `sddot` (redundant case: a small QP, solved
+//! by an active set in the loop and by clarabel as its cross-check).
 //!
 //! Everything is evaluated allocation-free after construction; the QP solver is built once
 //! and updated in place; [`TorqueAllocator`] solves the same QP exactly without a conic solver

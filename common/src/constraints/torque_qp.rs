@@ -1,6 +1,14 @@
 //! The torque allocation of a redundant actuation (the dual arm): the least capacity-weighted
 //! torque that produces a required generalized force, a clarabel QP built once and updated in
 //! place every tick.
+//!
+//! Two settings: [`TorqueQp::new`] with clarabel's default tolerances (`1e-8` in the relative
+//! gap and feasibility, `AlmostSolved` accepted), what the reference's torque check uses; and
+//! [`TorqueQp::precise`] (`1e-12`, only `Solved` accepted), the reference the active-set
+//! [`TorqueAllocator`](super::allocation::TorqueAllocator) is cross-checked against: at
+//! clarabel's defaults the interior point's own error (up to ~2e-8 relative in the objective,
+//! ~6e-7 of a limit outside the box where `w` is far outside the zonotope) is as large as the
+//! agreement to be shown.
 
 use super::error::ConstraintError;
 use crate::model::{MAX_DOF, PathCoeffs};
@@ -19,6 +27,8 @@ use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, S
 /// Built once with a fixed sparsity pattern and updated in place (`update_A`, `update_b`).
 pub struct TorqueQp {
     m: usize,
+    /// Accept `AlmostSolved` (clarabel's reduced tolerances) as a solution.
+    almost: bool,
     solver: DefaultSolver<f64>,
     a_values: Vec<f64>,
     b_values: Vec<f64>,
@@ -47,8 +57,18 @@ pub struct QpTorque {
 pub const QP_RHO: f64 = 1e6;
 
 impl TorqueQp {
-    /// Solver for `m` actuators with the given limits (`n = 3`).
+    /// Solver for `m` actuators with the given limits (`n = 3`), clarabel's default tolerances.
     pub fn new(tau_min: &[f64], tau_max: &[f64]) -> Result<Self, ConstraintError> {
+        Self::build(tau_min, tau_max, false)
+    }
+
+    /// The same with tight tolerances (`1e-12` relative and absolute in the gap and
+    /// feasibility, `AlmostSolved` refused): the cross-check's reference (module docs).
+    pub fn precise(tau_min: &[f64], tau_max: &[f64]) -> Result<Self, ConstraintError> {
+        Self::build(tau_min, tau_max, true)
+    }
+
+    fn build(tau_min: &[f64], tau_max: &[f64], precise: bool) -> Result<Self, ConstraintError> {
         let m = tau_min.len();
         if m != tau_max.len() || m == 0 || m > MAX_DOF {
             return Err(ConstraintError::Unsupported { n: 3, m });
@@ -95,13 +115,20 @@ impl TorqueQp {
             SupportedConeT::ZeroConeT(3),
             SupportedConeT::NonnegativeConeT(2 * m),
         ];
-        let settings = DefaultSettings {
+        let mut settings = DefaultSettings {
             verbose: false,
             presolve_enable: false,
             input_sparse_dropzeros: false,
             equilibrate_enable: false,
             ..DefaultSettings::default()
         };
+        if precise {
+            settings.tol_gap_abs = 1e-12;
+            settings.tol_gap_rel = 1e-12;
+            settings.tol_feas = 1e-12;
+            settings.tol_ktratio = 1e-9;
+            settings.max_iter = 400;
+        }
         let q = vec![0.0; nv];
         let solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings).map_err(|e| {
             ConstraintError::Qp {
@@ -111,6 +138,7 @@ impl TorqueQp {
         })?;
         Ok(Self {
             m,
+            almost: !precise,
             solver,
             a_values: values,
             b_values: b,
@@ -140,7 +168,9 @@ impl TorqueQp {
             })?;
         self.solver.solve();
         let status = self.solver.solution.status;
-        if !matches!(status, SolverStatus::Solved | SolverStatus::AlmostSolved) {
+        let solved =
+            status == SolverStatus::Solved || (self.almost && status == SolverStatus::AlmostSolved);
+        if !solved {
             return Err(ConstraintError::Qp {
                 s,
                 status: format!("{status:?}"),

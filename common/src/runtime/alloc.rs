@@ -81,7 +81,8 @@ pub struct AllocReport {
     /// outside the calls wrapped as `lib`: our process code.
     pub ours: u64,
     /// Allocations inside the calls wrapped with [`AllocMeter::lib`] (the controller wraps
-    /// `common::sim::TrialController::step`, whose torque QP runs clarabel).
+    /// `common::sim::TrialController::step`: 0 with its default active-set torque allocation,
+    /// one per tick with [`Allocation::Clarabel`](crate::sim::Allocation::Clarabel)).
     pub lib: u64,
     /// Allocations inside iceoryx2 send calls (publish / send_command; 0.10 allocates one
     /// small block per sample sent).

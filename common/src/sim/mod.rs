@@ -18,4 +18,4 @@ pub use nominal::NOMINAL_STEPS;
 pub use plant::{PlantConfig, PlantSim, plant_sim};
 pub use projector::PathProjector;
 pub use runner::run_trial;
-pub use trial::{MAX_CONTACTS, PLAN_FEEDBACK, TRACKING_HZ, TickInfo, TrialController};
+pub use trial::{Allocation, MAX_CONTACTS, PLAN_FEEDBACK, TRACKING_HZ, TickInfo, TrialController};

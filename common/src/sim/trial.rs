@@ -2,12 +2,18 @@
 //! the joint state (forward kinematics, then a Newton projection onto the path from the
 //! previous estimate), picks the phase of the switching sequence, the `sddot` target between
 //! the bounds of the constraint rows and the torque that realizes it ([`Constraints`],
-//! redundant case: [`TorqueQp`]), and accumulates the [`TrialOutcome`].
+//! redundant case: [`TorqueAllocator`]), and accumulates the [`TrialOutcome`].
+//!
+//! The redundant case's torque comes from the active-set [`TorqueAllocator`] by default (exact,
+//! allocation-free, warm-started; the `allocation` and `kernels` benches time it against
+//! clarabel); clarabel's [`TorqueQp`] solves the same QP and stays selectable
+//! ([`Allocation::Clarabel`]) as the cross-check of whole trials. The allocator's warm start is reset at every trial's start, so a trial's
+//! torques never depend on the trials before it (a rerun or a resumed run reproduces it).
 
 use super::error::SimError;
 use super::nominal::Nominal;
 use super::projector::PathProjector;
-use crate::constraints::{Constraints, Rows, TorqueQp};
+use crate::constraints::{Constraints, Rows, TorqueAllocator, TorqueQp};
 use crate::learning::{Plan, Sequence, TrialOutcome, phase_target};
 use crate::messages::{MAX_ACTUATORS, StateSample, TorqueCommand};
 use crate::model::{MAX_DOF, Model, PathSpace};
@@ -30,11 +36,38 @@ pub struct TickInfo {
     pub done: bool,
 }
 
+/// Which solver allocates the torques of a redundant actuation (module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Allocation {
+    /// [`TorqueAllocator`]: active set, warm-started, no heap (the default).
+    #[default]
+    ActiveSet,
+    /// [`TorqueQp`]: clarabel's interior point (the cross-check; one allocation per solve).
+    Clarabel,
+}
+
+/// The redundant case's solver.
+#[derive(Debug)]
+enum Redundant {
+    ActiveSet(TorqueAllocator),
+    Clarabel(Box<TorqueQp>),
+}
+
+impl Redundant {
+    fn new(kind: Allocation, cons: &Constraints) -> Result<Self, SimError> {
+        let (lo, hi) = cons.box_limits();
+        Ok(match kind {
+            Allocation::ActiveSet => Self::ActiveSet(TorqueAllocator::new(lo, hi)?),
+            Allocation::Clarabel => Self::Clarabel(Box::new(TorqueQp::new(lo, hi)?)),
+        })
+    }
+}
+
 /// The controller's per-trial state machine.
 #[derive(Debug)]
 pub struct TrialController {
     cons: Constraints,
-    qp: Option<TorqueQp>,
+    qp: Option<Redundant>,
     projector: PathProjector,
     rows: Rows,
     seq: Sequence,
@@ -81,8 +114,7 @@ impl TrialController {
         let qp = if cons.is_square() {
             None
         } else {
-            let (lo, hi) = cons.box_limits();
-            Some(TorqueQp::new(lo, hi)?)
+            Some(Redundant::new(Allocation::default(), &cons)?)
         };
         let margin = 0.5 * (path.sf() - path.s0());
         let s0 = path.s0();
@@ -135,6 +167,23 @@ impl TrialController {
         }
     }
 
+    /// The redundant case's torque solver (default [`Allocation::ActiveSet`]; no effect on a
+    /// square actuation).
+    pub fn set_allocation(&mut self, kind: Allocation) -> Result<(), SimError> {
+        if self.qp.is_some() {
+            self.qp = Some(Redundant::new(kind, &self.cons)?);
+        }
+        Ok(())
+    }
+
+    /// The redundant case's torque solver in use (`None`: square actuation, no allocation).
+    pub fn allocation(&self) -> Option<Allocation> {
+        self.qp.as_ref().map(|r| match r {
+            Redundant::ActiveSet(_) => Allocation::ActiveSet,
+            Redundant::Clarabel(_) => Allocation::Clarabel,
+        })
+    }
+
     /// Tick period of the plant, s (default 1 ms).
     pub fn set_tick(&mut self, dt: f64) {
         if dt.is_finite() && dt > 0.0 {
@@ -165,6 +214,9 @@ impl TrialController {
         self.end = None;
         self.last_tau = [0.0; MAX_ACTUATORS];
         self.solver_failures = 0;
+        if let Some(Redundant::ActiveSet(a)) = self.qp.as_mut() {
+            a.reset();
+        }
         if self
             .nominal
             .plan(&mut self.cons, &mut self.rows, &seq)
@@ -318,10 +370,14 @@ impl TrialController {
                     tau[i] = t[i].clamp(lo[i], hi[i]);
                 }
             }
-            Some(qp) => match qp.solve(self.cons.coeffs(), &w, s) {
+            Some(solver) => match match solver {
+                Redundant::ActiveSet(a) => a.solve(self.cons.coeffs(), &w, s),
+                Redundant::Clarabel(q) => q.solve(self.cons.coeffs(), &w, s),
+            } {
                 Ok(sol) => tau[..m].copy_from_slice(&sol.tau[..m]),
-                // Far outside the zonotope (deep in a contact) the QP may not converge: hold the
-                // last torque (within the box) for this tick and count it, never abort.
+                // Far outside the zonotope (deep in a contact) clarabel may not converge (the
+                // active set reports only non-finite input): hold the last torque (within the
+                // box) for this tick and count it, never abort.
                 Err(_) => {
                     self.solver_failures += 1;
                     tau[..m].copy_from_slice(&self.last_tau[..m]);

@@ -1,0 +1,263 @@
+//! How much the torque allocation changes the golden trials (`cargo run --release -p controller
+//! --no-default-features --example golden_allocation [-- --bless]`).
+//!
+//! The golden test (`tests/tests/golden.rs`) runs `launch --mode lockstep` through the real
+//! processes, which needs the whole workspace (rerun included). A lockstep run reproduces
+//! [`run_in_process`] bit for bit (`tests/tests/lockstep.rs` checks it), so this runs the four
+//! golden cases in process, once with each torque allocation ([`Allocation::Clarabel`], the
+//! solver the files were blessed with, and [`Allocation::ActiveSet`], the controller's
+//! default), and prints, per case: whether each run is bit-identical to `tests/golden/`, and
+//! the largest differences between the two runs (trial time, final error, switch points,
+//! `sdot` at the switch, contacts). Then, to separate the allocation from what the trials make
+//! of it, the active-set run once more with a clarabel controller beside it answering the very
+//! same state samples (same estimate, phase and required force): the largest torque difference
+//! per tick is the allocation's own change, everything beyond it in the outcomes is the closed
+//! loop amplifying it (the circle's contacts with the MVC are thresholds). `--bless` writes the active-set run into the golden files
+//! in the golden test's own format (what `TOL_BLESS=1` would write after a lockstep run).
+
+use anyhow::{Context, Result};
+use common::config::{Config, DEFAULT_CONFIG, ExperimentArgs, Learner, Mode, RunArgs};
+use common::learning::TrialOutcome;
+use common::learning::{History, TrialEnd, TrialRecord};
+use common::sim::Allocation;
+use common::sim::plant_sim;
+use controller::experiment::{Experiment, Flow, learn, run_in_process};
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+
+/// The golden test's record of one trial (same fields, same order).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct GoldenTrial {
+    trial: u32,
+    switch_points: Vec<f64>,
+    s_end: f64,
+    delta: f64,
+    time_s: f64,
+    contacts: Vec<f64>,
+    sdot_at_switch: f64,
+    aborted: bool,
+}
+
+impl From<TrialOutcome> for GoldenTrial {
+    fn from(o: TrialOutcome) -> Self {
+        Self {
+            trial: o.trial,
+            switch_points: o.switch_points,
+            s_end: o.s_end,
+            delta: o.delta,
+            time_s: o.time_s,
+            contacts: o.contacts,
+            sdot_at_switch: o.sdot_at_switch,
+            aborted: o.aborted,
+        }
+    }
+}
+
+fn bits(v: &[f64]) -> Vec<u64> {
+    v.iter().map(|x| x.to_bits()).collect()
+}
+
+/// The golden test's comparison: equal to the last bit.
+fn same(a: &GoldenTrial, b: &GoldenTrial) -> bool {
+    a.trial == b.trial
+        && bits(&a.switch_points) == bits(&b.switch_points)
+        && a.s_end.to_bits() == b.s_end.to_bits()
+        && a.delta.to_bits() == b.delta.to_bits()
+        && a.time_s.to_bits() == b.time_s.to_bits()
+        && bits(&a.contacts) == bits(&b.contacts)
+        && a.sdot_at_switch.to_bits() == b.sdot_at_switch.to_bits()
+        && a.aborted == b.aborted
+}
+
+fn same_run(a: &[GoldenTrial], b: &[GoldenTrial]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| same(x, y))
+}
+
+fn experiment(scenario: &str, learner: Learner) -> Result<Experiment> {
+    let cfg = Config::from_toml(DEFAULT_CONFIG, "launch.toml")?;
+    Experiment::new(
+        cfg,
+        &ExperimentArgs {
+            scenario: Some(scenario.to_string()),
+            mode: Some(Mode::Lockstep),
+            ..ExperimentArgs::default()
+        },
+        &RunArgs {
+            learner: Some(learner),
+            ..RunArgs::default()
+        },
+    )
+}
+
+fn run(scenario: &str, learner: Learner, allocation: Allocation) -> Result<Vec<GoldenTrial>> {
+    let mut exp = experiment(scenario, learner)?;
+    exp.allocation = allocation;
+    Ok(run_in_process(&exp)?
+        .into_iter()
+        .map(|r| GoldenTrial::from(r.outcome))
+        .collect())
+}
+
+/// The learning run of the active set, with a clarabel controller answering each sample too:
+/// the largest `|tau_active - tau_clarabel|` (N m) over all ticks and actuators where clarabel
+/// solved, the ticks, and the ticks where clarabel failed (its controller then holds the last
+/// torque, so the difference there is clarabel's failure, not the allocation).
+fn torque_change(scenario: &str, learner: Learner) -> Result<(f64, u64, u64)> {
+    let exp = experiment(scenario, learner)?;
+    let (mut plant, path) = plant_sim(&exp.cfg, &exp.scenario)?;
+    let mut active = exp.trial_controller()?;
+    let mut clarabel = exp.trial_controller()?;
+    clarabel.set_allocation(Allocation::Clarabel)?;
+    let mut lrn = exp.new_learner()?;
+    let mut history = History::default();
+    let (mut worst, mut ticks, mut failed): (f64, u64, u64) = (0.0, 0, 0);
+    learn(
+        &mut lrn,
+        &mut history,
+        exp.trials,
+        false,
+        |trial, plan| {
+            plant.reset_on_path(&path, path.s0(), trial)?;
+            active.begin_plan(trial, plan);
+            clarabel.begin_plan(trial, plan);
+            for _ in 0..exp.max_ticks {
+                let sample = plant.sample()?;
+                let dev = plant.diagnostics()?.path_deviation;
+                active.observe_deviation(dev);
+                clarabel.observe_deviation(dev);
+                let (cmd, info) = active.step(&sample)?;
+                let before = clarabel.outcome().solver_failures;
+                let (other, _) = clarabel.step(&sample)?;
+                ticks += 1;
+                if clarabel.outcome().solver_failures > before {
+                    failed += 1;
+                    continue_plant(&mut plant, &cmd, info.done)?;
+                    if info.done {
+                        break;
+                    }
+                    continue;
+                }
+                for (a, c) in cmd.torques()?.iter().zip(other.torques()?) {
+                    worst = worst.max((a - c).abs());
+                }
+                continue_plant(&mut plant, &cmd, info.done)?;
+                if info.done {
+                    break;
+                }
+            }
+            let outcome = active.outcome();
+            let end = if outcome.aborted {
+                TrialEnd::Timeout
+            } else {
+                TrialEnd::Stopped
+            };
+            Ok(Some(TrialRecord::new(outcome, end)))
+        },
+        |_, _, _| Ok(Flow::Continue),
+    )?;
+    Ok((worst, ticks, failed))
+}
+
+/// The plant's side of a tick (nothing once the trial is done).
+fn continue_plant(
+    plant: &mut common::sim::PlantSim,
+    cmd: &common::messages::TorqueCommand,
+    done: bool,
+) -> Result<()> {
+    if !done {
+        plant.apply(cmd)?;
+        plant.tick()?;
+    }
+    Ok(())
+}
+
+/// Largest absolute difference of each field over the trials both runs have.
+fn differences(a: &[GoldenTrial], b: &[GoldenTrial]) -> String {
+    let mut time: f64 = 0.0;
+    let mut delta: f64 = 0.0;
+    let mut switch: f64 = 0.0;
+    let mut sdot: f64 = 0.0;
+    let mut contact: f64 = 0.0;
+    let mut shape = 0;
+    for (x, y) in a.iter().zip(b) {
+        time = time.max((x.time_s - y.time_s).abs());
+        delta = delta.max((x.delta - y.delta).abs());
+        sdot = sdot.max((x.sdot_at_switch - y.sdot_at_switch).abs());
+        if x.switch_points.len() == y.switch_points.len() && x.contacts.len() == y.contacts.len() {
+            for (p, q) in x.switch_points.iter().zip(&y.switch_points) {
+                switch = switch.max((p - q).abs());
+            }
+            for (p, q) in x.contacts.iter().zip(&y.contacts) {
+                contact = contact.max((p - q).abs());
+            }
+        } else {
+            shape += 1;
+        }
+    }
+    format!(
+        "trials {} vs {}; max |diff|: time_s {time:.3e} s, delta {delta:.3e}, switch points \
+         {switch:.3e}, sdot_at_switch {sdot:.3e}, contacts {contact:.3e}; trials with a \
+         different number of switches or contacts: {shape}",
+        a.len(),
+        b.len()
+    )
+}
+
+fn main() -> Result<()> {
+    let bless = std::env::args().any(|a| a == "--bless");
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../tests/golden");
+    for (scenario, learner, name) in [
+        ("paper-line", Learner::Paper, "paper"),
+        ("paper-circle", Learner::Paper, "paper"),
+        ("paper-line", Learner::Seeded, "seeded"),
+        ("paper-circle", Learner::Seeded, "seeded"),
+    ] {
+        let file = dir.join(format!("{scenario}-{name}.json"));
+        let text = std::fs::read_to_string(&file).with_context(|| format!("{}", file.display()))?;
+        let golden: Vec<GoldenTrial> = serde_json::from_str(&text)?;
+        let clarabel = run(scenario, learner, Allocation::Clarabel)?;
+        let active = run(scenario, learner, Allocation::ActiveSet)?;
+        println!("{scenario}-{name}:");
+        println!(
+            "  clarabel   == golden file: {}",
+            same_run(&clarabel, &golden)
+        );
+        println!(
+            "  active set == golden file: {}",
+            same_run(&active, &golden)
+        );
+        println!(
+            "  active set vs clarabel: {}",
+            differences(&active, &clarabel)
+        );
+        for (label, a, b) in [("active set", &active, &clarabel)] {
+            for (x, y) in a.iter().zip(b.iter()) {
+                if !same(x, y)
+                    && (x.contacts.len() != y.contacts.len() || (x.time_s - y.time_s).abs() > 1e-6)
+                {
+                    println!(
+                        "    trial {}: {label} time {:.6} s, contacts {:?}; clarabel time {:.6} s, contacts {:?}",
+                        x.trial, x.time_s, x.contacts, y.time_s, y.contacts
+                    );
+                }
+            }
+        }
+        println!(
+            "  learned (last trial): active set {:.12} s, clarabel {:.12} s",
+            active.last().map_or(f64::NAN, |t| t.time_s),
+            clarabel.last().map_or(f64::NAN, |t| t.time_s)
+        );
+        let (dtau, ticks, failed) = torque_change(scenario, learner)?;
+        println!(
+            "  same samples, both allocations: max |tau_active - tau_clarabel| = {dtau:.3e} N m \
+             over the {} of {ticks} ticks clarabel solved ({failed} failed: the clarabel \
+             controller holds its last torque there)",
+            ticks - failed
+        );
+        if bless && !same_run(&active, &golden) {
+            std::fs::write(&file, serde_json::to_string_pretty(&active)? + "\n")?;
+            println!("  wrote {} trials to {}", active.len(), file.display());
+        }
+    }
+    Ok(())
+}
