@@ -6,21 +6,25 @@
 //!   kinematics and three inverse-dynamics evaluations);
 //! - `constraint_rows`: the rows at one `s` (`Constraints::rows`: the coefficients plus the
 //!   zonotope's facets);
-//! - `torque_allocation`: the redundant torque QP for one required force (`TorqueQp::solve`);
-//! - `controller_tick`: `TrialController::step` on one state sample (estimate, phase, rows,
-//!   target, tracking feedback, torque);
+//! - `torque_allocation_clarabel` / `torque_allocation_active_set`: the redundant torque QP for
+//!   one required force, clarabel's interior point (`TorqueQp::solve`, what the controller used
+//!   before issue 10) and the active set (`TorqueAllocator::solve`, warm-started from the
+//!   previous call on the same force, as at 1 kHz);
+//! - `controller_tick_clarabel` / `controller_tick_active_set`: `TrialController::step` on one
+//!   state sample (estimate, phase, rows, target, tracking feedback, torque) with each
+//!   allocation (`Allocation::Clarabel` / the default `Allocation::ActiveSet`);
 //! - `plant_tick`: the plant's tick from that state (`PlantSim::apply`, `tick` with its RK4
 //!   substeps, `sample`, `diagnostics`).
 //!
 //! The reference solve (rows on the grid and the solve apart) is in the `reference` bench.
 
 use common::config::{Config, DEFAULT_CONFIG};
-use common::constraints::{Constraints, Rows, TorqueQp};
+use common::constraints::{Constraints, Rows, TorqueAllocator, TorqueQp};
 use common::learning::{PaperLaw, Plan};
 use common::messages::StateSample;
 use common::model::PathCoeffs;
 use common::path::PathPoint;
-use common::sim::{PlantSim, TrialController, plant_sim, run_trial};
+use common::sim::{Allocation, PlantSim, TrialController, plant_sim, run_trial};
 use criterion::{Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
 use std::time::Duration;
@@ -36,7 +40,7 @@ struct Midway {
     s: f64,
 }
 
-fn setup(cfg: &Config) -> Midway {
+fn setup(cfg: &Config, allocation: Allocation) -> Midway {
     let path = cfg.path("paper-line").expect("path");
     let law = PaperLaw::new(cfg.paper_params(Some("paper-line")), path.s0(), path.sf())
         .expect("paper law");
@@ -44,7 +48,8 @@ fn setup(cfg: &Config) -> Midway {
     let fresh = || {
         let (plant, _) = plant_sim(cfg, "paper-line").expect("plant");
         let model = cfg.model("paper-line", false).expect("model");
-        let ctrl = TrialController::new(model, path.clone()).expect("trial controller");
+        let mut ctrl = TrialController::new(model, path.clone()).expect("trial controller");
+        ctrl.set_allocation(allocation).expect("allocation");
         (plant, ctrl)
     };
     let (mut plant, mut ctrl) = fresh();
@@ -88,7 +93,8 @@ fn kernels(c: &mut Criterion) {
         g,
         gd,
         s,
-    } = setup(&cfg);
+    } = setup(&cfg, Allocation::ActiveSet);
+    let mut ctrl_clarabel = setup(&cfg, Allocation::Clarabel);
     let model = cfg.model("paper-line", false).expect("model");
     let path = cfg.path("paper-line").expect("path");
     let mut group = c.benchmark_group("kernels");
@@ -119,17 +125,34 @@ fn kernels(c: &mut Criterion) {
 
     let (lo, hi) = cons.box_limits();
     let mut qp = TorqueQp::new(lo, hi).expect("torque QP");
+    let mut alloc = TorqueAllocator::new(lo, hi).expect("torque allocator");
     cons.rows(s, &mut rows).expect("rows");
     // The bang-bang case: the largest sddot at the MVC's speed there (on a zonotope facet).
     let x = rows.velocity_range().x_hi.min(1e4) * 0.95;
     let u = rows.accel_bounds(x).hi;
     let w = cons.required_force(u, x);
     let at = *cons.coeffs();
-    group.bench_function("torque_allocation", |b| {
+    group.bench_function("torque_allocation_clarabel", |b| {
         b.iter(|| black_box(qp.solve(&at, black_box(&w), s).expect("QP").tau[0]))
     });
+    group.bench_function("torque_allocation_active_set", |b| {
+        b.iter(|| black_box(alloc.solve(&at, black_box(&w), s).expect("allocator").tau[0]))
+    });
 
-    group.bench_function("controller_tick", |b| {
+    let sample_c = ctrl_clarabel.sample;
+    group.bench_function("controller_tick_clarabel", |b| {
+        b.iter(|| {
+            black_box(
+                ctrl_clarabel
+                    .ctrl
+                    .step(black_box(&sample_c))
+                    .expect("step")
+                    .0
+                    .tau[0],
+            )
+        })
+    });
+    group.bench_function("controller_tick_active_set", |b| {
         b.iter(|| black_box(ctrl.step(black_box(&sample)).expect("step").0.tau[0]))
     });
 
