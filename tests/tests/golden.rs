@@ -7,6 +7,11 @@
 //! law, the messages) shows up here as a named difference. When a change of the numbers is
 //! intended, rewrite the files with `TOL_BLESS=1 cargo test --release -p system-tests --test
 //! golden` and say why in the commit.
+//!
+//! The files were last rewritten for issue 10's active-set torque allocation (torques changed
+//! by up to 3.5e-4 N m against clarabel's default tolerances, and where clarabel failed deep in
+//! contact); `cargo run --release -p controller --no-default-features --example
+//! golden_allocation` measures that change in process, without building rerun.
 
 use common::learning::TrialOutcome;
 use common::reports::Summary;

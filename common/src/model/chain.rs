@@ -9,6 +9,11 @@
 //! is longer than the link itself).
 //!
 //! Everything here works on fixed-size arrays and never allocates.
+//!
+//! The sines and cosines of the absolute link angles are most of the cost (a `sin_cos` per link
+//! in every call: the dual arm's path dynamics made 42 of them per point, its forward dynamics
+//! 26). [`Chain::trig`] computes them once per configuration and the `*_trig` forms take them;
+//! the forms taking `q` compute the same values and call those, so both give the same bits.
 
 /// Largest number of links of a chain.
 pub const MAX_LINKS: usize = 8;
@@ -51,6 +56,15 @@ pub struct Chain {
     pub tool: f64,
     /// Gravity acceleration along `-y`, m/s^2.
     pub gravity: f64,
+}
+
+/// Sines and cosines of the absolute link angles of one configuration ([`Chain::trig`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Trig {
+    /// `sin theta_k` (first `n` used).
+    pub sin: [f64; MAX_LINKS],
+    /// `cos theta_k` (first `n` used).
+    pub cos: [f64; MAX_LINKS],
 }
 
 /// Tool pose: position and absolute angle of the last link.
@@ -101,6 +115,19 @@ impl Chain {
         th
     }
 
+    /// The sines and cosines of the absolute link angles at `q`.
+    pub fn trig(&self, q: &[f64]) -> Trig {
+        let th = self.absolute_angles(q);
+        let mut t = Trig {
+            sin: [0.0; MAX_LINKS],
+            cos: [0.0; MAX_LINKS],
+        };
+        for k in 0..self.n {
+            (t.sin[k], t.cos[k]) = th[k].sin_cos();
+        }
+        t
+    }
+
     /// Joint positions `p_1 .. p_n` and the tool point.
     pub fn joint_points(&self, q: &[f64]) -> ([[f64; 2]; MAX_LINKS + 1], ToolPose) {
         let th = self.absolute_angles(q);
@@ -143,13 +170,17 @@ impl Chain {
     /// Tool velocity `(xdot, ydot, thetadot)` and the acceleration bias `Jdot qd`
     /// (tool acceleration at `qdd = 0`), for joint rates `qd`.
     pub fn tool_rates(&self, q: &[f64], qd: &[f64]) -> ([f64; 3], [f64; 3]) {
-        let th = self.absolute_angles(q);
+        self.tool_rates_trig(&self.trig(q), qd)
+    }
+
+    /// [`Chain::tool_rates`] from the configuration's [`Trig`].
+    pub fn tool_rates_trig(&self, t: &Trig, qd: &[f64]) -> ([f64; 3], [f64; 3]) {
         let mut v = [0.0; 3];
         let mut bias = [0.0; 3];
         let mut w = 0.0;
         for k in 0..self.n {
             w += qd[k];
-            let (s, c) = th[k].sin_cos();
+            let (s, c) = (t.sin[k], t.cos[k]);
             let l = self.kin_length(k);
             v[0] += -l * s * w;
             v[1] += l * c * w;
@@ -163,12 +194,16 @@ impl Chain {
     /// Jacobian column `j` of the tool pose `(x, y, theta)` with respect to `q_j`: the columns
     /// are written to `jac[row][col]` for `col < n`.
     pub fn tool_jacobian(&self, q: &[f64], jac: &mut [[f64; MAX_LINKS]; 3]) {
-        let th = self.absolute_angles(q);
+        self.tool_jacobian_trig(&self.trig(q), jac);
+    }
+
+    /// [`Chain::tool_jacobian`] from the configuration's [`Trig`].
+    pub fn tool_jacobian_trig(&self, t: &Trig, jac: &mut [[f64; MAX_LINKS]; 3]) {
         // d p / d q_j = sum_{k >= j} l_k (-sin th_k, cos th_k).
         let mut sx = 0.0;
         let mut sy = 0.0;
         for k in (0..self.n).rev() {
-            let (s, c) = th[k].sin_cos();
+            let (s, c) = (t.sin[k], t.cos[k]);
             let l = self.kin_length(k);
             sx += -l * s;
             sy += l * c;
@@ -182,8 +217,19 @@ impl Chain {
     /// gravity scaled by `gravity_scale` (1 for the full model, 0 for inertial terms only).
     /// `tau[k]` is written for `k < n`.
     pub fn rnea(&self, q: &[f64], qd: &[f64], qdd: &[f64], gravity_scale: f64, tau: &mut [f64]) {
+        self.rnea_trig(&self.trig(q), qd, qdd, gravity_scale, tau);
+    }
+
+    /// [`Chain::rnea`] from the configuration's [`Trig`].
+    pub fn rnea_trig(
+        &self,
+        t: &Trig,
+        qd: &[f64],
+        qdd: &[f64],
+        gravity_scale: f64,
+        tau: &mut [f64],
+    ) {
         let n = self.n;
-        let th = self.absolute_angles(q);
         let mut w = [0.0; MAX_LINKS];
         let mut a = [0.0; MAX_LINKS];
         let mut e = [[0.0; 2]; MAX_LINKS];
@@ -197,7 +243,7 @@ impl Chain {
             ak += qdd[k];
             w[k] = wk;
             a[k] = ak;
-            let (s, c) = th[k].sin_cos();
+            let (s, c) = (t.sin[k], t.cos[k]);
             e[k] = [c, s];
             let perp = [-s, c];
             let link = &self.links[k];

@@ -20,7 +20,7 @@
 //! so `B(X) = [J_L^-T, J_R^-T]` (3x6) and the generalized inverse dynamics is the left side.
 //! Fixed-size nalgebra matrices throughout; nothing allocates.
 
-use super::chain::{Chain, Link, MAX_LINKS};
+use super::chain::{Chain, Link, MAX_LINKS, Trig};
 use super::coeffs::{MAX_DOF, PathCoeffs};
 use super::kinematics::{KinematicsError, two_link_ik, wrap_angle};
 use nalgebra::{Matrix3, Vector3};
@@ -84,6 +84,8 @@ pub struct DualArm {
 #[derive(Debug, Clone, Copy)]
 struct ArmState {
     q: [f64; MAX_LINKS],
+    /// The link angles' sines and cosines (shared by the Jacobian and every dynamics call).
+    trig: Trig,
     /// `J^-1`.
     jinv: Matrix3<f64>,
 }
@@ -168,11 +170,12 @@ impl DualArm {
 
     fn arm_state(&self, a: usize, x: &[f64], s: f64) -> Result<ArmState, KinematicsError> {
         let q = self.arm_ik(a, x, s)?;
+        let trig = self.arms[a].trig(&q);
         let mut jac = [[0.0; MAX_LINKS]; 3];
-        self.arms[a].tool_jacobian(&q, &mut jac);
+        self.arms[a].tool_jacobian_trig(&trig, &mut jac);
         let j = Matrix3::from_fn(|r, c| jac[r][c]);
         match j.try_inverse() {
-            Some(jinv) => Ok(ArmState { q, jinv }),
+            Some(jinv) => Ok(ArmState { q, trig, jinv }),
             None => Err(KinematicsError::Singular {
                 arm: ARM_NAMES[a],
                 pose: [x[0], x[1], x[2]],
@@ -261,11 +264,11 @@ impl DualArm {
         for (a, st) in states.iter().enumerate() {
             let qd = st.jinv * v;
             let qd_arr = [qd[0], qd[1], qd[2]];
-            let (_, bias) = self.arms[a].tool_rates(&st.q, &qd_arr);
+            let (_, bias) = self.arms[a].tool_rates_trig(&st.trig, &qd_arr);
             let qdd = st.jinv * (acc - Vector3::from(bias));
             let mut tau = [0.0; MAX_LINKS];
-            self.arms[a].rnea(
-                &st.q,
+            self.arms[a].rnea_trig(
+                &st.trig,
                 &qd_arr,
                 &[qdd[0], qdd[1], qdd[2]],
                 gravity_scale,

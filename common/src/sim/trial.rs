@@ -48,6 +48,10 @@ pub enum Allocation {
 
 /// The redundant case's solver.
 #[derive(Debug)]
+#[expect(
+    clippy::large_enum_variant,
+    reason = "the active set is the per-tick variant: inline, no pointer to chase; clarabel's boxed"
+)]
 enum Redundant {
     ActiveSet(TorqueAllocator),
     Clarabel(Box<TorqueQp>),
