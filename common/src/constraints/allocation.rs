@@ -56,9 +56,16 @@
 //! and `sigma ~ 0`, which the primal form would compute by cancellation). One small Cholesky
 //! per iteration, whatever `m`.
 //!
-//! # The active-set iteration (primal, as quadprog/eiquadprog do for general constraints)
+//! # Two phases: primal-dual steps, then the primal active set
 //!
-//! From a feasible `tau` and a working set of bounds active at it:
+//! First a few primal-dual active-set steps (Hintermueller, Ito and Kunisch; for bound
+//! constraints a semismooth Newton method on the KKT conditions above): solve the working set's
+//! system, and take as the next set what the candidate implies (free where `v_j` is in its box,
+//! else at the bound it passes). A set that implies itself satisfies the KKT conditions: the
+//! optimum. This usually ends in one to three systems, but it can cycle, so after
+//! `PDAS_STEPS` (6) it hands over to the primal active-set method (as quadprog/eiquadprog do for
+//! general constraints), which cannot. From a feasible `tau` and a working set of bounds
+//! active at it:
 //!
 //! 1. solve the working set's system above for the candidate `y` (fixed torques at their bounds);
 //! 2. if some free `y_i` leaves its box, step from `tau` toward `y` up to the first bound that
@@ -69,12 +76,20 @@
 //!    fixed actuator whose `v_j` lies farthest inside its box (relative to `s_j`) and go to 1.
 //!
 //! The objective decreases strictly between the working sets at which step 3 is reached, so none
-//! repeats and the method terminates (at most `3^m` sets; in practice a few iterations). The
-//! start: the previous call's working set (at 1 kHz the required force moves little between
-//! ticks, so the first system solved is usually the last one: one iteration); its candidate,
-//! clamped to the box, is the feasible starting point, with the clamped actuators added to the
-//! working set. Should the iteration cap be reached (never observed), the solve is repeated from
-//! a cold start (all free), then reported as an error.
+//! repeats and the method terminates (at most `3^m` sets; in practice a few iterations). Its
+//! start is the last primal-dual candidate clamped to the box, with the clamped actuators in
+//! the working set.
+//!
+//! # Warm start
+//!
+//! The previous call's working set: at 1 kHz the required force moves little between ticks, so
+//! the first system solved is usually the last one (1.01-1.13 systems per solve along a
+//! sweep, the `allocation` bench). From an unrelated set (a phase switch, the bench's random
+//! points) the warm start gets `WARM_PDAS_STEPS` (1) primal-dual step only and is then dropped
+//! for a cold start (all free), which converges in fewer systems than a far warm start does
+//! (measured: 5.0-5.9 systems per solve on random points, against 10-13 when the warm start
+//! went on through the primal phase). Should the primal phase's iteration cap be reached (never
+//! observed: at most 25 systems in the tests), it is an error, and the warm start is forgotten.
 //!
 //! # At saturation
 //!
@@ -100,6 +115,9 @@ use nalgebra::{Cholesky, Matrix2, Matrix3, Vector2, Vector3};
 
 /// Primal-dual active-set steps before the primal active-set phase takes over.
 const PDAS_STEPS: usize = 6;
+
+/// Primal-dual steps from a warm start before it is abandoned for a cold start.
+const WARM_PDAS_STEPS: usize = 1;
 
 /// Largest number of primal active-set iterations (systems solved) before giving up.
 const MAX_ITERATIONS: usize = 8 * MAX_DOF;
@@ -233,11 +251,16 @@ impl TorqueAllocator {
         }
         self.iterations = 0;
         let start = self.warm;
-        let result = match self.run(&input, start) {
-            Err(Failure::Iterations) if start != [Bound::Free; MAX_DOF] => {
-                self.run(&input, [Bound::Free; MAX_DOF])
+        let cold = [Bound::Free; MAX_DOF];
+        let result = if start == cold {
+            self.run(&input, cold, PDAS_STEPS, true)
+        } else {
+            // The warm start gets a few primal-dual steps only: from the previous tick's set it
+            // converges in one; from an unrelated one (a phase switch) a cold start is cheaper.
+            match self.run(&input, start, WARM_PDAS_STEPS, false) {
+                Err(Failure::Iterations) => self.run(&input, cold, PDAS_STEPS, true),
+                r => r,
             }
-            r => r,
         };
         let (tau, set) = match result {
             Ok(r) => r,
@@ -407,26 +430,33 @@ impl TorqueAllocator {
     }
 
     /// Both phases from the working set `set` (module docs).
+    /// `pdas_steps` primal-dual steps, then (if `primal`) the primal phase; without it, a
+    /// primal-dual phase that does not converge is `Failure::Iterations`.
     fn run(
         &mut self,
         input: &Input,
         mut set: [Bound; MAX_DOF],
+        pdas_steps: usize,
+        primal: bool,
     ) -> Result<([f64; MAX_DOF], [Bound; MAX_DOF]), Failure> {
         let m = self.m;
         // Phase 1: primal-dual active set steps; a candidate that implies its own set is optimal.
         let mut c = self.candidate(input, &set)?;
         self.iterations += 1;
-        for step in 0..=PDAS_STEPS {
+        for step in 0..=pdas_steps {
             let next = self.classify(&c, &set);
             if next == set {
                 return Ok((self.torques(&c, &set), set));
             }
             set = next;
-            if step == PDAS_STEPS {
+            if step == pdas_steps {
                 break;
             }
             c = self.candidate(input, &set)?;
             self.iterations += 1;
+        }
+        if !primal {
+            return Err(Failure::Iterations);
         }
         // Phase 2: primal active set from the feasible point `clamp(v)` of the last candidate,
         // whose working set `set` holds exactly the clamped actuators.
