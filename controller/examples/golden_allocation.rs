@@ -12,7 +12,9 @@
 //! of it, the active-set run once more with a clarabel controller beside it answering the very
 //! same state samples (same estimate, phase and required force): the largest torque difference
 //! per tick is the allocation's own change, everything beyond it in the outcomes is the closed
-//! loop amplifying it (the circle's contacts with the MVC are thresholds). `--bless` writes the active-set run into the golden files
+//! loop amplifying it (the circle's contacts with the MVC are thresholds). Each run's wall
+//! time is printed beside its robot time (a number for reports, machine- and load-dependent).
+//! `--bless` writes the active-set run into the golden files
 //! in the golden test's own format (what `TOL_BLESS=1` would write after a lockstep run).
 
 use anyhow::{Context, Result};
@@ -89,13 +91,25 @@ fn experiment(scenario: &str, learner: Learner) -> Result<Experiment> {
     )
 }
 
-fn run(scenario: &str, learner: Learner, allocation: Allocation) -> Result<Vec<GoldenTrial>> {
+/// The trials of one in-process learning run, and its wall time (the run alone, not the
+/// experiment's reference solve).
+fn run(
+    scenario: &str,
+    learner: Learner,
+    allocation: Allocation,
+) -> Result<(Vec<GoldenTrial>, f64)> {
     let mut exp = experiment(scenario, learner)?;
     exp.allocation = allocation;
-    Ok(run_in_process(&exp)?
-        .into_iter()
-        .map(|r| GoldenTrial::from(r.outcome))
-        .collect())
+    let start = std::time::Instant::now();
+    let records = run_in_process(&exp)?;
+    let wall = start.elapsed().as_secs_f64();
+    Ok((
+        records
+            .into_iter()
+            .map(|r| GoldenTrial::from(r.outcome))
+            .collect(),
+        wall,
+    ))
 }
 
 /// The learning run of the active set, with a clarabel controller answering each sample too:
@@ -215,9 +229,16 @@ fn main() -> Result<()> {
         let file = dir.join(format!("{scenario}-{name}.json"));
         let text = std::fs::read_to_string(&file).with_context(|| format!("{}", file.display()))?;
         let golden: Vec<GoldenTrial> = serde_json::from_str(&text)?;
-        let clarabel = run(scenario, learner, Allocation::Clarabel)?;
-        let active = run(scenario, learner, Allocation::ActiveSet)?;
+        let (clarabel, wall_c) = run(scenario, learner, Allocation::Clarabel)?;
+        let (active, wall_a) = run(scenario, learner, Allocation::ActiveSet)?;
+        let robot: f64 = active.iter().map(|t| t.time_s).sum();
         println!("{scenario}-{name}:");
+        println!(
+            "  in-process wall time: clarabel {wall_c:.3} s, active set {wall_a:.3} s \
+             ({robot:.3} s of robot time: {:.0}x and {:.0}x faster than real time)",
+            robot / wall_c,
+            robot / wall_a
+        );
         println!(
             "  clarabel   == golden file: {}",
             same_run(&clarabel, &golden)
