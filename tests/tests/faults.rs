@@ -346,6 +346,43 @@ fn unwritable_outputs_are_refused_before_motion() -> Result<(), TestError> {
     Ok(())
 }
 
+/// Case 5, a full disk: with the file-size limit of the launch below the 256 KiB probe (what a
+/// nearly full disk looks like to a writer: the write fails part way), the run is refused
+/// before anything starts and nothing is left behind.
+#[test]
+fn a_full_disk_is_found_before_motion() -> Result<(), TestError> {
+    use std::os::unix::process::CommandExt as _;
+    let dir = TempDir::new("full")?;
+    let instance = unique("full");
+    let mut cmd = std::process::Command::new(bin("launch")?);
+    cmd.args(["--rerun", "off", "--instance", &instance])
+        .current_dir(&dir.0);
+    // SAFETY: only async-signal-safe calls (signal, setrlimit) between fork and exec.
+    unsafe {
+        cmd.pre_exec(|| {
+            // Writes past the limit fail with EFBIG instead of raising SIGXFSZ.
+            libc::signal(libc::SIGXFSZ, libc::SIG_IGN);
+            let limit = libc::rlimit {
+                rlim_cur: 64 * 1024,
+                rlim_max: 64 * 1024,
+            };
+            if libc::setrlimit(libc::RLIMIT_FSIZE, &limit) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            Ok(())
+        });
+    }
+    let out = cmd.output()?;
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(1), "{stdout}\n{stderr}");
+    assert!(stderr.contains("cannot write in"), "{stderr}");
+    assert!(!stdout.contains("starting the plant"), "{stdout}");
+    let leftovers: Vec<_> = walk(&dir.0).into_iter().filter(|p| p.is_file()).collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+    Ok(())
+}
+
 fn walk(dir: &Path) -> Vec<PathBuf> {
     let mut out = Vec::new();
     if let Ok(rd) = std::fs::read_dir(dir) {
