@@ -60,7 +60,7 @@ mod tests {
 
     #[test]
     fn out_of_range_value_is_named() {
-        let bad = DEFAULT_CONFIG.replace("substeps = 10", "substeps = 0");
+        let bad = DEFAULT_CONFIG.replace("substeps = 1 ", "substeps = 0 ");
         let err = Config::from_toml(&bad, "x.toml").expect_err("range");
         assert!(err.to_string().contains("loop.substeps"), "{err}");
     }
