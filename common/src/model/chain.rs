@@ -275,6 +275,48 @@ impl Chain {
         let _ = w;
     }
 
+    /// [`Chain::rnea_trig`] at rest without gravity (`qd = 0`, `gravity_scale = 0`): the joint
+    /// torques `M(q) qdd`, the mass matrix's columns for unit `qdd`. The velocity and gravity
+    /// terms, exact zeros there, are left out and nothing else changes, so the results are
+    /// the full call's bits (an exact zero may differ in sign).
+    pub fn rnea_inertial_trig(&self, t: &Trig, qdd: &[f64], tau: &mut [f64]) {
+        let n = self.n;
+        let mut a = [0.0; MAX_LINKS];
+        let mut e = [[0.0; 2]; MAX_LINKS];
+        let mut acc_com = [[0.0; 2]; MAX_LINKS];
+        let mut acc_joint = [0.0, 0.0];
+        let mut ak = 0.0;
+        for k in 0..n {
+            ak += qdd[k];
+            a[k] = ak;
+            let (s, c) = (t.sin[k], t.cos[k]);
+            e[k] = [c, s];
+            let link = &self.links[k];
+            let (tx, ty) = (ak * -s, ak * c);
+            acc_com[k] = [
+                acc_joint[0] + link.com * tx,
+                acc_joint[1] + link.com * ty,
+            ];
+            acc_joint = [
+                acc_joint[0] + link.length * tx,
+                acc_joint[1] + link.length * ty,
+            ];
+        }
+        let mut f_next = [0.0; 2];
+        let mut n_next = 0.0;
+        for k in (0..n).rev() {
+            let link = &self.links[k];
+            let fm = [link.mass * acc_com[k][0], link.mass * acc_com[k][1]];
+            let f = [fm[0] + f_next[0], fm[1] + f_next[1]];
+            let rc = [link.com * e[k][0], link.com * e[k][1]];
+            let rl = [link.length * e[k][0], link.length * e[k][1]];
+            let nm = link.inertia * a[k] + cross(rc, fm) + cross(rl, f_next) + n_next;
+            tau[k] = nm;
+            f_next = f;
+            n_next = nm;
+        }
+    }
+
     /// Kinetic and potential energy (J) at `q`, `qd`.
     pub fn energy(&self, q: &[f64], qd: &[f64]) -> (f64, f64) {
         let th = self.absolute_angles(q);
@@ -395,6 +437,23 @@ mod tests {
                 "joint {j}: dV/dq {dv} vs g {}",
                 g[j]
             );
+        }
+    }
+
+    /// The at-rest form gives the full RNEA's values (`==`: an exact zero may differ in sign).
+    #[test]
+    fn rnea_inertial_is_rnea_at_rest_without_gravity() {
+        let ch = arm3();
+        for i in 0..100 {
+            let t = i as f64;
+            let q = [(0.7 * t).sin() * 3.0, (1.3 * t).cos() * 2.0, (0.4 * t).sin()];
+            let qdd = [(2.1 * t).cos() * 5.0, (0.9 * t).sin(), -(1.7 * t).cos() * 3.0];
+            let trig = ch.trig(&q);
+            let mut full = [0.0; 3];
+            let mut fast = [0.0; 3];
+            ch.rnea_trig(&trig, &[0.0; 3], &qdd, 0.0, &mut full);
+            ch.rnea_inertial_trig(&trig, &qdd, &mut fast);
+            assert_eq!(full, fast, "q {q:?} qdd {qdd:?}");
         }
     }
 

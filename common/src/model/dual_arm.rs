@@ -19,6 +19,14 @@
 //!
 //! so `B(X) = [J_L^-T, J_R^-T]` (3x6) and the generalized inverse dynamics is the left side.
 //! Fixed-size nalgebra matrices throughout; nothing allocates.
+//!
+//! Forward dynamics (the plant's RK4 stages) costs one pose's arm states (inverse kinematics,
+//! link sines and cosines, `J_a^-1`: most of the time, in `atan2` and `sin_cos`), the bias
+//! `h(X, Xd)` (one inverse dynamics) and `M(X)` (three at-rest columns, without the velocity
+//! and gravity terms that vanish there), then a 3x3 Cholesky solve. A [`DualArmCache`] keeps
+//! the last pose's arm states, so the plant's sample, diagnostics, energy and next first stage
+//! at one pose share one evaluation. Both keep the bits of the plain evaluation; a closed-form
+//! `M` or trig-free kinematics would be cheaper still but change the last bits.
 
 use super::chain::{Chain, Link, MAX_LINKS, Trig};
 use super::coeffs::{MAX_DOF, PathCoeffs};
@@ -78,6 +86,17 @@ pub struct DualArm {
     /// Upper torque limits.
     pub tau_max: [f64; 6],
     payload_inertia: f64,
+}
+
+/// The last payload pose's arm states ([`DualArm::forward_dynamics_cached`],
+/// [`DualArm::joints_from_pose_cached`], [`DualArm::energy_cached`]): both arms' inverse
+/// kinematics, link sines and cosines and inverse Jacobians depend on the pose alone and are
+/// most of a forward-dynamics evaluation, and the plant asks for them at the same pose up to
+/// four times per tick (the sample, the diagnostics, the energy, the next tick's first RK4
+/// stage). Keyed by the pose's bits, so a hit returns exactly what a fresh evaluation would.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct DualArmCache {
+    pose: Option<([u64; 3], [ArmState; 2])>,
 }
 
 /// Per-arm kinematic state at a pose.
@@ -185,6 +204,33 @@ impl DualArm {
         }
     }
 
+    /// Both arms' states at pose `x` (errors carry `s = NaN`), from `cache` when it holds
+    /// this very pose.
+    fn arm_states_cached<'c>(
+        &self,
+        x: &[f64],
+        cache: &'c mut DualArmCache,
+    ) -> Result<&'c [ArmState; 2], KinematicsError> {
+        let key = [x[0].to_bits(), x[1].to_bits(), x[2].to_bits()];
+        if !matches!(&cache.pose, Some((k, _)) if *k == key) {
+            cache.pose = None;
+            let states = [
+                self.arm_state(0, x, f64::NAN)?,
+                self.arm_state(1, x, f64::NAN)?,
+            ];
+            cache.pose = Some((key, states));
+        }
+        // Filled just above when it did not hold this pose (a borrow returned from the hit
+        // branch alone is what the borrow checker does not accept yet).
+        match &cache.pose {
+            Some((_, states)) => Ok(states),
+            None => Err(KinematicsError::NotFinite {
+                what: "dual-arm pose cache",
+                s: f64::NAN,
+            }),
+        }
+    }
+
     /// Both arms' joint angles (left `q1..q3`, right `q1..q3`) for payload pose `x`.
     pub fn inverse_kinematics(
         &self,
@@ -207,9 +253,21 @@ impl DualArm {
         q: &mut [f64],
         qd: &mut [f64],
     ) -> Result<(), KinematicsError> {
+        self.joints_from_pose_cached(x, xd, &mut DualArmCache::default(), q, qd)
+    }
+
+    /// [`DualArm::joints_from_pose`] with the arm states from (or into) `cache`.
+    pub fn joints_from_pose_cached(
+        &self,
+        x: &[f64],
+        xd: &[f64],
+        cache: &mut DualArmCache,
+        q: &mut [f64],
+        qd: &mut [f64],
+    ) -> Result<(), KinematicsError> {
         let v = Vector3::new(xd[0], xd[1], xd[2]);
-        for a in 0..2 {
-            let st = self.arm_state(a, x, f64::NAN)?;
+        let states = self.arm_states_cached(x, cache)?;
+        for (a, st) in states.iter().enumerate() {
             let w = st.jinv * v;
             q[3 * a..3 * a + 3].copy_from_slice(&st.q[..3]);
             qd[3 * a..3 * a + 3].copy_from_slice(w.as_slice());
@@ -279,6 +337,30 @@ impl DualArm {
         total
     }
 
+    /// The generalized mass matrix `M(X)`, column `j` being the inverse dynamics at rest
+    /// without gravity for `Xdd = e_j` ([`DualArm::inverse_dynamics_with`]`(states, x, 0, e_j,
+    /// 0)`) with the terms that vanish there left out: at rest the tool-rate bias is zero, so
+    /// each arm's `qdd = J^-1 e_j` is column `j` of `J^-1`, and [`Chain::rnea_inertial_trig`]
+    /// drops the velocity and gravity terms. The same bits as the full calls (but for the sign
+    /// of an exact zero), at about half their cost.
+    fn mass_matrix(&self, states: &[ArmState; 2]) -> Matrix3<f64> {
+        let mo = self.params.payload_mass;
+        let diag = [mo, mo, self.payload_inertia];
+        let mut m = Matrix3::zeros();
+        for j in 0..3 {
+            let mut col = Vector3::zeros();
+            col[j] = diag[j];
+            for (a, st) in states.iter().enumerate() {
+                let qdd = st.jinv.column(j);
+                let mut tau = [0.0; MAX_LINKS];
+                self.arms[a].rnea_inertial_trig(&st.trig, &[qdd[0], qdd[1], qdd[2]], &mut tau);
+                col += st.jinv.transpose() * Vector3::new(tau[0], tau[1], tau[2]);
+            }
+            m.set_column(j, &col);
+        }
+        m
+    }
+
     fn fill_input_matrix(states: &[ArmState; 2], b: &mut [[f64; MAX_DOF]; MAX_DOF]) {
         for (a, st) in states.iter().enumerate() {
             let g = st.jinv.transpose();
@@ -334,21 +416,24 @@ impl DualArm {
         tau: &[f64],
         xdd: &mut [f64],
     ) -> Result<(), KinematicsError> {
-        let states = [
-            self.arm_state(0, x, f64::NAN)?,
-            self.arm_state(1, x, f64::NAN)?,
-        ];
+        self.forward_dynamics_cached(x, xd, tau, &mut DualArmCache::default(), xdd)
+    }
+
+    /// [`DualArm::forward_dynamics`] with the arm states from (or into) `cache`.
+    pub fn forward_dynamics_cached(
+        &self,
+        x: &[f64],
+        xd: &[f64],
+        tau: &[f64],
+        cache: &mut DualArmCache,
+        xdd: &mut [f64],
+    ) -> Result<(), KinematicsError> {
+        let states = self.arm_states_cached(x, cache)?;
         let z = [0.0; 3];
-        let bias = self.inverse_dynamics_with(&states, x, xd, &z, 1.0);
-        let mut m = Matrix3::zeros();
-        for j in 0..3 {
-            let mut e = [0.0; 3];
-            e[j] = 1.0;
-            let col = self.inverse_dynamics_with(&states, x, &z, &e, 0.0);
-            m.set_column(j, &col);
-        }
+        let bias = self.inverse_dynamics_with(states, x, xd, &z, 1.0);
+        let m = self.mass_matrix(states);
         let mut b = [[0.0; MAX_DOF]; MAX_DOF];
-        Self::fill_input_matrix(&states, &mut b);
+        Self::fill_input_matrix(states, &mut b);
         let mut rhs = -bias;
         for r in 0..3 {
             for c in 0..6 {
@@ -375,13 +460,23 @@ impl DualArm {
     /// Total mechanical energy (J): payload plus both arms, from link velocities directly (an
     /// independent check of the generalized dynamics).
     pub fn energy(&self, x: &[f64], xd: &[f64]) -> Result<f64, KinematicsError> {
+        self.energy_cached(x, xd, &mut DualArmCache::default())
+    }
+
+    /// [`DualArm::energy`] with the arm states from (or into) `cache`.
+    pub fn energy_cached(
+        &self,
+        x: &[f64],
+        xd: &[f64],
+        cache: &mut DualArmCache,
+    ) -> Result<f64, KinematicsError> {
         let mo = self.params.payload_mass;
         let mut e = 0.5 * mo * (xd[0] * xd[0] + xd[1] * xd[1])
             + 0.5 * self.payload_inertia * xd[2] * xd[2]
             + mo * self.params.gravity * x[1];
         let mut q = [0.0; 6];
         let mut qd = [0.0; 6];
-        self.joints_from_pose(x, xd, &mut q, &mut qd)?;
+        self.joints_from_pose_cached(x, xd, cache, &mut q, &mut qd)?;
         for a in 0..2 {
             let (k, p) = self.arms[a].energy(&q[3 * a..3 * a + 3], &qd[3 * a..3 * a + 3]);
             e += k + p;
@@ -409,4 +504,56 @@ fn pad(links: &[Link; 3]) -> [Link; MAX_LINKS] {
     }; MAX_LINKS];
     arr[..3].copy_from_slice(links);
     arr
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Poses around the paper's workspace (both arms reach them away from singularities).
+    fn poses() -> impl Iterator<Item = [f64; 3]> {
+        (0..50).map(|i| {
+            let t = i as f64 / 49.0;
+            [-0.3 + 0.6 * t, 0.6 + 0.3 * (7.0 * t).sin(), 0.4 * (3.0 * t).cos()]
+        })
+    }
+
+    /// The mass matrix's shortcut gives the values of the full inverse-dynamics columns, and
+    /// the cached forward dynamics (a hit or a miss) the values of a fresh evaluation, exactly.
+    #[test]
+    fn mass_matrix_and_cache_are_exact() {
+        let d = DualArm::paper();
+        let mut cache = DualArmCache::default();
+        let mut checked = 0;
+        for x in poses() {
+            let Ok(states) = [d.arm_state(0, &x, 0.0), d.arm_state(1, &x, 0.0)]
+                .into_iter()
+                .collect::<Result<Vec<_>, _>>()
+            else {
+                continue;
+            };
+            let states = [states[0], states[1]];
+            let m = d.mass_matrix(&states);
+            for j in 0..3 {
+                let mut e = [0.0; 3];
+                e[j] = 1.0;
+                let col = d.inverse_dynamics_with(&states, &x, &[0.0; 3], &e, 0.0);
+                for i in 0..3 {
+                    assert_eq!(m[(i, j)], col[i], "pose {x:?}: M[{i}][{j}]");
+                }
+            }
+            let xd = [0.3, -0.2, 0.5];
+            let tau = [5.0, -3.0, 1.0, -4.0, 2.0, 0.5];
+            let mut fresh = [0.0; 3];
+            d.forward_dynamics(&x, &xd, &tau, &mut fresh).expect("forward dynamics");
+            for _ in 0..2 {
+                let mut cached = [0.0; 3];
+                d.forward_dynamics_cached(&x, &xd, &tau, &mut cache, &mut cached)
+                    .expect("cached forward dynamics");
+                assert_eq!(cached.map(f64::to_bits), fresh.map(f64::to_bits), "pose {x:?}");
+            }
+            checked += 1;
+        }
+        assert!(checked >= 40, "only {checked} poses reachable");
+    }
 }

@@ -2,7 +2,7 @@
 //! energy, and the map between joints and path coordinates.
 
 use super::coeffs::{GenPoint, MAX_DOF, PathCoeffs};
-use super::dual_arm::DualArm;
+use super::dual_arm::{DualArm, DualArmCache};
 use super::kinematics::KinematicsError;
 use super::serial::{PathSpace, SerialArm, SerialWorkspace};
 use crate::path::{Path, PathPoint};
@@ -21,10 +21,12 @@ pub enum Model {
     DualArm(DualArm),
 }
 
-/// Preallocated buffers for a model's forward dynamics.
+/// Preallocated buffers for a model's forward dynamics, and the dual arm's last pose
+/// ([`DualArmCache`]: what a repeated evaluation at the same pose reuses).
 #[derive(Debug)]
 pub struct ModelWorkspace {
     serial: Option<SerialWorkspace>,
+    dual: DualArmCache,
 }
 
 impl Model {
@@ -80,6 +82,7 @@ impl Model {
                 Model::Serial { arm, .. } => Some(SerialWorkspace::new(arm.n())),
                 Model::DualArm(_) => None,
             },
+            dual: DualArmCache::default(),
         }
     }
 
@@ -247,7 +250,7 @@ impl Model {
                     })
                 }
             }
-            Model::DualArm(d) => d.forward_dynamics(g, gd, tau, gdd),
+            Model::DualArm(d) => d.forward_dynamics_cached(g, gd, tau, &mut ws.dual, gdd),
         }
     }
 
@@ -256,6 +259,34 @@ impl Model {
         match self {
             Model::Serial { arm, .. } => Ok(arm.energy(g, gd)),
             Model::DualArm(d) => d.energy(g, gd),
+        }
+    }
+
+    /// [`Model::energy`] reusing (and filling) `ws`'s pose cache.
+    pub fn energy_cached(
+        &self,
+        g: &[f64],
+        gd: &[f64],
+        ws: &mut ModelWorkspace,
+    ) -> Result<f64, KinematicsError> {
+        match self {
+            Model::Serial { arm, .. } => Ok(arm.energy(g, gd)),
+            Model::DualArm(d) => d.energy_cached(g, gd, &mut ws.dual),
+        }
+    }
+
+    /// [`Model::joints_from_gen`] reusing (and filling) `ws`'s pose cache.
+    pub fn joints_from_gen_cached(
+        &self,
+        g: &[f64],
+        gd: &[f64],
+        ws: &mut ModelWorkspace,
+        q: &mut [f64],
+        qd: &mut [f64],
+    ) -> Result<(), KinematicsError> {
+        match self {
+            Model::DualArm(d) => d.joints_from_pose_cached(g, gd, &mut ws.dual, q, qd),
+            Model::Serial { .. } => self.joints_from_gen(g, gd, q, qd),
         }
     }
 

@@ -13,6 +13,10 @@
 //! The noisy circle (encoder noise and ripple feeding back through 26 trials) moves by 4.4e-6 s
 //! at 1 substep and 1.0e-8 s at 2: a configuration that wants that bound there sets 2.
 //!
+//! The model's workspace keeps the last pose's arm states ([`crate::model::DualArmCache`]):
+//! the sample, the diagnostics and the energy after a tick, and the next tick's first RK4
+//! stage, evaluate the same pose, once.
+//!
 //! A real plant ([`PlantNoise`], off by default): white Gaussian noise on the sampled joint
 //! positions and velocities; a transport delay of whole ticks (the command that arrives for
 //! tick `k` acts from tick `k + delay`; before the first command of a trial has come through,
@@ -313,7 +317,7 @@ impl PlantSim {
             let mut qd = [0.0; MAX_JOINTS];
             if self
                 .model
-                .joints_from_gen(&self.g, &self.gd, &mut q, &mut qd)
+                .joints_from_gen_cached(&self.g, &self.gd, &mut self.ws, &mut q, &mut qd)
                 .is_ok()
             {
                 let hi = self.model.tau_max();
@@ -376,13 +380,13 @@ impl PlantSim {
     }
 
     /// The sample without measurement noise (the true joint state).
-    pub fn sample_exact(&self) -> Result<StateSample, SimError> {
+    pub fn sample_exact(&mut self) -> Result<StateSample, SimError> {
         let mut q = [0.0; MAX_JOINTS];
         let mut qd = [0.0; MAX_JOINTS];
         let j = self.model.joints();
         let t = self.time;
         self.model
-            .joints_from_gen(&self.g, &self.gd, &mut q, &mut qd)
+            .joints_from_gen_cached(&self.g, &self.gd, &mut self.ws, &mut q, &mut qd)
             .map_err(|e| SimError::Fault {
                 t,
                 what: e.to_string(),
@@ -409,7 +413,7 @@ impl PlantSim {
         let mut qd = [0.0; MAX_JOINTS];
         let t = self.time;
         self.model
-            .joints_from_gen(&self.g, &self.gd, &mut q, &mut qd)
+            .joints_from_gen_cached(&self.g, &self.gd, &mut self.ws, &mut q, &mut qd)
             .map_err(|e| SimError::Fault {
                 t,
                 what: e.to_string(),
@@ -425,7 +429,10 @@ impl PlantSim {
             .map_err(|e| SimError::Message(e.to_string()))?;
         diag.path_s = s;
         diag.path_deviation = dev;
-        diag.energy = self.model.energy(&self.g, &self.gd).unwrap_or(f64::NAN);
+        diag.energy = self
+            .model
+            .energy_cached(&self.g, &self.gd, &mut self.ws)
+            .unwrap_or(f64::NAN);
         Ok(diag)
     }
 
