@@ -3,6 +3,20 @@
 //! hold of the last command and saturation at the plant's torque limits. It reports what a
 //! robot's encoders give ([`StateSample`]) and simulation ground truth ([`Diagnostics`]).
 //!
+//! The number of substeps (`loop.substeps`, default 1) is chosen by convergence
+//! (`common/tests/plant_substeps.rs`): the torque is held over a tick, so within a tick the
+//! dynamics are smooth and RK4 converges at fourth order (the outcomes' change halves the
+//! step, 1/16 the difference, as measured). With one RK4 step per 1 ms tick the four golden
+//! learning runs (paper line and circle, both learners) stay within 1.9e-7 s of a 4x finer
+//! integration in every trial's time (2.5e-10 s on the line; the circle's contacts with the
+//! MVC amplify it); 10 substeps, the earlier habit, cost 10x as much for no visible change.
+//! The noisy circle (encoder noise and ripple feeding back through 26 trials) moves by 4.4e-6 s
+//! at 1 substep and 1.0e-8 s at 2: a configuration that wants that bound there sets 2.
+//!
+//! The model's workspace keeps the last pose's arm states ([`crate::model::DualArmCache`]):
+//! the sample, the diagnostics and the energy after a tick, and the next tick's first RK4
+//! stage, evaluate the same pose, once.
+//!
 //! A real plant ([`PlantNoise`], off by default): white Gaussian noise on the sampled joint
 //! positions and velocities; a transport delay of whole ticks (the command that arrives for
 //! tick `k` acts from tick `k + delay`; before the first command of a trial has come through,
@@ -303,7 +317,7 @@ impl PlantSim {
             let mut qd = [0.0; MAX_JOINTS];
             if self
                 .model
-                .joints_from_gen(&self.g, &self.gd, &mut q, &mut qd)
+                .joints_from_gen_cached(&self.g, &self.gd, &mut self.ws, &mut q, &mut qd)
                 .is_ok()
             {
                 let hi = self.model.tau_max();
@@ -366,13 +380,13 @@ impl PlantSim {
     }
 
     /// The sample without measurement noise (the true joint state).
-    pub fn sample_exact(&self) -> Result<StateSample, SimError> {
+    pub fn sample_exact(&mut self) -> Result<StateSample, SimError> {
         let mut q = [0.0; MAX_JOINTS];
         let mut qd = [0.0; MAX_JOINTS];
         let j = self.model.joints();
         let t = self.time;
         self.model
-            .joints_from_gen(&self.g, &self.gd, &mut q, &mut qd)
+            .joints_from_gen_cached(&self.g, &self.gd, &mut self.ws, &mut q, &mut qd)
             .map_err(|e| SimError::Fault {
                 t,
                 what: e.to_string(),
@@ -399,7 +413,7 @@ impl PlantSim {
         let mut qd = [0.0; MAX_JOINTS];
         let t = self.time;
         self.model
-            .joints_from_gen(&self.g, &self.gd, &mut q, &mut qd)
+            .joints_from_gen_cached(&self.g, &self.gd, &mut self.ws, &mut q, &mut qd)
             .map_err(|e| SimError::Fault {
                 t,
                 what: e.to_string(),
@@ -415,7 +429,10 @@ impl PlantSim {
             .map_err(|e| SimError::Message(e.to_string()))?;
         diag.path_s = s;
         diag.path_deviation = dev;
-        diag.energy = self.model.energy(&self.g, &self.gd).unwrap_or(f64::NAN);
+        diag.energy = self
+            .model
+            .energy_cached(&self.g, &self.gd, &mut self.ws)
+            .unwrap_or(f64::NAN);
         Ok(diag)
     }
 
