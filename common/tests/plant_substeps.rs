@@ -2,8 +2,8 @@
 //!
 //! The criterion (issue 10): the trial outcomes of the in-process runner (the same trials as
 //! a lockstep run over IPC) change by less than 1e-6 against an integration 4x finer. The
-//! four golden cases are run as whole learning runs (the paper line and circle, the paper's
-//! law and the seeded learner, each to its stop rule, as `run_in_process` does), once with
+//! scenarios of launch.toml are run as whole learning runs (each with the paper's law and the
+//! seeded learner, each to its stop rule, as `run_in_process` does), once with
 //! the default substeps and once with 4x as many; every trial's `time_s` (s), `s_end` (path
 //! units, and so `delta`), switch points and contact points must agree within 1e-6, with the
 //! same number of trials and of contacts. Each trial's outcome depends on the ones before it
@@ -13,7 +13,9 @@
 //! The largest differences are printed for the default and, when the default is above 1, for
 //! one substep fewer, to show the choice is the smallest that passes (printed, not asserted: a
 //! smaller count that passes one day means the default may be lowered, not that anything is
-//! wrong). The default is 1 (see the figures in `common::sim::plant`), the smallest there is.
+//! wrong). The default is 2: at 1 the golden cases pass (at most 1.9e-7 s) but the noisy
+//! circle's trials move by up to 4.4e-6 s (its noise makes the learning path sensitive); at 2
+//! every scenario is within 2e-7 s (see `common::sim::plant`).
 
 use common::config::{Config, DEFAULT_CONFIG};
 use common::constraints::Constraints;
@@ -26,11 +28,20 @@ const TOL: f64 = 1e-6;
 /// The refinement the default is checked against.
 const FINER: usize = 4;
 
-const CASES: [(&str, bool); 4] = [
+/// Every scenario shipped in launch.toml, with both learners: the default must hold for all.
+const CASES: [(&str, bool); 12] = [
     ("paper-line", false),
     ("paper-circle", false),
     ("paper-line", true),
     ("paper-circle", true),
+    ("paper-line-mismatch", false),
+    ("paper-line-mismatch", true),
+    ("paper-line-noisy", false),
+    ("paper-line-noisy", true),
+    ("paper-circle-noisy", false),
+    ("paper-circle-noisy", true),
+    ("arm3-joint", false),
+    ("arm3-joint", true),
 ];
 
 fn config() -> Config {
@@ -99,7 +110,9 @@ impl Change {
             c.s_end = c.s_end.max((x.s_end - y.s_end).abs());
             let sx: Vec<f64> = x.switch_points.clone();
             let sy: Vec<f64> = y.switch_points.clone();
-            if sx.len() != sy.len() || x.contacts.len() != y.contacts.len() || x.aborted != y.aborted
+            if sx.len() != sy.len()
+                || x.contacts.len() != y.contacts.len()
+                || x.aborted != y.aborted
             {
                 c.shape += 1;
                 continue;
@@ -151,7 +164,10 @@ fn default_substeps_converge_against_four_times_finer() {
         let coarse = learning_run(scenario, seeded, n);
         let fine = learning_run(scenario, seeded, FINER * n);
         let change = Change::of(&coarse, &fine);
-        println!("{scenario}, seeded {seeded}: substeps {n} vs {}: {change}", FINER * n);
+        println!(
+            "{scenario}, seeded {seeded}: substeps {n} vs {}: {change}",
+            FINER * n
+        );
         if n > 1 {
             let fewer = learning_run(scenario, seeded, n - 1);
             let finer = learning_run(scenario, seeded, FINER * (n - 1));

@@ -293,10 +293,7 @@ impl Chain {
             e[k] = [c, s];
             let link = &self.links[k];
             let (tx, ty) = (ak * -s, ak * c);
-            acc_com[k] = [
-                acc_joint[0] + link.com * tx,
-                acc_joint[1] + link.com * ty,
-            ];
+            acc_com[k] = [acc_joint[0] + link.com * tx, acc_joint[1] + link.com * ty];
             acc_joint = [
                 acc_joint[0] + link.length * tx,
                 acc_joint[1] + link.length * ty,
@@ -446,8 +443,16 @@ mod tests {
         let ch = arm3();
         for i in 0..100 {
             let t = i as f64;
-            let q = [(0.7 * t).sin() * 3.0, (1.3 * t).cos() * 2.0, (0.4 * t).sin()];
-            let qdd = [(2.1 * t).cos() * 5.0, (0.9 * t).sin(), -(1.7 * t).cos() * 3.0];
+            let q = [
+                (0.7 * t).sin() * 3.0,
+                (1.3 * t).cos() * 2.0,
+                (0.4 * t).sin(),
+            ];
+            let qdd = [
+                (2.1 * t).cos() * 5.0,
+                (0.9 * t).sin(),
+                -(1.7 * t).cos() * 3.0,
+            ];
             let trig = ch.trig(&q);
             let mut full = [0.0; 3];
             let mut fast = [0.0; 3];

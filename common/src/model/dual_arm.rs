@@ -514,7 +514,11 @@ mod tests {
     fn poses() -> impl Iterator<Item = [f64; 3]> {
         (0..50).map(|i| {
             let t = i as f64 / 49.0;
-            [-0.3 + 0.6 * t, 0.6 + 0.3 * (7.0 * t).sin(), 0.4 * (3.0 * t).cos()]
+            [
+                -0.3 + 0.6 * t,
+                0.6 + 0.3 * (7.0 * t).sin(),
+                0.4 * (3.0 * t).cos(),
+            ]
         })
     }
 
@@ -545,12 +549,17 @@ mod tests {
             let xd = [0.3, -0.2, 0.5];
             let tau = [5.0, -3.0, 1.0, -4.0, 2.0, 0.5];
             let mut fresh = [0.0; 3];
-            d.forward_dynamics(&x, &xd, &tau, &mut fresh).expect("forward dynamics");
+            d.forward_dynamics(&x, &xd, &tau, &mut fresh)
+                .expect("forward dynamics");
             for _ in 0..2 {
                 let mut cached = [0.0; 3];
                 d.forward_dynamics_cached(&x, &xd, &tau, &mut cache, &mut cached)
                     .expect("cached forward dynamics");
-                assert_eq!(cached.map(f64::to_bits), fresh.map(f64::to_bits), "pose {x:?}");
+                assert_eq!(
+                    cached.map(f64::to_bits),
+                    fresh.map(f64::to_bits),
+                    "pose {x:?}"
+                );
             }
             checked += 1;
         }

@@ -3,7 +3,7 @@
 //! hold of the last command and saturation at the plant's torque limits. It reports what a
 //! robot's encoders give ([`StateSample`]) and simulation ground truth ([`Diagnostics`]).
 //!
-//! The number of substeps (`loop.substeps`, default 1) is chosen by convergence
+//! The number of substeps (`loop.substeps`, default 2) is chosen by convergence
 //! (`common/tests/plant_substeps.rs`): the torque is held over a tick, so within a tick the
 //! dynamics are smooth and RK4 converges at fourth order (the outcomes' change halves the
 //! step, 1/16 the difference, as measured). With one RK4 step per 1 ms tick the four golden
@@ -11,7 +11,8 @@
 //! integration in every trial's time (2.5e-10 s on the line; the circle's contacts with the
 //! MVC amplify it); 10 substeps, the earlier habit, cost 10x as much for no visible change.
 //! The noisy circle (encoder noise and ripple feeding back through 26 trials) moves by 4.4e-6 s
-//! at 1 substep and 1.0e-8 s at 2: a configuration that wants that bound there sets 2.
+//! at 1 substep and 1.0e-8 s at 2, so the default is 2: the bound holds for every scenario of
+//! launch.toml (the test runs them all, both learners).
 //!
 //! The model's workspace keeps the last pose's arm states ([`crate::model::DualArmCache`]):
 //! the sample, the diagnostics and the energy after a tick, and the next tick's first RK4
