@@ -60,7 +60,18 @@ mod tests {
 
     #[test]
     fn out_of_range_value_is_named() {
-        let bad = DEFAULT_CONFIG.replace("substeps = 1 ", "substeps = 0 ");
+        // Whatever the default, the `substeps = N` line becomes `substeps = 0`.
+        let bad: String = DEFAULT_CONFIG
+            .lines()
+            .map(|l| {
+                if l.starts_with("substeps") {
+                    "substeps = 0\n".to_string()
+                } else {
+                    format!("{l}\n")
+                }
+            })
+            .collect();
+        assert_ne!(bad, DEFAULT_CONFIG, "no `substeps` line in the default config");
         let err = Config::from_toml(&bad, "x.toml").expect_err("range");
         assert!(err.to_string().contains("loop.substeps"), "{err}");
     }
