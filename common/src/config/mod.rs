@@ -71,7 +71,10 @@ mod tests {
                 }
             })
             .collect();
-        assert_ne!(bad, DEFAULT_CONFIG, "no `substeps` line in the default config");
+        assert_ne!(
+            bad, DEFAULT_CONFIG,
+            "no `substeps` line in the default config"
+        );
         let err = Config::from_toml(&bad, "x.toml").expect_err("range");
         assert!(err.to_string().contains("loop.substeps"), "{err}");
     }
