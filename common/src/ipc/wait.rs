@@ -15,6 +15,9 @@ use iceoryx2::prelude::{EventId, ipc};
 use iceoryx2_bb_posix::signal::SignalHandler;
 use std::time::Instant;
 
+/// Busy-poll iterations between two `sched_yield` calls of a spinning wait.
+const SPINS_PER_YIELD: u32 = 64;
+
 /// One check of a wait loop.
 pub(super) enum Poll<T> {
     /// Data arrived: return it.
@@ -66,7 +69,17 @@ pub(super) fn wait_until<T>(
             });
         }
         match mode {
-            WakeMode::Spin => core::hint::spin_loop(),
+            WakeMode::Spin => {
+                // Spin, but hand the core over now and then: with both sides spinning on a
+                // two-core machine, a third runnable thread (a log forwarder, the telemetry)
+                // would otherwise preempt one spinner for a whole time slice while the other
+                // spins for nothing (stalls of 100 ms were measured).
+                if spins.is_multiple_of(SPINS_PER_YIELD) {
+                    std::thread::yield_now();
+                } else {
+                    core::hint::spin_loop();
+                }
+            }
             WakeMode::Event => match listener.timed_wait(|_| {}, remaining.min(MAX_WAIT_SLICE)) {
                 Ok(_) => {}
                 Err(ListenerWaitError::InterruptSignal) => {
