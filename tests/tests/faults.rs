@@ -863,8 +863,8 @@ fn a_second_controller_is_refused_by_name() -> Result<(), TestError> {
     let st = system_tests::Standalone::start(
         &dir,
         "ctl2",
-        "lockstep",
-        &["--trials", "30", "--rerun", "off"],
+        "realtime",
+        &["--trials", "30", "--all-trials", "--rerun", "off"],
     )?;
     let inst = st.instance.clone();
     std::thread::sleep(Duration::from_millis(200));
