@@ -206,6 +206,7 @@ fn plant_refuses_bad_commands_and_brakes_to_rest_without_commands() -> Result<()
     )?;
     let cfg = Config::from_toml(DEFAULT_CONFIG, "launch.toml")?;
     let watchdog_ticks = cfg.loop_.watchdog_ticks;
+    let rate_hz = cfg.loop_.rate_hz;
     let exp = Experiment::new(cfg, &ExperimentArgs::default(), &RunArgs::default())?;
     let (q0, n) = exp.start_joints()?;
     let node = ipc::make_node(&format!("tol-st-watchdog-{}", std::process::id()))?;
@@ -252,7 +253,9 @@ fn plant_refuses_bad_commands_and_brakes_to_rest_without_commands() -> Result<()
         state = next_state(&ports, &state)?;
         refused_seen |= state.flags & FLAG_REFUSED != 0;
         if watchdog_at.is_none() && state.flags & FLAG_WATCHDOG != 0 {
-            watchdog_at = Some(state.seq - first.seq);
+            // Ticks since the trial started (its clock starts at 0 with the first tick): this
+            // reader may have seen its first sample a tick or two late, the plant's clock not.
+            watchdog_at = Some((state.plant_time * rate_hz).round() as u64);
             late_at_watchdog = state.late_commands;
         }
         let speed = state
