@@ -69,10 +69,12 @@ fn run(cfg: &Config, scenario: &str, seeded: bool) -> Result<(), Box<dyn std::er
             break;
         }
     }
+    let wall = started.elapsed().as_secs_f64();
+    let robot: f64 = records.iter().map(|r| r.outcome.time_s).sum();
     println!(
-        "== {scenario}, {} law ({:.1} s)",
+        "== {scenario}, {} law ({wall:.3} s of wall time for {robot:.2} s of robot time: {:.0}x)",
         if seeded { "seeded" } else { "paper's" },
-        started.elapsed().as_secs_f64()
+        robot / wall.max(1e-9)
     );
     print!("{}", format_table(&rows));
     let learned = records.iter().rev().find(|t| {

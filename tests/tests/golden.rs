@@ -8,10 +8,12 @@
 //! intended, rewrite the files with `TOL_BLESS=1 cargo test --release -p system-tests --test
 //! golden` and say why in the commit.
 //!
-//! The files were last rewritten for issue 10's active-set torque allocation (torques changed
-//! by up to 3.5e-4 N m against clarabel's default tolerances, and where clarabel failed deep in
-//! contact); `cargo run --release -p controller --no-default-features --example
-//! golden_allocation` measures that change in process, without building rerun.
+//! The files were rewritten for issue 10's active-set torque allocation (torques changed by up
+//! to 3.5e-4 N m against clarabel's default tolerances, and where clarabel failed deep in
+//! contact; `cargo run --release -p controller --no-default-features --example
+//! golden_allocation` measures that change in process, without building rerun), and last for
+//! the dual arm's algebraic joint sines and cosines (rounding only: every trial time within
+//! 4.8e-13 s, every switch, end and contact within 3.6e-13, the same trials and contacts).
 
 use common::learning::TrialOutcome;
 use common::reports::Summary;

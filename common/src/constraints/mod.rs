@@ -31,5 +31,5 @@ pub mod torque_qp;
 pub use allocation::TorqueAllocator;
 pub use builder::Constraints;
 pub use error::ConstraintError;
-pub use rows::{AccelBounds, MAX_POINT_ROWS, MAX_ROWS, Rows, VelocityRange};
+pub use rows::{AccelBounds, MAX_POINT_ROWS, MAX_ROWS, Rows, VelocityRange, accel_bounds_of};
 pub use torque_qp::{QP_RHO, QpTorque, TorqueQp};

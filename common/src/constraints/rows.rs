@@ -91,23 +91,8 @@ impl Rows {
     /// `sddot` bounds at `x = sdot^2`. Rows with `a = 0` only restrict `x`; if one is
     /// violated the interval is returned empty (`lo > hi`).
     pub fn accel_bounds(&self, x: f64) -> AccelBounds {
-        let mut lo = f64::NEG_INFINITY;
-        let mut hi = f64::INFINITY;
-        for k in 0..self.count {
-            let (a, b, g) = (self.a[k], self.b[k], self.g[k]);
-            let r = g - b * x;
-            if a > 0.0 {
-                hi = hi.min(r / a);
-            } else if a < 0.0 {
-                lo = lo.max(r / a);
-            } else if r < 0.0 {
-                return AccelBounds {
-                    lo: f64::INFINITY,
-                    hi: f64::NEG_INFINITY,
-                };
-            }
-        }
-        AccelBounds { lo, hi }
+        let n = self.count;
+        accel_bounds_of(&self.a[..n], &self.b[..n], &self.g[..n], x)
     }
 
     /// Range of admissible `x = sdot^2`: the projection of the polygon `{(u, x) : rows}` on
@@ -145,4 +130,25 @@ impl Rows {
         }
         VelocityRange { x_lo, x_hi }
     }
+}
+
+/// [`Rows::accel_bounds`] of rows stored elsewhere (`a[k] u + b[k] x <= g[k]`, the three slices
+/// of one length): the same arithmetic, so the same bits.
+pub fn accel_bounds_of(a: &[f64], b: &[f64], g: &[f64], x: f64) -> AccelBounds {
+    let mut lo = f64::NEG_INFINITY;
+    let mut hi = f64::INFINITY;
+    for ((&a, &b), &g) in a.iter().zip(b).zip(g) {
+        let r = g - b * x;
+        if a > 0.0 {
+            hi = hi.min(r / a);
+        } else if a < 0.0 {
+            lo = lo.max(r / a);
+        } else if r < 0.0 {
+            return AccelBounds {
+                lo: f64::INFINITY,
+                hi: f64::NEG_INFINITY,
+            };
+        }
+    }
+    AccelBounds { lo, hi }
 }

@@ -30,7 +30,7 @@
 
 use super::chain::{Chain, Link, MAX_LINKS, Trig};
 use super::coeffs::{MAX_DOF, PathCoeffs};
-use super::kinematics::{KinematicsError, two_link_ik, wrap_angle};
+use super::kinematics::{KinematicsError, TwoLinkTrig, two_link_ik, two_link_ik_trig, wrap_angle};
 use nalgebra::{Matrix3, Vector3};
 
 /// Physical parameters of the dual arm (SI units).
@@ -102,11 +102,33 @@ pub struct DualArmCache {
 /// Per-arm kinematic state at a pose.
 #[derive(Debug, Clone, Copy)]
 struct ArmState {
-    q: [f64; MAX_LINKS],
-    /// The link angles' sines and cosines (shared by the Jacobian and every dynamics call).
+    /// The inverse kinematics of the first two links, algebraic: the angles follow from it
+    /// on demand ([`ArmState::q`]), the dynamics need only `trig`.
+    ik: TwoLinkTrig,
+    /// Absolute angle of the last link.
+    th3: f64,
+    /// The link angles' sines and cosines (shared by the Jacobian and every dynamics call),
+    /// from `ik` and `th3` without trigonometric calls but the last link's one.
     trig: Trig,
     /// `J^-1`.
     jinv: Matrix3<f64>,
+}
+
+impl ArmState {
+    /// The joint angles of [`DualArm::arm_ik`], bit for bit.
+    fn angles(ik: &TwoLinkTrig, th3: f64) -> [f64; MAX_LINKS] {
+        let (q1, q2) = ik.angles();
+        let mut q = [0.0; MAX_LINKS];
+        q[0] = q1;
+        q[1] = q2;
+        q[2] = wrap_angle(th3 - q1 - q2);
+        q
+    }
+
+    /// The joint angles.
+    fn q(&self) -> [f64; MAX_LINKS] {
+        Self::angles(&self.ik, self.th3)
+    }
 }
 
 const ARM_NAMES: [&str; 2] = ["left", "right"];
@@ -187,19 +209,49 @@ impl DualArm {
         Ok(q)
     }
 
+    /// Arm `a`'s kinematic state at pose `x`: the same angles as [`DualArm::arm_ik`], their
+    /// sines and cosines by algebra (one `sin_cos` per arm instead of three `atan2` and
+    /// three `sin_cos`), the Jacobian and its inverse.
     fn arm_state(&self, a: usize, x: &[f64], s: f64) -> Result<ArmState, KinematicsError> {
-        let q = self.arm_ik(a, x, s)?;
-        let trig = self.arms[a].trig(&q);
+        let ch = &self.arms[a];
+        let th3 = x[2] + self.theta_offset[a];
+        let (st, ct) = th3.sin_cos();
+        let wrist = [x[0] - ch.tool * ct, x[1] - ch.tool * st];
+        let ik = two_link_ik_trig(
+            ch.base,
+            wrist,
+            ch.links[0].length,
+            ch.links[1].length,
+            self.elbow[a],
+        )
+        .map_err(|f| f.at(ARM_NAMES[a], [x[0], x[1], x[2]], s))?;
+        let mut trig = Trig {
+            sin: [0.0; MAX_LINKS],
+            cos: [0.0; MAX_LINKS],
+        };
+        trig.sin[0] = ik.s1;
+        trig.cos[0] = ik.c1;
+        // theta_2 = q1 + q2.
+        trig.sin[1] = ik.s1 * ik.c2 + ik.c1 * ik.s2;
+        trig.cos[1] = ik.c1 * ik.c2 - ik.s1 * ik.s2;
+        // theta_3 = q1 + q2 + q3 = th3 (the wrap of q3 is a whole turn).
+        trig.sin[2] = st;
+        trig.cos[2] = ct;
         let mut jac = [[0.0; MAX_LINKS]; 3];
         self.arms[a].tool_jacobian_trig(&trig, &mut jac);
         let j = Matrix3::from_fn(|r, c| jac[r][c]);
         match j.try_inverse() {
-            Some(jinv) => Ok(ArmState { q, trig, jinv }),
+            Some(jinv) => Ok(ArmState {
+                ik,
+                th3,
+                trig,
+                jinv,
+            }),
             None => Err(KinematicsError::Singular {
                 arm: ARM_NAMES[a],
                 pose: [x[0], x[1], x[2]],
                 s,
-                sin_q2: q[1].sin(),
+                sin_q2: ik.s2,
             }),
         }
     }
@@ -269,7 +321,7 @@ impl DualArm {
         let states = self.arm_states_cached(x, cache)?;
         for (a, st) in states.iter().enumerate() {
             let w = st.jinv * v;
-            q[3 * a..3 * a + 3].copy_from_slice(&st.q[..3]);
+            q[3 * a..3 * a + 3].copy_from_slice(&st.q()[..3]);
             qd[3 * a..3 * a + 3].copy_from_slice(w.as_slice());
         }
         Ok(())
@@ -564,5 +616,31 @@ mod tests {
             checked += 1;
         }
         assert!(checked >= 40, "only {checked} poses reachable");
+    }
+
+    /// The algebraic arm state agrees with the angles of the inverse kinematics: the same
+    /// angles bit for bit, and sines and cosines within a few ulps of `sin_cos` of them.
+    #[test]
+    fn algebraic_trig_matches_the_angles() {
+        let d = DualArm::paper();
+        let mut checked = 0;
+        let mut worst: f64 = 0.0;
+        for x in poses() {
+            for a in 0..2 {
+                let (Ok(q), Ok(st)) = (d.arm_ik(a, &x, 0.0), d.arm_state(a, &x, 0.0)) else {
+                    continue;
+                };
+                assert_eq!(st.q().map(f64::to_bits), q.map(f64::to_bits), "pose {x:?}");
+                let reference = d.arms[a].trig(&q);
+                for k in 0..3 {
+                    worst = worst
+                        .max((st.trig.sin[k] - reference.sin[k]).abs())
+                        .max((st.trig.cos[k] - reference.cos[k]).abs());
+                }
+                checked += 1;
+            }
+        }
+        assert!(checked >= 80, "only {checked} arm poses reachable");
+        assert!(worst < 1e-14, "sines and cosines differ by {worst:e}");
     }
 }

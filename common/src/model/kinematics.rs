@@ -95,6 +95,46 @@ pub fn two_link_ik(
     l2: f64,
     elbow: f64,
 ) -> Result<(f64, f64), IkFail> {
+    two_link_ik_trig(base, target, l1, l2, elbow).map(|t| t.angles())
+}
+
+/// A two-link inverse kinematics solution in algebraic form: the sines and cosines of both
+/// joint angles without a trigonometric call, and the pieces the angles follow from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TwoLinkTrig {
+    /// `target - base`.
+    pub d: [f64; 2],
+    /// `(l1 + l2 cos q2, l2 sin q2)`: the elbow-to-target direction in the first link's frame
+    /// plus the first link; its length is `|d|`.
+    pub k: [f64; 2],
+    /// `sin q1`, `cos q1` (`q1` absolute).
+    pub s1: f64,
+    pub c1: f64,
+    /// `sin q2`, `cos q2` (`q2` relative).
+    pub s2: f64,
+    pub c2: f64,
+}
+
+impl TwoLinkTrig {
+    /// `(q1, q2)`: `q1 = atan2(d) - atan2(k)`, `q2 = atan2(s2, c2)`.
+    pub fn angles(&self) -> (f64, f64) {
+        let q2 = self.s2.atan2(self.c2);
+        let q1 = self.d[1].atan2(self.d[0]) - self.k[1].atan2(self.k[0]);
+        (q1, q2)
+    }
+}
+
+/// [`two_link_ik`] without trigonometric calls: `q1 = angle(d) - angle(k)` gives
+/// `cos q1 = (d . k) / (|d| |k|)` and `sin q1 = (d_y k_x - d_x k_y) / (|d| |k|)`.
+/// The dynamics need only these sines and cosines; the angles follow on demand
+/// ([`TwoLinkTrig::angles`], the same bits as [`two_link_ik`]).
+pub fn two_link_ik_trig(
+    base: [f64; 2],
+    target: [f64; 2],
+    l1: f64,
+    l2: f64,
+    elbow: f64,
+) -> Result<TwoLinkTrig, IkFail> {
     let dx = target[0] - base[0];
     let dy = target[1] - base[1];
     let r2 = dx * dx + dy * dy;
@@ -112,9 +152,18 @@ pub fn two_link_ik(
     if s2.abs() < SINGULAR_SIN_Q2 {
         return Err(IkFail::Singular { sin_q2: s2 });
     }
-    let q2 = s2.atan2(c2);
-    let q1 = dy.atan2(dx) - (l2 * s2).atan2(l1 + l2 * c2);
-    Ok((q1, q2))
+    let (kx, ky) = (l1 + l2 * c2, l2 * s2);
+    // |k|^2 = l1^2 + 2 l1 l2 c2 + l2^2 = r2 up to rounding; dividing by |k||d| keeps
+    // (c1, s1) on the unit circle to the last bit or two.
+    let norm = (r2 * (kx * kx + ky * ky)).sqrt();
+    Ok(TwoLinkTrig {
+        d: [dx, dy],
+        k: [kx, ky],
+        s1: (dy * kx - dx * ky) / norm,
+        c1: (dx * kx + dy * ky) / norm,
+        s2,
+        c2,
+    })
 }
 
 /// `|sin q2|` of a two-link arm reaching from `base` to `target` (`None` when out of reach):

@@ -38,7 +38,10 @@ pub mod serial;
 pub use chain::{Chain, Link};
 pub use coeffs::{GenPoint, MAX_DOF, PathCoeffs};
 pub use dual_arm::{DualArm, DualArmCache, DualArmParams};
-pub use kinematics::{IkFail, KinematicsError, SINGULAR_SIN_Q2, two_link_ik, wrap_angle};
+pub use kinematics::{
+    IkFail, KinematicsError, SINGULAR_SIN_Q2, TwoLinkTrig, two_link_ik, two_link_ik_trig,
+    wrap_angle,
+};
 pub use path_check::{check_path_kinematics, singularity_margin};
 pub use robot::{Model, ModelWorkspace};
 pub use serial::{PathSpace, SerialArm, SerialWorkspace};

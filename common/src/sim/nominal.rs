@@ -1,7 +1,7 @@
 //! The nominal phase-plane curve of a trial on the controller's model: what the torque tracks.
 
 use super::error::SimError;
-use crate::constraints::{Constraints, Rows};
+use crate::constraints::{AccelBounds, ConstraintError, Constraints, Rows, accel_bounds_of};
 use crate::learning::{Sequence, phase_target};
 use crate::path::Path;
 
@@ -21,6 +21,70 @@ pub(super) struct Nominal {
     pub(super) len: usize,
     /// `s` where the plan stops (`x = 0`).
     pub(super) s_stop: f64,
+    /// The constraint rows at the grid points, computed once: every trial's plan walks the
+    /// same grid, and the rows depend only on the model, the path and the limits, which are
+    /// fixed for a controller's life.
+    cache: RowCache,
+}
+
+/// Constraint rows at the grid points `s0 + k h`, filled in order as the plans reach them
+/// (a plan walks the grid from `k = 0`), stored compactly (only each point's used rows).
+#[derive(Debug, Clone, Default)]
+struct RowCache {
+    /// Rows of point `k` are `start[k]..start[k + 1]` of `a`, `b`, `g`.
+    start: Vec<usize>,
+    a: Vec<f64>,
+    b: Vec<f64>,
+    g: Vec<f64>,
+    /// The rows failed at this point (the path out of the model's reach): the plans stop
+    /// short of it with the same error each time.
+    failed: Option<(usize, ConstraintError)>,
+}
+
+impl RowCache {
+    /// Points cached.
+    fn len(&self) -> usize {
+        self.start.len().saturating_sub(1)
+    }
+
+    /// `sddot` bounds at grid point `k` (`s` is that point) and `x`, computing the rows of
+    /// the points up to `k` not yet cached.
+    fn accel_bounds(
+        &mut self,
+        cons: &mut Constraints,
+        rows: &mut Rows,
+        k: usize,
+        s_of: impl Fn(usize) -> f64,
+        x: f64,
+    ) -> Result<AccelBounds, ConstraintError> {
+        if let Some((at, e)) = &self.failed
+            && k >= *at
+        {
+            return Err(e.clone());
+        }
+        if self.start.is_empty() {
+            self.start.push(0);
+        }
+        while self.len() <= k {
+            let i = self.len();
+            if let Err(e) = cons.rows(s_of(i), rows) {
+                self.failed = Some((i, e.clone()));
+                return Err(e);
+            }
+            let n = rows.count;
+            self.a.extend_from_slice(&rows.a[..n]);
+            self.b.extend_from_slice(&rows.b[..n]);
+            self.g.extend_from_slice(&rows.g[..n]);
+            self.start.push(self.a.len());
+        }
+        let r = self.start[k]..self.start[k + 1];
+        Ok(accel_bounds_of(
+            &self.a[r.clone()],
+            &self.b[r.clone()],
+            &self.g[r],
+            x,
+        ))
+    }
 }
 
 impl Nominal {
@@ -32,6 +96,7 @@ impl Nominal {
             x: vec![0.0; NOMINAL_STEPS + 1],
             len: 0,
             s_stop: path.s0(),
+            cache: RowCache::default(),
         }
     }
 
@@ -92,6 +157,7 @@ impl Nominal {
                 self.s0 + (k + 1) as f64 * self.h,
             );
             let mut x = self.x[k];
+            let mut at_grid_point = true;
             // Up to a few switches inside one step (at `s` ends, or where `x` falls to a
             // phase's speed end).
             loop {
@@ -102,8 +168,15 @@ impl Nominal {
                 } else {
                     s_end
                 };
-                cons.rows(s, rows)?;
-                let b = rows.accel_bounds(x.max(0.0));
+                let b = if at_grid_point {
+                    let (s0, h) = (self.s0, self.h);
+                    self.cache
+                        .accel_bounds(cons, rows, k, |i| s0 + i as f64 * h, x.max(0.0))?
+                } else {
+                    cons.rows(s, rows)?;
+                    rows.accel_bounds(x.max(0.0))
+                };
+                at_grid_point = false;
                 let u = phase_target(ph, b.lo, b.hi);
                 // A speed end inside the piece: x reaches v^2 at s + (v^2 - x) / (2u).
                 let mut on_speed = None;
