@@ -11,9 +11,10 @@
 //! The files were rewritten for issue 10's active-set torque allocation (torques changed by up
 //! to 3.5e-4 N m against clarabel's default tolerances, and where clarabel failed deep in
 //! contact; `cargo run --release -p controller --no-default-features --example
-//! golden_allocation` measures that change in process, without building rerun), and last for
-//! the dual arm's algebraic joint sines and cosines (rounding only: every trial time within
-//! 4.8e-13 s, every switch, end and contact within 3.6e-13, the same trials and contacts).
+//! golden_allocation` measures that change in process, without building rerun), then for
+//! the dual arm's algebraic joint sines and cosines and last for its closed-form mass matrix
+//! (rounding only, each time: every trial time within 4.8e-13 s, every switch, end and contact
+//! within 3.6e-13, the same trials and contacts).
 
 use common::learning::TrialOutcome;
 use common::reports::Summary;

@@ -275,43 +275,43 @@ impl Chain {
         let _ = w;
     }
 
-    /// [`Chain::rnea_trig`] at rest without gravity (`qd = 0`, `gravity_scale = 0`): the joint
-    /// torques `M(q) qdd`, the mass matrix's columns for unit `qdd`. The velocity and gravity
-    /// terms, exact zeros there, are left out and nothing else changes, so the results are
-    /// the full call's bits (an exact zero may differ in sign).
-    pub fn rnea_inertial_trig(&self, t: &Trig, qdd: &[f64], tau: &mut [f64]) {
-        let n = self.n;
-        let mut a = [0.0; MAX_LINKS];
-        let mut e = [[0.0; 2]; MAX_LINKS];
-        let mut acc_com = [[0.0; 2]; MAX_LINKS];
-        let mut acc_joint = [0.0, 0.0];
-        let mut ak = 0.0;
-        for k in 0..n {
-            ak += qdd[k];
-            a[k] = ak;
-            let (s, c) = (t.sin[k], t.cos[k]);
-            e[k] = [c, s];
-            let link = &self.links[k];
-            let (tx, ty) = (ak * -s, ak * c);
-            acc_com[k] = [acc_joint[0] + link.com * tx, acc_joint[1] + link.com * ty];
-            acc_joint = [
-                acc_joint[0] + link.length * tx,
-                acc_joint[1] + link.length * ty,
-            ];
+    /// The joint-space mass matrix at the pose of `t` for a chain of `N` links (`N` fixed at
+    /// compile time so the sums unroll; `N` must be the chain's `n`, else `None`), in closed
+    /// form (the planar composite-rigid-body sum): with `p_i` the joints and `c_k` the centres
+    /// of mass, `M_ij = sum_{k >= max(i, j)} m_k (c_k - p_i) . (c_k - p_j) + I_k`.
+    /// Equal to [`Chain::rnea_trig`] at rest without gravity for unit `qdd` (column by column)
+    /// up to rounding, at a fraction of the cost of those `n` calls.
+    pub fn mass_matrix_trig<const N: usize>(&self, t: &Trig) -> Option<[[f64; N]; N]> {
+        if N != self.n || N > MAX_LINKS {
+            return None;
         }
-        let mut f_next = [0.0; 2];
-        let mut n_next = 0.0;
-        for k in (0..n).rev() {
+        let mut p = [[0.0; 2]; N];
+        let mut c = [[0.0; 2]; N];
+        let mut joint = self.base;
+        for k in 0..N {
             let link = &self.links[k];
-            let fm = [link.mass * acc_com[k][0], link.mass * acc_com[k][1]];
-            let f = [fm[0] + f_next[0], fm[1] + f_next[1]];
-            let rc = [link.com * e[k][0], link.com * e[k][1]];
-            let rl = [link.length * e[k][0], link.length * e[k][1]];
-            let nm = link.inertia * a[k] + cross(rc, fm) + cross(rl, f_next) + n_next;
-            tau[k] = nm;
-            f_next = f;
-            n_next = nm;
+            let e = [t.cos[k], t.sin[k]];
+            p[k] = joint;
+            c[k] = [joint[0] + link.com * e[0], joint[1] + link.com * e[1]];
+            joint = [joint[0] + link.length * e[0], joint[1] + link.length * e[1]];
         }
+        let mut m = [[0.0; N]; N];
+        for k in 0..N {
+            let link = &self.links[k];
+            for i in 0..=k {
+                let ri = [c[k][0] - p[i][0], c[k][1] - p[i][1]];
+                for j in i..=k {
+                    let rj = [c[k][0] - p[j][0], c[k][1] - p[j][1]];
+                    m[i][j] += link.mass * (ri[0] * rj[0] + ri[1] * rj[1]) + link.inertia;
+                }
+            }
+        }
+        for i in 0..N {
+            for j in 0..i {
+                m[i][j] = m[j][i];
+            }
+        }
+        Some(m)
     }
 
     /// Kinetic and potential energy (J) at `q`, `qd`.
@@ -437,10 +437,11 @@ mod tests {
         }
     }
 
-    /// The at-rest form gives the full RNEA's values (`==`: an exact zero may differ in sign).
+    /// The closed-form mass matrix times `qdd` is the RNEA at rest without gravity.
     #[test]
-    fn rnea_inertial_is_rnea_at_rest_without_gravity() {
+    fn closed_form_mass_matrix_is_rnea_at_rest_without_gravity() {
         let ch = arm3();
+        let mut worst: f64 = 0.0;
         for i in 0..100 {
             let t = i as f64;
             let q = [
@@ -455,11 +456,20 @@ mod tests {
             ];
             let trig = ch.trig(&q);
             let mut full = [0.0; 3];
-            let mut fast = [0.0; 3];
             ch.rnea_trig(&trig, &[0.0; 3], &qdd, 0.0, &mut full);
-            ch.rnea_inertial_trig(&trig, &qdd, &mut fast);
-            assert_eq!(full, fast, "q {q:?} qdd {qdd:?}");
+            let m = ch.mass_matrix_trig::<3>(&trig).expect("3 links");
+            assert!(
+                ch.mass_matrix_trig::<2>(&trig).is_none(),
+                "wrong size refused"
+            );
+            let scale = full.iter().fold(1.0_f64, |a, v| a.max(v.abs()));
+            for r in 0..3 {
+                let mq: f64 = (0..3).map(|c| m[r][c] * qdd[c]).sum();
+                worst = worst.max((mq - full[r]).abs() / scale);
+                assert_eq!(m[r][(r + 1) % 3], m[(r + 1) % 3][r], "symmetric");
+            }
         }
+        assert!(worst < 1e-13, "M qdd vs RNEA: {worst:e} relative");
     }
 
     #[test]

@@ -97,6 +97,9 @@ pub struct DualArm {
 #[derive(Debug, Clone, Copy, Default)]
 pub struct DualArmCache {
     pose: Option<([u64; 3], [ArmState; 2])>,
+    /// Both arms' joint angles at the cached pose, once asked for (the sample, the
+    /// diagnostics and the energy share them; the dynamics need only the sines and cosines).
+    angles: Option<[[f64; MAX_LINKS]; 2]>,
 }
 
 /// Per-arm kinematic state at a pose.
@@ -266,6 +269,7 @@ impl DualArm {
         let key = [x[0].to_bits(), x[1].to_bits(), x[2].to_bits()];
         if !matches!(&cache.pose, Some((k, _)) if *k == key) {
             cache.pose = None;
+            cache.angles = None;
             let states = [
                 self.arm_state(0, x, f64::NAN)?,
                 self.arm_state(1, x, f64::NAN)?,
@@ -318,10 +322,13 @@ impl DualArm {
         qd: &mut [f64],
     ) -> Result<(), KinematicsError> {
         let v = Vector3::new(xd[0], xd[1], xd[2]);
-        let states = self.arm_states_cached(x, cache)?;
+        let states = *self.arm_states_cached(x, cache)?;
+        let angles = *cache
+            .angles
+            .get_or_insert_with(|| [states[0].q(), states[1].q()]);
         for (a, st) in states.iter().enumerate() {
             let w = st.jinv * v;
-            q[3 * a..3 * a + 3].copy_from_slice(&st.q()[..3]);
+            q[3 * a..3 * a + 3].copy_from_slice(&angles[a][..3]);
             qd[3 * a..3 * a + 3].copy_from_slice(w.as_slice());
         }
         Ok(())
@@ -389,26 +396,20 @@ impl DualArm {
         total
     }
 
-    /// The generalized mass matrix `M(X)`, column `j` being the inverse dynamics at rest
-    /// without gravity for `Xdd = e_j` ([`DualArm::inverse_dynamics_with`]`(states, x, 0, e_j,
-    /// 0)`) with the terms that vanish there left out: at rest the tool-rate bias is zero, so
-    /// each arm's `qdd = J^-1 e_j` is column `j` of `J^-1`, and [`Chain::rnea_inertial_trig`]
-    /// drops the velocity and gravity terms. The same bits as the full calls (but for the sign
-    /// of an exact zero), at about half their cost.
+    /// The generalized mass matrix `M(X) = Mo + sum_a J_a^-T M_a(q_a) J_a^-1`: each arm's
+    /// joint-space mass matrix in closed form ([`Chain::mass_matrix_trig`]) mapped through its
+    /// grasp Jacobian. The same matrix as the inverse dynamics at rest without gravity for
+    /// `Xdd = e_j` ([`DualArm::inverse_dynamics_with`]`(states, x, 0, e_j, 0)`, column `j`) up
+    /// to rounding, at a fraction of the cost of those three calls.
     fn mass_matrix(&self, states: &[ArmState; 2]) -> Matrix3<f64> {
         let mo = self.params.payload_mass;
-        let diag = [mo, mo, self.payload_inertia];
-        let mut m = Matrix3::zeros();
-        for j in 0..3 {
-            let mut col = Vector3::zeros();
-            col[j] = diag[j];
-            for (a, st) in states.iter().enumerate() {
-                let qdd = st.jinv.column(j);
-                let mut tau = [0.0; MAX_LINKS];
-                self.arms[a].rnea_inertial_trig(&st.trig, &[qdd[0], qdd[1], qdd[2]], &mut tau);
-                col += st.jinv.transpose() * Vector3::new(tau[0], tau[1], tau[2]);
+        let mut m = Matrix3::from_diagonal(&Vector3::new(mo, mo, self.payload_inertia));
+        for (a, st) in states.iter().enumerate() {
+            // Both chains have three links by construction (`DualArm::new`).
+            if let Some(ma) = self.arms[a].mass_matrix_trig::<3>(&st.trig) {
+                let ma = Matrix3::from_fn(|r, c| ma[r][c]);
+                m += st.jinv.transpose() * ma * st.jinv;
             }
-            m.set_column(j, &col);
         }
         m
     }
@@ -574,13 +575,15 @@ mod tests {
         })
     }
 
-    /// The mass matrix's shortcut gives the values of the full inverse-dynamics columns, and
-    /// the cached forward dynamics (a hit or a miss) the values of a fresh evaluation, exactly.
+    /// The closed-form mass matrix gives the full inverse-dynamics columns up to rounding
+    /// (relative to its largest entry), and the cached forward dynamics (a hit or a miss) the
+    /// values of a fresh evaluation exactly.
     #[test]
     fn mass_matrix_and_cache_are_exact() {
         let d = DualArm::paper();
         let mut cache = DualArmCache::default();
         let mut checked = 0;
+        let mut worst: f64 = 0.0;
         for x in poses() {
             let Ok(states) = [d.arm_state(0, &x, 0.0), d.arm_state(1, &x, 0.0)]
                 .into_iter()
@@ -590,12 +593,20 @@ mod tests {
             };
             let states = [states[0], states[1]];
             let m = d.mass_matrix(&states);
+            let scale = m.abs().max();
             for j in 0..3 {
                 let mut e = [0.0; 3];
                 e[j] = 1.0;
                 let col = d.inverse_dynamics_with(&states, &x, &[0.0; 3], &e, 0.0);
                 for i in 0..3 {
-                    assert_eq!(m[(i, j)], col[i], "pose {x:?}: M[{i}][{j}]");
+                    let err = (m[(i, j)] - col[i]).abs() / scale;
+                    worst = worst.max(err);
+                    assert!(
+                        err < 1e-13,
+                        "pose {x:?}: M[{i}][{j}] {} vs {}",
+                        m[(i, j)],
+                        col[i]
+                    );
                 }
             }
             let xd = [0.3, -0.2, 0.5];
@@ -616,6 +627,7 @@ mod tests {
             checked += 1;
         }
         assert!(checked >= 40, "only {checked} poses reachable");
+        eprintln!("closed-form mass matrix vs inverse-dynamics columns: {worst:e} relative");
     }
 
     /// The algebraic arm state agrees with the angles of the inverse kinematics: the same
