@@ -20,13 +20,18 @@
 //! - [`serial`]: a fully actuated planar arm ([`SerialArm`]) and its forward dynamics;
 //! - [`dual_arm`]: the paper's two arms holding one payload ([`DualArm`]);
 //! - [`robot`]: [`Model`], the one enum the rest of the crate uses;
-//! - [`path_check`]: whether a whole path is reachable and away from singular poses.
+//! - [`path_check`]: whether a whole path is reachable and away from singular poses;
+//! - [`spatial`]: 3D rigid-body algebra (Featherstone's spatial vectors) on nalgebra types;
+//! - [`urdf`]: a serial chain read from URDF, fixed joints merged ([`UrdfLoadError`]);
+//! - [`arm3d`]: a serial arm in 3D ([`Arm3d`]): RNEA, CRBA, forward dynamics, energy,
+//!   kinematics and Jacobian (not yet behind [`Model`]).
 //!
 //! Conventions of the paper's scenario (which its Table 1 leaves open; these readings
 //! reproduce its published numbers best): vertical plane, gravity 9.81 m/s^2 along `-y`;
 //! `q1` absolute from `+x`, `q2, q3` relative; links are uniform rods (centre of mass at
 //! mid-length, `I = m L^2 / 12`). The dual arm's own conventions are in [`dual_arm`].
 
+pub mod arm3d;
 pub mod chain;
 pub mod coeffs;
 pub mod dual_arm;
@@ -34,7 +39,10 @@ pub mod kinematics;
 pub mod path_check;
 pub mod robot;
 pub mod serial;
+pub mod spatial;
+pub mod urdf;
 
+pub use arm3d::{Arm3d, Arm3dWorkspace, DEFAULT_GRAVITY, Jacobian, MassMatrix};
 pub use chain::{Chain, Link};
 pub use coeffs::{GenPoint, MAX_DOF, PathCoeffs};
 pub use dual_arm::{DualArm, DualArmCache, DualArmParams};
@@ -42,3 +50,5 @@ pub use kinematics::{IkFail, KinematicsError, SINGULAR_SIN_Q2, two_link_ik, wrap
 pub use path_check::{check_path_kinematics, singularity_margin};
 pub use robot::{Model, ModelWorkspace};
 pub use serial::{PathSpace, SerialArm, SerialWorkspace};
+pub use spatial::{Force, Motion, Pose, SpatialInertia, Transform};
+pub use urdf::{ChainSpec, JointKind, JointLimits, JointModel, UrdfLoadError};

@@ -1,0 +1,590 @@
+//! Loading a serial arm from URDF (parsed by the `urdf-rs` crate) into the joint models and
+//! body inertias that [`crate::model::arm3d::Arm3d`] evaluates.
+//!
+//! What is accepted, and what was chosen where URDF leaves room:
+//! - The links must form one tree (one root link, every other link the child of exactly one
+//!   joint). The arm is the path from the root to the tip link: the one named, or, when none
+//!   is named, the tree's only leaf. Every joint off that path must be `fixed`: fixed subtrees
+//!   (sensor frames, `tool0`, a base's inertia link) are rigid parts of the link they hang
+//!   from, and a moving joint off the path is a branch, which a serial arm cannot have.
+//! - Moving joints: `revolute`, `continuous`, `prismatic`, at most [`MAX_DOF`]; `floating`,
+//!   `planar`, `spherical` and `mimic` joints are rejected.
+//! - Fixed joints are merged: each link belongs to the *body* of the last moving joint above
+//!   it (or to the fixed base), its inertia is moved into that body's frame (rotated, then
+//!   shifted by the parallel-axis theorem, [`SpatialInertia`]) and added, and fixed origins
+//!   are folded into the next moving joint's origin. Body `k`'s frame is the child link frame
+//!   of moving joint `k` (the URDF joint frame), where the joint axis is given.
+//! - Inertias: a link's mass must be finite and positive, and its inertia tensor (about the
+//!   centre of mass, in the `<inertial><origin>` frame) positive definite; a link with no
+//!   `<inertial>` (mass 0 and a zero tensor) is a frame-only link and contributes nothing.
+//!   Every moving body, with what is merged into it, must have positive mass; then the mass
+//!   matrix is positive definite at every configuration. Triangle inequalities of the
+//!   principal moments are not checked. The base's own mass is kept only for information.
+//! - Limits: `effort` is required (finite, positive: N m, or N for prismatic), since the
+//!   time-optimal problem needs the actuator box; a joint without `<limit>` is an error.
+//!   `velocity` (rad/s or m/s) is kept when finite; it is `None` when URDF 1.2 omits it
+//!   (infinite). `acceleration` is not standard URDF 1.0; URDF 1.2's is read, otherwise `None`;
+//!   both are for a config to fill later. Position limits: `lower < upper` for revolute and
+//!   prismatic joints, `-inf .. inf` for continuous ones.
+//!
+//! Errors name the joint or link and what was wrong ([`UrdfLoadError`]); no input panics.
+
+use super::coeffs::MAX_DOF;
+use super::spatial::{Mat3, Pose, SpatialInertia, Vec3};
+use std::collections::{HashMap, HashSet};
+
+/// What a moving joint does.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum JointKind {
+    /// Rotation about the axis, with position limits.
+    Revolute,
+    /// Rotation about the axis without position limits.
+    Continuous,
+    /// Translation along the axis.
+    Prismatic,
+}
+
+/// A moving joint's limits (SI units: rad, rad/s, rad/s^2 and N m; m, m/s, m/s^2 and N for a
+/// prismatic joint).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct JointLimits {
+    /// Lowest position (`-inf` for a continuous joint).
+    pub lower: f64,
+    /// Highest position (`inf` for a continuous joint).
+    pub upper: f64,
+    /// Largest actuator torque or force magnitude; the box is `-effort ..= effort`.
+    pub effort: f64,
+    /// Largest speed, when known.
+    pub velocity: Option<f64>,
+    /// Largest acceleration, when known (not in URDF 1.0: a config fills it).
+    pub acceleration: Option<f64>,
+}
+
+/// One moving joint of the chain.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct JointModel {
+    /// Revolute, continuous or prismatic.
+    pub kind: JointKind,
+    /// Unit axis in the joint (child body) frame.
+    pub axis: Vec3,
+    /// The joint frame at `q = 0` in the parent body's frame (fixed joints folded in).
+    pub origin: Pose,
+    /// Limits.
+    pub limits: JointLimits,
+}
+
+/// The chain found in a URDF: what [`crate::model::arm3d::Arm3d`] is built from.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ChainSpec {
+    /// The robot's name.
+    pub name: String,
+    /// Root (base) link.
+    pub root: String,
+    /// Tip link.
+    pub tip: String,
+    /// Names of the moving joints, base to tip.
+    pub joint_names: Vec<String>,
+    /// The child link of each moving joint (the link whose frame is the body frame).
+    pub body_links: Vec<String>,
+    /// The moving joints, base to tip.
+    pub joints: Vec<JointModel>,
+    /// Each body's inertia in its own frame, fixed children merged in.
+    pub inertias: Vec<SpatialInertia>,
+    /// The fixed base's merged inertia (no effect on the dynamics).
+    pub base_inertia: SpatialInertia,
+    /// The tip link's frame in the last body's frame.
+    pub tip_pose: Pose,
+}
+
+/// Why a URDF could not be loaded as a serial arm.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum UrdfLoadError {
+    /// The file could not be read.
+    #[error("cannot read URDF file {path}: {message}")]
+    Io { path: String, message: String },
+    /// The XML is not a URDF robot.
+    #[error("URDF does not parse: {message}")]
+    Parse { message: String },
+    /// No `<link>` at all.
+    #[error("the URDF has no links")]
+    Empty,
+    /// Two links of one name.
+    #[error("link `{link}` is defined twice")]
+    DuplicateLink { link: String },
+    /// Two joints of one name.
+    #[error("joint `{joint}` is defined twice")]
+    DuplicateJoint { joint: String },
+    /// A joint names an undefined link.
+    #[error("joint `{joint}` names {role} link `{link}`, which is not defined")]
+    UnknownLink {
+        joint: String,
+        role: &'static str,
+        link: String,
+    },
+    /// A link is the child of two joints: a closed loop.
+    #[error(
+        "link `{link}` is the child of two joints, `{first}` and `{second}` (a closed loop; \
+         URDF describes trees)"
+    )]
+    MultipleParents {
+        link: String,
+        first: String,
+        second: String,
+    },
+    /// Links that cannot be reached from the root: they hang in a loop.
+    #[error("link `{link}` cannot be reached from the root link `{root}` (its joints form a loop)")]
+    Loop { link: String, root: String },
+    /// Every link is some joint's child.
+    #[error("no root link: every link is a joint's child (the joints form a loop)")]
+    NoRoot,
+    /// More than one link without a parent.
+    #[error("the links form {} trees, with roots {links:?}; an arm is one tree", links.len())]
+    MultipleRoots { links: Vec<String> },
+    /// The named tip link does not exist.
+    #[error("tip link `{link}` is not defined")]
+    UnknownTip { link: String },
+    /// No tip named, and the tree has several leaves.
+    #[error("the tree has {} leaf links ({leaves:?}): name the tip link", leaves.len())]
+    AmbiguousTip { leaves: Vec<String> },
+    /// A joint type a serial arm cannot have.
+    #[error("joint `{joint}` is {kind}; a serial arm has revolute, continuous, prismatic or fixed joints")]
+    UnsupportedJoint { joint: String, kind: &'static str },
+    /// A mimic joint.
+    #[error("joint `{joint}` mimics another joint; mimic joints are not supported")]
+    Mimic { joint: String },
+    /// A moving joint off the root-to-tip path.
+    #[error(
+        "moving joint `{joint}` branches off at link `{link}`, not on the path from `{root}` to \
+         the tip `{tip}` (a serial arm has no branches)"
+    )]
+    Branch {
+        joint: String,
+        link: String,
+        root: String,
+        tip: String,
+    },
+    /// Only fixed joints between root and tip.
+    #[error("the chain from `{root}` to `{tip}` has no moving joint")]
+    NoMovingJoint { root: String, tip: String },
+    /// More than [`MAX_DOF`] moving joints.
+    #[error("the chain has {count} moving joints; at most {max} are supported")]
+    TooManyJoints { count: usize, max: usize },
+    /// A NaN or infinite number where a finite one is needed.
+    #[error("{owner} `{name}`: {what} is not finite")]
+    NonFinite {
+        owner: &'static str,
+        name: String,
+        what: &'static str,
+    },
+    /// A joint axis of zero length.
+    #[error("joint `{joint}` has a zero axis")]
+    ZeroAxis { joint: String },
+    /// A negative or non-finite mass, or zero mass with a nonzero inertia.
+    #[error(
+        "link `{link}` has mass {mass} kg: a mass must be positive (or zero, with a zero \
+         inertia, for a frame-only link)"
+    )]
+    BadMass { link: String, mass: f64 },
+    /// An inertia tensor that is not positive definite.
+    #[error(
+        "link `{link}`: the inertia tensor is not positive definite (smallest eigenvalue \
+         {min_eigenvalue} kg m^2)"
+    )]
+    InertiaNotPositiveDefinite { link: String, min_eigenvalue: f64 },
+    /// A moving body without mass.
+    #[error("joint `{joint}` moves link `{link}`, which (with its fixed children) has no mass")]
+    MasslessBody { joint: String, link: String },
+    /// A moving joint without `<limit>`.
+    #[error("{kind} joint `{joint}` has no <limit>: effort and velocity are required")]
+    MissingLimit { joint: String, kind: &'static str },
+    /// A limit out of range.
+    #[error("joint `{joint}`: {what} limit {value} is not allowed ({why})")]
+    BadLimit {
+        joint: String,
+        what: &'static str,
+        value: f64,
+        why: &'static str,
+    },
+}
+
+type Result<T> = std::result::Result<T, UrdfLoadError>;
+
+fn kind_name(k: &urdf_rs::JointType) -> &'static str {
+    use urdf_rs::JointType as J;
+    match k {
+        J::Revolute => "revolute",
+        J::Continuous => "continuous",
+        J::Prismatic => "prismatic",
+        J::Fixed => "fixed",
+        J::Floating => "floating",
+        J::Planar => "planar",
+        J::Spherical => "spherical",
+    }
+}
+
+fn finite3(v: &[f64; 3]) -> bool {
+    v.iter().all(|x| x.is_finite())
+}
+
+fn origin_pose(p: &urdf_rs::Pose, owner: &'static str, name: &str) -> Result<Pose> {
+    if !finite3(&p.xyz) || !finite3(&p.rpy) {
+        return Err(UrdfLoadError::NonFinite {
+            owner,
+            name: name.to_owned(),
+            what: "origin",
+        });
+    }
+    Ok(Pose::from_xyz_rpy(p.xyz.0, p.rpy.0))
+}
+
+/// A link's mass (kg), centre of mass (m) and inertia about it (kg m^2) in the link's frame;
+/// `None` for a frame-only link.
+fn link_inertia(link: &urdf_rs::Link) -> Result<Option<(f64, Vec3, Mat3)>> {
+    let inl = &link.inertial;
+    let i = &inl.inertia;
+    let ic = Mat3::new(
+        i.ixx, i.ixy, i.ixz, i.ixy, i.iyy, i.iyz, i.ixz, i.iyz, i.izz,
+    );
+    let mass = inl.mass.value;
+    if !ic.iter().all(|x| x.is_finite()) {
+        return Err(UrdfLoadError::NonFinite {
+            owner: "link",
+            name: link.name.clone(),
+            what: "inertia",
+        });
+    }
+    if !(mass >= 0.0 && mass.is_finite()) || (mass == 0.0 && ic != Mat3::zeros()) {
+        return Err(UrdfLoadError::BadMass {
+            link: link.name.clone(),
+            mass,
+        });
+    }
+    if mass == 0.0 {
+        return Ok(None);
+    }
+    let min_eigenvalue = ic.symmetric_eigenvalues().min();
+    if !(min_eigenvalue > 0.0) {
+        return Err(UrdfLoadError::InertiaNotPositiveDefinite {
+            link: link.name.clone(),
+            min_eigenvalue,
+        });
+    }
+    let o = origin_pose(&inl.origin, "link", &link.name)?;
+    Ok(Some((mass, o.pos, o.rot * ic * o.rot.transpose())))
+}
+
+fn limits(j: &urdf_rs::Joint, kind: JointKind) -> Result<JointLimits> {
+    let l = &j.limit;
+    let kname = kind_name(&j.joint_type);
+    let bad = |what, value, why| UrdfLoadError::BadLimit {
+        joint: j.name.clone(),
+        what,
+        value,
+        why,
+    };
+    // Without <limit>, urdf-rs leaves its defaults: effort 0 and velocity 0.
+    if l.effort == 0.0 && l.velocity == 0.0 {
+        return Err(UrdfLoadError::MissingLimit {
+            joint: j.name.clone(),
+            kind: kname,
+        });
+    }
+    if !(l.effort > 0.0 && l.effort.is_finite()) {
+        return Err(bad("effort", l.effort, "must be finite and positive"));
+    }
+    let velocity = if l.velocity == f64::INFINITY {
+        None
+    } else if l.velocity > 0.0 && l.velocity.is_finite() {
+        Some(l.velocity)
+    } else {
+        return Err(bad("velocity", l.velocity, "must be positive"));
+    };
+    let acceleration = if l.acceleration == f64::INFINITY {
+        None
+    } else if l.acceleration > 0.0 && l.acceleration.is_finite() {
+        Some(l.acceleration)
+    } else {
+        return Err(bad("acceleration", l.acceleration, "must be positive"));
+    };
+    let (lower, upper) = match kind {
+        JointKind::Continuous => (f64::NEG_INFINITY, f64::INFINITY),
+        _ => {
+            if !(l.lower < l.upper) {
+                return Err(bad(
+                    "lower position",
+                    l.lower,
+                    "must be below the upper position limit",
+                ));
+            }
+            (l.lower, l.upper)
+        }
+    };
+    Ok(JointLimits {
+        lower,
+        upper,
+        effort: l.effort,
+        velocity,
+        acceleration,
+    })
+}
+
+/// The serial chain of `robot` from its root to `tip` (or its only leaf).
+pub fn parse_chain(robot: &urdf_rs::Robot, tip: Option<&str>) -> Result<ChainSpec> {
+    let links = &robot.links;
+    let joints = &robot.joints;
+    if links.is_empty() {
+        return Err(UrdfLoadError::Empty);
+    }
+    let mut index: HashMap<&str, usize> = HashMap::new();
+    for (i, l) in links.iter().enumerate() {
+        if index.insert(l.name.as_str(), i).is_some() {
+            return Err(UrdfLoadError::DuplicateLink {
+                link: l.name.clone(),
+            });
+        }
+    }
+    let mut joint_names: HashSet<&str> = HashSet::new();
+    let mut parent_joint: Vec<Option<usize>> = vec![None; links.len()];
+    let mut child_joints: Vec<Vec<usize>> = vec![Vec::new(); links.len()];
+    let mut ends = Vec::with_capacity(joints.len());
+    for (ji, j) in joints.iter().enumerate() {
+        if !joint_names.insert(j.name.as_str()) {
+            return Err(UrdfLoadError::DuplicateJoint {
+                joint: j.name.clone(),
+            });
+        }
+        let find = |role, name: &str| {
+            index
+                .get(name)
+                .copied()
+                .ok_or_else(|| UrdfLoadError::UnknownLink {
+                    joint: j.name.clone(),
+                    role,
+                    link: name.to_owned(),
+                })
+        };
+        let p = find("parent", &j.parent.link)?;
+        let c = find("child", &j.child.link)?;
+        if let Some(first) = parent_joint[c] {
+            return Err(UrdfLoadError::MultipleParents {
+                link: links[c].name.clone(),
+                first: joints[first].name.clone(),
+                second: j.name.clone(),
+            });
+        }
+        parent_joint[c] = Some(ji);
+        child_joints[p].push(ji);
+        ends.push((p, c));
+    }
+    let roots: Vec<usize> = (0..links.len())
+        .filter(|&i| parent_joint[i].is_none())
+        .collect();
+    let root = match roots.as_slice() {
+        [] => return Err(UrdfLoadError::NoRoot),
+        [r] => *r,
+        _ => {
+            return Err(UrdfLoadError::MultipleRoots {
+                links: roots.iter().map(|&i| links[i].name.clone()).collect(),
+            });
+        }
+    };
+    // Depth-first order from the root: parents before children.
+    let mut order = Vec::with_capacity(links.len());
+    let mut seen = vec![false; links.len()];
+    let mut stack = vec![root];
+    while let Some(l) = stack.pop() {
+        seen[l] = true;
+        order.push(l);
+        stack.extend(child_joints[l].iter().map(|&j| ends[j].1));
+    }
+    if let Some(l) = (0..links.len()).find(|&l| !seen[l]) {
+        return Err(UrdfLoadError::Loop {
+            link: links[l].name.clone(),
+            root: links[root].name.clone(),
+        });
+    }
+    let tip = match tip {
+        Some(name) => index
+            .get(name)
+            .copied()
+            .ok_or_else(|| UrdfLoadError::UnknownTip {
+                link: name.to_owned(),
+            })?,
+        None => {
+            let leaves: Vec<usize> = (0..links.len())
+                .filter(|&l| child_joints[l].is_empty())
+                .collect();
+            match leaves.as_slice() {
+                [l] => *l,
+                _ => {
+                    return Err(UrdfLoadError::AmbiguousTip {
+                        leaves: leaves.iter().map(|&l| links[l].name.clone()).collect(),
+                    });
+                }
+            }
+        }
+    };
+    let (root_name, tip_name) = (links[root].name.clone(), links[tip].name.clone());
+    // The path, tip to root, then reversed.
+    let mut path = Vec::new();
+    let mut l = tip;
+    while let Some(j) = parent_joint[l] {
+        path.push(j);
+        l = ends[j].0;
+    }
+    path.reverse();
+    let mut on_path = vec![false; joints.len()];
+    for &j in &path {
+        on_path[j] = true;
+    }
+    for (ji, j) in joints.iter().enumerate() {
+        use urdf_rs::JointType as J;
+        match j.joint_type {
+            J::Floating | J::Planar | J::Spherical => {
+                return Err(UrdfLoadError::UnsupportedJoint {
+                    joint: j.name.clone(),
+                    kind: kind_name(&j.joint_type),
+                });
+            }
+            J::Fixed => {}
+            _ if !on_path[ji] => {
+                return Err(UrdfLoadError::Branch {
+                    joint: j.name.clone(),
+                    link: links[ends[ji].0].name.clone(),
+                    root: root_name,
+                    tip: tip_name,
+                });
+            }
+            _ if j.mimic.is_some() => {
+                return Err(UrdfLoadError::Mimic {
+                    joint: j.name.clone(),
+                });
+            }
+            _ => {}
+        }
+    }
+    let moving: Vec<usize> = path
+        .iter()
+        .copied()
+        .filter(|&j| joints[j].joint_type != urdf_rs::JointType::Fixed)
+        .collect();
+    if moving.is_empty() {
+        return Err(UrdfLoadError::NoMovingJoint {
+            root: root_name,
+            tip: tip_name,
+        });
+    }
+    if moving.len() > MAX_DOF {
+        return Err(UrdfLoadError::TooManyJoints {
+            count: moving.len(),
+            max: MAX_DOF,
+        });
+    }
+    let mut moving_index = vec![None; joints.len()];
+    for (k, &j) in moving.iter().enumerate() {
+        moving_index[j] = Some(k);
+    }
+    // Each link's body (None: the base) and pose in that body's frame, parents first.
+    let n = moving.len();
+    let mut body: Vec<Option<usize>> = vec![None; links.len()];
+    let mut in_body = vec![Pose::IDENTITY; links.len()];
+    let mut models: Vec<Option<JointModel>> = vec![None; n];
+    for &l in &order {
+        let Some(ji) = parent_joint[l] else { continue };
+        let j = &joints[ji];
+        let p = ends[ji].0;
+        let origin = in_body[p].compose(&origin_pose(&j.origin, "joint", &j.name)?);
+        match moving_index[ji] {
+            None => {
+                body[l] = body[p];
+                in_body[l] = origin;
+            }
+            Some(k) => {
+                body[l] = Some(k);
+                in_body[l] = Pose::IDENTITY;
+                let kind = match j.joint_type {
+                    urdf_rs::JointType::Revolute => JointKind::Revolute,
+                    urdf_rs::JointType::Prismatic => JointKind::Prismatic,
+                    _ => JointKind::Continuous,
+                };
+                let a = Vec3::from(j.axis.xyz.0);
+                if !finite3(&j.axis.xyz.0) {
+                    return Err(UrdfLoadError::NonFinite {
+                        owner: "joint",
+                        name: j.name.clone(),
+                        what: "axis",
+                    });
+                }
+                if a.norm() < 1e-9 {
+                    return Err(UrdfLoadError::ZeroAxis {
+                        joint: j.name.clone(),
+                    });
+                }
+                models[k] = Some(JointModel {
+                    kind,
+                    axis: a / a.norm(),
+                    origin,
+                    limits: limits(j, kind)?,
+                });
+            }
+        }
+    }
+    let mut inertias = vec![SpatialInertia::ZERO; n];
+    let mut base_inertia = SpatialInertia::ZERO;
+    for (l, link) in links.iter().enumerate() {
+        let Some((mass, com, ic)) = link_inertia(link)? else {
+            continue;
+        };
+        let pose = &in_body[l];
+        let moved =
+            SpatialInertia::from_com(mass, &pose.point(&com), &(pose.rot * ic * pose.rot.transpose()));
+        match body[l] {
+            Some(k) => inertias[k] += moved,
+            None => base_inertia += moved,
+        }
+    }
+    let mut out_joints = Vec::with_capacity(n);
+    let mut body_links = Vec::with_capacity(n);
+    for (k, &j) in moving.iter().enumerate() {
+        let child = &links[ends[j].1].name;
+        if !(inertias[k].mass > 0.0) {
+            return Err(UrdfLoadError::MasslessBody {
+                joint: joints[j].name.clone(),
+                link: child.clone(),
+            });
+        }
+        // Every model was filled: the moving joints are all on the path, which `order` visits.
+        let Some(m) = models[k] else {
+            return Err(UrdfLoadError::Loop {
+                link: child.clone(),
+                root: root_name,
+            });
+        };
+        out_joints.push(m);
+        body_links.push(child.clone());
+    }
+    Ok(ChainSpec {
+        name: robot.name.clone(),
+        root: root_name,
+        tip: tip_name,
+        joint_names: moving.iter().map(|&j| joints[j].name.clone()).collect(),
+        body_links,
+        joints: out_joints,
+        inertias,
+        base_inertia,
+        // The tip's body is the last one: every moving joint lies on the path above the tip.
+        tip_pose: in_body[tip],
+    })
+}
+
+/// Parses URDF text and finds its chain.
+pub fn parse_chain_str(xml: &str, tip: Option<&str>) -> Result<ChainSpec> {
+    let robot = urdf_rs::read_from_string(xml).map_err(|e| UrdfLoadError::Parse {
+        message: e.to_string(),
+    })?;
+    parse_chain(&robot, tip)
+}
+
+#[cfg(test)]
+#[path = "urdf_tests.rs"]
+mod tests;
