@@ -370,9 +370,7 @@ impl Arm3d {
             let body = &frames[k + 1];
             let z = body.rot * self.joints[k].axis;
             let (lin, ang) = match self.joints[k].kind {
-                JointKind::Revolute | JointKind::Continuous => {
-                    (z.cross(&(tool.pos - body.pos)), z)
-                }
+                JointKind::Revolute | JointKind::Continuous => (z.cross(&(tool.pos - body.pos)), z),
                 JointKind::Prismatic => (z, Vec3::zeros()),
             };
             jac.fixed_view_mut::<3, 1>(0, k).copy_from(&lin);

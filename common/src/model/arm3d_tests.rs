@@ -90,9 +90,14 @@ fn id(arm: &Arm3d, ws: &mut Arm3dWorkspace, q: &[f64], qd: &[f64], qdd: &[f64]) 
 #[test]
 fn planar_urdf_matches_planar_chain() {
     let arm = planar();
-    let chain = SerialArm::uniform(&[0.5, 0.4, 0.3], &[2.0, 1.5, 1.0], &[60.0, 40.0, 20.0], 9.81)
-        .expect("arm3")
-        .chain;
+    let chain = SerialArm::uniform(
+        &[0.5, 0.4, 0.3],
+        &[2.0, 1.5, 1.0],
+        &[60.0, 40.0, 20.0],
+        9.81,
+    )
+    .expect("arm3")
+    .chain;
     assert_eq!(arm.n(), 3);
     assert_eq!(&arm.tau_max()[..3], &[60.0, 40.0, 20.0]);
     assert_eq!(arm.limits(0).velocity, None);
@@ -133,7 +138,9 @@ fn planar_urdf_matches_planar_chain() {
         }
         worst_k = worst_k.max(amax(&kin)).max(amax(&jd));
     }
-    eprintln!("planar: torque rel {worst:.1e}, energy rel {worst_e:.1e}, kinematics abs {worst_k:.1e}");
+    eprintln!(
+        "planar: torque rel {worst:.1e}, energy rel {worst_e:.1e}, kinematics abs {worst_k:.1e}"
+    );
     assert!(worst < 1e-12, "torque relative error {worst}");
     assert!(worst_e < 1e-12, "energy relative error {worst_e}");
     assert!(worst_k < 1e-14, "kinematics error {worst_k}");
@@ -177,7 +184,9 @@ fn ur5e_matches_published_dh_model() {
             let c_urdf = frames[i + 1].point(&arm.body_inertia(i).com());
             worst = worst.max((c_dh - c_urdf).amax());
         }
-        worst = worst.max((t.pos - tool.pos).amax()).max((t.rot - tool.rot).amax());
+        worst = worst
+            .max((t.pos - tool.pos).amax())
+            .max((t.rot - tool.rot).amax());
     }
     eprintln!("ur5e vs DH: {worst:.1e}");
     assert!(worst < 1e-14, "{worst}");
@@ -190,17 +199,34 @@ fn ur5e_loads_with_published_limits_and_masses() {
     assert_eq!(arm.n(), 6);
     assert_eq!(
         spec.joint_names,
-        ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint", "wrist_2_joint", "wrist_3_joint"]
+        [
+            "shoulder_pan_joint",
+            "shoulder_lift_joint",
+            "elbow_joint",
+            "wrist_1_joint",
+            "wrist_2_joint",
+            "wrist_3_joint"
+        ]
     );
-    assert_eq!((spec.root.as_str(), spec.tip.as_str()), ("base_link", "tool0"));
-    assert_eq!(&arm.tau_max()[..6], &[150.0, 150.0, 150.0, 28.0, 28.0, 28.0]);
+    assert_eq!(
+        (spec.root.as_str(), spec.tip.as_str()),
+        ("base_link", "tool0")
+    );
+    assert_eq!(
+        &arm.tau_max()[..6],
+        &[150.0, 150.0, 150.0, 28.0, 28.0, 28.0]
+    );
     let masses = [3.761, 8.058, 2.846, 1.37, 1.3, 0.365];
     for k in 0..6 {
         let l = arm.limits(k);
         assert_eq!(arm.joints()[k].kind, JointKind::Revolute);
         assert_eq!(l.velocity, Some(std::f64::consts::PI));
         assert_eq!(l.acceleration, None);
-        let range = if k == 2 { std::f64::consts::PI } else { std::f64::consts::TAU };
+        let range = if k == 2 {
+            std::f64::consts::PI
+        } else {
+            std::f64::consts::TAU
+        };
         assert_eq!((l.lower, l.upper), (-range, range));
         assert_eq!(arm.body_inertia(k).mass, masses[k]);
     }
@@ -208,9 +234,17 @@ fn ur5e_loads_with_published_limits_and_masses() {
     let mut arm = arm;
     arm.set_acceleration_limit(1, Some(4.0));
     arm.set_velocity_limit(1, None);
-    assert_eq!((arm.limits(1).acceleration, arm.limits(1).velocity), (Some(4.0), None));
+    assert_eq!(
+        (arm.limits(1).acceleration, arm.limits(1).velocity),
+        (Some(4.0), None)
+    );
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../assets/urdf/ur5e.urdf");
-    assert_eq!(Arm3d::from_urdf_file(path, Some("tool0")).expect("file loads").n(), 6);
+    assert_eq!(
+        Arm3d::from_urdf_file(path, Some("tool0"))
+            .expect("file loads")
+            .n(),
+        6
+    );
     assert!(matches!(
         Arm3d::from_urdf_file("/nonexistent/arm.urdf", None),
         Err(UrdfLoadError::Io { path, .. }) if path == "/nonexistent/arm.urdf"
@@ -239,8 +273,13 @@ fn merged_fixed_joint_equals_joint_held_at_zero() {
         worst = worst.max(amax(&diff) / amax(&t1[..3]));
         let (e1, e2) = (merged.energy(&q, &qd), held.energy(&ext(&q), &ext(&qd)));
         worst = worst.max((e1.0 - e2.0).abs().max((e1.1 - e2.1).abs()) / (e1.0.abs() + e1.1.abs()));
-        let (p1, p2) = (merged.forward_kinematics(&q), held.forward_kinematics(&ext(&q)));
-        worst = worst.max((p1.pos - p2.pos).amax()).max((p1.rot - p2.rot).amax());
+        let (p1, p2) = (
+            merged.forward_kinematics(&q),
+            held.forward_kinematics(&ext(&q)),
+        );
+        worst = worst
+            .max((p1.pos - p2.pos).amax())
+            .max((p1.rot - p2.rot).amax());
     }
     eprintln!("merged vs held: {worst:.1e}");
     assert!(worst < 1e-12, "{worst}");
@@ -305,7 +344,10 @@ fn identities(arm: &Arm3d, q: &[f64], qd: &[f64], qdd: &[f64]) -> [f64; 6] {
     let e_pow = (de - power).abs() / power_scale;
     // Forward dynamics inverts inverse dynamics.
     let mut back = [0.0; MAX_DOF];
-    assert!(arm.forward_dynamics(&mut ws, q, qd, &tau, &mut back), "M not PD at {q:?}");
+    assert!(
+        arm.forward_dynamics(&mut ws, q, qd, &tau, &mut back),
+        "M not PD at {q:?}"
+    );
     let e_fd = (0..n).map(|k| (back[k] - qdd[k]).abs()).fold(0.0, f64::max) / amax(&qdd[..n]);
     [e_grav, e_cols, e_sym, e_kin, e_pow, e_fd]
 }
@@ -324,10 +366,17 @@ fn dynamics_identities_hold() {
                 worst[i] = worst[i].max(e[i]);
             }
         }
-        eprintln!("{name}: grav {:.1e} M-cols {:.1e} sym {:.1e} kin {:.1e} power {:.1e} fd {:.1e}",
-            worst[0], worst[1], worst[2], worst[3], worst[4], worst[5]);
+        eprintln!(
+            "{name}: grav {:.1e} M-cols {:.1e} sym {:.1e} kin {:.1e} power {:.1e} fd {:.1e}",
+            worst[0], worst[1], worst[2], worst[3], worst[4], worst[5]
+        );
         for i in 0..6 {
-            assert!(worst[i] < bounds[i], "{name}: identity {i}: {:e} >= {:e}", worst[i], bounds[i]);
+            assert!(
+                worst[i] < bounds[i],
+                "{name}: identity {i}: {:e} >= {:e}",
+                worst[i],
+                bounds[i]
+            );
         }
     }
 }
@@ -352,9 +401,15 @@ fn jacobian_matches_finite_differences() {
                 let (pp, pm) = (arm.forward_kinematics(&qp), arm.forward_kinematics(&qm));
                 let v = (pp.pos - pm.pos) / (2.0 * h);
                 let dr = pp.rot * pm.rot.transpose();
-                let w = Vector3::new(dr[(2, 1)] - dr[(1, 2)], dr[(0, 2)] - dr[(2, 0)], dr[(1, 0)] - dr[(0, 1)]) / (4.0 * h);
+                let w = Vector3::new(
+                    dr[(2, 1)] - dr[(1, 2)],
+                    dr[(0, 2)] - dr[(2, 0)],
+                    dr[(1, 0)] - dr[(0, 1)],
+                ) / (4.0 * h);
                 for r in 0..3 {
-                    worst = worst.max((jac[(r, k)] - v[r]).abs()).max((jac[(r + 3, k)] - w[r]).abs());
+                    worst = worst
+                        .max((jac[(r, k)] - v[r]).abs())
+                        .max((jac[(r + 3, k)] - w[r]).abs());
                 }
             }
             for k in n..MAX_DOF {
@@ -409,9 +464,16 @@ fn free_motion_conserves_energy_to_fourth_order() {
         worst / e0.abs()
     };
     let (coarse, fine) = (drift(4e-3, &mut ws), drift(2e-3, &mut ws));
-    eprintln!("energy drift over 1 s: dt 4 ms {coarse:.2e}, 2 ms {fine:.2e}, ratio {:.1}", coarse / fine);
+    eprintln!(
+        "energy drift over 1 s: dt 4 ms {coarse:.2e}, 2 ms {fine:.2e}, ratio {:.1}",
+        coarse / fine
+    );
     assert!(fine < 1e-6, "{fine}");
-    assert!((12.0..20.0).contains(&(coarse / fine)), "ratio {}", coarse / fine);
+    assert!(
+        (12.0..20.0).contains(&(coarse / fine)),
+        "ratio {}",
+        coarse / fine
+    );
 }
 
 /// A vertical slider with an arm held still: `tau = (m1 + m2)(qdd + g)` in closed form.
@@ -431,12 +493,20 @@ fn vertical_slider_closed_form() {
     let mut ws = arm.workspace();
     let tau = id(&arm, &mut ws, &[0.4, 0.7], &[0.3, 0.0], &[1.5, 0.0]);
     let expect = 4.0 * (1.5 + 9.81);
-    assert!((tau[0] - expect).abs() < 1e-12 * expect, "{} vs {expect}", tau[0]);
+    assert!(
+        (tau[0] - expect).abs() < 1e-12 * expect,
+        "{} vs {expect}",
+        tau[0]
+    );
     // The swing joint holds the arm against gravity plus the lift's acceleration: turning by
     // 0.7 about +y puts the centre at 0.3 (cos 0.7, 0, -sin 0.7), where the weight's moment
     // about +y is +0.3 cos(0.7) m2 (g + qdd1); the joint supplies its negative.
     let hold = -1.5 * (1.5 + 9.81) * 0.3 * 0.7f64.cos();
-    assert!((tau[1] - hold).abs() < 1e-12 * hold.abs(), "{} vs {hold}", tau[1]);
+    assert!(
+        (tau[1] - hold).abs() < 1e-12 * hold.abs(),
+        "{} vs {hold}",
+        tau[1]
+    );
 }
 
 proptest! {
@@ -464,4 +534,18 @@ proptest! {
             prop_assert!((back[k] - qdd[k]).abs() < 1e-9 * (1.0 + amax(&qdd)), "{k}: {} vs {}", back[k], qdd[k]);
         }
     }
+}
+
+/// Non-finite inputs give `false` from forward dynamics, not a panic or a garbage `qdd`.
+#[test]
+fn forward_dynamics_reports_non_finite_input() {
+    let arm = ur5e();
+    let mut ws = arm.workspace();
+    let mut qdd = [7.0; MAX_DOF];
+    let mut q = [0.1; MAX_DOF];
+    q[2] = f64::NAN;
+    assert!(!arm.forward_dynamics(&mut ws, &q, &[0.0; MAX_DOF], &[0.0; MAX_DOF], &mut qdd));
+    let tau = [f64::INFINITY; MAX_DOF];
+    assert!(!arm.forward_dynamics(&mut ws, &[0.1; MAX_DOF], &[0.0; MAX_DOF], &tau, &mut qdd));
+    assert_eq!(qdd, [7.0; MAX_DOF]);
 }

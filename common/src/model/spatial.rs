@@ -347,7 +347,8 @@ mod tests {
         let mut m = Matrix6::zeros();
         m.fixed_view_mut::<3, 3>(0, 0).copy_from(&i.ibar);
         m.fixed_view_mut::<3, 3>(0, 3).copy_from(&skew(&i.h));
-        m.fixed_view_mut::<3, 3>(3, 0).copy_from(&skew(&i.h).transpose());
+        m.fixed_view_mut::<3, 3>(3, 0)
+            .copy_from(&skew(&i.h).transpose());
         m.fixed_view_mut::<3, 3>(3, 3)
             .copy_from(&(Mat3::identity() * i.mass));
         m

@@ -33,6 +33,10 @@ use super::coeffs::MAX_DOF;
 use super::spatial::{Mat3, Pose, SpatialInertia, Vec3};
 use std::collections::{HashMap, HashSet};
 
+#[path = "urdf_error.rs"]
+mod error;
+pub use error::UrdfLoadError;
+
 /// What a moving joint does.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum JointKind {
@@ -96,117 +100,6 @@ pub struct ChainSpec {
     pub tip_pose: Pose,
 }
 
-/// Why a URDF could not be loaded as a serial arm.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum UrdfLoadError {
-    /// The file could not be read.
-    #[error("cannot read URDF file {path}: {message}")]
-    Io { path: String, message: String },
-    /// The XML is not a URDF robot.
-    #[error("URDF does not parse: {message}")]
-    Parse { message: String },
-    /// No `<link>` at all.
-    #[error("the URDF has no links")]
-    Empty,
-    /// Two links of one name.
-    #[error("link `{link}` is defined twice")]
-    DuplicateLink { link: String },
-    /// Two joints of one name.
-    #[error("joint `{joint}` is defined twice")]
-    DuplicateJoint { joint: String },
-    /// A joint names an undefined link.
-    #[error("joint `{joint}` names {role} link `{link}`, which is not defined")]
-    UnknownLink {
-        joint: String,
-        role: &'static str,
-        link: String,
-    },
-    /// A link is the child of two joints: a closed loop.
-    #[error(
-        "link `{link}` is the child of two joints, `{first}` and `{second}` (a closed loop; \
-         URDF describes trees)"
-    )]
-    MultipleParents {
-        link: String,
-        first: String,
-        second: String,
-    },
-    /// Links that cannot be reached from the root: they hang in a loop.
-    #[error("link `{link}` cannot be reached from the root link `{root}` (its joints form a loop)")]
-    Loop { link: String, root: String },
-    /// Every link is some joint's child.
-    #[error("no root link: every link is a joint's child (the joints form a loop)")]
-    NoRoot,
-    /// More than one link without a parent.
-    #[error("the links form {} trees, with roots {links:?}; an arm is one tree", links.len())]
-    MultipleRoots { links: Vec<String> },
-    /// The named tip link does not exist.
-    #[error("tip link `{link}` is not defined")]
-    UnknownTip { link: String },
-    /// No tip named, and the tree has several leaves.
-    #[error("the tree has {} leaf links ({leaves:?}): name the tip link", leaves.len())]
-    AmbiguousTip { leaves: Vec<String> },
-    /// A joint type a serial arm cannot have.
-    #[error("joint `{joint}` is {kind}; a serial arm has revolute, continuous, prismatic or fixed joints")]
-    UnsupportedJoint { joint: String, kind: &'static str },
-    /// A mimic joint.
-    #[error("joint `{joint}` mimics another joint; mimic joints are not supported")]
-    Mimic { joint: String },
-    /// A moving joint off the root-to-tip path.
-    #[error(
-        "moving joint `{joint}` branches off at link `{link}`, not on the path from `{root}` to \
-         the tip `{tip}` (a serial arm has no branches)"
-    )]
-    Branch {
-        joint: String,
-        link: String,
-        root: String,
-        tip: String,
-    },
-    /// Only fixed joints between root and tip.
-    #[error("the chain from `{root}` to `{tip}` has no moving joint")]
-    NoMovingJoint { root: String, tip: String },
-    /// More than [`MAX_DOF`] moving joints.
-    #[error("the chain has {count} moving joints; at most {max} are supported")]
-    TooManyJoints { count: usize, max: usize },
-    /// A NaN or infinite number where a finite one is needed.
-    #[error("{owner} `{name}`: {what} is not finite")]
-    NonFinite {
-        owner: &'static str,
-        name: String,
-        what: &'static str,
-    },
-    /// A joint axis of zero length.
-    #[error("joint `{joint}` has a zero axis")]
-    ZeroAxis { joint: String },
-    /// A negative or non-finite mass, or zero mass with a nonzero inertia.
-    #[error(
-        "link `{link}` has mass {mass} kg: a mass must be positive (or zero, with a zero \
-         inertia, for a frame-only link)"
-    )]
-    BadMass { link: String, mass: f64 },
-    /// An inertia tensor that is not positive definite.
-    #[error(
-        "link `{link}`: the inertia tensor is not positive definite (smallest eigenvalue \
-         {min_eigenvalue} kg m^2)"
-    )]
-    InertiaNotPositiveDefinite { link: String, min_eigenvalue: f64 },
-    /// A moving body without mass.
-    #[error("joint `{joint}` moves link `{link}`, which (with its fixed children) has no mass")]
-    MasslessBody { joint: String, link: String },
-    /// A moving joint without `<limit>`.
-    #[error("{kind} joint `{joint}` has no <limit>: effort and velocity are required")]
-    MissingLimit { joint: String, kind: &'static str },
-    /// A limit out of range.
-    #[error("joint `{joint}`: {what} limit {value} is not allowed ({why})")]
-    BadLimit {
-        joint: String,
-        what: &'static str,
-        value: f64,
-        why: &'static str,
-    },
-}
-
 type Result<T> = std::result::Result<T, UrdfLoadError>;
 
 fn kind_name(k: &urdf_rs::JointType) -> &'static str {
@@ -263,7 +156,8 @@ fn link_inertia(link: &urdf_rs::Link) -> Result<Option<(f64, Vec3, Mat3)>> {
         return Ok(None);
     }
     let min_eigenvalue = ic.symmetric_eigenvalues().min();
-    if !(min_eigenvalue > 0.0) {
+    // The tensor is finite (checked above), so its eigenvalues are.
+    if min_eigenvalue <= 0.0 {
         return Err(UrdfLoadError::InertiaNotPositiveDefinite {
             link: link.name.clone(),
             min_eigenvalue,
@@ -309,7 +203,7 @@ fn limits(j: &urdf_rs::Joint, kind: JointKind) -> Result<JointLimits> {
     let (lower, upper) = match kind {
         JointKind::Continuous => (f64::NEG_INFINITY, f64::INFINITY),
         _ => {
-            if !(l.lower < l.upper) {
+            if l.lower.is_nan() || l.upper.is_nan() || l.lower >= l.upper {
                 return Err(bad(
                     "lower position",
                     l.lower,
@@ -536,8 +430,11 @@ pub fn parse_chain(robot: &urdf_rs::Robot, tip: Option<&str>) -> Result<ChainSpe
             continue;
         };
         let pose = &in_body[l];
-        let moved =
-            SpatialInertia::from_com(mass, &pose.point(&com), &(pose.rot * ic * pose.rot.transpose()));
+        let moved = SpatialInertia::from_com(
+            mass,
+            &pose.point(&com),
+            &(pose.rot * ic * pose.rot.transpose()),
+        );
         match body[l] {
             Some(k) => inertias[k] += moved,
             None => base_inertia += moved,
@@ -547,7 +444,7 @@ pub fn parse_chain(robot: &urdf_rs::Robot, tip: Option<&str>) -> Result<ChainSpe
     let mut body_links = Vec::with_capacity(n);
     for (k, &j) in moving.iter().enumerate() {
         let child = &links[ends[j].1].name;
-        if !(inertias[k].mass > 0.0) {
+        if inertias[k].mass <= 0.0 {
             return Err(UrdfLoadError::MasslessBody {
                 joint: joints[j].name.clone(),
                 link: child.clone(),

@@ -89,17 +89,26 @@ fn fixed_child_is_merged_into_its_body() {
 
 #[test]
 fn unparsable_xml_is_a_parse_error() {
-    assert!(matches!(err("<robot name=", None), UrdfLoadError::Parse { .. }));
+    assert!(matches!(
+        err("<robot name=", None),
+        UrdfLoadError::Parse { .. }
+    ));
     assert!(matches!(err("", None), UrdfLoadError::Parse { .. }));
     let bad_number = good().replace(r#"value="1""#, r#"value="one""#);
-    assert!(matches!(err(&bad_number, None), UrdfLoadError::Parse { .. }));
+    assert!(matches!(
+        err(&bad_number, None),
+        UrdfLoadError::Parse { .. }
+    ));
 }
 
 #[test]
 fn structural_errors_are_named() {
     assert_eq!(err(r#"<robot name="r"/>"#, None), UrdfLoadError::Empty);
     let dup = robot(&[link("a"), link("a")]);
-    assert_eq!(err(&dup, None), UrdfLoadError::DuplicateLink { link: "a".into() });
+    assert_eq!(
+        err(&dup, None),
+        UrdfLoadError::DuplicateLink { link: "a".into() }
+    );
     let dupj = robot(&[
         link("a"),
         link("b"),
@@ -107,7 +116,10 @@ fn structural_errors_are_named() {
         joint("j", "revolute", "a", "b"),
         joint("j", "revolute", "b", "c"),
     ]);
-    assert_eq!(err(&dupj, None), UrdfLoadError::DuplicateJoint { joint: "j".into() });
+    assert_eq!(
+        err(&dupj, None),
+        UrdfLoadError::DuplicateJoint { joint: "j".into() }
+    );
     let unknown = robot(&[link("a"), joint("j", "revolute", "a", "zz")]);
     assert_eq!(
         err(&unknown, None),
@@ -160,7 +172,9 @@ fn structural_errors_are_named() {
 fn tip_and_branch_errors_are_named() {
     assert_eq!(
         err(&good(), Some("hand")),
-        UrdfLoadError::UnknownTip { link: "hand".into() }
+        UrdfLoadError::UnknownTip {
+            link: "hand".into()
+        }
     );
     let forked = robot(&[
         r#"<link name="base"/>"#.to_owned(),
@@ -187,11 +201,14 @@ fn tip_and_branch_errors_are_named() {
         }
     );
     // The same fork with j3 fixed is a rigid part of link a.
-    let rigid = forked.replace(
-        r#"name="j3" type="revolute""#,
-        r#"name="j3" type="fixed""#,
+    let rigid = forked.replace(r#"name="j3" type="revolute""#, r#"name="j3" type="fixed""#);
+    assert_eq!(
+        parse_chain_str(&rigid, Some("b"))
+            .expect("valid")
+            .joints
+            .len(),
+        2
     );
-    assert_eq!(parse_chain_str(&rigid, Some("b")).expect("valid").joints.len(), 2);
     let only_fixed = robot(&[link("a"), link("b"), joint("f", "fixed", "a", "b")]);
     assert_eq!(
         err(&only_fixed, None),
@@ -203,7 +220,12 @@ fn tip_and_branch_errors_are_named() {
     let mut parts = vec![link("l0")];
     for k in 1..=MAX_DOF + 1 {
         parts.push(link(&format!("l{k}")));
-        parts.push(joint(&format!("j{k}"), "revolute", &format!("l{}", k - 1), &format!("l{k}")));
+        parts.push(joint(
+            &format!("j{k}"),
+            "revolute",
+            &format!("l{}", k - 1),
+            &format!("l{k}"),
+        ));
     }
     assert_eq!(
         err(&robot(&parts), None),
@@ -227,9 +249,15 @@ fn joint_type_errors_are_named() {
         r#"</joint><joint name="j2""#,
         r#"<mimic joint="j2"/></joint><joint name="j2""#,
     );
-    assert_eq!(err(&mimic, None), UrdfLoadError::Mimic { joint: "j1".into() });
+    assert_eq!(
+        err(&mimic, None),
+        UrdfLoadError::Mimic { joint: "j1".into() }
+    );
     let zero_axis = good().replacen(r#"<axis xyz="0 0 1"/>"#, r#"<axis xyz="0 0 0"/>"#, 1);
-    assert_eq!(err(&zero_axis, None), UrdfLoadError::ZeroAxis { joint: "j1".into() });
+    assert_eq!(
+        err(&zero_axis, None),
+        UrdfLoadError::ZeroAxis { joint: "j1".into() }
+    );
     let nan_origin = good().replacen(r#"xyz="0.2 0 0""#, r#"xyz="NaN 0 0""#, 1);
     assert_eq!(
         err(&nan_origin, None),
@@ -244,9 +272,21 @@ fn joint_type_errors_are_named() {
 #[test]
 fn inertia_errors_are_named() {
     let neg = good().replacen(r#"<mass value="1"/>"#, r#"<mass value="-1"/>"#, 1);
-    assert_eq!(err(&neg, None), UrdfLoadError::BadMass { link: "a".into(), mass: -1.0 });
+    assert_eq!(
+        err(&neg, None),
+        UrdfLoadError::BadMass {
+            link: "a".into(),
+            mass: -1.0
+        }
+    );
     let zero = good().replacen(r#"<mass value="1"/>"#, r#"<mass value="0"/>"#, 1);
-    assert_eq!(err(&zero, None), UrdfLoadError::BadMass { link: "a".into(), mass: 0.0 });
+    assert_eq!(
+        err(&zero, None),
+        UrdfLoadError::BadMass {
+            link: "a".into(),
+            mass: 0.0
+        }
+    );
     let not_pd = good().replacen(r#"iyy="0.02""#, r#"iyy="-0.02""#, 1);
     assert!(matches!(
         err(&not_pd, None),
@@ -286,7 +326,11 @@ fn limit_errors_are_named() {
     ];
     for (attr, what, value) in cases {
         let field = attr.split('=').next().unwrap_or_default();
-        let orig = if field == "effort" { r#"effort="10""# } else { r#"velocity="2""# };
+        let orig = if field == "effort" {
+            r#"effort="10""#
+        } else {
+            r#"velocity="2""#
+        };
         let xml = good().replacen(orig, attr, 1);
         assert!(
             matches!(err(&xml, None), UrdfLoadError::BadLimit { joint, what: w, value: v, .. }
