@@ -96,10 +96,134 @@ impl Rows {
     }
 
     /// Range of admissible `x = sdot^2`: the projection of the polygon `{(u, x) : rows}` on
-    /// `x`, exactly, from every pair of an upper row (`a_j > 0`) and a lower row (`a_k < 0`):
-    /// `(g_k - b_k x) / a_k <= (g_j - b_j x) / a_j`, i.e. `alpha - beta x >= 0` with
-    /// `alpha = g_j |a_k| + g_k a_j`, `beta = b_j |a_k| + b_k a_j`.
+    /// `x`, exactly. Its upper end is the smallest root over all pairs of an upper row
+    /// (`a_j > 0`) and a lower row (`a_k < 0`) of [`Rows::velocity_range_pairwise`]; this
+    /// finds that pair by Newton's method on `f(x) = min_j U_j(x) - max_k L_k(x)` (the gap
+    /// between the tightest upper and lower `u` bounds, concave and piecewise linear): from
+    /// the root of one pair (every pair's gap line lies above `f`, so its root is at or right
+    /// of `f`'s), each step, from the pair active at the current `x`, moves left to that
+    /// pair's root until it stops moving: a few `O(rows)` passes instead of `O(rows^2)`. The root is computed from the final pair
+    /// with the pairwise formula, so it is the same number as the pairwise scan's but where
+    /// several pairs meet at the root (then it may differ in the last bit). Where the fast
+    /// path does not apply (the robot cannot hold still at `x = 0`, no pair closes to the
+    /// right, anything not finite, more than [`NEWTON_STEPS`] steps), it falls back to the
+    /// pairwise scan.
     pub fn velocity_range(&self) -> VelocityRange {
+        self.velocity_range_newton()
+            .unwrap_or_else(|| self.velocity_range_pairwise())
+    }
+
+    /// The fast path of [`Rows::velocity_range`]; `None` where it does not apply.
+    pub fn velocity_range_newton(&self) -> Option<VelocityRange> {
+        let n = self.count;
+        let (a, b, g) = (&self.a[..n], &self.b[..n], &self.g[..n]);
+        // Rows with a = 0 bound x alone, exactly as in the pairwise scan.
+        let mut x_lo: f64 = 0.0;
+        let mut x_hi = f64::INFINITY;
+        for k in 0..n {
+            if a[k] == 0.0 {
+                if b[k] > 0.0 {
+                    x_hi = x_hi.min(g[k] / b[k]);
+                } else if b[k] < 0.0 {
+                    x_lo = x_lo.max(g[k] / b[k]);
+                } else if g[k] < 0.0 {
+                    x_lo = f64::INFINITY;
+                }
+            }
+        }
+        // The tightest upper and lower rows at x: argmin (g - b x) / a over a > 0, argmax
+        // over a < 0 (`None` for either when there is no such row: no pairs at all).
+        let active = |x: f64| -> Option<(Option<usize>, Option<usize>)> {
+            let (mut up, mut up_v) = (None, f64::INFINITY);
+            let (mut lo, mut lo_v) = (None, f64::NEG_INFINITY);
+            for k in 0..n {
+                let v = (g[k] - b[k] * x) / a[k];
+                if a[k] > 0.0 {
+                    if v < up_v || up.is_none() {
+                        (up, up_v) = (Some(k), v);
+                    }
+                } else if a[k] < 0.0 && (v > lo_v || lo.is_none()) {
+                    (lo, lo_v) = (Some(k), v);
+                }
+            }
+            if up_v.is_nan() || lo_v.is_nan() {
+                return None;
+            }
+            Some((up, lo))
+        };
+        // The pair's half-line `alpha - beta x >= 0`, as in the pairwise scan.
+        let line = |j: usize, k: usize| (g[j] * -a[k] + g[k] * a[j], b[j] * -a[k] + b[k] * a[j]);
+        let (Some(j), Some(k)) = active(0.0)? else {
+            return Some(VelocityRange { x_lo, x_hi });
+        };
+        let (alpha, beta) = line(j, k);
+        // The robot must be able to hold still: x = 0 inside every pair (the active one is
+        // the tightest), so no pair raises the lower end.
+        if !(alpha >= 0.0) {
+            return None;
+        }
+        // Every pair's gap line lies above f, so the root of any pair that closes to the right
+        // is at or right of f's: start from the pair active at 0, or where that one opens to
+        // the right, from the pair active as x grows without bound (the upper row of largest
+        // b / a, the lower row of smallest b / a).
+        let (alpha, beta) = if beta > 0.0 {
+            (alpha, beta)
+        } else {
+            let (mut up, mut lo) = (None::<usize>, None::<usize>);
+            for k in 0..n {
+                let key = |i: usize| (b[i] / a[i], g[i] / a[i]);
+                if a[k] > 0.0 {
+                    let (s, c) = key(k);
+                    if up.is_none_or(|u| {
+                        let (su, cu) = key(u);
+                        s > su || (s == su && c < cu)
+                    }) {
+                        up = Some(k);
+                    }
+                } else if a[k] < 0.0 {
+                    let (s, c) = key(k);
+                    if lo.is_none_or(|l| {
+                        let (sl, cl) = key(l);
+                        s < sl || (s == sl && c > cl)
+                    }) {
+                        lo = Some(k);
+                    }
+                }
+            }
+            line(up?, lo?)
+        };
+        if !(beta > 0.0) {
+            return None;
+        }
+        let mut x = alpha / beta;
+        for _ in 0..NEWTON_STEPS {
+            if !x.is_finite() {
+                return None;
+            }
+            let (Some(j), Some(k)) = active(x)? else {
+                return None;
+            };
+            let (alpha, beta) = line(j, k);
+            if !(beta > 0.0) {
+                return None;
+            }
+            let next = alpha / beta;
+            if !(next < x) {
+                return Some(VelocityRange {
+                    x_lo,
+                    x_hi: x_hi.min(x),
+                });
+            }
+            x = next;
+        }
+        None
+    }
+
+    /// [`Rows::velocity_range`] by the plain scan over every pair of an upper row
+    /// (`a_j > 0`) and a lower row (`a_k < 0`):
+    /// `(g_k - b_k x) / a_k <= (g_j - b_j x) / a_j`, i.e. `alpha - beta x >= 0` with
+    /// `alpha = g_j |a_k| + g_k a_j`, `beta = b_j |a_k| + b_k a_j`. `O(rows^2)`.
+    pub fn velocity_range_pairwise(&self) -> VelocityRange {
         let mut x_lo: f64 = 0.0;
         let mut x_hi = f64::INFINITY;
         let mut half_line = |alpha: f64, beta: f64| {
@@ -132,6 +256,10 @@ impl Rows {
     }
 }
 
+/// Most Newton steps of [`Rows::velocity_range`] before it falls back to the pairwise scan
+/// (each step makes a different pair active; a handful suffice on the robots here).
+pub const NEWTON_STEPS: usize = 32;
+
 /// [`Rows::accel_bounds`] of rows stored elsewhere (`a[k] u + b[k] x <= g[k]`, the three slices
 /// of one length): the same arithmetic, so the same bits.
 pub fn accel_bounds_of(a: &[f64], b: &[f64], g: &[f64], x: f64) -> AccelBounds {
@@ -151,4 +279,91 @@ pub fn accel_bounds_of(a: &[f64], b: &[f64], g: &[f64], x: f64) -> AccelBounds {
         }
     }
     AccelBounds { lo, hi }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A small deterministic generator (no dependency on a random crate's stream).
+    struct Lcg(u64);
+    impl Lcg {
+        fn next(&mut self) -> f64 {
+            self.0 = self
+                .0
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (self.0 >> 11) as f64 / (1u64 << 53) as f64
+        }
+        fn range(&mut self, lo: f64, hi: f64) -> f64 {
+            lo + (hi - lo) * self.next()
+        }
+    }
+
+    /// Rows like a torque box's: pairs `c u + d x + e <= tau_max`, `-(c u + d x + e) <=
+    /// -tau_min`, sometimes a row on `x` alone, sometimes a point where the robot cannot hold
+    /// still or no motion exists.
+    fn random_rows(r: &mut Lcg) -> Rows {
+        let mut rows = Rows::default();
+        let pairs = 1 + (r.next() * 28.0) as usize;
+        for _ in 0..pairs {
+            let c = r.range(-3.0, 3.0);
+            let d = r.range(-2.0, 2.0);
+            let e = r.range(-1.0, 1.0) * if r.next() < 0.05 { 20.0 } else { 1.0 };
+            let hi = r.range(0.5, 5.0);
+            let lo = -r.range(0.5, 5.0);
+            rows.push(c, d, hi - e);
+            rows.push(-c, -d, e - lo);
+        }
+        if r.next() < 0.2 {
+            rows.push(0.0, r.range(0.1, 2.0), r.range(0.0, 10.0));
+        }
+        if r.next() < 0.1 {
+            rows.push(0.0, -1.0, -r.range(0.0, 1.0));
+        }
+        rows
+    }
+
+    /// Newton's result is the pairwise scan's, over 20,000 random row sets: the same
+    /// feasibility, the same lower end, the same upper end (to a few ulps where several pairs
+    /// meet at the root), and the fast path taken on most of them.
+    #[test]
+    fn newton_velocity_range_is_the_pairwise_scan() {
+        let mut r = Lcg(7);
+        let (mut fast, mut exact, mut worst) = (0, 0, 0.0_f64);
+        let mut at_rest = 0;
+        let cases = 20_000;
+        for _ in 0..cases {
+            let rows = random_rows(&mut r);
+            let p = rows.velocity_range_pairwise();
+            let v = rows.velocity_range();
+            assert_eq!(v.feasible(), p.feasible(), "{rows:?}");
+            if let Some(nv) = rows.velocity_range_newton() {
+                fast += 1;
+                assert_eq!(nv, v);
+            }
+            if !p.feasible() {
+                continue;
+            }
+            if p.x_lo == 0.0 {
+                at_rest += 1;
+            }
+            assert_eq!(v.x_lo, p.x_lo);
+            if v.x_hi == p.x_hi {
+                exact += 1;
+            } else {
+                let rel = (v.x_hi - p.x_hi).abs() / p.x_hi.abs().max(1e-300);
+                worst = worst.max(rel);
+            }
+        }
+        eprintln!(
+            "newton: {cases} cases, {at_rest} feasible with the robot at rest, fast path on \
+             {fast}, upper end bit-identical on {exact}, worst other {worst:e}"
+        );
+        assert!(worst < 1e-14, "upper ends differ by {worst:e} relative");
+        assert!(
+            fast >= at_rest * 99 / 100,
+            "fast path on only {fast} of the {at_rest} cases where it applies"
+        );
+    }
 }

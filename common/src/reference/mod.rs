@@ -9,7 +9,8 @@
 //!
 //! 1. Backward pass: controllable sets `K_N = {0}`, `K_i = {x_i : exists u_i, stage rows, x_i +
 //!    2 Delta u_i in K_{i+1}}`; each is the `x`-projection of a polygon in `(u, x)`, computed
-//!    exactly by [`Rows::velocity_range`] (a closed-form two-variable LP, no allocation).
+//!    exactly by [`Rows::velocity_range`] (a two-variable LP by Newton steps over the active
+//!    pair of rows, a few passes over the rows, no allocation).
 //! 2. Forward greedy pass from `x_0 = 0`: the largest `u_i` that keeps `x_{i+1}` in `K_{i+1}`.
 //!
 //! The greedy profile is pointwise the largest feasible one, so it minimizes the time
