@@ -159,7 +159,7 @@ impl Rows {
         let (alpha, beta) = line(j, k);
         // The robot must be able to hold still: x = 0 inside every pair (the active one is
         // the tightest), so no pair raises the lower end.
-        if !(alpha >= 0.0) {
+        if alpha.is_nan() || alpha < 0.0 {
             return None;
         }
         // Every pair's gap line lies above f, so the root of any pair that closes to the right
@@ -192,7 +192,7 @@ impl Rows {
             }
             line(up?, lo?)
         };
-        if !(beta > 0.0) {
+        if beta.is_nan() || beta <= 0.0 {
             return None;
         }
         let mut x = alpha / beta;
@@ -204,11 +204,14 @@ impl Rows {
                 return None;
             };
             let (alpha, beta) = line(j, k);
-            if !(beta > 0.0) {
+            if beta.is_nan() || beta <= 0.0 {
                 return None;
             }
             let next = alpha / beta;
-            if !(next < x) {
+            if next.is_nan() {
+                return None;
+            }
+            if next >= x {
                 return Some(VelocityRange {
                     x_lo,
                     x_hi: x_hi.min(x),
