@@ -256,9 +256,9 @@ fn paper_law_on_the_circle_splits_and_converges() {
     );
 }
 
-/// The model-seeded learner on exact plants, run to its stop rule. Line (the issue's target):
-/// within 0.05 % at its stop in at most 3 trials. Circle: within 0.5 % at its stop (the issue's
-/// 0.2 % is not reached: see the issue note).
+/// The model-seeded learner on exact plants, run to its stop rule, against the issue's targets:
+/// line within 0.05 % at its stop in at most 3 trials; circle within 0.2 % in at most 6 (the
+/// torque given up after a contact only on the arc where it happened).
 #[test]
 fn seeded_learner_on_exact_plants_stops_when_done() {
     let line = run("paper-line", true);
@@ -287,13 +287,13 @@ fn seeded_learner_on_exact_plants_stops_when_done() {
         circle.gap(last)
     );
     assert!(
-        circle.converged && circle.out.len() <= 12,
+        circle.converged && circle.out.len() <= 6,
         "circle: {} trials",
         circle.out.len()
     );
     assert!(!last.contact() && last.delta.abs() < circle.beta);
     assert!(
-        circle.gap(last).abs() < 0.5,
+        circle.gap(last).abs() <= 0.2,
         "circle: {:+.3} %",
         circle.gap(last)
     );

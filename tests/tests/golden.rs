@@ -14,7 +14,9 @@
 //! golden_allocation` measures that change in process, without building rerun), then for
 //! the dual arm's algebraic joint sines and cosines and last for its closed-form mass matrix
 //! (rounding only, each time: every trial time within 4.8e-13 s, every switch, end and contact
-//! within 3.6e-13, the same trials and contacts).
+//! within 3.6e-13, the same trials and contacts). The seeded circle was rewritten when the
+//! seeded learner began to give up torque only on the arc of a contact (4 trials, the last
+//! +0.17 % above the optimum, was 3 trials and +0.42 %); the other three files are unchanged.
 
 use common::learning::TrialOutcome;
 use common::reports::Summary;

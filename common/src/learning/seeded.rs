@@ -54,6 +54,11 @@ pub struct SeededState {
     /// Fraction of the torque box the plan may use (starts at 1); the rest is left to the
     /// controller's tracking feedback.
     pub limit_scale: f64,
+    /// Where `limit_scale` applies: the arc of the plan (between two of its switch points) on
+    /// which the first contact of a trial happened, joined over contacts; `None`: the whole
+    /// path (states saved before it existed read as `None`).
+    #[serde(default)]
+    pub backoff_window: Option<(f64, f64)>,
     /// `(target, delta)` of the last contact-free trial (for the secant step).
     pub history: Option<(f64, f64)>,
     /// Converged.
@@ -71,7 +76,13 @@ pub struct SeededState {
 ///   above the MVC: on the circle's deceleration arc into its critical point the bound weakens
 ///   as the speed rises, so the slightest lag of a plan that uses the whole torque box runs
 ///   away) shrinks the torque box the plan may use by the fraction `contact_backoff`, which
-///   leaves the controller's phase-plane feedback that much authority to hold the plan.
+///   leaves the controller's phase-plane feedback that much authority to hold the plan. Only
+///   on the arc of the plan where the contact happened (between the switch points around the
+///   first contact; arcs of later contacts are joined to it): elsewhere the plan keeps the
+///   whole box. On the paper circle this takes the learned time from +0.42 % (the box shrunk
+///   along the whole path) to +0.17 %. Keeping the plan below the MVC instead (a velocity
+///   margin, [`GridRows::cap_velocity`]) was tried and does not stop the contacts: they
+///   start on the deceleration arc, well before the critical point.
 ///
 /// Done when a trial without contact stops within `beta` and the learner's own predicted
 /// change of the time from another trial (the model's planned time at the next target minus
@@ -129,6 +140,7 @@ impl SeededLearner {
             state: SeededState {
                 target: sf,
                 limit_scale: 1.0,
+                backoff_window: None,
                 history: None,
                 converged: false,
             },
@@ -162,12 +174,27 @@ impl SeededLearner {
         let cons = self.cons.as_ref().ok_or_else(|| {
             LawError::Seed("no model attached (call attach after loading)".into())
         })?;
-        let mut cons = cons.with_limit_scale(limit_scale);
         let n = ((self.grid as f64) * (target - self.s0) / (self.sf - self.s0))
             .round()
             .max(2.0) as usize;
-        let rows = GridRows::new_range(&mut cons, self.s0, target, n)
-            .map_err(|e| LawError::Seed(e.to_string()))?;
+        let grid = |scale: f64| {
+            let mut c = cons.with_limit_scale(scale);
+            GridRows::new_range(&mut c, self.s0, target, n)
+                .map_err(|e| LawError::Seed(e.to_string()))
+        };
+        let mut rows = grid(limit_scale)?;
+        if let Some((lo, hi)) = self.state.backoff_window
+            && limit_scale < 1.0
+        {
+            // The full box outside the window.
+            let full = grid(1.0)?;
+            for i in 0..rows.s.len() {
+                if !(lo..=hi).contains(&rows.s[i]) {
+                    rows.rows[i] = full.rows[i];
+                    rows.mvc[i] = full.mvc[i];
+                }
+            }
+        }
         Reachability::new(rows)
             .solve()
             .map_err(|e| LawError::Seed(e.to_string()))
@@ -192,6 +219,26 @@ impl SeededLearner {
         let st = &mut self.state;
         if outcome.contact() {
             st.limit_scale = (st.limit_scale * (1.0 - self.backoff)).max(0.5);
+            // The arc of the trial's plan on which it first left the MVC.
+            if let Some(&c) = outcome.contacts.iter().find(|c| c.is_finite()) {
+                let lo = outcome
+                    .switch_points
+                    .iter()
+                    .copied()
+                    .filter(|&s| s <= c)
+                    .fold(self.s0, f64::max);
+                let hi = outcome
+                    .switch_points
+                    .iter()
+                    .copied()
+                    .filter(|&s| s > c)
+                    .fold(f64::INFINITY, f64::min)
+                    .min(self.sf);
+                st.backoff_window = Some(match st.backoff_window {
+                    Some((a, b)) => (a.min(lo), b.max(hi)),
+                    None => (lo, hi),
+                });
+            }
             st.converged = false;
             return;
         }
@@ -264,6 +311,13 @@ impl SeededLearner {
         if !(k.is_finite() && k > 0.0 && k <= 1.0) {
             problems.push(format!(
                 "the torque fraction limit_scale = {k} is outside (0, 1]"
+            ));
+        }
+        if let Some((lo, hi)) = self.state.backoff_window
+            && !(lo.is_finite() && hi.is_finite() && lo < hi)
+        {
+            problems.push(format!(
+                "the torque back-off window [{lo}, {hi}] is not an interval"
             ));
         }
         if let Some((ht, hd)) = self.state.history
