@@ -15,6 +15,7 @@ pub fn joint_names(model: &Model) -> Vec<String> {
         .map(|s| (*s).to_string())
         .collect(),
         Model::Serial { .. } => (1..=model.m()).map(|k| format!("q{k}")).collect(),
+        Model::Arm3d { arm, .. } => arm.spec().joint_names.clone(),
     }
 }
 
@@ -58,6 +59,7 @@ pub fn robot_pose(model: &Model, q: &[f64], trial: u32, time: f64) -> Option<Pos
             pose.n_segments = n as u8;
             pose.payload = [pts[n], pts[n]];
         }
+        Model::Arm3d { .. } => return None,
     }
     Some(pose)
 }

@@ -4,10 +4,108 @@
 use super::error::ConfigError;
 use super::schema::{Config, Mismatch, PathConfig, RobotConfig, Scenario, SpaceConfig};
 use crate::learning::PaperParams;
-use crate::model::{DualArm, DualArmParams, Model, PathSpace, SerialArm};
+use crate::model::{Arm3d, DualArm, DualArmParams, MAX_DOF, Model, PathSpace, SerialArm};
 use crate::path::{Path, Shape, Spline};
 
+/// The URDFs shipped in the repository, compiled in: a config naming one of them by its
+/// repository path works from any working directory (the built-in config, the system
+/// tests' scratch directories).
+pub const SHIPPED_URDFS: [(&str, &str); 2] = [
+    (
+        "assets/urdf/ur5e.urdf",
+        include_str!("../../../assets/urdf/ur5e.urdf"),
+    ),
+    (
+        "assets/urdf/planar3.urdf",
+        include_str!("../../../assets/urdf/planar3.urdf"),
+    ),
+];
+
+/// The smaller of an optional limit from the URDF and one from the config.
+fn tighter(urdf: Option<f64>, config: Option<f64>) -> Option<f64> {
+    match (urdf, config) {
+        (Some(a), Some(b)) => Some(a.min(b)),
+        (a, b) => a.or(b),
+    }
+}
+
 impl Config {
+    /// A URDF robot's file: `file` if absolute, else under [`Config::base_dir`] (the working
+    /// directory without one).
+    pub fn urdf_path(&self, file: &str) -> std::path::PathBuf {
+        let p = std::path::Path::new(file);
+        match &self.base_dir {
+            Some(dir) if p.is_relative() => dir.join(p),
+            _ => p.to_path_buf(),
+        }
+    }
+
+    /// The arm of a URDF robot table (`key` names it in errors): read from
+    /// [`Config::urdf_path`], or the compiled-in copy of a shipped URDF when that file does not
+    /// exist; velocity and acceleration limits combined with the config's (the tighter).
+    fn urdf_arm(
+        &self,
+        key: &str,
+        file: &str,
+        tip: Option<&str>,
+        gravity: Option<[f64; 3]>,
+        velocity: Option<&[f64]>,
+        acceleration: Option<&[f64]>,
+    ) -> Result<Arm3d, ConfigError> {
+        let path = self.urdf_path(file);
+        let wrap = |source| ConfigError::Urdf {
+            key: format!("{key}.file"),
+            file: path.display().to_string(),
+            source,
+        };
+        let shipped = SHIPPED_URDFS
+            .iter()
+            .find(|(name, _)| std::path::Path::new(name) == std::path::Path::new(file));
+        let mut arm = match shipped {
+            Some((_, text)) if !path.exists() => Arm3d::from_urdf_str(text, tip).map_err(wrap)?,
+            _ => Arm3d::from_urdf_file(&path, tip).map_err(wrap)?,
+        };
+        let n = arm.n();
+        for (what, limits) in [("velocity_limits", velocity), ("acceleration_limits", acceleration)]
+        {
+            let Some(limits) = limits else { continue };
+            if limits.len() != n {
+                return Err(ConfigError::Range {
+                    key: format!("{key}.{what}"),
+                    value: format!("{} values", limits.len()),
+                    expected: format!("one per moving joint of the URDF chain: {n}"),
+                });
+            }
+            for (k, &v) in limits.iter().enumerate() {
+                if !(v.is_finite() && v > 0.0) {
+                    return Err(ConfigError::Range {
+                        key: format!("{key}.{what}[{k}]"),
+                        value: v.to_string(),
+                        expected: format!("finite and > 0 (joint `{}`)", arm.spec().joint_names[k]),
+                    });
+                }
+                if what == "velocity_limits" {
+                    let l = tighter(arm.limits(k).velocity, Some(v));
+                    arm.set_velocity_limit(k, l);
+                } else {
+                    let l = tighter(arm.limits(k).acceleration, Some(v));
+                    arm.set_acceleration_limit(k, l);
+                }
+            }
+        }
+        if let Some(g) = gravity {
+            if !g.iter().all(|x| x.is_finite()) {
+                return Err(ConfigError::Range {
+                    key: format!("{key}.gravity"),
+                    value: format!("{g:?}"),
+                    expected: "three finite numbers, m/s^2".into(),
+                });
+            }
+            arm = arm.with_gravity(g.into());
+        }
+        Ok(arm)
+    }
+
     pub(super) fn unknown(&self, name: &str) -> ConfigError {
         ConfigError::UnknownScenario {
             name: name.to_string(),
@@ -50,6 +148,8 @@ impl Config {
                 tau_max,
                 space,
                 gravity,
+                velocity_limits,
+                acceleration_limits,
             } => {
                 let masses: Vec<f64> = masses.iter().map(|m| m * mm.link_mass_scale).collect();
                 let mut arm =
@@ -63,11 +163,44 @@ impl Config {
                 for k in 0..arm.chain.n {
                     arm.chain.links[k].inertia *= mm.inertia_scale;
                 }
+                // Ranges and lengths are checked by `validate`.
+                for (src, dst) in [
+                    (velocity_limits, &mut arm.velocity),
+                    (acceleration_limits, &mut arm.acceleration),
+                ] {
+                    if let Some(v) = src {
+                        for (d, x) in dst.iter_mut().zip(v.iter().take(MAX_DOF)) {
+                            *d = Some(*x);
+                        }
+                    }
+                }
                 let space = match space {
                     SpaceConfig::Joint => PathSpace::Joint,
                     SpaceConfig::Task => PathSpace::Task,
                 };
                 Model::Serial { arm, space }
+            }
+            RobotConfig::Urdf {
+                file,
+                tip,
+                gravity,
+                velocity_limits,
+                acceleration_limits,
+            } => {
+                let arm = self
+                    .urdf_arm(
+                        &format!("scenarios.{name}.robot"),
+                        file,
+                        tip.as_deref(),
+                        *gravity,
+                        velocity_limits.as_deref(),
+                        acceleration_limits.as_deref(),
+                    )?
+                    .with_body_scales(mm.link_mass_scale, mm.inertia_scale);
+                Model::Arm3d {
+                    arm,
+                    space: PathSpace::Joint,
+                }
             }
         })
     }

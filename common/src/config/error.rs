@@ -1,5 +1,6 @@
 //! Configuration errors: each names the key and what was wrong.
 
+use crate::model::UrdfLoadError;
 use crate::path::PathError;
 use thiserror::Error;
 
@@ -31,6 +32,14 @@ pub enum ConfigError {
          path must be reachable and away from singular ones)"
     )]
     Unfollowable { key: String, detail: String },
+    /// A URDF robot's file is missing or is not a URDF this project accepts (the error
+    /// names the link or joint).
+    #[error("config key `{key}`: URDF file {file}: {source}")]
+    Urdf {
+        key: String,
+        file: String,
+        source: UrdfLoadError,
+    },
     /// A path could not be built.
     #[error("scenario `{scenario}` path: {source}")]
     Path { scenario: String, source: PathError },

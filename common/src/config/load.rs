@@ -34,12 +34,29 @@ impl Config {
         Ok(cfg)
     }
 
+    /// [`Config::from_toml`] with relative file names read from `base_dir`.
+    pub fn from_toml_in(
+        text: &str,
+        origin: &str,
+        base_dir: Option<&std::path::Path>,
+    ) -> Result<Self, ConfigError> {
+        let mut cfg: Config = toml::from_str(text).map_err(|e| ConfigError::Parse {
+            path: origin.to_string(),
+            message: e.to_string(),
+        })?;
+        cfg.base_dir = base_dir.map(std::path::Path::to_path_buf);
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
     /// Reads and validates a file.
     pub fn load(path: &std::path::Path) -> Result<Self, ConfigError> {
         let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
             path: path.display().to_string(),
             source,
         })?;
-        Self::from_toml(&text, &path.display().to_string())
+        // Relative file names in it (a URDF robot's `file`) are read from its directory.
+        let dir = path.parent().filter(|d| !d.as_os_str().is_empty());
+        Self::from_toml_in(&text, &path.display().to_string(), dir)
     }
 }

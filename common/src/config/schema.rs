@@ -28,6 +28,11 @@ pub struct Config {
     pub output: OutputConfig,
     /// Named scenarios.
     pub scenarios: BTreeMap<String, Scenario>,
+    /// The directory relative file names in the config (a URDF robot's `file`) are read
+    /// from: the config file's directory when loaded from a file ([`Config::load`]), else
+    /// (text, the built-in copy) `None`, the working directory. Not a key of the file.
+    #[serde(skip)]
+    pub base_dir: Option<std::path::PathBuf>,
 }
 
 /// Loop timing.
@@ -236,6 +241,37 @@ pub enum RobotConfig {
         space: SpaceConfig,
         /// Gravity along `-y`, m/s^2.
         gravity: f64,
+        /// Optional joint velocity limits `|qd_i| <= v_i`, rad/s, one per link.
+        #[serde(default)]
+        velocity_limits: Option<Vec<f64>>,
+        /// Optional joint acceleration limits `|qdd_i| <= a_i`, rad/s^2, one per link.
+        #[serde(default)]
+        acceleration_limits: Option<Vec<f64>>,
+    },
+    /// A serial arm in 3D from a URDF file (revolute, continuous and prismatic joints; see
+    /// [`crate::model::urdf`] for what is accepted). Paths are in joint space: one coordinate
+    /// per moving joint, rad or m.
+    Urdf {
+        /// The URDF file. A relative name is read from the config file's directory (the
+        /// working directory for the built-in config); if it is not there and names one of
+        /// the URDFs shipped in the repository (`assets/urdf/ur5e.urdf`,
+        /// `assets/urdf/planar3.urdf`), the copy compiled into the binaries is used.
+        file: String,
+        /// The tip (tool) link; optional when the URDF's tree has exactly one leaf link.
+        #[serde(default)]
+        tip: Option<String>,
+        /// Gravity in the URDF's root frame, m/s^2 (default `[0, 0, -9.81]`).
+        #[serde(default)]
+        gravity: Option<[f64; 3]>,
+        /// Optional joint velocity limits, rad/s (m/s), one per moving joint. Where the URDF
+        /// gives a `velocity` too, the smaller of the two applies (the config can tighten the
+        /// URDF's limits, never relax them).
+        #[serde(default)]
+        velocity_limits: Option<Vec<f64>>,
+        /// Optional joint acceleration limits, rad/s^2 (m/s^2), one per moving joint, combined
+        /// with a URDF 1.2 `acceleration` as the velocity limits are.
+        #[serde(default)]
+        acceleration_limits: Option<Vec<f64>>,
     },
 }
 

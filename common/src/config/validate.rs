@@ -5,7 +5,7 @@
 use super::error::ConfigError;
 use super::schema::{Config, RobotConfig};
 use crate::learning::LawError;
-use crate::model::check_path_kinematics;
+use crate::model::{KinematicsError, Model, check_path_kinematics};
 use std::fmt::Display;
 use std::ops::RangeInclusive;
 
@@ -257,9 +257,31 @@ impl Config {
             masses,
             tau_max,
             gravity,
+            velocity_limits,
+            acceleration_limits,
             ..
         } = &sc.robot
         {
+            for (key, values) in [
+                ("velocity_limits", velocity_limits),
+                ("acceleration_limits", acceleration_limits),
+            ] {
+                let Some(values) = values else { continue };
+                check(
+                    &format!("scenarios.{name}.robot.{key}"),
+                    format!("{} values", values.len()),
+                    values.len() == lengths.len(),
+                    "one per link",
+                )?;
+                for (k, v) in values.iter().enumerate() {
+                    check(
+                        &format!("scenarios.{name}.robot.{key}[{k}]"),
+                        v,
+                        v.is_finite() && *v > 0.0,
+                        "finite and > 0",
+                    )?;
+                }
+            }
             let n = lengths.len();
             check(
                 &format!("scenarios.{name}.robot.lengths"),
@@ -306,9 +328,16 @@ impl Config {
         // Reachable and away from singular poses everywhere on [s0, sf], also between the
         // samples (the check refines every local minimum of the distance from a singularity).
         check_path_kinematics(&model, &path, PATH_CHECK_SAMPLES).map_err(|e| {
+            let mut detail = e.to_string();
+            if let (KinematicsError::JointLimit { joint, .. }, Model::Arm3d { arm, .. }) =
+                (&e, &model)
+                && let Some(j) = arm.spec().joint_names.get(*joint)
+            {
+                detail.push_str(&format!(" (URDF joint `{j}`)"));
+            }
             ConfigError::Unfollowable {
                 key: format!("scenarios.{name}.path"),
-                detail: e.to_string(),
+                detail,
             }
         })
     }

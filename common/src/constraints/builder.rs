@@ -1,5 +1,16 @@
 //! [`Constraints`]: the rows of one model along one path, from equation (7) and the torque
-//! box (the square case through `B^-1`, the redundant case through the zonotope's facets).
+//! box (the square case through `B^-1`, the redundant case through the zonotope's facets),
+//! and from the joint velocity and acceleration limits of a serial arm.
+//!
+//! Joint limits (models whose generalized coordinates are the joints, [`Model::gen_are_joints`]),
+//! with `qd_i = q_i'(s) sdot` and `qdd_i = q_i'(s) sddot + q_i''(s) sdot^2`:
+//! - velocity `|qd_i| <= v_i`: one row on `x = sdot^2` alone, `0 u + q_i'^2 x <= v_i^2`,
+//!   stored divided by `q_i'^2` (`b = 1`, `g = v_i^2 / q_i'^2`; no row where `q_i' = 0`);
+//! - acceleration `|qdd_i| <= a_i`: two rows, `+-(q_i' u + q_i'' x) <= a_i`.
+//!
+//! They follow the torque rows in every [`Rows`] (at most `2 m + 3 m = 40` rows for `m = 8`,
+//! within [`crate::constraints::rows::MAX_POINT_ROWS`]), so the reference solvers, the MVC and
+//! the learners see them without knowing where each row came from.
 
 use super::error::ConstraintError;
 use super::rows::{AccelBounds, Rows};
@@ -26,6 +37,10 @@ pub struct Constraints {
     kind: Actuation,
     tau_min: [f64; MAX_DOF],
     tau_max: [f64; MAX_DOF],
+    /// Joint velocity limits, rad/s (or m/s); `None`: no row.
+    vel: [Option<f64>; MAX_DOF],
+    /// Joint acceleration limits, rad/s^2 (or m/s^2); `None`: no rows.
+    acc: [Option<f64>; MAX_DOF],
     point: PathPoint,
     coeffs: PathCoeffs,
 }
@@ -37,7 +52,7 @@ impl Constraints {
         let (n, m) = (model.n(), model.m());
         let kind = if n == m {
             match &model {
-                Model::Serial { .. } => Actuation::Identity,
+                Model::Serial { .. } | Model::Arm3d { .. } => Actuation::Identity,
                 Model::DualArm(_) => Actuation::Square,
             }
         } else if n == 3 && m > 3 && m <= MAX_DOF {
@@ -59,6 +74,26 @@ impl Constraints {
             tau_min[i] = lo;
             tau_max[i] = hi;
         }
+        let (mut vel, mut acc) = ([None; MAX_DOF], [None; MAX_DOF]);
+        if model.gen_are_joints() {
+            for (what, src, dst) in [
+                ("velocity", model.velocity_limits(), &mut vel),
+                ("acceleration", model.acceleration_limits(), &mut acc),
+            ] {
+                for i in 0..n {
+                    if let Some(v) = src[i] {
+                        if !(v.is_finite() && v > 0.0) {
+                            return Err(ConstraintError::BadJointLimit {
+                                what,
+                                index: i,
+                                value: v,
+                            });
+                        }
+                        dst[i] = Some(v);
+                    }
+                }
+            }
+        }
         let point = PathPoint::zeros(path.dim());
         let coeffs = PathCoeffs::zeros(n, m);
         Ok(Self {
@@ -67,12 +102,15 @@ impl Constraints {
             kind,
             tau_min,
             tau_max,
+            vel,
+            acc,
             point,
             coeffs,
         })
     }
 
-    /// A copy whose torque box is scaled by `factor` (in `(0, 1]`: plan with a margin).
+    /// A copy whose torque box and joint velocity and acceleration limits are scaled by
+    /// `factor` (in `(0, 1]`: plan with a margin).
     pub fn with_limit_scale(&self, factor: f64) -> Self {
         let mut c = self.clone();
         let f = if factor.is_finite() && factor > 0.0 {
@@ -83,6 +121,8 @@ impl Constraints {
         for i in 0..MAX_DOF {
             c.tau_min[i] *= f;
             c.tau_max[i] *= f;
+            c.vel[i] = c.vel[i].map(|v| v * f);
+            c.acc[i] = c.acc[i].map(|a| a * f);
         }
         c
     }
@@ -110,7 +150,22 @@ impl Constraints {
         Ok(&self.coeffs)
     }
 
-    /// Constraint rows at `s`.
+    /// Whether any joint velocity or acceleration limit is set.
+    pub fn has_joint_limits(&self) -> bool {
+        self.vel.iter().chain(&self.acc).any(Option::is_some)
+    }
+
+    /// Joint velocity limits (`None`: none), one per joint.
+    pub fn velocity_limits(&self) -> &[Option<f64>] {
+        &self.vel[..self.model.n()]
+    }
+
+    /// Joint acceleration limits (`None`: none), one per joint.
+    pub fn acceleration_limits(&self) -> &[Option<f64>] {
+        &self.acc[..self.model.n()]
+    }
+
+    /// Constraint rows at `s`: the torque rows, then the joint velocity and acceleration rows.
     pub fn rows(&mut self, s: f64, rows: &mut Rows) -> Result<(), ConstraintError> {
         self.eval_coeffs(s)?;
         rows_from_coeffs(
@@ -120,7 +175,29 @@ impl Constraints {
             &self.tau_max,
             s,
             rows,
-        )
+        )?;
+        if self.has_joint_limits() {
+            // q'(s), q''(s): the path's own derivatives in joint space, through the inverse
+            // kinematics in task space.
+            let gp = self.model.gen_on_path(&self.point, s)?;
+            for i in 0..gp.n {
+                let (dq, ddq) = (gp.dg[i], gp.ddg[i]);
+                if let Some(v) = self.vel[i] {
+                    // `q_i'^2 x <= v_i^2`, divided by `q_i'^2` so that `b = 1`: where this row
+                    // is the MVC, `x_hi = g` exactly and `g - x_hi` is 0, not a rounding error
+                    // below it (which would read as an empty `sddot` interval on the MVC).
+                    let cap = v * v / (dq * dq);
+                    if cap.is_finite() {
+                        rows.push(0.0, 1.0, cap);
+                    }
+                }
+                if let Some(a) = self.acc[i] {
+                    rows.push(dq, ddq, a);
+                    rows.push(-dq, -ddq, a);
+                }
+            }
+        }
+        Ok(())
     }
 
     /// `sddot` bounds at `(s, sdot)`.

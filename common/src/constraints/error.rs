@@ -23,6 +23,13 @@ pub enum ConstraintError {
     /// The torque limits are inverted or not finite.
     #[error("torque limits of actuator {index} are invalid: min {min} > max {max} or not finite")]
     BadLimits { index: usize, min: f64, max: f64 },
+    /// A joint velocity or acceleration limit is not finite and positive.
+    #[error("joint {index}'s {what} limit {value} is invalid: it must be finite and > 0")]
+    BadJointLimit {
+        what: &'static str,
+        index: usize,
+        value: f64,
+    },
     /// A non-finite number reached the torque allocation (`what`: `B`, `w` or the solution).
     #[error("non-finite {what} in the torque allocation at s = {s}")]
     NonFinite { s: f64, what: &'static str },

@@ -134,9 +134,14 @@ impl Rows {
 
 /// [`Rows::accel_bounds`] of rows stored elsewhere (`a[k] u + b[k] x <= g[k]`, the three slices
 /// of one length): the same arithmetic, so the same bits.
+///
+/// A violated row with `a = 0` (a joint velocity limit: no `sddot` helps) makes the interval
+/// empty with the other rows' bounds swapped, `lo = hi_other > hi = lo_other`, so that
+/// `min(lo, hi)` is the hardest braking they admit (infinite bounds when they admit none).
 pub fn accel_bounds_of(a: &[f64], b: &[f64], g: &[f64], x: f64) -> AccelBounds {
     let mut lo = f64::NEG_INFINITY;
     let mut hi = f64::INFINITY;
+    let mut violated = false;
     for ((&a, &b), &g) in a.iter().zip(b).zip(g) {
         let r = g - b * x;
         if a > 0.0 {
@@ -144,11 +149,20 @@ pub fn accel_bounds_of(a: &[f64], b: &[f64], g: &[f64], x: f64) -> AccelBounds {
         } else if a < 0.0 {
             lo = lo.max(r / a);
         } else if r < 0.0 {
-            return AccelBounds {
+            violated = true;
+        }
+    }
+    if violated {
+        return if lo < hi && lo.is_finite() && hi.is_finite() {
+            AccelBounds { lo: hi, hi: lo }
+        } else if lo.is_finite() && hi.is_finite() {
+            AccelBounds { lo, hi: hi.min(lo.next_down()) }
+        } else {
+            AccelBounds {
                 lo: f64::INFINITY,
                 hi: f64::NEG_INFINITY,
-            };
-        }
+            }
+        };
     }
     AccelBounds { lo, hi }
 }

@@ -47,6 +47,8 @@ pub struct Arm3d {
     inertias: [SpatialInertia; MAX_DOF],
     tip_pose: Pose,
     gravity: Vec3,
+    tau_min: [f64; MAX_DOF],
+    tau_max: [f64; MAX_DOF],
     spec: ChainSpec,
 }
 
@@ -107,12 +109,19 @@ impl Arm3d {
         joints[..n].copy_from_slice(&spec.joints[..n]);
         let mut inertias = [SpatialInertia::ZERO; MAX_DOF];
         inertias[..n].copy_from_slice(&spec.inertias[..n]);
+        let (mut tau_min, mut tau_max) = ([0.0; MAX_DOF], [0.0; MAX_DOF]);
+        for k in 0..n {
+            tau_min[k] = -joints[k].limits.effort;
+            tau_max[k] = joints[k].limits.effort;
+        }
         Self {
             n,
             joints,
             inertias,
             tip_pose: spec.tip_pose,
             gravity: Vec3::from(DEFAULT_GRAVITY),
+            tau_min,
+            tau_max,
             spec,
         }
     }
@@ -158,13 +167,32 @@ impl Arm3d {
         self.joints[k].limits.acceleration = a;
     }
 
-    /// Upper actuator limits `effort` (N m or N; lower limits are their negatives).
-    pub fn tau_max(&self) -> [f64; MAX_DOF] {
-        let mut t = [0.0; MAX_DOF];
-        for k in 0..self.n {
-            t[k] = self.joints[k].limits.effort;
+    /// Upper actuator limits `effort` (N m or N), one per joint.
+    pub fn tau_max(&self) -> &[f64] {
+        &self.tau_max[..self.n]
+    }
+
+    /// Lower actuator limits `-effort` (N m or N), one per joint.
+    pub fn tau_min(&self) -> &[f64] {
+        &self.tau_min[..self.n]
+    }
+
+    /// The same arm with every body's mass scaled by `mass_scale` and its rotational inertia
+    /// about its centre of mass by `inertia_scale` (centres of mass kept): a plant that
+    /// differs from the model, as the planar arm's `link_mass_scale` and `inertia_scale` do.
+    /// Factors must be finite and positive (the config checks them); others leave the arm.
+    pub fn with_body_scales(mut self, mass_scale: f64, inertia_scale: f64) -> Self {
+        let ok = |f: f64| f.is_finite() && f > 0.0;
+        if !(ok(mass_scale) && ok(inertia_scale)) {
+            return self;
         }
-        t
+        for i in &mut self.inertias[..self.n] {
+            let c = i.com();
+            let sc = skew(&c);
+            let ic = i.ibar - sc * sc.transpose() * i.mass;
+            *i = SpatialInertia::from_com(i.mass * mass_scale, &c, &(ic * inertia_scale));
+        }
+        self
     }
 
     /// Body `k`'s inertia in its frame (fixed children merged in).
@@ -229,6 +257,18 @@ impl Arm3d {
         tau: &mut [f64],
     ) {
         self.joint_transforms(ws, q);
+        self.rnea_pass(ws, qd, qdd, gravity, tau);
+    }
+
+    /// The two sweeps of RNEA on the workspace's joint transforms (already filled for `q`).
+    fn rnea_pass(
+        &self,
+        ws: &mut Arm3dWorkspace,
+        qd: &[f64],
+        qdd: &[f64],
+        gravity: &Vec3,
+        tau: &mut [f64],
+    ) {
         let mut vp = Motion::ZERO;
         let mut ap = Motion {
             w: Vec3::zeros(),
@@ -250,6 +290,28 @@ impl Arm3d {
                 ws.f[k - 1] += fp;
             }
         }
+    }
+
+    /// The coefficients of the paper's equation (7) along a joint-space path `q(s)` with
+    /// `q' = dq`, `q'' = ddq` (`B = I`): `c = rnea(q, 0, q')` and `d = rnea(q, q', q'')`
+    /// without gravity, `e = rnea(q, 0, 0)` with it; the joint transforms are computed once.
+    #[expect(clippy::too_many_arguments, reason = "three inputs, three outputs")]
+    pub fn path_coeffs(
+        &self,
+        ws: &mut Arm3dWorkspace,
+        q: &[f64],
+        dq: &[f64],
+        ddq: &[f64],
+        c: &mut [f64],
+        d: &mut [f64],
+        e: &mut [f64],
+    ) {
+        let zero = [0.0; MAX_DOF];
+        let g0 = Vec3::zeros();
+        self.joint_transforms(ws, q);
+        self.rnea_pass(ws, &zero, dq, &g0, c);
+        self.rnea_pass(ws, dq, ddq, &g0, d);
+        self.rnea_pass(ws, &zero, &zero, &self.gravity, e);
     }
 
     /// [`Arm3d::rnea`] under the arm's gravity.

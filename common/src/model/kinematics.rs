@@ -45,6 +45,17 @@ pub enum KinematicsError {
     /// A non-finite value appeared (NaN state or torque).
     #[error("non-finite value in {what} at s = {s}")]
     NotFinite { what: &'static str, s: f64 },
+    /// A joint-space path leaves a joint's position limits.
+    #[error(
+        "joint {joint} (0-based) at q = {q:.6} is outside its limits [{lower:.6}, {upper:.6}] at          s = {s:.6}"
+    )]
+    JointLimit {
+        joint: usize,
+        q: f64,
+        lower: f64,
+        upper: f64,
+        s: f64,
+    },
 }
 
 /// Failure of the two-link inverse kinematics before it knows the arm, pose and `s`.

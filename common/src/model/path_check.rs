@@ -1,5 +1,6 @@
 //! Kinematic checks of a whole path: reachability and distance from singular poses, with the
-//! `s` where a path fails.
+//! `s` where a path fails; for a 3D arm's joint-space path, the joints' position limits at
+//! every sample (the samples' spacing is the check's resolution).
 
 use super::coeffs::PathCoeffs;
 use super::kinematics::{KinematicsError, SINGULAR_SIN_Q2, two_link_sin_q2};
@@ -16,7 +17,8 @@ pub fn singularity_margin(model: &Model, path: &Path, s: f64) -> Option<f64> {
         Model::Serial {
             space: PathSpace::Joint,
             ..
-        } => None,
+        }
+        | Model::Arm3d { .. } => None,
         Model::Serial {
             arm,
             space: PathSpace::Task,
@@ -65,6 +67,20 @@ pub fn check_path_kinematics(
         let s = grid(i);
         path.eval(s, &mut p);
         model.path_coeffs_at(&p, s, &mut coeffs)?;
+        if let Model::Arm3d { arm, .. } = model {
+            for (k, j) in arm.joints().iter().enumerate() {
+                let q = p.x[k];
+                if !(j.limits.lower..=j.limits.upper).contains(&q) {
+                    return Err(KinematicsError::JointLimit {
+                        joint: k,
+                        q,
+                        lower: j.limits.lower,
+                        upper: j.limits.upper,
+                        s,
+                    });
+                }
+            }
+        }
         margins = [
             margins[1],
             margins[2],

@@ -1,6 +1,13 @@
 //! The robot models behind one enum ([`Model`]): equation (7) for each, forward dynamics,
 //! energy, and the map between joints and path coordinates.
+//!
+//! [`Model::Arm3d`], a serial arm in 3D from URDF, takes joint-space paths (`q = f(s)`, path
+//! dimension = number of joints); its coefficients come from three RNEA passes on one set of
+//! joint transforms ([`Arm3d::path_coeffs`]). Its `&self` evaluations (coefficients, inverse
+//! dynamics) use an [`Arm3dWorkspace`] on the stack (fixed-size arrays, about 3 kB: no heap),
+//! its forward dynamics the one in [`ModelWorkspace`].
 
+use super::arm3d::{Arm3d, Arm3dWorkspace};
 use super::coeffs::{GenPoint, MAX_DOF, PathCoeffs};
 use super::dual_arm::{DualArm, DualArmCache};
 use super::kinematics::KinematicsError;
@@ -19,6 +26,8 @@ pub enum Model {
     Serial { arm: SerialArm, space: PathSpace },
     /// The paper's two 3-link arms holding one payload.
     DualArm(DualArm),
+    /// A serial arm in 3D loaded from URDF (`B = I`; paths in joint space only).
+    Arm3d { arm: Arm3d, space: PathSpace },
 }
 
 /// Preallocated buffers for a model's forward dynamics, and the dual arm's last pose
@@ -27,6 +36,7 @@ pub enum Model {
 pub struct ModelWorkspace {
     serial: Option<SerialWorkspace>,
     dual: DualArmCache,
+    arm3d: Arm3dWorkspace,
 }
 
 impl Model {
@@ -35,6 +45,7 @@ impl Model {
         match self {
             Model::Serial { arm, .. } => arm.n(),
             Model::DualArm(_) => 3,
+            Model::Arm3d { arm, .. } => arm.n(),
         }
     }
 
@@ -43,6 +54,7 @@ impl Model {
         match self {
             Model::Serial { arm, .. } => arm.n(),
             Model::DualArm(_) => 6,
+            Model::Arm3d { arm, .. } => arm.n(),
         }
     }
 
@@ -56,7 +68,48 @@ impl Model {
         match self {
             Model::Serial { arm, .. } => arm.n(),
             Model::DualArm(_) => 3,
+            Model::Arm3d { arm, .. } => arm.n(),
         }
+    }
+
+    /// Whether the generalized coordinates are the joint positions (serial arms: then
+    /// `g(s)`, `g'(s)`, `g''(s)` are `q(s)`, `q'(s)`, `q''(s)`, what joint velocity and
+    /// acceleration limits constrain).
+    pub fn gen_are_joints(&self) -> bool {
+        !matches!(self, Model::DualArm(_))
+    }
+
+    /// Joint velocity limits (rad/s or m/s), one per joint, `None` where there is none; the
+    /// dual arm has none (its joints are not its generalized coordinates).
+    pub fn velocity_limits(&self) -> [Option<f64>; MAX_DOF] {
+        let mut v = [None; MAX_DOF];
+        match self {
+            Model::Arm3d { arm, .. } => {
+                for (k, out) in v.iter_mut().enumerate().take(arm.n()) {
+                    *out = arm.limits(k).velocity;
+                }
+            }
+            Model::Serial { arm, .. } => v[..arm.n()].copy_from_slice(&arm.velocity[..arm.n()]),
+            Model::DualArm(_) => {}
+        }
+        v
+    }
+
+    /// Joint acceleration limits (rad/s^2 or m/s^2), as [`Model::velocity_limits`].
+    pub fn acceleration_limits(&self) -> [Option<f64>; MAX_DOF] {
+        let mut v = [None; MAX_DOF];
+        match self {
+            Model::Arm3d { arm, .. } => {
+                for (k, out) in v.iter_mut().enumerate().take(arm.n()) {
+                    *out = arm.limits(k).acceleration;
+                }
+            }
+            Model::Serial { arm, .. } => {
+                v[..arm.n()].copy_from_slice(&arm.acceleration[..arm.n()]);
+            }
+            Model::DualArm(_) => {}
+        }
+        v
     }
 
     /// Lower torque limits, N m.
@@ -64,6 +117,7 @@ impl Model {
         match self {
             Model::Serial { arm, .. } => &arm.tau_min[..arm.n()],
             Model::DualArm(d) => &d.tau_min,
+            Model::Arm3d { arm, .. } => arm.tau_min(),
         }
     }
 
@@ -72,6 +126,7 @@ impl Model {
         match self {
             Model::Serial { arm, .. } => &arm.tau_max[..arm.n()],
             Model::DualArm(d) => &d.tau_max,
+            Model::Arm3d { arm, .. } => arm.tau_max(),
         }
     }
 
@@ -80,9 +135,10 @@ impl Model {
         ModelWorkspace {
             serial: match self {
                 Model::Serial { arm, .. } => Some(SerialWorkspace::new(arm.n())),
-                Model::DualArm(_) => None,
+                Model::DualArm(_) | Model::Arm3d { .. } => None,
             },
             dual: DualArmCache::default(),
+            arm3d: Arm3dWorkspace::default(),
         }
     }
 
@@ -99,6 +155,13 @@ impl Model {
             space: PathSpace::Task,
         } = self
             && !(2..=3).contains(&arm.n())
+        {
+            return Err(KinematicsError::TaskSpaceUnsupported { links: arm.n() });
+        }
+        if let Model::Arm3d {
+            arm,
+            space: PathSpace::Task,
+        } = self
         {
             return Err(KinematicsError::TaskSpaceUnsupported { links: arm.n() });
         }
@@ -135,7 +198,15 @@ impl Model {
                     &mut out.ddg,
                 )?;
             }
+            Model::Arm3d {
+                space: PathSpace::Task,
+                arm,
+            } => return Err(KinematicsError::TaskSpaceUnsupported { links: arm.n() }),
             Model::Serial {
+                space: PathSpace::Joint,
+                ..
+            }
+            | Model::Arm3d {
                 space: PathSpace::Joint,
                 ..
             }
@@ -170,6 +241,12 @@ impl Model {
                 Ok(())
             }
             Model::DualArm(d) => d.inverse_dynamics(g, gd, gdd, gravity_scale, s, out),
+            Model::Arm3d { arm, .. } => {
+                let mut ws = Arm3dWorkspace::default();
+                let grav = arm.gravity() * gravity_scale;
+                arm.rnea(&mut ws, g, gd, gdd, &grav, out);
+                Ok(())
+            }
         }
     }
 
@@ -181,8 +258,8 @@ impl Model {
         b: &mut [[f64; MAX_DOF]; MAX_DOF],
     ) -> Result<(), KinematicsError> {
         match self {
-            Model::Serial { arm, .. } => {
-                for (i, row) in b.iter_mut().enumerate().take(arm.n()) {
+            Model::Serial { .. } | Model::Arm3d { .. } => {
+                for (i, row) in b.iter_mut().enumerate().take(self.n()) {
                     row.fill(0.0);
                     row[i] = 1.0;
                 }
@@ -215,6 +292,22 @@ impl Model {
         out.m = self.m();
         match self {
             Model::DualArm(d) => d.path_coeffs(&p.x[..3], &p.dx[..3], &p.ddx[..3], s, out),
+            Model::Arm3d { arm, .. } => {
+                let gp = self.gen_on_path(p, s)?;
+                let mut ws = Arm3dWorkspace::default();
+                arm.path_coeffs(
+                    &mut ws, &gp.g, &gp.dg, &gp.ddg, &mut out.c, &mut out.d, &mut out.e,
+                );
+                for (k, v) in [&out.c, &out.d, &out.e].iter().enumerate() {
+                    if !v[..arm.n()].iter().all(|x| x.is_finite()) {
+                        return Err(KinematicsError::NotFinite {
+                            what: ["c(s)", "d(s)", "e(s)"][k],
+                            s,
+                        });
+                    }
+                }
+                self.input_matrix(&gp.g, s, &mut out.b)
+            }
             Model::Serial { .. } => {
                 let gp = self.gen_on_path(p, s)?;
                 let z = [0.0; MAX_DOF];
@@ -251,6 +344,16 @@ impl Model {
                 }
             }
             Model::DualArm(d) => d.forward_dynamics_cached(g, gd, tau, &mut ws.dual, gdd),
+            Model::Arm3d { arm, .. } => {
+                if arm.forward_dynamics(&mut ws.arm3d, g, gd, tau, gdd) {
+                    Ok(())
+                } else {
+                    Err(KinematicsError::NotFinite {
+                        what: "3D arm forward dynamics",
+                        s: f64::NAN,
+                    })
+                }
+            }
         }
     }
 
@@ -259,6 +362,10 @@ impl Model {
         match self {
             Model::Serial { arm, .. } => Ok(arm.energy(g, gd)),
             Model::DualArm(d) => d.energy(g, gd),
+            Model::Arm3d { arm, .. } => {
+                let (k, p) = arm.energy(g, gd);
+                Ok(k + p)
+            }
         }
     }
 
@@ -270,7 +377,7 @@ impl Model {
         ws: &mut ModelWorkspace,
     ) -> Result<f64, KinematicsError> {
         match self {
-            Model::Serial { arm, .. } => Ok(arm.energy(g, gd)),
+            Model::Serial { .. } | Model::Arm3d { .. } => self.energy(g, gd),
             Model::DualArm(d) => d.energy_cached(g, gd, &mut ws.dual),
         }
     }
@@ -286,7 +393,7 @@ impl Model {
     ) -> Result<(), KinematicsError> {
         match self {
             Model::DualArm(d) => d.joints_from_pose_cached(g, gd, &mut ws.dual, q, qd),
-            Model::Serial { .. } => self.joints_from_gen(g, gd, q, qd),
+            Model::Serial { .. } | Model::Arm3d { .. } => self.joints_from_gen(g, gd, q, qd),
         }
     }
 
@@ -299,8 +406,8 @@ impl Model {
         qd: &mut [f64],
     ) -> Result<(), KinematicsError> {
         match self {
-            Model::Serial { arm, .. } => {
-                let n = arm.n();
+            Model::Serial { .. } | Model::Arm3d { .. } => {
+                let n = self.n();
                 q[..n].copy_from_slice(&g[..n]);
                 qd[..n].copy_from_slice(&gd[..n]);
                 Ok(())
@@ -315,10 +422,12 @@ impl Model {
     pub fn path_coords_from_joints(&self, q: &[f64], qd: &[f64], x: &mut [f64], xd: &mut [f64]) {
         match self {
             Model::Serial {
-                arm,
                 space: PathSpace::Joint,
-            } => {
-                let n = arm.n();
+                ..
+            }
+            | Model::Arm3d { .. } => {
+                // Joint-space paths (an `Arm3d` takes no other: `check_path`).
+                let n = self.n();
                 x[..n].copy_from_slice(&q[..n]);
                 xd[..n].copy_from_slice(&qd[..n]);
             }

@@ -33,6 +33,10 @@ pub struct SerialArm {
     pub tau_max: [f64; MAX_DOF],
     /// Sign of `q2` chosen by the inverse kinematics (+1 or -1).
     pub elbow: f64,
+    /// Joint velocity limits `|qd_i| <= v_i`, rad/s (`None`: none).
+    pub velocity: [Option<f64>; MAX_DOF],
+    /// Joint acceleration limits `|qdd_i| <= a_i`, rad/s^2 (`None`: none).
+    pub acceleration: [Option<f64>; MAX_DOF],
 }
 
 /// Preallocated buffers for the serial arm's forward dynamics.
@@ -86,6 +90,8 @@ impl SerialArm {
             tau_min: tmin,
             tau_max: tmax,
             elbow: 1.0,
+            velocity: [None; MAX_DOF],
+            acceleration: [None; MAX_DOF],
         })
     }
 
