@@ -184,10 +184,11 @@ impl Config {
                 file,
                 tip,
                 gravity,
+                payload,
                 velocity_limits,
                 acceleration_limits,
             } => {
-                let arm = self
+                let mut arm = self
                     .urdf_arm(
                         &format!("scenarios.{name}.robot"),
                         file,
@@ -197,6 +198,14 @@ impl Config {
                         acceleration_limits.as_deref(),
                     )?
                     .with_body_scales(mm.link_mass_scale, mm.inertia_scale);
+                if let Some(p) = payload {
+                    let mass = p.mass * mm.payload_mass_scale;
+                    arm = arm.with_payload(mass, p.com).ok_or_else(|| ConfigError::Range {
+                        key: format!("scenarios.{name}.robot.payload"),
+                        value: format!("mass {mass} kg, com {:?} m", p.com),
+                        expected: "a finite mass >= 0 and a finite centre of mass".into(),
+                    })?;
+                }
                 Model::Arm3d {
                     arm,
                     space: PathSpace::Joint,

@@ -263,6 +263,10 @@ pub enum RobotConfig {
         /// Gravity in the URDF's root frame, m/s^2 (default `[0, 0, -9.81]`).
         #[serde(default)]
         gravity: Option<[f64; 3]>,
+        /// Optional payload rigidly held by the tool: a point mass (`plant_mismatch`'s
+        /// `payload_mass_scale` scales it in the plant).
+        #[serde(default)]
+        payload: Option<PayloadConfig>,
         /// Optional joint velocity limits, rad/s (m/s), one per moving joint. Where the URDF
         /// gives a `velocity` too, the smaller of the two applies (the config can tighten the
         /// URDF's limits, never relax them).
@@ -273,6 +277,16 @@ pub enum RobotConfig {
         #[serde(default)]
         acceleration_limits: Option<Vec<f64>>,
     },
+}
+
+/// A payload held by a URDF arm's tool.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PayloadConfig {
+    /// Mass, kg (`>= 0`).
+    pub mass: f64,
+    /// Centre of mass in the tool (tip link) frame, m.
+    pub com: [f64; 3],
 }
 
 /// Path space of a serial arm.

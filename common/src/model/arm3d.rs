@@ -177,6 +177,19 @@ impl Arm3d {
         &self.tau_min[..self.n]
     }
 
+    /// The same arm carrying a payload rigidly fixed to the tool: a point mass `mass` (kg) at
+    /// `com` (m, tool frame), added to the last body's inertia. Returns `None` for a mass that
+    /// is not finite and non-negative or a non-finite `com`.
+    pub fn with_payload(mut self, mass: f64, com: [f64; 3]) -> Option<Self> {
+        if !(mass.is_finite() && mass >= 0.0 && com.iter().all(|x| x.is_finite())) {
+            return None;
+        }
+        let load = SpatialInertia::from_com(mass, &Vec3::from(com), &Mat3::zeros());
+        let up = Transform::from_pose(&self.tip_pose).inertia_to_parent(&load);
+        self.inertias[self.n - 1] += up;
+        Some(self)
+    }
+
     /// The same arm with every body's mass scaled by `mass_scale` and its rotational inertia
     /// about its centre of mass by `inertia_scale` (centres of mass kept): a plant that
     /// differs from the model, as the planar arm's `link_mass_scale` and `inertia_scale` do.
