@@ -38,7 +38,8 @@ pub enum ConfigError {
     Urdf {
         key: String,
         file: String,
-        source: UrdfLoadError,
+        /// Boxed: the loader's error is large, and every config call returns this enum.
+        source: Box<UrdfLoadError>,
     },
     /// A path could not be built.
     #[error("scenario `{scenario}` path: {source}")]
