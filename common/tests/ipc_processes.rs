@@ -32,7 +32,7 @@ type TestResult = Result<(), Box<dyn Error>>;
 const CHILD_ENV: &str = "TOL_IPC_TEST_CHILD_INSTANCE";
 /// Environment variable that turns `child_hold_plant_ports` on and names the instance.
 const HOLD_ENV: &str = "TOL_IPC_TEST_HOLD_INSTANCE";
-/// Environment variable with the child's wake mode (`spin`, `hybrid` or `event`).
+/// Environment variable with the child's wake mode (`spin` or `event`).
 const WAKE_ENV: &str = "TOL_IPC_TEST_CHILD_WAKE";
 /// Round trips per wake mode.
 const ROUND_TRIPS: usize = 1000;
@@ -84,7 +84,6 @@ fn mode_name(mode: WakeMode) -> &'static str {
     match mode {
         WakeMode::Spin => "spin",
         WakeMode::Event => "event",
-        WakeMode::Hybrid => "hybrid",
     }
 }
 
@@ -184,7 +183,6 @@ fn child_plant_echo() -> TestResult {
     };
     let mode = match std::env::var(WAKE_ENV).as_deref() {
         Ok("spin") => WakeMode::Spin,
-        Ok("hybrid") => WakeMode::Hybrid,
         _ => WakeMode::Event,
     };
     run_echo(&instance, mode)
@@ -503,12 +501,6 @@ fn two_process_round_trips_spin() -> TestResult {
 #[test]
 fn two_process_round_trips_event() -> TestResult {
     run_two_process_scenario(WakeMode::Event, WakeMode::Event)
-}
-
-/// Both sides spin briefly, then block: the round trips of the hybrid wait.
-#[test]
-fn two_process_round_trips_hybrid() -> TestResult {
-    run_two_process_scenario(WakeMode::Hybrid, WakeMode::Hybrid)
 }
 
 /// The controller spins, the plant blocks on its wake-up event: one busy core, not two.

@@ -109,15 +109,7 @@ pub enum WakeMode {
     /// Block on the wake-up event listener: a context switch per wake-up, no CPU while idle.
     #[default]
     Event,
-    /// Busy-poll for up to [`HYBRID_SPIN`], then block on the event listener: a reply that
-    /// comes within the spin (lockstep, where the peer answers in tens of microseconds) costs
-    /// no wake-up, a long wait costs no CPU after the spin.
-    Hybrid,
 }
-
-/// How long a [`WakeMode::Hybrid`] wait busy-polls before it blocks: a little more than a
-/// plant tick plus a controller tick and their round trip on the two-core target.
-pub const HYBRID_SPIN: std::time::Duration = std::time::Duration::from_micros(100);
 
 /// Where runs write their files (`[output]`; optional).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

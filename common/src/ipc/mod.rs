@@ -58,7 +58,7 @@
 //! segments are sized from them.
 //!
 //! # Wake modes
-//! The receiving side waits for data in one of three ways ([`WakeMode`]):
+//! The receiving side waits for data in one of two ways ([`WakeMode`]):
 //! - [`WakeMode::Spin`]: busy-poll the subscriber until data or timeout. Lowest latency
 //!   (a few microseconds), burns one core per waiting process; on the two-core target use it
 //!   for one side at most, or when the machine is otherwise idle.
@@ -68,10 +68,6 @@
 //!   The default. Correct against lost wake-ups: data is always
 //!   checked before blocking, and a notification sent after the check is still pending in
 //!   the listener.
-//! - [`WakeMode::Hybrid`]: spin for up to [`crate::config::HYBRID_SPIN`] (100 us), then block
-//!   as `Event` does. For lockstep batch runs: the peer's reply usually comes within the
-//!   spin, so a tick costs no wake-up (two per tick are most of a lockstep tick's cost with
-//!   `Event` on a VM), and a long wait still sleeps.
 //!
 //! The sender always notifies after sending, so each side can choose independently.
 //!

@@ -4,7 +4,7 @@
 use super::error::IpcError;
 use super::kind::ServiceKind;
 use super::services::MAX_WAIT_SLICE;
-use crate::config::{HYBRID_SPIN, WakeMode};
+use crate::config::WakeMode;
 use core::fmt;
 use core::time::Duration;
 use iceoryx2::port::listener::{Listener, ListenerWaitError};
@@ -38,12 +38,8 @@ pub(super) fn wait_until<T>(
     mut poll: impl FnMut() -> Result<Poll<T>, IpcError>,
 ) -> Result<Option<T>, IpcError> {
     // `None`: a timeout too large to represent, i.e. wait forever.
-    let start = Instant::now();
-    let deadline = start.checked_add(timeout);
+    let deadline = Instant::now().checked_add(timeout);
     let mut spins = 0u32;
-    // A hybrid wait spins until `spin_until`, then blocks.
-    let spin_until = start + HYBRID_SPIN;
-    let mut mode = mode;
     loop {
         match poll()? {
             Poll::Ready(value) => return Ok(Some(value)),
@@ -60,12 +56,9 @@ pub(super) fn wait_until<T>(
         // SIGINT / SIGTERM while waiting (the flag iceoryx2's handler sets; an atomic swap,
         // no syscall): a waiting process answers a stop within a slice, not after its timeout.
         // Reading clears the flag, so the caller latches `Interrupted`.
-        if mode == WakeMode::Hybrid && spins.is_multiple_of(16) && Instant::now() >= spin_until {
-            mode = WakeMode::Event;
-        }
         let check = match mode {
             WakeMode::Event => true,
-            WakeMode::Spin | WakeMode::Hybrid => {
+            WakeMode::Spin => {
                 spins = spins.wrapping_add(1);
                 spins.is_multiple_of(4096)
             }
@@ -76,7 +69,7 @@ pub(super) fn wait_until<T>(
             });
         }
         match mode {
-            WakeMode::Spin | WakeMode::Hybrid => {
+            WakeMode::Spin => {
                 // Spin, but hand the core over now and then: with both sides spinning on a
                 // two-core machine, a third runnable thread (a log forwarder, the telemetry)
                 // would otherwise preempt one spinner for a whole time slice while the other
