@@ -127,7 +127,10 @@ fn times(vel: bool, acc: bool, n: usize) -> (f64, f64, f64) {
     let mut cons = Constraints::new(model.clone(), path.clone()).expect("constraints");
     let grid = GridRows::new(&mut cons, n).expect("grid rows");
     let s = grid.s.clone();
-    let ours = Reachability::new(grid).solve().expect("our reachability").time;
+    let ours = Reachability::new(grid)
+        .solve()
+        .expect("our reachability")
+        .time;
     let a = copp_solve(&model, &path, &s).expect("copp topp2_ra");
     let (copp, _) = s_to_t_topp2(&s, &a, 0.0).expect("copp time");
     (ours, copp, profile_time(&s, &a))

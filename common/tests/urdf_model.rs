@@ -72,7 +72,12 @@ fn forward_dynamics_inverts_the_inverse_dynamics() {
         .inverse_dynamics(&q, &qd, &qdd, 1.0, 0.0, &mut back)
         .expect("inverse dynamics");
     for k in 0..6 {
-        assert!((back[k] - tau[k]).abs() < 1e-9, "joint {k}: {} vs {}", back[k], tau[k]);
+        assert!(
+            (back[k] - tau[k]).abs() < 1e-9,
+            "joint {k}: {} vs {}",
+            back[k],
+            tau[k]
+        );
     }
     assert!(model.energy(&q, &qd).expect("energy").is_finite());
 }
@@ -128,7 +133,10 @@ fn velocity_and_acceleration_rows_follow_their_definitions() {
         path.eval(s, &mut p);
         let mvc = cons.mvc(s).expect("mvc");
         let fastest = (0..6).map(|k| p.dx[k].abs()).fold(0.0, f64::max);
-        assert!(mvc * fastest <= std::f64::consts::PI * (1.0 + 1e-12), "s = {s}");
+        assert!(
+            mvc * fastest <= std::f64::consts::PI * (1.0 + 1e-12),
+            "s = {s}"
+        );
     }
     // Above the velocity MVC, the interval is empty and brakes as hard as the torque and
     // acceleration rows allow (finite: never an infinite sddot).
@@ -154,7 +162,10 @@ fn config_limits_tighten_the_urdf_ones_and_are_checked() {
     let short = r#"robot = { kind = "urdf", file = "assets/urdf/ur5e.urdf", velocity_limits = [1.0, 1.0] }"#;
     let err = Config::from_toml(&with_arm6_robot(short), "x.toml").expect_err("length");
     let msg = err.to_string();
-    assert!(msg.contains("scenarios.arm6.robot.velocity_limits"), "{msg}");
+    assert!(
+        msg.contains("scenarios.arm6.robot.velocity_limits"),
+        "{msg}"
+    );
     assert!(msg.contains("6"), "{msg}");
 
     let bad = r#"robot = { kind = "urdf", file = "assets/urdf/ur5e.urdf", acceleration_limits = [8.0, 8.0, -1.0, 9.0, 9.0, 9.0] }"#;
@@ -171,7 +182,10 @@ fn config_errors_name_the_file_and_the_joint() {
     let err = Config::from_toml(&with_arm6_robot(missing), "x.toml").expect_err("missing");
     assert!(matches!(err, ConfigError::Urdf { .. }), "{err:?}");
     let msg = err.to_string();
-    assert!(msg.contains("no/such/arm.urdf") && msg.contains("robot.file"), "{msg}");
+    assert!(
+        msg.contains("no/such/arm.urdf") && msg.contains("robot.file"),
+        "{msg}"
+    );
 
     // A URDF whose joint has no effort limit: the error names the file and the joint.
     let dir = std::env::temp_dir().join(format!("tol-urdf-test-{}", std::process::id()));
@@ -207,5 +221,8 @@ fn config_errors_name_the_file_and_the_joint() {
     let msg = Config::from_toml(&text, "x.toml")
         .expect_err("outside the elbow's limits")
         .to_string();
-    assert!(msg.contains("elbow_joint") && msg.contains("scenarios.arm6.path"), "{msg}");
+    assert!(
+        msg.contains("elbow_joint") && msg.contains("scenarios.arm6.path"),
+        "{msg}"
+    );
 }

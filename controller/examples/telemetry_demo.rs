@@ -192,6 +192,8 @@ fn demo(sink: &Sink) -> anyhow::Result<()> {
         telemetry.push(Event::Robot {
             segments: start.segments[..n].to_vec(),
             payload: start.payload,
+            points3: Vec::new(),
+            tool_axes: [[0.0; 3]; 3],
         });
         let result = run_trial(&mut telemetry, trial, s1, s2_error);
         let final_error = result.s_end - SF;

@@ -4,7 +4,7 @@
 use crate::experiment::Experiment;
 use crate::telemetry::{self, Event, Pose, Telemetry};
 use anyhow::Result;
-use common::model::Model;
+use common::model::{MAX_DOF, Model, Pose as Frame};
 
 pub fn joint_names(model: &Model) -> Vec<String> {
     match model {
@@ -27,6 +27,9 @@ pub fn robot_pose(model: &Model, q: &[f64], trial: u32, time: f64) -> Option<Pos
         segments: [[[0.0; 2]; 2]; telemetry::MAX_POSE_SEGMENTS],
         n_segments: 0,
         payload: [[0.0; 2]; 2],
+        points3: [[0.0; 3]; telemetry::MAX_POSE_POINTS3],
+        n_points3: 0,
+        tool_axes: [[0.0; 3]; 3],
     };
     match model {
         Model::DualArm(d) => {
@@ -59,7 +62,22 @@ pub fn robot_pose(model: &Model, q: &[f64], trial: u32, time: f64) -> Option<Pos
             pose.n_segments = n as u8;
             pose.payload = [pts[n], pts[n]];
         }
-        Model::Arm3d { .. } => return None,
+        Model::Arm3d { arm, .. } => {
+            let n = arm.n();
+            if q.len() < n || n + 2 > telemetry::MAX_POSE_POINTS3 {
+                return None;
+            }
+            let mut frames = [Frame::IDENTITY; MAX_DOF + 1];
+            let tool = arm.link_frames(q, &mut frames);
+            for (dst, f) in pose.points3.iter_mut().zip(&frames[..=n]) {
+                *dst = [f.pos[0], f.pos[1], f.pos[2]];
+            }
+            pose.points3[n + 1] = [tool.pos[0], tool.pos[1], tool.pos[2]];
+            pose.n_points3 = (n + 2) as u8;
+            for (k, axis) in pose.tool_axes.iter_mut().enumerate() {
+                *axis = [tool.rot[(0, k)], tool.rot[(1, k)], tool.rot[(2, k)]];
+            }
+        }
     }
     Some(pose)
 }
@@ -87,6 +105,8 @@ pub fn push_static_telemetry(telemetry: &mut Telemetry, exp: &Experiment) -> Res
         telemetry.push(Event::Robot {
             segments: pose.segments[..usize::from(pose.n_segments)].to_vec(),
             payload: pose.payload,
+            points3: pose.points3[..usize::from(pose.n_points3)].to_vec(),
+            tool_axes: pose.tool_axes,
         });
     }
     Ok(())

@@ -66,8 +66,10 @@ impl Config {
             _ => Arm3d::from_urdf_file(&path, tip).map_err(wrap)?,
         };
         let n = arm.n();
-        for (what, limits) in [("velocity_limits", velocity), ("acceleration_limits", acceleration)]
-        {
+        for (what, limits) in [
+            ("velocity_limits", velocity),
+            ("acceleration_limits", acceleration),
+        ] {
             let Some(limits) = limits else { continue };
             if limits.len() != n {
                 return Err(ConfigError::Range {
@@ -200,11 +202,13 @@ impl Config {
                     .with_body_scales(mm.link_mass_scale, mm.inertia_scale);
                 if let Some(p) = payload {
                     let mass = p.mass * mm.payload_mass_scale;
-                    arm = arm.with_payload(mass, p.com).ok_or_else(|| ConfigError::Range {
-                        key: format!("scenarios.{name}.robot.payload"),
-                        value: format!("mass {mass} kg, com {:?} m", p.com),
-                        expected: "a finite mass >= 0 and a finite centre of mass".into(),
-                    })?;
+                    arm = arm
+                        .with_payload(mass, p.com)
+                        .ok_or_else(|| ConfigError::Range {
+                            key: format!("scenarios.{name}.robot.payload"),
+                            value: format!("mass {mass} kg, com {:?} m", p.com),
+                            expected: "a finite mass >= 0 and a finite centre of mass".into(),
+                        })?;
                 }
                 Model::Arm3d {
                     arm,

@@ -33,8 +33,8 @@ pub use error::ConfigError;
 pub use load::DEFAULT_CONFIG;
 pub use schema::{
     Config, IpcConfig, Learner, LearningConfig, LearningOverride, LoopConfig, MAX_DELAY_TICKS,
-    Mismatch, Mode, OutputConfig, PathConfig, PayloadConfig, PlantNoise, ReferenceConfig, RobotConfig, Scenario,
-    SpaceConfig, ViewerConfig, WakeMode,
+    Mismatch, Mode, OutputConfig, PathConfig, PayloadConfig, PlantNoise, ReferenceConfig,
+    RobotConfig, Scenario, SpaceConfig, ViewerConfig, WakeMode,
 };
 pub use validate::{GRID, TRIALS, parse_grid, parse_instance, parse_trials, valid_instance};
 

@@ -156,7 +156,10 @@ pub fn accel_bounds_of(a: &[f64], b: &[f64], g: &[f64], x: f64) -> AccelBounds {
         return if lo < hi && lo.is_finite() && hi.is_finite() {
             AccelBounds { lo: hi, hi: lo }
         } else if lo.is_finite() && hi.is_finite() {
-            AccelBounds { lo, hi: hi.min(lo.next_down()) }
+            AccelBounds {
+                lo,
+                hi: hi.min(lo.next_down()),
+            }
         } else {
             AccelBounds {
                 lo: f64::INFINITY,

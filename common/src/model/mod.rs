@@ -24,7 +24,8 @@
 //! - [`spatial`]: 3D rigid-body algebra (Featherstone's spatial vectors) on nalgebra types;
 //! - [`urdf`]: a serial chain read from URDF, fixed joints merged ([`UrdfLoadError`]);
 //! - [`arm3d`]: a serial arm in 3D ([`Arm3d`]): RNEA, CRBA, forward dynamics, energy,
-//!   kinematics and Jacobian (not yet behind [`Model`]).
+//!   kinematics and Jacobian; behind [`Model`] as `Model::Arm3d` (joint-space paths; the
+//!   robot kind `urdf` of `launch.toml`).
 //!
 //! Conventions of the paper's scenario (which its Table 1 leaves open; these readings
 //! reproduce its published numbers best): vertical plane, gravity 9.81 m/s^2 along `-y`;

@@ -6,6 +6,10 @@ use common::messages::MAX_JOINTS;
 /// Most links a [`Pose`] carries.
 pub const MAX_POSE_SEGMENTS: usize = 8;
 
+/// Most points of a 3D arm's skeleton a [`Pose`] carries: the base, one frame origin per joint
+/// (`MAX_DOF = 8`), the tool.
+pub const MAX_POSE_POINTS3: usize = 10;
+
 /// One control tick: what the control thread pushes at 1 kHz. `Copy`, no heap.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Tick {
@@ -39,6 +43,14 @@ pub struct Pose {
     pub n_segments: u8,
     /// The payload as `[start, end]`, m.
     pub payload: [[f64; 2]; 2],
+    /// A 3D arm's skeleton: the base, each joint frame's origin, the tool frame's origin, m,
+    /// in the base frame; the first `n_points3` are used (0 for a planar robot, which uses
+    /// `segments` and `payload`).
+    pub points3: [[f64; 3]; MAX_POSE_POINTS3],
+    /// How many entries of `points3` are valid.
+    pub n_points3: u8,
+    /// A 3D arm's tool frame: its x, y and z axes (unit vectors, base frame).
+    pub tool_axes: [[f64; 3]; 3],
 }
 
 /// Everything the sink understands. Only [`Event::Tick`] and [`Event::Pose`] belong in the
@@ -82,12 +94,17 @@ pub enum Event {
         /// Upper limits, N m.
         max: Vec<f64>,
     },
-    /// The robot at the latest tick's time: links and payload as `[start, end]`, m.
+    /// The robot at the latest tick's time: links and payload as `[start, end]`, m (planar
+    /// robots), or a 3D arm's skeleton and tool frame ([`Pose::points3`], [`Pose::tool_axes`]).
     Robot {
         /// Links.
         segments: Vec<[[f64; 2]; 2]>,
         /// Payload.
         payload: [[f64; 2]; 2],
+        /// A 3D arm's skeleton (empty for planar robots).
+        points3: Vec<[f64; 3]>,
+        /// A 3D arm's tool frame axes.
+        tool_axes: [[f64; 3]; 3],
     },
 }
 

@@ -63,6 +63,7 @@
 //! | `learning/trial_time`, `learning/final_error` | `Scalars` + static `SeriesLines`, `SeriesPoints` | once per trial |
 //! | `robot` | `Transform3D` (static) | scale `(1, -1)`: y up |
 //! | `robot/arms`, `robot/joints`, `robot/payload` | `LineStrips2D`, `Points2D` | [`Event::Robot`], [`Pose`] (at most 50 Hz plant time) |
+//! | `robot3d/links`, `robot3d/joints`, `robot3d/tool` | `LineStrips3D`, `Points3D`, `Arrows3D` | the same, for a 3D arm (URDF): skeleton through the joint frames' origins, tool frame axes (10 cm; x red, y green, z blue) |
 //!
 //! # Choices
 //! - The logging thread polls the channel (sleeping 2 ms when it is empty) instead of
@@ -111,7 +112,7 @@ mod viewer;
 
 pub use channel::Telemetry;
 pub use common::messages::MAX_JOINTS;
-pub use event::{Event, MAX_POSE_SEGMENTS, Pose, Tick};
+pub use event::{Event, MAX_POSE_POINTS3, MAX_POSE_SEGMENTS, Pose, Tick};
 pub use options::{DEFAULT_CAPACITY, TelemetryError, TelemetryOptions};
 pub use sink::{DEFAULT_CONNECT_URL, Sink, SinkParseError};
 
@@ -309,6 +310,8 @@ mod tests {
             logger.handle(Event::Robot {
                 segments: vec![[[0.0, 0.0], [0.5, 0.5]]],
                 payload: [[0.4, 0.5], [0.6, 0.5]],
+                points3: Vec::new(),
+                tool_axes: [[0.0; 3]; 3],
             });
             logger.finish();
             let chunks = testing::chunks(&storage.take());

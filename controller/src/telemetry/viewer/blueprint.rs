@@ -6,17 +6,26 @@ use rerun::EntityPath;
 use rerun::blueprint::components::PanelState;
 use rerun::blueprint::{
     Blueprint, BlueprintPanel, ContainerLike, Grid, Horizontal, SelectionPanel, Spatial2DView,
-    TimePanel, TimeSeriesView, Vertical,
+    Spatial3DView, TimePanel, TimeSeriesView, Vertical,
 };
 
-/// The blueprint for joints `names` whose torques are logged at `torque_paths`.
-pub(super) fn blueprint(names: &[String], torque_paths: &[EntityPath]) -> Blueprint {
+/// The blueprint for joints `names` whose torques are logged at `torque_paths`; the robot in
+/// a 3D view (`/robot3d`) for a 3D arm, else in a 2D one (`/robot`).
+pub(super) fn blueprint(names: &[String], torque_paths: &[EntityPath], three_d: bool) -> Blueprint {
     let phase = Spatial2DView::new("phase plane (s, sdot)")
         .with_origin("/")
         .with_contents(["/phase/**"]);
-    let robot = Spatial2DView::new("robot")
-        .with_origin("/")
-        .with_contents(["/robot/**"]);
+    let robot: ContainerLike = if three_d {
+        Spatial3DView::new("robot (3D)")
+            .with_origin("/")
+            .with_contents(["/robot3d/**"])
+            .into()
+    } else {
+        Spatial2DView::new("robot")
+            .with_origin("/")
+            .with_contents(["/robot/**"])
+            .into()
+    };
     let learning = TimeSeriesView::new("learning (per trial)").with_origin("/learning");
     let deviation = TimeSeriesView::new("path deviation [m]").with_origin("/plant");
     let torques: Vec<ContainerLike> = names
@@ -29,7 +38,7 @@ pub(super) fn blueprint(names: &[String], torque_paths: &[EntityPath]) -> Bluepr
         })
         .collect();
     let columns = u32::try_from(names.len().clamp(1, 6)).unwrap_or(6);
-    let side = Vertical::new([robot.into(), learning.into(), deviation.into()])
+    let side = Vertical::new([robot, learning.into(), deviation.into()])
         .with_row_shares([2.0_f32, 1.0, 1.0]);
     let top = Horizontal::new([phase.into(), side.into()]).with_column_shares([3.0_f32, 2.0]);
     let bottom = Grid::new(torques).with_grid_columns(columns);

@@ -17,8 +17,8 @@ use common::messages::MAX_JOINTS;
 use rerun::blueprint::BlueprintActivation;
 use rerun::components::{MarkerShape, Radius};
 use rerun::{
-    EntityPath, EntityPathPart, LineStrips2D, Points2D, RecordingStream, Scalars, SeriesLines,
-    SeriesPoints, TimeCell, TimeColumn, Transform3D,
+    Arrows3D, EntityPath, EntityPathPart, LineStrips2D, LineStrips3D, Points2D, Points3D,
+    RecordingStream, Scalars, SeriesLines, SeriesPoints, TimeCell, TimeColumn, Transform3D,
 };
 use std::sync::mpsc::{Receiver, TryRecvError};
 use std::time::{Duration, Instant};
@@ -70,6 +70,10 @@ pub(in crate::telemetry) struct Logger {
     limits: Vec<Option<(f64, f64)>>,
     styled_joints: usize,
     blueprint_names: Option<Vec<String>>,
+    /// The robot is a 3D arm (a 3D pose arrived): the blueprint draws it in a 3D view.
+    three_d: bool,
+    /// `three_d` when the blueprint was last sent.
+    blueprint_three_d: bool,
     path: Option<TrialPath>,
     phase_frame: Option<(PhaseFrame, bool)>,
     /// Shift added to plant time so the `time` timeline stays monotonic.
@@ -130,6 +134,8 @@ impl Logger {
             limits: Vec::new(),
             styled_joints: 0,
             blueprint_names: None,
+            three_d: false,
+            blueprint_three_d: false,
             path: None,
             phase_frame: None,
             time_offset: 0.0,
@@ -269,10 +275,19 @@ impl Logger {
                 self.style_limits();
                 self.ensure_blueprint();
             }
-            Event::Robot { segments, payload } => {
+            Event::Robot {
+                segments,
+                payload,
+                points3,
+                tool_axes,
+            } => {
                 self.flush_batch();
                 self.set_now();
-                self.log_robot(&segments, payload);
+                if points3.is_empty() {
+                    self.log_robot(&segments, payload);
+                } else {
+                    self.log_robot3d(&points3, tool_axes);
+                }
             }
         }
     }
@@ -324,8 +339,52 @@ impl Logger {
         self.rec
             .set_time(TIME, TimeCell::from_duration_nanos(time_ns));
         self.rec.set_time_sequence(TRIAL, i64::from(pose.trial));
+        let n3 = usize::from(pose.n_points3).min(pose.points3.len());
+        if n3 > 0 {
+            self.log_robot3d(&pose.points3[..n3], pose.tool_axes);
+            return;
+        }
         let n = usize::from(pose.n_segments).min(pose.segments.len());
         self.log_robot(&pose.segments[..n], pose.payload);
+    }
+
+    /// A 3D arm: the skeleton through its joint frames' origins, the joints, the tool frame.
+    fn log_robot3d(&mut self, points: &[[f64; 3]], tool_axes: [[f64; 3]; 3]) {
+        if !self.three_d {
+            self.three_d = true;
+            self.ensure_blueprint();
+        }
+        let pts: Vec<[f32; 3]> = points
+            .iter()
+            .map(|p| [p[0] as f32, p[1] as f32, p[2] as f32])
+            .collect();
+        let result = self.rec.log(
+            "robot3d/links",
+            &LineStrips3D::new([pts.clone()])
+                .with_colors([ARM_COLOR])
+                .with_radii([0.02_f32]),
+        );
+        self.check(result);
+        let result = self.rec.log(
+            "robot3d/joints",
+            &Points3D::new(pts.clone())
+                .with_colors([[230, 230, 230]])
+                .with_radii([0.03_f32]),
+        );
+        self.check(result);
+        if let Some(tool) = pts.last() {
+            let vectors: Vec<[f32; 3]> = tool_axes
+                .iter()
+                .map(|a| [0.1 * a[0] as f32, 0.1 * a[1] as f32, 0.1 * a[2] as f32])
+                .collect();
+            let result = self.rec.log(
+                "robot3d/tool",
+                &Arrows3D::from_vectors(vectors)
+                    .with_origins([*tool; 3])
+                    .with_colors([[230, 60, 60], [60, 200, 60], [70, 110, 240]]),
+            );
+            self.check(result);
+        }
     }
 
     fn log_robot(&mut self, segments: &[[[f64; 2]; 2]], payload: [[f64; 2]; 2]) {
@@ -644,11 +703,15 @@ impl Logger {
 
     /// Sends the blueprint when the joint names are known and whenever they change.
     fn ensure_blueprint(&mut self) {
-        if self.names.is_empty() || self.blueprint_names.as_ref() == Some(&self.names) {
+        if self.names.is_empty()
+            || (self.blueprint_names.as_ref() == Some(&self.names)
+                && self.blueprint_three_d == self.three_d)
+        {
             return;
         }
         self.blueprint_names = Some(self.names.clone());
-        let blueprint = blueprint(&self.names, &self.torque_paths);
+        self.blueprint_three_d = self.three_d;
+        let blueprint = blueprint(&self.names, &self.torque_paths, self.three_d);
         let result = blueprint.send(&self.rec, BlueprintActivation::default());
         self.check(result);
     }
