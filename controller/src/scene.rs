@@ -2,7 +2,7 @@
 //! the MVC and the reference optimum, and the robot (its links and payload) at a pose.
 
 use crate::experiment::Experiment;
-use crate::telemetry::{self, Event, Pose, Telemetry};
+use crate::telemetry::{self, Event, Pose, Pose3d, Telemetry};
 use anyhow::Result;
 use common::model::{MAX_DOF, Model, Pose as Frame};
 
@@ -27,9 +27,6 @@ pub fn robot_pose(model: &Model, q: &[f64], trial: u32, time: f64) -> Option<Pos
         segments: [[[0.0; 2]; 2]; telemetry::MAX_POSE_SEGMENTS],
         n_segments: 0,
         payload: [[0.0; 2]; 2],
-        points3: [[0.0; 3]; telemetry::MAX_POSE_POINTS3],
-        n_points3: 0,
-        tool_axes: [[0.0; 3]; 3],
     };
     match model {
         Model::DualArm(d) => {
@@ -62,24 +59,46 @@ pub fn robot_pose(model: &Model, q: &[f64], trial: u32, time: f64) -> Option<Pos
             pose.n_segments = n as u8;
             pose.payload = [pts[n], pts[n]];
         }
-        Model::Arm3d { arm, .. } => {
-            let n = arm.n();
-            if q.len() < n || n + 2 > telemetry::MAX_POSE_POINTS3 {
-                return None;
-            }
-            let mut frames = [Frame::IDENTITY; MAX_DOF + 1];
-            let tool = arm.link_frames(q, &mut frames);
-            for (dst, f) in pose.points3.iter_mut().zip(&frames[..=n]) {
-                *dst = [f.pos[0], f.pos[1], f.pos[2]];
-            }
-            pose.points3[n + 1] = [tool.pos[0], tool.pos[1], tool.pos[2]];
-            pose.n_points3 = (n + 2) as u8;
-            for (k, axis) in pose.tool_axes.iter_mut().enumerate() {
-                *axis = [tool.rot[(0, k)], tool.rot[(1, k)], tool.rot[(2, k)]];
-            }
-        }
+        Model::Arm3d { .. } => return None, // robot_pose3d
     }
     Some(pose)
+}
+
+/// A 3D arm's skeleton (base, joint frame origins, tool) and tool frame for drawing (no
+/// allocation); `None` for the planar robots ([`robot_pose`]).
+pub fn robot_pose3d(model: &Model, q: &[f64], trial: u32, time: f64) -> Option<Pose3d> {
+    let Model::Arm3d { arm, .. } = model else {
+        return None;
+    };
+    let n = arm.n();
+    if q.len() < n || n + 2 > telemetry::MAX_POSE_POINTS3 {
+        return None;
+    }
+    let mut frames = [Frame::IDENTITY; MAX_DOF + 1];
+    let tool = arm.link_frames(q, &mut frames);
+    let f32v = |v: [f64; 3]| [v[0] as f32, v[1] as f32, v[2] as f32];
+    let mut pose = Pose3d {
+        trial,
+        time,
+        points: [[0.0; 3]; telemetry::MAX_POSE_POINTS3],
+        n_points: (n + 2) as u8,
+        tool_axes: [[0.0; 3]; 3],
+    };
+    for (dst, f) in pose.points.iter_mut().zip(&frames[..=n]) {
+        *dst = f32v([f.pos[0], f.pos[1], f.pos[2]]);
+    }
+    pose.points[n + 1] = f32v([tool.pos[0], tool.pos[1], tool.pos[2]]);
+    for (k, axis) in pose.tool_axes.iter_mut().enumerate() {
+        *axis = f32v([tool.rot[(0, k)], tool.rot[(1, k)], tool.rot[(2, k)]]);
+    }
+    Some(pose)
+}
+
+/// The robot's drawing event at a pose: a [`Pose`] (planar robots) or a [`Pose3d`] (3D arms).
+pub fn robot_event(model: &Model, q: &[f64], trial: u32, time: f64) -> Option<Event> {
+    robot_pose(model, q, trial, time)
+        .map(Event::Pose)
+        .or_else(|| robot_pose3d(model, q, trial, time).map(Event::Pose3d))
 }
 
 /// The experiment's static telemetry: torque limits and joint names, the MVC, the optimum, the
@@ -105,7 +124,14 @@ pub fn push_static_telemetry(telemetry: &mut Telemetry, exp: &Experiment) -> Res
         telemetry.push(Event::Robot {
             segments: pose.segments[..usize::from(pose.n_segments)].to_vec(),
             payload: pose.payload,
-            points3: pose.points3[..usize::from(pose.n_points3)].to_vec(),
+            points3: Vec::new(),
+            tool_axes: [[0.0; 3]; 3],
+        });
+    } else if let Some(pose) = robot_pose3d(&exp.model, &q[..n], 0, 0.0) {
+        telemetry.push(Event::Robot {
+            segments: Vec::new(),
+            payload: [[0.0; 2]; 2],
+            points3: pose.points[..usize::from(pose.n_points)].to_vec(),
             tool_axes: pose.tool_axes,
         });
     }

@@ -19,7 +19,7 @@
 
 use crate::core::{ControllerCore, Step};
 use crate::experiment::{Experiment, Flow, learn};
-use crate::scene::robot_pose;
+use crate::scene::robot_event;
 use crate::state::LearningState;
 use crate::telemetry::{Event, Telemetry, Tick};
 use anyhow::{Context, Result, bail};
@@ -328,7 +328,7 @@ impl Session<'_> {
             });
             if tick.is_multiple_of(POSE_EVERY)
                 && let Ok(q) = state.positions()
-                && let Some(pose) = robot_pose(self.model, q, trial, state.plant_time)
+                && let Some(pose) = robot_event(self.model, q, trial, state.plant_time)
             {
                 self.telemetry.push(pose);
             }

@@ -56,7 +56,7 @@ impl Config {
         let wrap = |source| ConfigError::Urdf {
             key: format!("{key}.file"),
             file: path.display().to_string(),
-            source,
+            source: Box::new(source),
         };
         let shipped = SHIPPED_URDFS
             .iter()

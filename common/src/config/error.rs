@@ -38,7 +38,7 @@ pub enum ConfigError {
     Urdf {
         key: String,
         file: String,
-        source: UrdfLoadError,
+        source: Box<UrdfLoadError>,
     },
     /// A path could not be built.
     #[error("scenario `{scenario}` path: {source}")]

@@ -43,14 +43,22 @@ pub struct Pose {
     pub n_segments: u8,
     /// The payload as `[start, end]`, m.
     pub payload: [[f64; 2]; 2],
-    /// A 3D arm's skeleton: the base, each joint frame's origin, the tool frame's origin, m,
-    /// in the base frame; the first `n_points3` are used (0 for a planar robot, which uses
-    /// `segments` and `payload`).
-    pub points3: [[f64; 3]; MAX_POSE_POINTS3],
-    /// How many entries of `points3` are valid.
-    pub n_points3: u8,
-    /// A 3D arm's tool frame: its x, y and z axes (unit vectors, base frame).
-    pub tool_axes: [[f64; 3]; 3],
+}
+
+/// A 3D arm (URDF) drawn at one instant: fixed `f32` arrays, as cheap to push as a [`Pose`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pose3d {
+    /// Trial number.
+    pub trial: u32,
+    /// Plant time, s.
+    pub time: f64,
+    /// The skeleton: the base, each joint frame's origin, the tool frame's origin, m, in the
+    /// base frame; the first `n_points` are used.
+    pub points: [[f32; 3]; MAX_POSE_POINTS3],
+    /// How many entries of `points` are valid.
+    pub n_points: u8,
+    /// The tool frame's x, y and z axes (unit vectors, base frame).
+    pub tool_axes: [[f32; 3]; 3],
 }
 
 /// Everything the sink understands. Only [`Event::Tick`] and [`Event::Pose`] belong in the
@@ -61,6 +69,8 @@ pub enum Event {
     Tick(Tick),
     /// The robot's pose at one instant.
     Pose(Pose),
+    /// A 3D arm's pose at one instant.
+    Pose3d(Pose3d),
     /// A trial is over: logs its `(s, sdot)` path once and the learning curve. Send it before
     /// the next trial's first tick (a trial change logs the path too, but without the
     /// contact marker).
@@ -101,23 +111,29 @@ pub enum Event {
         segments: Vec<[[f64; 2]; 2]>,
         /// Payload.
         payload: [[f64; 2]; 2],
-        /// A 3D arm's skeleton (empty for planar robots).
-        points3: Vec<[f64; 3]>,
+        /// A 3D arm's skeleton (as [`Pose3d::points`]; empty for planar robots).
+        points3: Vec<[f32; 3]>,
         /// A 3D arm's tool frame axes.
-        tool_axes: [[f64; 3]; 3],
+        tool_axes: [[f32; 3]; 3],
     },
 }
 
 impl Event {
     /// Per-tick events are dropped when the channel is full; the others are held back.
     pub(super) fn is_per_tick(&self) -> bool {
-        matches!(self, Self::Tick(_) | Self::Pose(_))
+        matches!(self, Self::Tick(_) | Self::Pose(_) | Self::Pose3d(_))
     }
 }
 
 impl From<Tick> for Event {
     fn from(tick: Tick) -> Self {
         Self::Tick(tick)
+    }
+}
+
+impl From<Pose3d> for Event {
+    fn from(pose: Pose3d) -> Self {
+        Self::Pose3d(pose)
     }
 }
 

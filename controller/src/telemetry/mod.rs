@@ -63,7 +63,7 @@
 //! | `learning/trial_time`, `learning/final_error` | `Scalars` + static `SeriesLines`, `SeriesPoints` | once per trial |
 //! | `robot` | `Transform3D` (static) | scale `(1, -1)`: y up |
 //! | `robot/arms`, `robot/joints`, `robot/payload` | `LineStrips2D`, `Points2D` | [`Event::Robot`], [`Pose`] (at most 50 Hz plant time) |
-//! | `robot3d/links`, `robot3d/joints`, `robot3d/tool` | `LineStrips3D`, `Points3D`, `Arrows3D` | the same, for a 3D arm (URDF): skeleton through the joint frames' origins, tool frame axes (10 cm; x red, y green, z blue) |
+//! | `robot3d/links`, `robot3d/joints`, `robot3d/tool` | `LineStrips3D`, `Points3D`, `Arrows3D` | [`Event::Robot`], [`Pose3d`]: the same, for a 3D arm (URDF): skeleton through the joint frames' origins, tool frame axes (10 cm; x red, y green, z blue) |
 //!
 //! # Choices
 //! - The logging thread polls the channel (sleeping 2 ms when it is empty) instead of
@@ -112,7 +112,7 @@ mod viewer;
 
 pub use channel::Telemetry;
 pub use common::messages::MAX_JOINTS;
-pub use event::{Event, MAX_POSE_POINTS3, MAX_POSE_SEGMENTS, Pose, Tick};
+pub use event::{Event, MAX_POSE_POINTS3, MAX_POSE_SEGMENTS, Pose, Pose3d, Tick};
 pub use options::{DEFAULT_CAPACITY, TelemetryError, TelemetryOptions};
 pub use sink::{DEFAULT_CONNECT_URL, Sink, SinkParseError};
 
@@ -313,6 +313,19 @@ mod tests {
                 points3: Vec::new(),
                 tool_axes: [[0.0; 3]; 3],
             });
+            // A 3D arm: its skeleton and tool frame, at most one pose per POSE_PERIOD.
+            let mut points = [[0.0_f32; 3]; super::MAX_POSE_POINTS3];
+            points[1] = [0.0, 0.0, 0.4];
+            points[2] = [0.3, 0.0, 0.6];
+            for k in 0..3 {
+                logger.handle(Event::Pose3d(super::Pose3d {
+                    trial: 3,
+                    time: 0.001 * f64::from(k),
+                    points,
+                    n_points: 3,
+                    tool_axes: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+                }));
+            }
             logger.finish();
             let chunks = testing::chunks(&storage.take());
             assert_eq!(count(&chunks, "/torque/a").1, 1200 + 1, "ticks + style row");
@@ -340,6 +353,10 @@ mod tests {
                 "/robot/payload",
             ] {
                 assert!(count(&chunks, entity).1 > 0, "{entity} missing");
+            }
+            // Three poses within one POSE_PERIOD: one drawn.
+            for entity in ["/robot3d/links", "/robot3d/joints", "/robot3d/tool"] {
+                assert_eq!(count(&chunks, entity).1, 1, "{entity}");
             }
         }
 

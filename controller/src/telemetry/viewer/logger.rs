@@ -11,7 +11,7 @@ use super::style::{
     ARM_COLOR, AXIS_COLOR, BATCH_TICKS, CONTACT_COLOR, FLUSH_PERIOD, LIMIT_COLOR, MVC_COLOR,
     OPTIMAL_COLOR, PALETTE, PAYLOAD_COLOR, POLL_PERIOD, POSE_PERIOD, SWITCH_COLOR, TIME, TRIAL,
 };
-use crate::telemetry::event::{Event, Pose, Tick};
+use crate::telemetry::event::{Event, Pose, Pose3d, Tick};
 use common::errln;
 use common::messages::MAX_JOINTS;
 use rerun::blueprint::BlueprintActivation;
@@ -219,6 +219,7 @@ impl Logger {
         match event {
             Event::Tick(tick) => self.on_tick(&tick),
             Event::Pose(pose) => self.on_pose(&pose),
+            Event::Pose3d(pose) => self.on_pose3d(&pose),
             Event::TrialEnd {
                 trial,
                 time_s,
@@ -322,42 +323,51 @@ impl Logger {
     }
 
     fn on_pose(&mut self, pose: &Pose) {
-        let time_ns = secs_to_nanos(pose.time + self.time_offset);
-        let due = match self.last_pose_ns {
-            None => true,
-            Some(last) => {
-                pose.trial != self.pose_trial
-                    || time_ns < last
-                    || time_ns - last >= secs_to_nanos(POSE_PERIOD)
-            }
-        };
-        if !due {
-            return;
-        }
-        self.last_pose_ns = Some(time_ns);
-        self.pose_trial = pose.trial;
-        self.rec
-            .set_time(TIME, TimeCell::from_duration_nanos(time_ns));
-        self.rec.set_time_sequence(TRIAL, i64::from(pose.trial));
-        let n3 = usize::from(pose.n_points3).min(pose.points3.len());
-        if n3 > 0 {
-            self.log_robot3d(&pose.points3[..n3], pose.tool_axes);
+        if !self.pose_due(pose.trial, pose.time) {
             return;
         }
         let n = usize::from(pose.n_segments).min(pose.segments.len());
         self.log_robot(&pose.segments[..n], pose.payload);
     }
 
+    fn on_pose3d(&mut self, pose: &Pose3d) {
+        if !self.pose_due(pose.trial, pose.time) {
+            return;
+        }
+        let n = usize::from(pose.n_points).min(pose.points.len());
+        self.log_robot3d(&pose.points[..n], pose.tool_axes);
+    }
+
+    /// Whether a pose at `time` of `trial` is due (at most one per [`POSE_PERIOD`] of plant
+    /// time); if so, sets the timelines to it.
+    fn pose_due(&mut self, trial: u32, time: f64) -> bool {
+        let time_ns = secs_to_nanos(time + self.time_offset);
+        let due = match self.last_pose_ns {
+            None => true,
+            Some(last) => {
+                trial != self.pose_trial
+                    || time_ns < last
+                    || time_ns - last >= secs_to_nanos(POSE_PERIOD)
+            }
+        };
+        if !due {
+            return false;
+        }
+        self.last_pose_ns = Some(time_ns);
+        self.pose_trial = trial;
+        self.rec
+            .set_time(TIME, TimeCell::from_duration_nanos(time_ns));
+        self.rec.set_time_sequence(TRIAL, i64::from(trial));
+        true
+    }
+
     /// A 3D arm: the skeleton through its joint frames' origins, the joints, the tool frame.
-    fn log_robot3d(&mut self, points: &[[f64; 3]], tool_axes: [[f64; 3]; 3]) {
+    fn log_robot3d(&mut self, points: &[[f32; 3]], tool_axes: [[f32; 3]; 3]) {
         if !self.three_d {
             self.three_d = true;
             self.ensure_blueprint();
         }
-        let pts: Vec<[f32; 3]> = points
-            .iter()
-            .map(|p| [p[0] as f32, p[1] as f32, p[2] as f32])
-            .collect();
+        let pts = points.to_vec();
         let result = self.rec.log(
             "robot3d/links",
             &LineStrips3D::new([pts.clone()])
@@ -375,7 +385,7 @@ impl Logger {
         if let Some(tool) = pts.last() {
             let vectors: Vec<[f32; 3]> = tool_axes
                 .iter()
-                .map(|a| [0.1 * a[0] as f32, 0.1 * a[1] as f32, 0.1 * a[2] as f32])
+                .map(|a| [0.1 * a[0], 0.1 * a[1], 0.1 * a[2]])
                 .collect();
             let result = self.rec.log(
                 "robot3d/tool",
