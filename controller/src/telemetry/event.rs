@@ -6,6 +6,10 @@ use common::messages::MAX_JOINTS;
 /// Most links a [`Pose`] carries.
 pub const MAX_POSE_SEGMENTS: usize = 8;
 
+/// Most points of a 3D arm's skeleton a [`Pose`] carries: the base, one frame origin per joint
+/// (`MAX_DOF = 8`), the tool.
+pub const MAX_POSE_POINTS3: usize = 10;
+
 /// One control tick: what the control thread pushes at 1 kHz. `Copy`, no heap.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Tick {
@@ -41,6 +45,22 @@ pub struct Pose {
     pub payload: [[f64; 2]; 2],
 }
 
+/// A 3D arm (URDF) drawn at one instant: fixed `f32` arrays, as cheap to push as a [`Pose`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pose3d {
+    /// Trial number.
+    pub trial: u32,
+    /// Plant time, s.
+    pub time: f64,
+    /// The skeleton: the base, each joint frame's origin, the tool frame's origin, m, in the
+    /// base frame; the first `n_points` are used.
+    pub points: [[f32; 3]; MAX_POSE_POINTS3],
+    /// How many entries of `points` are valid.
+    pub n_points: u8,
+    /// The tool frame's x, y and z axes (unit vectors, base frame).
+    pub tool_axes: [[f32; 3]; 3],
+}
+
 /// Everything the sink understands. Only [`Event::Tick`] and [`Event::Pose`] belong in the
 /// control cycle; the others carry `Vec`s and are sent between trials.
 #[derive(Debug, Clone, PartialEq)]
@@ -49,6 +69,8 @@ pub enum Event {
     Tick(Tick),
     /// The robot's pose at one instant.
     Pose(Pose),
+    /// A 3D arm's pose at one instant.
+    Pose3d(Pose3d),
     /// A trial is over: logs its `(s, sdot)` path once and the learning curve. Send it before
     /// the next trial's first tick (a trial change logs the path too, but without the
     /// contact marker).
@@ -82,25 +104,36 @@ pub enum Event {
         /// Upper limits, N m.
         max: Vec<f64>,
     },
-    /// The robot at the latest tick's time: links and payload as `[start, end]`, m.
+    /// The robot at the latest tick's time: links and payload as `[start, end]`, m (planar
+    /// robots), or a 3D arm's skeleton and tool frame ([`Pose::points3`], [`Pose::tool_axes`]).
     Robot {
         /// Links.
         segments: Vec<[[f64; 2]; 2]>,
         /// Payload.
         payload: [[f64; 2]; 2],
+        /// A 3D arm's skeleton (as [`Pose3d::points`]; empty for planar robots).
+        points3: Vec<[f32; 3]>,
+        /// A 3D arm's tool frame axes.
+        tool_axes: [[f32; 3]; 3],
     },
 }
 
 impl Event {
     /// Per-tick events are dropped when the channel is full; the others are held back.
     pub(super) fn is_per_tick(&self) -> bool {
-        matches!(self, Self::Tick(_) | Self::Pose(_))
+        matches!(self, Self::Tick(_) | Self::Pose(_) | Self::Pose3d(_))
     }
 }
 
 impl From<Tick> for Event {
     fn from(tick: Tick) -> Self {
         Self::Tick(tick)
+    }
+}
+
+impl From<Pose3d> for Event {
+    fn from(pose: Pose3d) -> Self {
+        Self::Pose3d(pose)
     }
 }
 
