@@ -170,8 +170,8 @@ impl Rows {
             (alpha, beta)
         } else {
             let (mut up, mut lo) = (None::<usize>, None::<usize>);
+            let key = |i: usize| (b[i] / a[i], g[i] / a[i]);
             for k in 0..n {
-                let key = |i: usize| (b[i] / a[i], g[i] / a[i]);
                 if a[k] > 0.0 {
                     let (s, c) = key(k);
                     if up.is_none_or(|u| {

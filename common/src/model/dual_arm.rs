@@ -30,7 +30,7 @@
 
 use super::chain::{Chain, Link, MAX_LINKS, Trig};
 use super::coeffs::{MAX_DOF, PathCoeffs};
-use super::kinematics::{KinematicsError, TwoLinkTrig, two_link_ik, two_link_ik_trig, wrap_angle};
+use super::kinematics::{KinematicsError, TwoLinkTrig, two_link_ik_trig, wrap_angle};
 use nalgebra::{Matrix3, Vector3};
 
 /// Physical parameters of the dual arm (SI units).
@@ -194,28 +194,18 @@ impl DualArm {
 
     /// Inverse kinematics of one arm for payload pose `x`.
     fn arm_ik(&self, a: usize, x: &[f64], s: f64) -> Result<[f64; MAX_LINKS], KinematicsError> {
-        let ch = &self.arms[a];
-        let th3 = x[2] + self.theta_offset[a];
-        let wrist = self.wrist(a, x);
-        let (q1, q2) = two_link_ik(
-            ch.base,
-            wrist,
-            ch.links[0].length,
-            ch.links[1].length,
-            self.elbow[a],
-        )
-        .map_err(|f| f.at(ARM_NAMES[a], [x[0], x[1], x[2]], s))?;
-        let mut q = [0.0; MAX_LINKS];
-        q[0] = q1;
-        q[1] = q2;
-        q[2] = wrap_angle(th3 - q1 - q2);
-        Ok(q)
+        let (ik, th3, _) = self.arm_ik_trig(a, x, s)?;
+        Ok(ArmState::angles(&ik, th3))
     }
 
-    /// Arm `a`'s kinematic state at pose `x`: the same angles as [`DualArm::arm_ik`], their
-    /// sines and cosines by algebra (one `sin_cos` per arm instead of three `atan2` and
-    /// three `sin_cos`), the Jacobian and its inverse.
-    fn arm_state(&self, a: usize, x: &[f64], s: f64) -> Result<ArmState, KinematicsError> {
+    /// The inverse kinematics of arm `a` at pose `x` in algebraic form, the last link's
+    /// absolute angle and its sine and cosine.
+    fn arm_ik_trig(
+        &self,
+        a: usize,
+        x: &[f64],
+        s: f64,
+    ) -> Result<(TwoLinkTrig, f64, (f64, f64)), KinematicsError> {
         let ch = &self.arms[a];
         let th3 = x[2] + self.theta_offset[a];
         let (st, ct) = th3.sin_cos();
@@ -228,6 +218,14 @@ impl DualArm {
             self.elbow[a],
         )
         .map_err(|f| f.at(ARM_NAMES[a], [x[0], x[1], x[2]], s))?;
+        Ok((ik, th3, (st, ct)))
+    }
+
+    /// Arm `a`'s kinematic state at pose `x`: the same angles as [`DualArm::arm_ik`], their
+    /// sines and cosines by algebra (one `sin_cos` per arm instead of three `atan2` and
+    /// three `sin_cos`), the Jacobian and its inverse.
+    fn arm_state(&self, a: usize, x: &[f64], s: f64) -> Result<ArmState, KinematicsError> {
+        let (ik, th3, (st, ct)) = self.arm_ik_trig(a, x, s)?;
         let mut trig = Trig {
             sin: [0.0; MAX_LINKS],
             cos: [0.0; MAX_LINKS],
