@@ -265,3 +265,76 @@ impl Standalone {
         })
     }
 }
+
+/// Generous bound for one lockstep learning launch (they take a few seconds).
+pub const LOCKSTEP_TIMEOUT: Duration = Duration::from_secs(180);
+
+/// The trials of `scenario` with `learner` in the in-process runner
+/// (`controller::experiment::run_in_process`, lockstep, the built-in configuration): what a
+/// lockstep run over the processes must reproduce bit for bit.
+pub fn in_process(
+    scenario: &str,
+    learner: common::config::Learner,
+    trials: Option<u32>,
+) -> Result<Vec<common::learning::TrialOutcome>, TestError> {
+    use common::config::{Config, DEFAULT_CONFIG, ExperimentArgs, Mode, RunArgs};
+    let cfg = Config::from_toml(DEFAULT_CONFIG, "launch.toml")?;
+    let exp = controller::experiment::Experiment::new(
+        cfg,
+        &ExperimentArgs {
+            scenario: Some(scenario.to_string()),
+            mode: Some(Mode::Lockstep),
+            ..ExperimentArgs::default()
+        },
+        &RunArgs {
+            learner: Some(learner),
+            trials,
+            ..RunArgs::default()
+        },
+    )?;
+    Ok(controller::experiment::run_in_process(&exp)?
+        .into_iter()
+        .map(|r| r.outcome)
+        .collect())
+}
+
+/// `launch --mode lockstep --rerun off` of `scenario` with `learner` on `instance` in `dir`
+/// (plus `extra` arguments): its summary, typed and as JSON. The run must succeed and print
+/// its per-trial table (printed here too). The learning state file is per instance: a resumed
+/// run must use the instance of the run it resumes.
+pub fn run_lockstep_as(
+    dir: &TempDir,
+    instance: &str,
+    scenario: &str,
+    learner: &str,
+    extra: &[&str],
+) -> Result<(common::reports::Summary, serde_json::Value), TestError> {
+    let summary = dir.join("summary.json");
+    let summary_arg = summary.to_str().ok_or("utf8")?.to_string();
+    let mut args = vec![
+        "--mode",
+        "lockstep",
+        "--rerun",
+        "off",
+        "--scenario",
+        scenario,
+        "--learner",
+        learner,
+        "--instance",
+        instance,
+        "--summary",
+        &summary_arg,
+    ];
+    args.extend_from_slice(extra);
+    let out = launch(&args, &dir.0, LOCKSTEP_TIMEOUT)?.check("launch")?;
+    assert!(
+        out.stdout.contains("per trial:"),
+        "no table in:\n{}",
+        out.stdout
+    );
+    println!("{}", out.stdout);
+    Ok((
+        common::reports::Summary::read(&summary)?,
+        read_json(&summary)?,
+    ))
+}

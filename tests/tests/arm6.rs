@@ -4,70 +4,19 @@
 //! [`GAP_PERCENT`] of the reference optimum; the trials are the in-process runner's, bit for
 //! bit, and our per-tick code allocates nothing.
 
-use common::config::{
-    Config, DEFAULT_CONFIG, ExperimentArgs, Learner as LearnerKind, Mode, RunArgs,
-};
+use common::config::Learner as LearnerKind;
 use common::learning::TrialOutcome;
 use common::reports::Summary;
-use controller::experiment::{Experiment, run_in_process};
-use std::time::Duration;
-use system_tests::{TempDir, TestError, launch, serial, unique};
-
-/// Generous bound for one lockstep launch (a few seconds).
-const TIMEOUT: Duration = Duration::from_secs(180);
+use system_tests::{TempDir, TestError, in_process, run_lockstep_as, serial, unique};
 
 /// Largest `|learned - optimum| / optimum` accepted, percent (measured: seeded 0.002, paper
 /// 0.053; a learned time may be below the optimum by the final error `delta`, which the law
 /// tolerates up to `learning.beta`).
 const GAP_PERCENT: f64 = 0.5;
 
-fn in_process(learner: LearnerKind) -> Result<Vec<TrialOutcome>, TestError> {
-    let cfg = Config::from_toml(DEFAULT_CONFIG, "launch.toml")?;
-    let exp = Experiment::new(
-        cfg,
-        &ExperimentArgs {
-            scenario: Some("arm6".to_string()),
-            mode: Some(Mode::Lockstep),
-            ..ExperimentArgs::default()
-        },
-        &RunArgs {
-            learner: Some(learner),
-            ..RunArgs::default()
-        },
-    )?;
-    Ok(run_in_process(&exp)?
-        .into_iter()
-        .map(|r| r.outcome)
-        .collect())
-}
-
 fn learn(learner: &str) -> Result<Summary, TestError> {
     let dir = TempDir::new(&format!("arm6-{learner}"))?;
-    let summary = dir.join("summary.json");
-    let summary_arg = summary.to_str().ok_or("utf8")?.to_string();
-    let instance = unique("arm6");
-    let args = [
-        "--mode",
-        "lockstep",
-        "--rerun",
-        "off",
-        "--scenario",
-        "arm6",
-        "--learner",
-        learner,
-        "--instance",
-        &instance,
-        "--summary",
-        &summary_arg,
-    ];
-    let out = launch(&args, &dir.0, TIMEOUT)?.check("launch")?;
-    assert!(
-        out.stdout.contains("per trial:"),
-        "no table in:\n{}",
-        out.stdout
-    );
-    println!("{}", out.stdout);
-    Ok(Summary::read(&summary)?)
+    Ok(run_lockstep_as(&dir, &unique("arm6"), "arm6", learner, &[])?.0)
 }
 
 fn check(learner: &str, kind: LearnerKind) -> Result<Summary, TestError> {
@@ -87,7 +36,7 @@ fn check(learner: &str, kind: LearnerKind) -> Result<Summary, TestError> {
         summary.optimal_time_s
     );
     let ipc: Vec<TrialOutcome> = summary.trials.iter().map(|t| t.outcome.clone()).collect();
-    let reference = in_process(kind)?;
+    let reference = in_process("arm6", kind, None)?;
     assert_eq!(ipc.len(), reference.len(), "{learner}: number of trials");
     for (a, b) in ipc.iter().zip(&reference) {
         assert_eq!(

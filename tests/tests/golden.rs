@@ -19,14 +19,9 @@
 //! +0.17 % above the optimum, was 3 trials and +0.42 %); the other three files are unchanged.
 
 use common::learning::TrialOutcome;
-use common::reports::Summary;
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
-use std::time::Duration;
-use system_tests::{TempDir, TestError, launch, serial, unique};
-
-/// Generous bound for one lockstep launch (they take a few seconds).
-const TIMEOUT: Duration = Duration::from_secs(180);
+use system_tests::{TempDir, TestError, run_lockstep_as, serial, unique};
 
 /// What is pinned of each trial.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -65,29 +60,8 @@ fn golden_path(name: &str) -> PathBuf {
 /// Runs the lockstep experiment and returns its trials.
 fn run(scenario: &str, learner: &str) -> Result<Vec<GoldenTrial>, TestError> {
     let dir = TempDir::new(&format!("golden-{scenario}-{learner}"))?;
-    let instance = unique("golden");
-    let summary = dir.join("summary.json");
-    let summary_arg = summary.to_str().ok_or("utf8")?.to_string();
-    launch(
-        &[
-            "--mode",
-            "lockstep",
-            "--rerun",
-            "off",
-            "--scenario",
-            scenario,
-            "--learner",
-            learner,
-            "--instance",
-            &instance,
-            "--summary",
-            &summary_arg,
-        ],
-        &dir.0,
-        TIMEOUT,
-    )?
-    .check("launch")?;
-    Ok(Summary::read(&summary)?
+    let (summary, _) = run_lockstep_as(&dir, &unique("golden"), scenario, learner, &[])?;
+    Ok(summary
         .trials
         .into_iter()
         .map(|t| GoldenTrial::from(t.outcome))

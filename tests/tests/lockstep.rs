@@ -7,42 +7,16 @@
 //! processes being distinct, no allocation in our per-tick code, `--resume` continuing
 //! bit-identically, and the standalone `plant` and `controller` binaries working together.
 
-use common::config::{
-    Config, DEFAULT_CONFIG, ExperimentArgs, Learner as LearnerKind, Mode, RunArgs,
-};
+use common::config::Learner as LearnerKind;
 use common::learning::TrialOutcome;
 use common::reports::{ControllerReport, PlantEnd, PlantReport, Summary};
-use controller::experiment::{Experiment, run_in_process};
 use std::time::Duration;
-use system_tests::{Standalone, TempDir, TestError, launch, read_json, serial, unique};
+use system_tests::{
+    Standalone, TempDir, TestError, in_process, launch, read_json, run_lockstep_as, serial, unique,
+};
 
 /// Generous bound for one lockstep launch (they take about a second).
 const TIMEOUT: Duration = Duration::from_secs(120);
-
-fn in_process(
-    scenario: &str,
-    learner: LearnerKind,
-    trials: Option<u32>,
-) -> Result<Vec<TrialOutcome>, TestError> {
-    let cfg = Config::from_toml(DEFAULT_CONFIG, "launch.toml")?;
-    let exp = Experiment::new(
-        cfg,
-        &ExperimentArgs {
-            scenario: Some(scenario.to_string()),
-            mode: Some(Mode::Lockstep),
-            ..ExperimentArgs::default()
-        },
-        &RunArgs {
-            learner: Some(learner),
-            trials,
-            ..RunArgs::default()
-        },
-    )?;
-    Ok(run_in_process(&exp)?
-        .into_iter()
-        .map(|r| r.outcome)
-        .collect())
-}
 
 fn outcomes(summary: &Summary) -> Vec<TrialOutcome> {
     summary.trials.iter().map(|t| t.outcome.clone()).collect()
@@ -57,41 +31,6 @@ fn run_lockstep(
     extra: &[&str],
 ) -> Result<(Summary, serde_json::Value), TestError> {
     run_lockstep_as(dir, &unique(scenario), scenario, learner, extra)
-}
-
-/// [`run_lockstep`] on `instance` (the learning state file is per instance: a resumed run must
-/// use the instance of the run it resumes).
-fn run_lockstep_as(
-    dir: &TempDir,
-    instance: &str,
-    scenario: &str,
-    learner: &str,
-    extra: &[&str],
-) -> Result<(Summary, serde_json::Value), TestError> {
-    let summary = dir.join("summary.json");
-    let summary_arg = summary.to_str().ok_or("utf8")?.to_string();
-    let mut args = vec![
-        "--mode",
-        "lockstep",
-        "--rerun",
-        "off",
-        "--scenario",
-        scenario,
-        "--learner",
-        learner,
-        "--instance",
-        instance,
-        "--summary",
-        &summary_arg,
-    ];
-    args.extend_from_slice(extra);
-    let out = launch(&args, &dir.0, TIMEOUT)?.check("launch")?;
-    assert!(
-        out.stdout.contains("per trial:"),
-        "no table in:\n{}",
-        out.stdout
-    );
-    Ok((Summary::read(&summary)?, read_json(&summary)?))
 }
 
 fn assert_same(ipc: &[TrialOutcome], reference: &[TrialOutcome]) {
