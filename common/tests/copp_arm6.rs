@@ -1,7 +1,8 @@
 //! Agreement of our reachability solver with the `copp` crate's TOPP2-RA (0.2.3) on the
 //! shipped 6-DOF arm: the `arm6` scenario of `launch.toml` (the UR5e from
 //! `assets/urdf/ur5e.urdf` with its 5 kg payload, along the scenario's joint-space spline),
-//! rest to rest, on the same grid.
+//! rest to rest, on the same grid; and on `arm6-task`, the same arm with its tool along a
+//! straight line in task space.
 //!
 //! The two problems are the same by construction (as in `copp_agreement.rs`, for the planar
 //! arm): copp's inverse-dynamics callback is *our* `Model::inverse_dynamics` of the URDF arm
@@ -61,8 +62,12 @@ impl RobotTorque for CoppModel {
 /// The arm6 model and path, with the tightened velocity limits (`vel`) and the acceleration
 /// limits (`acc`).
 fn arm6(vel: bool, acc: bool) -> (Model, Path) {
+    scenario("arm6", vel, acc)
+}
+
+fn scenario(name: &str, vel: bool, acc: bool) -> (Model, Path) {
     let cfg = Config::from_toml(DEFAULT_CONFIG, "launch.toml").expect("built-in config");
-    let mut model = cfg.model("arm6", false).expect("arm6 model");
+    let mut model = cfg.model(name, false).expect("arm6 model");
     let Model::Arm3d { arm, .. } = &mut model else {
         panic!("arm6 is not a URDF arm");
     };
@@ -74,7 +79,7 @@ fn arm6(vel: bool, acc: bool) -> (Model, Path) {
             arm.set_acceleration_limit(k, Some(TIGHT_ACCELERATION[k]));
         }
     }
-    (model, cfg.path("arm6").expect("arm6 path"))
+    (model, cfg.path(name).expect("scenario path"))
 }
 
 /// copp's TOPP2-RA on the stations `s`: `a = sdot^2` there.
@@ -86,13 +91,15 @@ fn copp_solve(model: &Model, path: &Path, s: &[f64]) -> Result<Vec<f64>, CoppErr
         DMatrix::<f64>::zeros(dim, cols),
         DMatrix::<f64>::zeros(dim, cols),
     );
-    let mut p = PathPoint::zeros(dim);
+    let mut p = PathPoint::zeros(path.dim());
     for (j, &sj) in s.iter().enumerate() {
         path.eval(sj, &mut p);
+        // The joint path: the path itself (joint space) or our inverse kinematics of it.
+        let gp = model.gen_on_path(&p, sj).expect("on path");
         for k in 0..dim {
-            q[(k, j)] = p.x[k];
-            dq[(k, j)] = p.dx[k];
-            ddq[(k, j)] = p.ddx[k];
+            q[(k, j)] = gp.g[k];
+            dq[(k, j)] = gp.dg[k];
+            ddq[(k, j)] = gp.ddg[k];
         }
     }
     let tau_max = model.tau_max().to_vec();
@@ -123,7 +130,10 @@ fn copp_solve(model: &Model, path: &Path, s: &[f64]) -> Result<Vec<f64>, CoppErr
 
 /// Both optimal times on `n` intervals: (ours, copp's, copp's profile by our formula).
 fn times(vel: bool, acc: bool, n: usize) -> (f64, f64, f64) {
-    let (model, path) = arm6(vel, acc);
+    times_of(arm6(vel, acc), n)
+}
+
+fn times_of((model, path): (Model, Path), n: usize) -> (f64, f64, f64) {
     let mut cons = Constraints::new(model.clone(), path.clone()).expect("constraints");
     let grid = GridRows::new(&mut cons, n).expect("grid rows");
     let s = grid.s.clone();
@@ -169,5 +179,27 @@ fn copp_topp2_ra_and_our_reachability_agree_on_the_ur5e_along_arm6() {
             slower > faster * (1.0 + 1e-3),
             "{what} limits do not bind: {slower} s vs {faster} s without them"
         );
+    }
+}
+
+/// The same agreement in task space (`arm6-task`: the tool along a straight line): copp gets
+/// the joint path of our inverse kinematics, `q(s)`, `q'(s)`, `q''(s)`, at the grid points.
+#[test]
+fn copp_topp2_ra_and_our_reachability_agree_on_the_ur5e_tool_line() {
+    let n = 1000;
+    for (vel, acc) in [(false, false), (true, true)] {
+        let (ours, copp, copp_ours) = times_of(scenario("arm6-task", vel, acc), n);
+        let rel = (copp - ours).abs() / ours;
+        println!(
+            "arm6-task (tool line{}), N = {n}: ours {ours:.9} s, copp {copp:.9} s, relative \
+             difference {rel:.2e}",
+            if vel {
+                "; tightened velocity and acceleration limits"
+            } else {
+                ""
+            },
+        );
+        assert!((copp - copp_ours).abs() <= 1e-12 * copp);
+        assert!(rel < 1e-3, "ours {ours} s vs copp {copp} s: {rel:e}");
     }
 }

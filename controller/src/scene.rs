@@ -1,10 +1,12 @@
 //! What the viewer draws of an experiment besides the ticks: the joint names and torque limits,
-//! the MVC and the reference optimum, and the robot (its links and payload) at a pose.
+//! the MVC and the reference optimum, the robot (its links and payload) at a pose, and a 3D
+//! arm's path as its tool traces it.
 
 use crate::experiment::Experiment;
 use crate::telemetry::{self, Event, Pose, Pose3d, Telemetry};
 use anyhow::Result;
 use common::model::{MAX_DOF, Model, Pose as Frame};
+use common::path::Path;
 
 pub fn joint_names(model: &Model) -> Vec<String> {
     match model {
@@ -101,6 +103,23 @@ pub fn robot_event(model: &Model, q: &[f64], trial: u32, time: f64) -> Option<Ev
         .or_else(|| robot_pose3d(model, q, trial, time).map(Event::Pose3d))
 }
 
+/// Points along a 3D arm's path as its tool traces it: forward kinematics of `q(s)` at 200
+/// evenly spaced `s` (`None` for the planar robots, or where the path cannot be followed).
+pub fn tool_trace(model: &Model, path: &Path) -> Option<Vec<[f32; 3]>> {
+    let Model::Arm3d { arm, .. } = model else {
+        return None;
+    };
+    const POINTS: usize = 200;
+    (0..=POINTS)
+        .map(|i| {
+            let s = path.s0() + (path.sf() - path.s0()) * i as f64 / POINTS as f64;
+            let gp = model.gen_on_path(&path.at(s), s).ok()?;
+            let p = arm.forward_kinematics(&gp.g[..arm.n()]).pos;
+            Some([p.x as f32, p.y as f32, p.z as f32])
+        })
+        .collect()
+}
+
 /// The experiment's static telemetry: torque limits and joint names, the MVC, the optimum, the
 /// robot at the path start.
 pub fn push_static_telemetry(telemetry: &mut Telemetry, exp: &Experiment) -> Result<()> {
@@ -128,6 +147,9 @@ pub fn push_static_telemetry(telemetry: &mut Telemetry, exp: &Experiment) -> Res
             tool_axes: [[0.0; 3]; 3],
         });
     } else if let Some(pose) = robot_pose3d(&exp.model, &q[..n], 0, 0.0) {
+        if let Some(trace) = tool_trace(&exp.model, &exp.path) {
+            telemetry.push(Event::ToolPath3d(trace));
+        }
         telemetry.push(Event::Robot {
             segments: Vec::new(),
             payload: [[0.0; 2]; 2],

@@ -4,7 +4,9 @@
 use super::error::ConfigError;
 use super::schema::{Config, Mismatch, PathConfig, RobotConfig, Scenario, SpaceConfig};
 use crate::learning::PaperParams;
-use crate::model::{Arm3d, DualArm, DualArmParams, MAX_DOF, Model, PathSpace, SerialArm};
+use crate::model::{
+    Arm3d, Arm3dSpace, DualArm, DualArmParams, MAX_DOF, Model, PathSpace, SerialArm, ToolPath,
+};
 use crate::path::{Path, Shape, Spline};
 
 /// The URDFs shipped in the repository, compiled in: a config naming one of them by its
@@ -189,6 +191,8 @@ impl Config {
                 payload,
                 velocity_limits,
                 acceleration_limits,
+                space,
+                ik_seed,
             } => {
                 let mut arm = self
                     .urdf_arm(
@@ -210,10 +214,36 @@ impl Config {
                             expected: "a finite mass >= 0 and a finite centre of mass".into(),
                         })?;
                 }
-                Model::Arm3d {
-                    arm,
-                    space: PathSpace::Joint,
-                }
+                let space = match space {
+                    SpaceConfig::Joint => Arm3dSpace::Joint,
+                    SpaceConfig::Task => {
+                        let seed = ik_seed.as_deref().ok_or_else(|| ConfigError::Range {
+                            key: format!("scenarios.{name}.robot.ik_seed"),
+                            value: "missing".into(),
+                            expected: format!(
+                                "{} joint values near the path's start pose (a task-space path \
+                                 starts its inverse kinematics there)",
+                                arm.n()
+                            ),
+                        })?;
+                        if seed.len() != arm.n() || !seed.iter().all(|v| v.is_finite()) {
+                            return Err(ConfigError::Range {
+                                key: format!("scenarios.{name}.robot.ik_seed"),
+                                value: format!("{seed:?}"),
+                                expected: format!("{} finite joint values", arm.n()),
+                            });
+                        }
+                        let path = self.path(name)?;
+                        let tool = ToolPath::new(&arm, &path, seed).map_err(|e| {
+                            ConfigError::Unfollowable {
+                                key: format!("scenarios.{name}.path"),
+                                detail: e.to_string(),
+                            }
+                        })?;
+                        Arm3dSpace::Tool(Box::new(tool))
+                    }
+                };
+                Model::Arm3d { arm, space }
             }
         })
     }

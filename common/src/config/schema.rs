@@ -249,8 +249,10 @@ pub enum RobotConfig {
         acceleration_limits: Option<Vec<f64>>,
     },
     /// A serial arm in 3D from a URDF file (revolute, continuous and prismatic joints; see
-    /// [`crate::model::urdf`] for what is accepted). Paths are in joint space: one coordinate
-    /// per moving joint, rad or m.
+    /// [`crate::model::urdf`] for what is accepted). Paths are in joint space (one coordinate
+    /// per moving joint, rad or m) or, with `space = "task"`, in the tool's task space
+    /// (`[x, y, z, roll, pitch, yaw]` for 6 joints, `[x, y, z]` for 3: see
+    /// [`crate::model::tool_path`]).
     Urdf {
         /// The URDF file. A relative name is read from the config file's directory (the
         /// working directory for the built-in config); if it is not there and names one of
@@ -276,6 +278,14 @@ pub enum RobotConfig {
         /// with a URDF 1.2 `acceleration` as the velocity limits are.
         #[serde(default)]
         acceleration_limits: Option<Vec<f64>>,
+        /// `joint` (the default) or `task` (the tool's pose).
+        #[serde(default = "SpaceConfig::joint")]
+        space: SpaceConfig,
+        /// For a task-space path: joint values near the path's start pose, one per moving
+        /// joint, from which the inverse kinematics starts (they pick its branch: elbow up or
+        /// down, wrist flipped or not).
+        #[serde(default)]
+        ik_seed: Option<Vec<f64>>,
     },
 }
 
@@ -297,6 +307,13 @@ pub enum SpaceConfig {
     Joint,
     /// Task space.
     Task,
+}
+
+impl SpaceConfig {
+    /// Joint space (serde's default for a URDF arm).
+    pub fn joint() -> Self {
+        SpaceConfig::Joint
+    }
 }
 
 /// A path.

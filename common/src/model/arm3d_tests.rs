@@ -421,6 +421,40 @@ fn jacobian_matches_finite_differences() {
     }
 }
 
+/// `J'(q, qd) qd` (the tool's acceleration at zero joint acceleration, the bias of a
+/// task-space path's `q''`) against `(J(q + h qd) - J(q - h qd)) / 2h * qd`, on the UR5e and on
+/// the rig with its prismatic joint.
+#[test]
+fn jacobian_rate_matches_finite_differences() {
+    for arm in [ur5e(), rig(false)] {
+        let n = arm.n();
+        let mut rng = Rng(17);
+        let mut worst = 0.0f64;
+        for _ in 0..50 {
+            let q = rng.vec(3.0);
+            let qd = rng.vec(2.0);
+            let bias = crate::model::tool_path::jacobian_dot_times(&arm, &q, &qd);
+            let h = 1e-6;
+            let (mut qp, mut qm) = (q, q);
+            for k in 0..n {
+                qp[k] += h * qd[k];
+                qm[k] -= h * qd[k];
+            }
+            let (mut jp, mut jm) = (Jacobian::zeros(), Jacobian::zeros());
+            arm.jacobian(&qp, &mut jp);
+            arm.jacobian(&qm, &mut jm);
+            let qdv =
+                nalgebra::SVector::<f64, MAX_DOF>::from_fn(|i, _| if i < n { qd[i] } else { 0.0 });
+            let fd = (jp - jm) / (2.0 * h) * qdv;
+            for r in 0..6 {
+                worst = worst.max((bias[r] - fd[r]).abs() / (1.0 + fd[r].abs()));
+            }
+        }
+        eprintln!("J' qd vs fd: {worst:.1e}");
+        assert!(worst < 1e-7, "{worst}");
+    }
+}
+
 /// With `tau = 0` the motion conserves energy; classic RK4's drift over 1 s falls by about
 /// 2^4 = 16 when the step is halved.
 #[test]

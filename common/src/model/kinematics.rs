@@ -39,6 +39,54 @@ pub enum KinematicsError {
     /// Task-space paths need an arm with 2 or 3 links.
     #[error("task-space paths need a serial arm of 2 or 3 links, this one has {links}")]
     TaskSpaceUnsupported { links: usize },
+    /// A 3D arm's task-space path needs 6 joints (pose) or 3 (position).
+    #[error(
+        "a task-space path of a 3D arm needs 6 joints (tool x, y, z, roll, pitch, yaw) or 3 \
+         (tool x, y, z); this arm has {joints} joints and the path {dim} coordinates \
+         (a redundant or underactuated arm takes a joint-space path)"
+    )]
+    ToolSpaceUnsupported { joints: usize, dim: usize },
+    /// The inverse kinematics' seed has the wrong length or a non-finite entry.
+    #[error(
+        "`ik_seed` needs {expected} finite joint values (near the path's start pose), got {got}"
+    )]
+    IkSeed { expected: usize, got: usize },
+    /// The damped least squares did not reach the tool pose.
+    #[error(
+        "the tool cannot reach (x, y, z, roll, pitch, yaw) = ({:.4}, {:.4}, {:.4}, {:.4}, {:.4}, \
+         {:.4}) at s = {s:.6}: the inverse kinematics stopped {residual:.2e} (m, rad) away",
+        pose[0], pose[1], pose[2], pose[3], pose[4], pose[5]
+    )]
+    ToolUnreachable {
+        s: f64,
+        pose: [f64; 6],
+        residual: f64,
+    },
+    /// The path's pitch is at +-pi/2, where roll-pitch-yaw rates are undefined.
+    #[error(
+        "the tool's pitch {pitch:.6} rad at s = {s:.6} is within 0.01 rad of +-pi/2, where \
+         roll-pitch-yaw rates are undefined (gimbal lock): keep |pitch| below pi/2 - 0.01 along \
+         the path (turn the base frame or the tool frame so the pitch stays away from it)"
+    )]
+    ToolGimbal { pitch: f64, s: f64 },
+    /// The inverse kinematics left the seed's branch.
+    #[error(
+        "the inverse kinematics jumped by {jump:.4} on joint {joint} (0-based) near s = {s:.6}: \
+         the path passes close to a singular pose, or the seed is far from the path's start"
+    )]
+    IkBranchJump { joint: usize, jump: f64, s: f64 },
+    /// `s` outside the inverse kinematics' continuation table.
+    #[error(
+        "s = {s:.6} is outside [{lo:.6}, {hi:.6}], where the tool path's inverse kinematics is \
+         continued (the arm does not reach beyond)"
+    )]
+    ToolOutsideTable { s: f64, lo: f64, hi: f64 },
+    /// The 3D arm's tool Jacobian is (nearly) singular.
+    #[error(
+        "the arm is singular at s = {s:.6}: its tool Jacobian's sigma_min / sigma_max = \
+         {inverse_condition:.2e} < {SINGULAR_SIN_Q2:e}"
+    )]
+    ToolSingular { s: f64, inverse_condition: f64 },
     /// The path's dimension does not fit the robot.
     #[error("path has {got} coordinates but the robot needs {expected}")]
     PathDimension { expected: usize, got: usize },

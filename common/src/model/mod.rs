@@ -24,8 +24,10 @@
 //! - [`spatial`]: 3D rigid-body algebra (Featherstone's spatial vectors) on nalgebra types;
 //! - [`urdf`]: a serial chain read from URDF, fixed joints merged ([`UrdfLoadError`]);
 //! - [`arm3d`]: a serial arm in 3D ([`Arm3d`]): RNEA, CRBA, forward dynamics, energy,
-//!   kinematics and Jacobian; behind [`Model`] as `Model::Arm3d` (joint-space paths; the
-//!   robot kind `urdf` of `launch.toml`).
+//!   kinematics and Jacobian; behind [`Model`] as `Model::Arm3d` (the robot kind `urdf` of
+//!   `launch.toml`);
+//! - [`tool_path`]: task-space paths of a 3D arm's tool ([`ToolPath`]: roll-pitch-yaw rates,
+//!   damped least-squares inverse kinematics continued along the path, `J' q'`).
 //!
 //! Conventions of the paper's scenario (which its Table 1 leaves open; these readings
 //! reproduce its published numbers best): vertical plane, gravity 9.81 m/s^2 along `-y`;
@@ -41,6 +43,7 @@ pub mod path_check;
 pub mod robot;
 pub mod serial;
 pub mod spatial;
+pub mod tool_path;
 pub mod urdf;
 
 pub use arm3d::{Arm3d, Arm3dWorkspace, DEFAULT_GRAVITY, Jacobian, MassMatrix};
@@ -52,7 +55,8 @@ pub use kinematics::{
     wrap_angle,
 };
 pub use path_check::{check_path_kinematics, singularity_margin};
-pub use robot::{Model, ModelWorkspace};
+pub use robot::{Arm3dSpace, Model, ModelWorkspace};
 pub use serial::{PathSpace, SerialArm, SerialWorkspace};
 pub use spatial::{Force, Motion, Pose, SpatialInertia, Transform};
+pub use tool_path::ToolPath;
 pub use urdf::{ChainSpec, JointKind, JointLimits, JointModel, UrdfLoadError};

@@ -1,15 +1,18 @@
 //! Kinematic checks of a whole path: reachability and distance from singular poses, with the
-//! `s` where a path fails; for a 3D arm's joint-space path, the joints' position limits at
-//! every sample (the samples' spacing is the check's resolution).
+//! `s` where a path fails; for a 3D arm, the joints' position limits at every sample (the
+//! samples' spacing is the check's resolution) and, for its task-space path, the tool
+//! Jacobian's inverse condition number.
 
 use super::coeffs::PathCoeffs;
 use super::kinematics::{KinematicsError, SINGULAR_SIN_Q2, two_link_sin_q2};
-use super::robot::Model;
+use super::robot::{Arm3dSpace, Model};
 use super::serial::PathSpace;
+use super::tool_path::inverse_condition;
 use crate::path::{Path, PathPoint};
 
 /// Smallest `|sin q2|` over the arms at path parameter `s` (how far from a stretched or
-/// folded elbow); `None` for joint-space paths, which have no inverse kinematics.
+/// folded elbow), or a 3D arm's tool Jacobian's `sigma_min / sigma_max` (0 where the inverse
+/// kinematics fails); `None` for joint-space paths, which have no inverse kinematics.
 pub fn singularity_margin(model: &Model, path: &Path, s: f64) -> Option<f64> {
     let mut p = PathPoint::zeros(path.dim());
     path.eval(s, &mut p);
@@ -18,7 +21,17 @@ pub fn singularity_margin(model: &Model, path: &Path, s: f64) -> Option<f64> {
             space: PathSpace::Joint,
             ..
         }
-        | Model::Arm3d { .. } => None,
+        | Model::Arm3d {
+            space: Arm3dSpace::Joint,
+            ..
+        } => None,
+        Model::Arm3d {
+            arm,
+            space: Arm3dSpace::Tool(tool),
+        } => Some(match model.gen_on_path(&p, s) {
+            Ok(gp) => inverse_condition(arm, &gp.g, tool.dim()),
+            Err(_) => 0.0,
+        }),
         Model::Serial {
             arm,
             space: PathSpace::Task,
@@ -68,8 +81,9 @@ pub fn check_path_kinematics(
         path.eval(s, &mut p);
         model.path_coeffs_at(&p, s, &mut coeffs)?;
         if let Model::Arm3d { arm, .. } = model {
+            let gp = model.gen_on_path(&p, s)?;
             for (k, j) in arm.joints().iter().enumerate() {
-                let q = p.x[k];
+                let q = gp.g[k];
                 if !(j.limits.lower..=j.limits.upper).contains(&q) {
                     return Err(KinematicsError::JointLimit {
                         joint: k,
@@ -86,6 +100,12 @@ pub fn check_path_kinematics(
             margins[2],
             singularity_margin(model, path, s).unwrap_or(f64::INFINITY),
         ];
+        if matches!(model, Model::Arm3d { .. }) && margins[2] < SINGULAR_SIN_Q2 {
+            return Err(KinematicsError::ToolSingular {
+                s,
+                inverse_condition: margins[2],
+            });
+        }
         if i >= 2 && margins[1] <= margins[0] && margins[1] <= margins[2] && margins[1].is_finite()
         {
             // Golden-section search for the smallest margin in [s_{i-2}, s_i].
@@ -101,6 +121,12 @@ pub fn check_path_kinematics(
             if f(sm) < SINGULAR_SIN_Q2 {
                 path.eval(sm, &mut p);
                 model.path_coeffs_at(&p, sm, &mut coeffs)?;
+                if let Model::Arm3d { .. } = model {
+                    return Err(KinematicsError::ToolSingular {
+                        s: sm,
+                        inverse_condition: f(sm),
+                    });
+                }
                 // Refinement got close but the exact point is between floats: report it anyway.
                 let pose = [p.x[0], p.x[1], if p.dim > 2 { p.x[2] } else { 0.0 }];
                 let arm = if matches!(model, Model::DualArm(_)) {

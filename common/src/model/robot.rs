@@ -2,8 +2,10 @@
 //! energy, and the map between joints and path coordinates.
 //!
 //! [`Model::Arm3d`], a serial arm in 3D from URDF, takes joint-space paths (`q = f(s)`, path
-//! dimension = number of joints); its coefficients come from three RNEA passes on one set of
-//! joint transforms ([`Arm3d::path_coeffs`]). Its `&self` evaluations (coefficients, inverse
+//! dimension = number of joints) or task-space paths of its tool ([`Arm3dSpace::Tool`],
+//! [`crate::model::tool_path`]: position and roll-pitch-yaw, turned into `q(s)` by damped
+//! least squares); its coefficients come from three RNEA passes on one set of joint
+//! transforms ([`Arm3d::path_coeffs`]). Its `&self` evaluations (coefficients, inverse
 //! dynamics) use an [`Arm3dWorkspace`] on the stack (fixed-size arrays, about 3 kB: no heap),
 //! its forward dynamics the one in [`ModelWorkspace`].
 
@@ -12,7 +14,18 @@ use super::coeffs::{GenPoint, MAX_DOF, PathCoeffs};
 use super::dual_arm::{DualArm, DualArmCache};
 use super::kinematics::KinematicsError;
 use super::serial::{PathSpace, SerialArm, SerialWorkspace};
+use super::tool_path::{ToolPath, rpy_of, rpy_rates};
 use crate::path::{Path, PathPoint};
+
+/// How a 3D arm's path is read.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Arm3dSpace {
+    /// Joint positions, one coordinate per joint.
+    Joint,
+    /// The tool's position (and orientation), with the inverse kinematics' continuation
+    /// table along the scenario's path.
+    Tool(Box<ToolPath>),
+}
 
 /// A robot model.
 #[derive(Debug, Clone, PartialEq)]
@@ -26,8 +39,8 @@ pub enum Model {
     Serial { arm: SerialArm, space: PathSpace },
     /// The paper's two 3-link arms holding one payload.
     DualArm(DualArm),
-    /// A serial arm in 3D loaded from URDF (`B = I`; paths in joint space only).
-    Arm3d { arm: Arm3d, space: PathSpace },
+    /// A serial arm in 3D loaded from URDF (`B = I`; paths in joint or task space).
+    Arm3d { arm: Arm3d, space: Arm3dSpace },
 }
 
 /// Preallocated buffers for a model's forward dynamics, and the dual arm's last pose
@@ -68,7 +81,41 @@ impl Model {
         match self {
             Model::Serial { arm, .. } => arm.n(),
             Model::DualArm(_) => 3,
+            Model::Arm3d {
+                space: Arm3dSpace::Tool(tool),
+                ..
+            } => tool.dim(),
             Model::Arm3d { arm, .. } => arm.n(),
+        }
+    }
+
+    /// Whether the path coordinates are the generalized coordinates (the dual arm's pose, a
+    /// joint-space path), so that a correction in path coordinates is one in `g`.
+    pub fn path_is_gen(&self) -> bool {
+        matches!(
+            self,
+            Model::DualArm(_)
+                | Model::Serial {
+                    space: PathSpace::Joint,
+                    ..
+                }
+                | Model::Arm3d {
+                    space: Arm3dSpace::Joint,
+                    ..
+                }
+        )
+    }
+
+    /// Path coordinates that are angles read back from a rotation (`(-pi, pi]`), which a
+    /// projection onto the path unwraps to the path's own branch: a 3D arm's tool roll and
+    /// yaw.
+    pub fn wrapped_path_coords(&self) -> &'static [usize] {
+        match self {
+            Model::Arm3d {
+                space: Arm3dSpace::Tool(tool),
+                ..
+            } if tool.dim() == 6 => &[3, 5],
+            _ => &[],
         }
     }
 
@@ -158,13 +205,6 @@ impl Model {
         {
             return Err(KinematicsError::TaskSpaceUnsupported { links: arm.n() });
         }
-        if let Model::Arm3d {
-            arm,
-            space: PathSpace::Task,
-        } = self
-        {
-            return Err(KinematicsError::TaskSpaceUnsupported { links: arm.n() });
-        }
         Ok(())
     }
 
@@ -199,15 +239,15 @@ impl Model {
                 )?;
             }
             Model::Arm3d {
-                space: PathSpace::Task,
+                space: Arm3dSpace::Tool(tool),
                 arm,
-            } => return Err(KinematicsError::TaskSpaceUnsupported { links: arm.n() }),
+            } => return tool.joint_point(arm, p, s),
             Model::Serial {
                 space: PathSpace::Joint,
                 ..
             }
             | Model::Arm3d {
-                space: PathSpace::Joint,
+                space: Arm3dSpace::Joint,
                 ..
             }
             | Model::DualArm(_) => {
@@ -425,8 +465,10 @@ impl Model {
                 space: PathSpace::Joint,
                 ..
             }
-            | Model::Arm3d { .. } => {
-                // Joint-space paths (an `Arm3d` takes no other: `check_path`).
+            | Model::Arm3d {
+                space: Arm3dSpace::Joint,
+                ..
+            } => {
                 let n = self.n();
                 x[..n].copy_from_slice(&q[..n]);
                 xd[..n].copy_from_slice(&qd[..n]);
@@ -444,6 +486,26 @@ impl Model {
                 if arm.n() == 3 {
                     x[2] = pose.theta;
                     xd[2] = v[2];
+                }
+            }
+            Model::Arm3d {
+                arm,
+                space: Arm3dSpace::Tool(tool),
+            } => {
+                let mut jac = super::arm3d::Jacobian::zeros();
+                let pose = arm.jacobian(q, &mut jac);
+                let n = arm.n();
+                let mut twist = [0.0; 6];
+                for (r, t) in twist.iter_mut().enumerate() {
+                    *t = (0..n).map(|k| jac[(r, k)] * qd[k]).sum();
+                }
+                x[..3].copy_from_slice(pose.pos.as_slice());
+                xd[..3].copy_from_slice(&twist[..3]);
+                if tool.dim() == 6 {
+                    let rpy = rpy_of(&pose.rot);
+                    let w = super::spatial::Vec3::new(twist[3], twist[4], twist[5]);
+                    x[3..6].copy_from_slice(&rpy);
+                    xd[3..6].copy_from_slice(&rpy_rates(rpy, &w));
                 }
             }
             Model::DualArm(d) => d.pose_from_joints(q, qd, x, xd),

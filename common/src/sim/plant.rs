@@ -147,7 +147,7 @@ impl PlantSim {
         let ws = model.workspace();
         let margin = 0.5 * (path.sf() - path.s0());
         let s0 = path.s0();
-        let projector = PathProjector::new(path, margin);
+        let projector = PathProjector::new(path, margin).with_wrapped(model.wrapped_path_coords());
         Self {
             model,
             ws,

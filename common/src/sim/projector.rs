@@ -1,7 +1,12 @@
 //! Newton projection of a point onto the path: the `s` closest to a measured pose, the path
 //! rate and the distance from the path.
+//!
+//! Coordinates that are angles read back from a rotation (a 3D tool's roll and yaw, in
+//! `(-pi, pi]`) are first moved by whole turns to within `pi` of the path at the guess
+//! ([`PathProjector::with_wrapped`]), so a path whose yaw passes `pi` projects without a jump.
 
-use crate::path::{Path, PathPoint};
+use crate::path::{MAX_PATH_DIM, Path, PathPoint};
+use std::f64::consts::{PI, TAU};
 
 /// Newton projection of a point onto the path, from a starting guess.
 #[derive(Debug, Clone)]
@@ -10,6 +15,7 @@ pub struct PathProjector {
     point: PathPoint,
     lo: f64,
     hi: f64,
+    wrapped: [bool; MAX_PATH_DIM],
 }
 
 impl PathProjector {
@@ -22,7 +28,19 @@ impl PathProjector {
             point,
             lo,
             hi,
+            wrapped: [false; MAX_PATH_DIM],
         }
+    }
+
+    /// The same projection, unwrapping coordinates `coords` (angles in `(-pi, pi]`) to the
+    /// path's branch.
+    pub fn with_wrapped(mut self, coords: &[usize]) -> Self {
+        for &k in coords {
+            if k < MAX_PATH_DIM {
+                self.wrapped[k] = true;
+            }
+        }
+        self
     }
 
     /// The closest `s` to `x` near `guess`, the path rate `sdot = f' . xd / |f'|^2`, and the
@@ -30,6 +48,20 @@ impl PathProjector {
     pub fn project(&mut self, x: &[f64], xd: &[f64], guess: f64) -> (f64, f64, f64) {
         let n = self.path.dim();
         let mut s = guess.clamp(self.lo, self.hi);
+        let mut unwrapped = [0.0; MAX_PATH_DIM];
+        let x = if self.wrapped.iter().any(|w| *w) {
+            self.path.eval(s, &mut self.point);
+            for k in 0..n.min(x.len()) {
+                unwrapped[k] = x[k];
+                if self.wrapped[k] {
+                    let turns = ((self.point.x[k] - x[k] + PI) / TAU).floor();
+                    unwrapped[k] += turns * TAU;
+                }
+            }
+            &unwrapped[..n.min(x.len())]
+        } else {
+            x
+        };
         for _ in 0..4 {
             self.path.eval(s, &mut self.point);
             let p = &self.point;

@@ -16,7 +16,7 @@ use super::projector::PathProjector;
 use crate::constraints::{Constraints, Rows, TorqueAllocator, TorqueQp};
 use crate::learning::{MAX_PHASES, Plan, Sequence, TrialOutcome, phase_target};
 use crate::messages::{MAX_ACTUATORS, StateSample, TorqueCommand};
-use crate::model::{MAX_DOF, Model, PathSpace};
+use crate::model::{MAX_DOF, Model};
 use crate::path::Path;
 
 /// What the controller did on one tick (for telemetry and tables).
@@ -131,12 +131,13 @@ impl TrialController {
             Some(Redundant::new(Allocation::default(), &cons)?)
         };
         let margin = 0.5 * (path.sf() - path.s0());
+        let wrapped = cons.model().wrapped_path_coords();
         let s0 = path.s0();
         let seq = Sequence::single(s0, s0).map_err(|e| SimError::Message(e.to_string()))?;
         Ok(Self {
             cons,
             qp,
-            projector: PathProjector::new(path.clone(), margin),
+            projector: PathProjector::new(path.clone(), margin).with_wrapped(wrapped),
             rows: Rows::default(),
             seq,
             trial: 0,
@@ -395,13 +396,7 @@ impl TrialController {
         }
         let mut w = self.cons.required_force(u, x2);
         let (kp, kd) = self.gains;
-        let direct = !matches!(
-            self.cons.model(),
-            Model::Serial {
-                space: PathSpace::Task,
-                ..
-            }
-        );
+        let direct = self.cons.model().path_is_gen();
         if kp > 0.0 && direct {
             let p = self.projector.last_point();
             let mut corr = [0.0; MAX_DOF];

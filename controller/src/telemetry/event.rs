@@ -116,6 +116,8 @@ pub enum Event {
         /// A 3D arm's tool frame axes.
         tool_axes: [[f32; 3]; 3],
     },
+    /// A 3D arm's specified path as its tool traces it (m, base frame), drawn once.
+    ToolPath3d(Vec<[f32; 3]>),
 }
 
 impl Event {

@@ -63,6 +63,7 @@
 //! | `learning/trial_time`, `learning/final_error` | `Scalars` + static `SeriesLines`, `SeriesPoints` | once per trial |
 //! | `robot` | `Transform3D` (static) | scale `(1, -1)`: y up |
 //! | `robot/arms`, `robot/joints`, `robot/payload` | `LineStrips2D`, `Points2D` | [`Event::Robot`], [`Pose`] (at most 50 Hz plant time) |
+//! | `robot3d/path` | `LineStrips3D` (static) | [`Event::ToolPath3d`]: the specified path as the tool traces it (a 3D arm, joint- or task-space path) |
 //! | `robot3d/links`, `robot3d/joints`, `robot3d/tool` | `LineStrips3D`, `Points3D`, `Arrows3D` | [`Event::Robot`], [`Pose3d`]: the same, for a 3D arm (URDF): skeleton through the joint frames' origins, tool frame axes (10 cm; x red, y green, z blue) |
 //!
 //! # Choices
@@ -326,8 +327,10 @@ mod tests {
                     tool_axes: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
                 }));
             }
+            logger.handle(Event::ToolPath3d(vec![[0.3, 0.0, 0.6], [0.4, 0.1, 0.6]]));
             logger.finish();
             let chunks = testing::chunks(&storage.take());
+            assert_eq!(count(&chunks, "/robot3d/path").1, 1, "the tool path, once");
             assert_eq!(count(&chunks, "/torque/a").1, 1200 + 1, "ticks + style row");
             assert_eq!(count(&chunks, "/torque/b").1, 1200 + 1);
             assert_eq!(count(&chunks, "/plant/path_deviation").1, 1200 + 1);

@@ -276,6 +276,20 @@ impl Logger {
                 self.style_limits();
                 self.ensure_blueprint();
             }
+            Event::ToolPath3d(points) => {
+                self.flush_batch();
+                if !self.three_d {
+                    self.three_d = true;
+                    self.ensure_blueprint();
+                }
+                let result = self.rec.log_static(
+                    "robot3d/path",
+                    &LineStrips3D::new([points])
+                        .with_colors([OPTIMAL_COLOR])
+                        .with_radii([0.005_f32]),
+                );
+                self.check(result);
+            }
             Event::Robot {
                 segments,
                 payload,
