@@ -7,7 +7,7 @@ use common::config::{Config, DEFAULT_CONFIG};
 use common::constraints::Constraints;
 use common::learning::{Learner, PaperLaw, SeededLearner, TrialEnd, TrialRecord, format_table};
 use common::reference::{GridRows, Reachability};
-use common::sim::{TrialController, run_trial};
+use common::sim::{TrialController, run_trial_end};
 
 fn run(cfg: &Config, scenario: &str, seeded: bool) -> Result<(), Box<dyn std::error::Error>> {
     let trials = cfg.trials(scenario);
@@ -32,6 +32,7 @@ fn run(cfg: &Config, scenario: &str, seeded: bool) -> Result<(), Box<dyn std::er
     let (mut plant, _) = common::sim::plant_sim(cfg, scenario)?;
     let mut ctrl = TrialController::new(model.clone(), path.clone())?;
     ctrl.set_tick(1.0 / cfg.loop_.rate_hz);
+    ctrl.set_command_delay(cfg.scenario(scenario)?.command_delay_ticks);
     let beta = cfg.paper_params(Some(scenario)).beta;
     let mut learner = if seeded {
         Learner::Seeded(SeededLearner::new(
@@ -53,17 +54,14 @@ fn run(cfg: &Config, scenario: &str, seeded: bool) -> Result<(), Box<dyn std::er
     let started = std::time::Instant::now();
     for k in 1..=trials {
         let plan = learner.plan()?;
-        let o = run_trial(&mut plant, &mut ctrl, &path, k, &plan, max_ticks, |_, _| {})?;
-        let end = if o.aborted {
-            TrialEnd::Timeout
-        } else {
-            TrialEnd::Stopped
-        };
+        let (o, end) = run_trial_end(&mut plant, &mut ctrl, &path, k, &plan, max_ticks, |_, _| {})?;
         let record = TrialRecord::new(o, end).with_gap(model_opt);
         let mut row = learner.table_row(&record.outcome);
         row.gap_percent = record.gap_percent;
         rows.push(row);
-        learner.update(&record.outcome);
+        if end.learnable() {
+            learner.update(&record.outcome);
+        }
         records.push(record);
         if learner.converged() {
             break;

@@ -6,7 +6,7 @@ use common::learning::{Learner, PaperLaw, PaperParams, Plan, SeededLearner, Tria
 use common::model::Model;
 use common::path::Path;
 use common::reference::{GridRows, Profile, Reachability};
-use common::sim::{PlantConfig, PlantSim, TrialController, plant_sim, run_trial};
+use common::sim::{PlantConfig, PlantSim, TrialController, plant_sim, run_trial, run_trial_end};
 
 fn optimum(model: &Model, path: &Path) -> Profile {
     let mut cons =
@@ -172,7 +172,14 @@ impl Run {
 }
 
 fn run(scenario: &str, seeded: bool) -> Run {
-    let (cfg, model, plant_model, path) = setup(scenario);
+    let cfg = Config::from_toml(DEFAULT_CONFIG, "launch.toml").expect("config");
+    run_with(&cfg, scenario, seeded)
+}
+
+fn run_with(cfg: &Config, scenario: &str, seeded: bool) -> Run {
+    let model = cfg.model(scenario, false).expect("model");
+    let plant_model = cfg.model(scenario, true).expect("plant");
+    let path = cfg.path(scenario).expect("path");
     let opt = optimum(&model, &path).time;
     let delay = cfg
         .scenario(scenario)
@@ -180,8 +187,13 @@ fn run(scenario: &str, seeded: bool) -> Run {
         .plant_noise
         .delay_s(cfg.loop_.rate_hz);
     let plant_opt = optimum(&plant_model, &path).time + delay;
-    let (mut plant, _) = plant_sim(&cfg, scenario).expect("plant");
+    let (mut plant, _) = plant_sim(cfg, scenario).expect("plant");
     let mut ctrl = TrialController::new(model.clone(), path.clone()).expect("controller");
+    ctrl.set_command_delay(
+        cfg.scenario(scenario)
+            .expect("scenario")
+            .command_delay_ticks,
+    );
     let params = cfg.paper_params(Some(scenario));
     let mut learner = if seeded {
         Learner::Seeded(
@@ -202,10 +214,14 @@ fn run(scenario: &str, seeded: bool) -> Run {
     println!("{scenario}, seeded {seeded}:");
     for k in 1..=cfg.trials(scenario) {
         let plan = learner.plan().expect("plan");
-        let o =
-            run_trial(&mut plant, &mut ctrl, &path, k, &plan, max_ticks, |_, _| {}).expect("trial");
+        // As the processes: a trial the controller fails on (far past the end) is not
+        // learned from; the next one repeats the plan.
+        let (o, end) = run_trial_end(&mut plant, &mut ctrl, &path, k, &plan, max_ticks, |_, _| {})
+            .expect("trial");
         print_row(&o, opt);
-        learner.update(&o);
+        if end.learnable() {
+            learner.update(&o);
+        }
         out.push(o);
         if let Learner::Paper(p) = &learner {
             split |= p.split().is_some();
@@ -368,5 +384,48 @@ fn paper_law_on_the_line_stops_when_done() {
         r.gap(last).abs() <= 0.3,
         "at the stop: {:+.3} %",
         r.gap(last)
+    );
+}
+
+/// A one-tick command delay and nothing else: with the controller predicting over it
+/// (`command_delay_ticks = 1`) the seeded learner reaches the delayed plant's own optimum (its
+/// model's plus the tick it holds at rest; measured +0.004 %) in at most 3 trials; without it,
+/// every switch acts a tick late and the learned motion stays further above (measured
+/// +0.08 %, 4 trials).
+#[test]
+fn command_delay_compensation_reaches_the_delayed_plants_optimum() {
+    let noisy = "plant_noise = { q_std = 1e-4, qd_std = 1e-2, delay_ticks = 1, ripple = 0.01, \
+                 ripple_periods = 20.0, seed = 1 }\ncommand_delay_ticks = 1";
+    assert!(
+        DEFAULT_CONFIG.contains(noisy),
+        "the noisy scenarios changed"
+    );
+    let gap = |compensate: u32| {
+        let toml = DEFAULT_CONFIG.replace(
+            noisy,
+            &format!(
+                "plant_noise = {{ delay_ticks = 1, seed = 1 }}\ncommand_delay_ticks = {compensate}"
+            ),
+        );
+        let cfg = Config::from_toml(&toml, "launch.toml").expect("config");
+        let r = run_with(&cfg, "paper-line-noisy", true);
+        let last = r.out.last().expect("trials");
+        assert!(r.converged, "compensate {compensate}: no stop");
+        println!(
+            "delay 1, compensate {compensate}: {} trials, {:+.4} % vs the plant's optimum",
+            r.out.len(),
+            r.plant_gap(last)
+        );
+        (r.out.len(), r.plant_gap(last))
+    };
+    let (trials, with) = gap(1);
+    let (_, without) = gap(0);
+    assert!(
+        trials <= 3 && with.abs() < 0.02,
+        "{trials} trials, {with} %"
+    );
+    assert!(
+        without > with + 0.02,
+        "compensated {with} %, not {without} %"
     );
 }

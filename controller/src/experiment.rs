@@ -15,12 +15,12 @@
 use anyhow::{Context, Result};
 use common::config::{Config, ExperimentArgs, Learner as LearnerKind, RunArgs};
 use common::constraints::Constraints;
-use common::learning::{History, Learner, PaperLaw, Plan, SeededLearner, TrialEnd, TrialRecord};
+use common::learning::{History, Learner, PaperLaw, Plan, SeededLearner, TrialRecord};
 use common::messages::MAX_JOINTS;
 use common::model::{MAX_DOF, Model};
 use common::path::Path;
 use common::reference::Profile;
-use common::sim::{Allocation, TrialController, plant_sim, run_trial};
+use common::sim::{Allocation, TrialController, plant_sim, run_trial_end};
 
 /// The experiment of one scenario.
 #[derive(Debug, Clone)]
@@ -80,6 +80,7 @@ impl Experiment {
         let mut ctrl = TrialController::new(self.model.clone(), self.path.clone())
             .with_context(|| format!("the trial controller of scenario `{}`", self.scenario))?;
         ctrl.set_tick(1.0 / self.cfg.loop_.rate_hz);
+        ctrl.set_command_delay(self.cfg.scenario(&self.scenario)?.command_delay_ticks);
         ctrl.set_allocation(self.allocation)
             .with_context(|| format!("the torque allocation of scenario `{}`", self.scenario))?;
         Ok(ctrl)
@@ -209,7 +210,7 @@ pub fn learn(
     }
 }
 
-/// The reference: the whole learning run in one process, [`run_trial`] on the same plant
+/// The reference: the whole learning run in one process, [`run_trial_end`] on the same plant
 /// simulation and trial controller the processes wrap. Returns the records of every trial.
 pub fn run_in_process(exp: &Experiment) -> Result<Vec<TrialRecord>> {
     let (mut plant, path) = plant_sim(&exp.cfg, &exp.scenario)?;
@@ -223,7 +224,7 @@ pub fn run_in_process(exp: &Experiment) -> Result<Vec<TrialRecord>> {
         false,
         exp.profile.time,
         |trial, plan| {
-            let outcome = run_trial(
+            let (outcome, end) = run_trial_end(
                 &mut plant,
                 &mut ctrl,
                 &path,
@@ -233,11 +234,6 @@ pub fn run_in_process(exp: &Experiment) -> Result<Vec<TrialRecord>> {
                 |_, _| {},
             )
             .with_context(|| format!("in-process trial {trial}"))?;
-            let end = if outcome.aborted {
-                TrialEnd::Timeout
-            } else {
-                TrialEnd::Stopped
-            };
             Ok(Some(TrialRecord::new(outcome, end)))
         },
         |_, _, _| Ok(Flow::Continue),

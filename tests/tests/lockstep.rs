@@ -183,6 +183,29 @@ fn noisy_plant_over_ipc_matches_the_in_process_runner() -> Result<(), TestError>
     Ok(())
 }
 
+/// The paper's law on the noisy circle overshoots far past the end in some contact trials;
+/// in trial 2 the controller's rows fail out of the arm's reach (`ControllerError`: not
+/// learned from, the next trial repeats the plan). The in-process runner ends such a trial the
+/// same way, so the two stay bit-identical through it.
+#[test]
+fn controller_error_trials_match_the_in_process_runner() -> Result<(), TestError> {
+    let _serial = serial();
+    let dir = TempDir::new("noisy-circle")?;
+    let (summary, _) = run_lockstep(&dir, "paper-circle-noisy", "paper", &[])?;
+    assert!(
+        summary
+            .trials
+            .iter()
+            .any(|t| t.end == common::learning::TrialEnd::ControllerError),
+        "no trial ended on a controller error: the case is not covered"
+    );
+    assert_same(
+        &outcomes(&summary),
+        &in_process("paper-circle-noisy", LearnerKind::Paper, None)?,
+    );
+    Ok(())
+}
+
 /// Three trials, then `--resume` on the same instance up to the law's stop: the same trials
 /// as one uninterrupted in-process run.
 #[test]

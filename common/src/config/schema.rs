@@ -430,4 +430,10 @@ pub struct Scenario {
     /// Learning overrides.
     #[serde(default)]
     pub learning: LearningOverride,
+    /// The command delay the controller predicts over, whole ticks (0..=[`MAX_DELAY_TICKS`],
+    /// default 0): what a user knows of the plant's command path (the simulated plant's
+    /// `plant_noise.delay_ticks`, a robot driver's cycle, a network link). The law computes each
+    /// command at the state predicted that far ahead ([`crate::sim::TrialController::set_command_delay`]).
+    #[serde(default)]
+    pub command_delay_ticks: u32,
 }

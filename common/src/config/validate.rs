@@ -223,6 +223,11 @@ impl Config {
             pn.delay_ticks,
             &(0..=super::schema::MAX_DELAY_TICKS),
         )?;
+        check_in(
+            &format!("scenarios.{name}.command_delay_ticks"),
+            sc.command_delay_ticks,
+            &(0..=super::schema::MAX_DELAY_TICKS),
+        )?;
         // The scenario's learning parameters as they will run, each error under the key that
         // set the offending value (the scenario's override, else the global one).
         let o = &sc.learning;

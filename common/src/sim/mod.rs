@@ -19,5 +19,5 @@ pub use error::SimError;
 pub use nominal::NOMINAL_STEPS;
 pub use plant::{NoiseRng, PlantConfig, PlantSim, plant_sim};
 pub use projector::PathProjector;
-pub use runner::run_trial;
+pub use runner::{run_trial, run_trial_end};
 pub use trial::{Allocation, MAX_CONTACTS, PLAN_FEEDBACK, TRACKING_HZ, TickInfo, TrialController};

@@ -13,6 +13,7 @@
 use super::error::SimError;
 use super::nominal::Nominal;
 use super::projector::PathProjector;
+use crate::config::MAX_DELAY_TICKS;
 use crate::constraints::{Constraints, Rows, TorqueAllocator, TorqueQp};
 use crate::learning::{MAX_PHASES, Plan, Sequence, TrialOutcome, phase_target};
 use crate::messages::{MAX_ACTUATORS, StateSample, TorqueCommand};
@@ -105,6 +106,12 @@ pub struct TrialController {
     nominal: Nominal,
     /// Phase-plane feedback gain on `sdot^2` per unit `s` (see [`TrialController::step`]).
     lambda: f64,
+    /// Command delay the law predicts over, ticks ([`TrialController::set_command_delay`]).
+    delay: usize,
+    /// The path accelerations `u` of the last `delay + 1` commands, oldest at `u_head` (it
+    /// acted over the tick just measured); the others are in flight.
+    u_hist: [f64; MAX_DELAY_TICKS as usize + 1],
+    u_head: usize,
 }
 
 /// Default phase-plane feedback gain: an error in `sdot^2` decays over 1/40 of `s`.
@@ -165,7 +172,35 @@ impl TrialController {
             solver_failures: 0,
             nominal: Nominal::new(&path),
             lambda: PLAN_FEEDBACK,
+            delay: 0,
+            u_hist: [0.0; MAX_DELAY_TICKS as usize + 1],
+            u_head: 0,
         })
+    }
+
+    /// The command delay of the plant, whole ticks (clamped to `0..=MAX_DELAY_TICKS`; default
+    /// 0): a command computed from the sample of tick `k` acts over `[k + delay, k + delay +
+    /// 1]`. The law then computes each command at the state predicted `delay` ticks ahead (a
+    /// Smith predictor on the path: the measured `(s, sdot)` integrated over the path
+    /// accelerations of the commands in flight), so that a switch acts where it is planned
+    /// instead of `delay` ticks late. What the trial measures (switches, contacts, the end)
+    /// stays the measured state's.
+    pub fn set_command_delay(&mut self, ticks: u32) {
+        self.delay = ticks.min(MAX_DELAY_TICKS) as usize;
+        self.u_hist = [0.0; MAX_DELAY_TICKS as usize + 1];
+        self.u_head = 0;
+    }
+
+    /// The state `delay` ticks ahead of the measured `(s, sdot)` under the commands in flight.
+    fn predict(&self, s: f64, sdot: f64) -> (f64, f64) {
+        let (mut s, mut v) = (s, sdot);
+        let dt = self.dt;
+        for k in 1..=self.delay {
+            let u = self.u_hist[(self.u_head + k) % (self.delay + 1)];
+            s += v * dt + 0.5 * u * dt * dt;
+            v += u * dt;
+        }
+        (s, v)
     }
 
     /// Path-tracking feedback (beyond the paper, which is open loop): the bang-bang law's
@@ -237,6 +272,9 @@ impl TrialController {
         self.end = None;
         self.last_tau = [0.0; MAX_ACTUATORS];
         self.solver_failures = 0;
+        // The drives hold the robot at rest until the first command acts.
+        self.u_hist = [0.0; MAX_DELAY_TICKS as usize + 1];
+        self.u_head = 0;
         if let Some(Redundant::ActiveSet(a)) = self.qp.as_mut() {
             a.reset();
         }
@@ -370,6 +408,32 @@ impl TrialController {
         }
         self.in_contact = contact;
         self.last_width = width;
+        // With a command delay, the command is computed at the state where it will act.
+        let (s_m, sdot_m) = (s, sdot);
+        // Where the predicted point has no rows (out of the arm's reach past the end of an
+        // overshooting trial), the measured state's command is used.
+        let predicted = if self.delay > 0 {
+            let (sp, vp) = self.predict(s, sdot);
+            let sp = sp.clamp(s0 - 0.5 * len, s0 + 1.5 * len);
+            match self.cons.rows(sp, &mut self.rows) {
+                Ok(()) => Some((sp, vp)),
+                Err(_) => {
+                    self.cons.rows(s, &mut self.rows)?;
+                    None
+                }
+            }
+        } else {
+            None
+        };
+        let (s, sdot, phase, x2, b) = match predicted {
+            Some((sp, vp)) => {
+                let p_idx = self.seq.phase_index_at(sp, vp, self.phase);
+                let x2p = vp.max(0.0) * vp.max(0.0);
+                let bp = self.rows.accel_bounds(x2p);
+                (sp, vp, self.seq.phase(p_idx).0, x2p, bp)
+            }
+            None => (s, sdot, phase, x2, b),
+        };
         // The torque tracks the nominal plan of the trial in the phase plane: the plan's sddot,
         // averaged over the tick it will be held for (zero-order hold: four points between s
         // and the predicted s of the next sample, which also places a switch inside the tick
@@ -401,7 +465,7 @@ impl TrialController {
             let p = self.projector.last_point();
             let mut corr = [0.0; MAX_DOF];
             for k in 0..d {
-                corr[k] = -kp * (x[k] - p.x[k]) - kd * (xd[k] - p.dx[k] * sdot);
+                corr[k] = -kp * (x[k] - p.x[k]) - kd * (xd[k] - p.dx[k] * sdot_m);
             }
             let mut f = [0.0; MAX_DOF];
             let zero = [0.0; MAX_DOF];
@@ -439,6 +503,8 @@ impl TrialController {
             },
         }
         self.last_tau = tau;
+        self.u_hist[self.u_head] = u;
+        self.u_head = (self.u_head + 1) % (self.delay + 1);
         self.cmd_seq += 1;
         let cmd = TorqueCommand::new(
             self.cmd_seq,
@@ -451,8 +517,8 @@ impl TrialController {
         Ok((
             cmd,
             TickInfo {
-                s,
-                sdot,
+                s: s_m,
+                sdot: sdot_m,
                 u,
                 phase: self.phase,
                 contact,

@@ -9,7 +9,8 @@ use super::phase::{
 };
 use super::style::{
     ARM_COLOR, AXIS_COLOR, BATCH_TICKS, CONTACT_COLOR, FLUSH_PERIOD, LIMIT_COLOR, MVC_COLOR,
-    OPTIMAL_COLOR, PALETTE, PAYLOAD_COLOR, POLL_PERIOD, POSE_PERIOD, SWITCH_COLOR, TIME, TRIAL,
+    OPTIMAL_COLOR, PALETTE, PAYLOAD_COLOR, POLL_PERIOD, POSE_PERIOD, SWITCH_COLOR, TIME,
+    TOOL_PATH_COLOR, TRIAL,
 };
 use crate::telemetry::event::{Event, Pose, Pose3d, Tick};
 use common::errln;
@@ -285,8 +286,8 @@ impl Logger {
                 let result = self.rec.log_static(
                     "robot3d/path",
                     &LineStrips3D::new([points])
-                        .with_colors([OPTIMAL_COLOR])
-                        .with_radii([0.005_f32]),
+                        .with_colors([TOOL_PATH_COLOR])
+                        .with_radii([0.008_f32]),
                 );
                 self.check(result);
             }

@@ -23,6 +23,8 @@ pub(super) const AXIS_COLOR: [u8; 3] = [150, 150, 150];
 pub(super) const LIMIT_COLOR: [u8; 3] = [140, 140, 140];
 pub(super) const ARM_COLOR: [u8; 3] = [90, 160, 235];
 pub(super) const PAYLOAD_COLOR: [u8; 3] = [255, 190, 40];
+/// A 3D arm's specified tool path: near white, to stand out on the 3D view's green and brown.
+pub(super) const TOOL_PATH_COLOR: [u8; 3] = [245, 245, 220];
 /// Trial paths and joints cycle through these.
 pub(super) const PALETTE: [[u8; 3]; 8] = [
     [80, 170, 255],
