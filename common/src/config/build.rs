@@ -58,7 +58,7 @@ impl Config {
         let wrap = |source| ConfigError::Urdf {
             key: format!("{key}.file"),
             file: path.display().to_string(),
-            source: Box::new(source),
+            error: Box::new(source),
         };
         let shipped = SHIPPED_URDFS
             .iter()
@@ -251,9 +251,9 @@ impl Config {
     /// The path of a scenario.
     pub fn path(&self, name: &str) -> Result<Path, ConfigError> {
         let sc = self.scenario(name)?;
-        let wrap = |source| ConfigError::Path {
+        let wrap = |error| ConfigError::Path {
             scenario: name.to_string(),
-            source,
+            error,
         };
         match &sc.path {
             PathConfig::PaperLine => Ok(Path::paper_line()),

@@ -34,14 +34,15 @@ pub enum ConfigError {
     Unfollowable { key: String, detail: String },
     /// A URDF robot's file is missing or is not a URDF this project accepts (the error
     /// names the link or joint).
-    #[error("config key `{key}`: URDF file {file}: {source}")]
+    #[error("config key `{key}`: URDF file {file}: {error}")]
     Urdf {
         key: String,
         file: String,
-        /// Boxed: the loader's error is large, and every config call returns this enum.
-        source: Box<UrdfLoadError>,
+        /// Boxed: the loader's error is large, and every config call returns this enum. (Not
+        /// a `source`: the message already holds it, and an error chain would print it twice.)
+        error: Box<UrdfLoadError>,
     },
     /// A path could not be built.
-    #[error("scenario `{scenario}` path: {source}")]
-    Path { scenario: String, source: PathError },
+    #[error("scenario `{scenario}` path: {error}")]
+    Path { scenario: String, error: PathError },
 }
