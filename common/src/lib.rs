@@ -7,7 +7,7 @@
 //!
 //! | layer | modules | what |
 //! |---|---|---|
-//! | 0 | [`path`], [`messages`], [`runtime`] | leaves: the path `f(s)`, the wire payloads, generic process pieces |
+//! | 0 | [`path`], [`messages`], [`wire`], [`runtime`] | leaves: the path `f(s)`, the wire payloads (and their bytes for the network), generic process pieces |
 //! | 1 | [`model`] | robots: kinematics, dynamics, equation (7) |
 //! | 2 | [`constraints`] | rows `a u + b x <= g`, MVC, torque allocation |
 //! | 3 | [`reference`] | the exact optimum (TOPP-RA, SOCP check) |
@@ -31,3 +31,4 @@ pub mod reference;
 pub mod reports;
 pub mod runtime;
 pub mod sim;
+pub mod wire;

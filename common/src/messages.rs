@@ -73,6 +73,25 @@ pub const ERR_UNKNOWN_KIND: u32 = 4;
 /// current state (e.g. `REQ_START` before any `REQ_RESET`, or a joint count that does not
 /// match the robot).
 pub const ERR_REFUSED: u32 = 5;
+/// [`TrialResponse::error_code`]: a bridge could not carry the request to the plant or its
+/// answer back (the link between the hosts is down, or the plant behind the other bridge does
+/// not answer). Never sent by a plant itself.
+pub const ERR_UNREACHABLE: u32 = 6;
+
+/// What an `ERR_*` code means, for messages to the user.
+#[must_use]
+pub const fn error_text(code: u32) -> &'static str {
+    match code {
+        ERR_NONE => "no error",
+        ERR_COUNT_OUT_OF_RANGE => "a count exceeds its array",
+        ERR_NON_FINITE => "a value is not finite",
+        ERR_LENGTH_MISMATCH => "a length does not match the robot",
+        ERR_UNKNOWN_KIND => "unknown request kind",
+        ERR_REFUSED => "refused in the plant's current state",
+        ERR_UNREACHABLE => "the plant could not be reached through the bridge",
+        _ => "unknown error code",
+    }
+}
 
 /// A peer's message failed validation. Carries the offending field and value.
 #[derive(Debug, Clone, Copy, PartialEq, Error)]

@@ -32,6 +32,10 @@ pub struct PlantCounters {
     pub trials_started: u64,
     /// Trial requests refused.
     pub requests_refused: u64,
+    /// Commands dropped because they arrived more than `bridge.max_late_ticks` ticks late
+    /// (the tick held the last torque, and was counted late).
+    #[serde(default)]
+    pub stale_commands: u64,
 }
 
 /// How the plant process ended.
@@ -188,6 +192,9 @@ pub struct LoopSummary {
     pub late_commands: u64,
     /// Commands refused.
     pub refused_commands: u64,
+    /// Commands dropped as more than `bridge.max_late_ticks` ticks late.
+    #[serde(default)]
+    pub stale_commands: u64,
     /// Watchdog trips.
     pub watchdog_trips: u64,
     /// Plant faults.
@@ -292,6 +299,7 @@ impl Summary {
                 ticks: k.ticks,
                 late_commands: k.late_commands,
                 refused_commands: k.refused_commands,
+                stale_commands: k.stale_commands,
                 watchdog_trips: k.watchdog_trips,
                 faults: k.faults,
                 overruns: p.overruns,

@@ -4,7 +4,7 @@
 use crate::launcher::{LaunchArgs, Programs, Status, dispatch_role};
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
-use common::config::{ExperimentArgs, RunArgs, parse_grid};
+use common::config::{BridgeSpec, ExperimentArgs, RunArgs, parse_grid};
 use common::errln;
 use std::ffi::OsString;
 use std::path::PathBuf;
@@ -23,6 +23,15 @@ struct Cli {
     /// Write the summary (trials, times, loop figures) as JSON to this file.
     #[arg(long)]
     summary: Option<PathBuf>,
+    /// The plant is on another host: start the bridge to it instead of a plant
+    /// (`connect=tcp/HOST:PORT`, `listen=tcp/HOST:PORT`, or `on`: the config's [bridge]).
+    /// With --plant-host: this host's bridge.
+    #[arg(long, value_parser = BridgeSpec::parse)]
+    bridge: Option<BridgeSpec>,
+    /// This is the plant's host: run the plant and its bridge (the config's [bridge], or
+    /// --bridge listen=tcp/HOST:PORT) until the controller host's launch ends.
+    #[arg(long)]
+    plant_host: bool,
     #[command(subcommand)]
     command: Option<Command>,
 }
@@ -85,10 +94,18 @@ fn run(cli: Cli) -> Result<Status> {
             Ok(Status::Success)
         }
         None => {
+            if cfg!(not(feature = "bridge")) && (cli.bridge.is_some() || cli.plant_host) {
+                anyhow::bail!(
+                    "--bridge / --plant-host: this build has no Zenoh bridge (build the \
+                     controller crate with its `bridge` feature, on by default)"
+                );
+            }
             let args = LaunchArgs {
                 experiment: cli.experiment,
                 run: cli.run,
                 summary: cli.summary,
+                bridge: cli.bridge,
+                plant_host: cli.plant_host,
             };
             crate::launcher::run(&args, &Programs::this_executable()?)
         }

@@ -23,7 +23,7 @@
 
 use crate::experiment::Experiment;
 use anyhow::{Context, Result, bail};
-use common::config::{ExperimentArgs, Mode, RunArgs};
+use common::config::{BridgeMode, BridgeSpec, Config, ExperimentArgs, Mode, RunArgs};
 use common::ipc::{self, TrialClient};
 use common::messages::TrialKind;
 use common::reports::{ControllerReport, PlantReport, Processes, Summary};
@@ -51,6 +51,16 @@ pub fn dispatch_role(args: &[OsString], program: &str) -> Option<std::process::E
     match role {
         "plant" => Some(plant::process::main_with(role_args("plant"))),
         "controller" => Some(crate::process::main_with(role_args("controller"))),
+        #[cfg(feature = "bridge")]
+        "bridge" => Some(crate::bridge::main_with(role_args("bridge"))),
+        #[cfg(not(feature = "bridge"))]
+        "bridge" => {
+            common::errln!(
+                "{program} bridge: this build has no Zenoh bridge (build the controller crate \
+                 with its `bridge` feature, on by default)"
+            );
+            Some(std::process::ExitCode::FAILURE)
+        }
         _ => None,
     }
 }
@@ -67,6 +77,11 @@ pub struct LaunchArgs {
     pub run: RunArgs,
     /// `--summary`.
     pub summary: Option<PathBuf>,
+    /// `--bridge SPEC`: the plant is on another host, reached through a bridge that the
+    /// launcher starts (with `plant_host`: this is that host).
+    pub bridge: Option<BridgeSpec>,
+    /// `--plant-host`: run the plant and its host's bridge (no controller).
+    pub plant_host: bool,
 }
 
 /// The programs to start: `program args...` for each role.
@@ -76,6 +91,8 @@ pub struct Programs {
     pub plant: (PathBuf, Vec<String>),
     /// The controller: program and leading arguments.
     pub controller: (PathBuf, Vec<String>),
+    /// The bridge: program and leading arguments.
+    pub bridge: (PathBuf, Vec<String>),
 }
 
 impl Programs {
@@ -84,14 +101,15 @@ impl Programs {
         let exe = std::env::current_exe().context("locating the launch executable")?;
         Ok(Self {
             plant: (exe.clone(), vec!["plant".to_string()]),
-            controller: (exe, vec!["controller".to_string()]),
+            controller: (exe.clone(), vec!["controller".to_string()]),
+            bridge: (exe, vec!["bridge".to_string()]),
         })
     }
 }
 
 /// One child process and its output forwarders.
 struct ChildProc {
-    name: &'static str,
+    name: String,
     child: Child,
     status: Option<ExitStatus>,
     forwarders: Vec<JoinHandle<()>>,
@@ -99,7 +117,7 @@ struct ChildProc {
 
 impl ChildProc {
     fn spawn(
-        name: &'static str,
+        name: &str,
         program: &(PathBuf, Vec<String>),
         args: &[String],
         raw_stdout: bool,
@@ -139,7 +157,7 @@ impl ChildProc {
             forwarders.push(forward(err, prefix, true));
         }
         Ok(Self {
-            name,
+            name: name.to_string(),
             child,
             status: None,
             forwarders,
@@ -274,12 +292,21 @@ pub enum Status {
     Interrupted,
 }
 
-/// Runs the experiment in two processes.
+/// Runs the experiment in two processes (with `--bridge`: the controller and the bridge to
+/// the plant's host; with `--plant-host`: [`run_plant_host`]).
 pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
-    let cfg = args
+    if args.plant_host {
+        return run_plant_host(args, programs);
+    }
+    let mut cfg = args
         .experiment
         .load()
         .context("loading the configuration")?;
+    if let Some(spec) = &args.bridge {
+        cfg.apply_bridge(spec);
+        cfg.validate().context("the configuration with --bridge")?;
+    }
+    let remote = args.bridge.is_some();
     // Check everything the children will check, before starting them.
     let exp = Experiment::new(cfg, &args.experiment, &args.run)?;
     exp.cfg
@@ -296,7 +323,12 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
     // two launches started together cannot both pass; the plant's and the controller's locks
     // must be free too (a plant or controller started by hand on this instance).
     let _launch_lock = InstanceLock::acquire(&instance, "launch")?;
-    for role in ["plant", "controller"] {
+    let roles: &[&str] = if remote {
+        &["controller", "bridge-controller"]
+    } else {
+        &["plant", "controller"]
+    };
+    for role in roles {
         InstanceLock::check_free(&instance, role)?;
     }
     // Everything the run will write is checked now: a run must not end in an error that was
@@ -356,6 +388,21 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
     ]);
     let mut plant_args = common_args.clone();
     plant_args.extend(["--report".to_string(), plant_report.display().to_string()]);
+    let bridge_cfg = &exp.cfg.bridge;
+    let link = format!(
+        "{} {}",
+        bridge_cfg.mode.name(),
+        bridge_cfg.endpoints.join(",")
+    );
+    let bridge_args = bridge_args(
+        &args.experiment,
+        &exp.cfg,
+        "controller",
+        &[
+            "--plant-report".to_string(),
+            plant_report.display().to_string(),
+        ],
+    );
     let mut controller_args = common_args;
     controller_args.extend([
         "--learner".to_string(),
@@ -374,13 +421,24 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
         controller_args.push("--all-trials".to_string());
     }
 
-    outln!(
-        "launch: scenario {}, learner {}, {}, instance {instance}: starting the plant and the controller",
-        exp.scenario,
-        exp.learner.name(),
-        mode.name()
-    );
-    let mut plant = ChildProc::spawn("plant", &programs.plant, &plant_args, false)?;
+    let mut plant = if remote {
+        outln!(
+            "launch: scenario {}, learner {}, {}, instance {instance}: starting the controller \
+             and the bridge to the plant's host (link {link})",
+            exp.scenario,
+            exp.learner.name(),
+            mode.name()
+        );
+        ChildProc::spawn("bridge", &programs.bridge, &bridge_args, false)?
+    } else {
+        outln!(
+            "launch: scenario {}, learner {}, {}, instance {instance}: starting the plant and the controller",
+            exp.scenario,
+            exp.learner.name(),
+            mode.name()
+        );
+        ChildProc::spawn("plant", &programs.plant, &plant_args, false)?
+    };
     let mut controller =
         ChildProc::spawn("controller", &programs.controller, &controller_args, true)?;
     let grace = Duration::from_secs_f64(exp.cfg.ipc.shutdown_timeout_s);
@@ -404,7 +462,13 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
         if plant.exited()? {
             interrupted = ipc::termination_requested(&node);
             plant_first = !interrupted;
-            if plant_first {
+            if plant_first && remote {
+                errln!(
+                    "launch: the bridge to the plant's host (link {link}) exited ({}) before \
+                     the controller: the link to the plant is down; stopping the controller",
+                    plant.describe()
+                );
+            } else if plant_first {
                 errln!(
                     "launch: the plant exited ({}) before the controller; stopping the controller",
                     plant.describe()
@@ -418,8 +482,10 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
     }
     let mut plant_killed = false;
     if !plant.exited()? {
-        if !interrupted {
-            shutdown_plant(&node, &instance, grace);
+        let shut_down = !interrupted && shutdown_plant(&node, &instance, grace);
+        if remote && !shut_down {
+            // The bridge ends by itself only after the plant's shutdown.
+            plant.terminate();
         }
         plant_killed = plant.wait_or_kill(grace)?;
     }
@@ -428,7 +494,11 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
 
     let plant_rep: Option<PlantReport> = read_report(&plant_report, "plant");
     let controller_rep: Option<ControllerReport> = read_report(&controller_report, "controller");
-    let pids = (std::process::id(), plant.pid(), controller.pid());
+    let plant_pid = match (&plant_rep, remote) {
+        (Some(p), true) => p.pid,
+        _ => plant.pid(),
+    };
+    let pids = (std::process::id(), plant_pid, controller.pid());
     let ok = plant.success()
         && controller.success()
         && !plant_killed
@@ -461,17 +531,21 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
             outln!("launch: summary written to {}", path.display());
         }
     }
+    let plant_name = if remote { "bridge" } else { "plant" };
     outln!(
-        "launch: processes: launch pid {}, plant pid {} ({}), controller pid {} ({})",
+        "launch: processes: launch pid {}, {plant_name} pid {} ({}), controller pid {} ({})",
         pids.0,
-        pids.1,
+        plant.pid(),
         plant.describe(),
         pids.2,
         controller.describe()
     );
+    if remote && plant_rep.is_some() {
+        outln!("launch: the plant (pid {plant_pid}) ran on the other host, over link {link}");
+    }
     if status == Status::Failure {
         errln!(
-            "launch: failed (plant {}, controller {}{}{})",
+            "launch: failed ({plant_name} {}, controller {}{}{})",
             plant.describe(),
             controller.describe(),
             if interrupted { ", interrupted" } else { "" },
@@ -495,22 +569,222 @@ fn plant_serving(node: &ipc::IpcNode, instance: &str) -> Result<bool> {
 }
 
 /// `REQ_SHUTDOWN` to the plant of `instance` (best effort: it is killed after the grace
-/// period anyway).
-fn shutdown_plant(node: &ipc::IpcNode, instance: &str, timeout: Duration) {
+/// period anyway); whether the plant accepted it.
+fn shutdown_plant(node: &ipc::IpcNode, instance: &str, timeout: Duration) -> bool {
     // A controller that was killed leaves its ports behind; remove them first (quietly,
     // instead of iceoryx2 warning about them when the service is opened).
     let _ = ipc::cleanup_dead_nodes();
     match TrialClient::open(node, instance) {
         Ok(mut client) => match client.request(TrialKind::Shutdown, 0, &[], &[], timeout) {
-            Ok(r) if r.is_accepted() => {}
+            Ok(r) if r.is_accepted() => return true,
             Ok(r) => errln!(
-                "launch: the plant refused REQ_SHUTDOWN (code {})",
-                r.error_code
+                "launch: the plant refused REQ_SHUTDOWN (code {}: {})",
+                r.error_code,
+                common::messages::error_text(r.error_code)
             ),
             Err(e) => errln!("launch: REQ_SHUTDOWN to the plant: {e}"),
         },
         Err(e) => errln!("launch: opening the trial service for REQ_SHUTDOWN: {e}"),
     }
+    false
+}
+
+/// The arguments of `launch bridge` for `side`, from the resolved configuration.
+fn bridge_args(exp: &ExperimentArgs, cfg: &Config, side: &str, extra: &[String]) -> Vec<String> {
+    let mut a = Vec::new();
+    if let Some(c) = &exp.config {
+        a.push("--config".to_string());
+        a.push(c.display().to_string());
+    }
+    a.extend([
+        "--side".to_string(),
+        side.to_string(),
+        "--instance".to_string(),
+        cfg.ipc.instance.clone(),
+        "--bridge".to_string(),
+        format!(
+            "{}={}",
+            cfg.bridge.mode.name(),
+            cfg.bridge.endpoints.join(",")
+        ),
+    ]);
+    a.extend(extra.iter().cloned());
+    a
+}
+
+/// A bridge that ran less than this long before exiting failed to start.
+const BRIDGE_QUICK_EXIT: Duration = Duration::from_secs(2);
+/// Quick bridge failures in a row after which the plant host gives up.
+const BRIDGE_MAX_QUICK_EXITS: u32 = 3;
+/// Wait before a bridge that exited is started again.
+const BRIDGE_RESTART_DELAY: Duration = Duration::from_secs(1);
+
+/// `launch --plant-host --bridge listen=ENDPOINT`: the plant and this host's bridge, until
+/// the plant ends (the controller host's launch sends `REQ_SHUTDOWN` through the bridges at
+/// its end) or a signal. A bridge that exits (killed, or its link failed) is started again
+/// after a second, so the next launch from the controller's host finds the plant; three
+/// bridges in a row that do not last two seconds end the run (the endpoint is unusable).
+/// The plant's report is served to the controller's host over the link before the bridge
+/// stops.
+pub fn run_plant_host(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
+    let mut cfg = args
+        .experiment
+        .load()
+        .context("loading the configuration")?;
+    if let Some(spec) = &args.bridge {
+        cfg.apply_bridge(spec);
+    }
+    cfg.apply(&args.experiment, &args.run);
+    cfg.validate().context("the configuration")?;
+    let scenario = args.experiment.scenario_in(&cfg);
+    cfg.scenario(&scenario)?;
+    let instance = cfg.ipc.instance.clone();
+    let mode = cfg.loop_.mode;
+    let out_dir = PathBuf::from(&cfg.output.dir);
+    std::fs::create_dir_all(&out_dir)
+        .with_context(|| format!("creating the output directory {}", out_dir.display()))?;
+    let _launch_lock = InstanceLock::acquire(&instance, "launch")?;
+    for role in ["plant", "bridge-plant"] {
+        InstanceLock::check_free(&instance, role)?;
+    }
+    let plant_report = out_dir.join(format!("{instance}-plant.report.json"));
+    check_writable(&plant_report)
+        .with_context(|| format!("--report {}", plant_report.display()))?;
+    let _ = std::fs::remove_file(&plant_report);
+    let node = ipc::make_node(&format!("tol-launch-{}", std::process::id()))?;
+    let _ = ipc::termination_requested(&node);
+    common::runtime::hangup_as_termination();
+    if plant_serving(&node, &instance)? {
+        bail!(
+            "a plant is already running on instance `{instance}` (another launch?); \
+             choose another with --instance NAME"
+        );
+    }
+    let mut plant_args = Vec::new();
+    if let Some(c) = &args.experiment.config {
+        plant_args.push("--config".to_string());
+        plant_args.push(c.display().to_string());
+    }
+    plant_args.extend([
+        "--scenario".to_string(),
+        scenario.clone(),
+        "--mode".to_string(),
+        mode.name().to_string(),
+        "--instance".to_string(),
+        instance.clone(),
+        "--report".to_string(),
+        plant_report.display().to_string(),
+    ]);
+    let bridge_args = bridge_args(
+        &args.experiment,
+        &cfg,
+        "plant",
+        &[
+            "--plant-report".to_string(),
+            plant_report.display().to_string(),
+            "--exit-after-report".to_string(),
+        ],
+    );
+    let link = format!(
+        "{} {}",
+        cfg.bridge.mode.name(),
+        cfg.bridge.endpoints.join(",")
+    );
+    if cfg.bridge.mode == BridgeMode::Connect {
+        errln!(
+            "launch: note: this plant host's bridge connects ({link}); a connecting bridge ends \
+             when the link is lost (and is started again here)"
+        );
+    }
+    outln!(
+        "launch: plant host: scenario {scenario}, {}, instance {instance}: starting the plant \
+         and its bridge (link {link}); the controller's host runs `launch --bridge \
+         connect=tcp/THIS_HOST:PORT`",
+        mode.name()
+    );
+    let mut plant = ChildProc::spawn("plant", &programs.plant, &plant_args, false)?;
+    let mut bridge = ChildProc::spawn("bridge", &programs.bridge, &bridge_args, false)?;
+    let mut bridge_started = Instant::now();
+    let mut quick_exits = 0u32;
+    let grace = Duration::from_secs_f64(cfg.ipc.shutdown_timeout_s);
+    let mut interrupted = false;
+    let mut gave_up = false;
+    loop {
+        if ipc::termination_requested(&node) {
+            interrupted = true;
+            errln!("launch: interrupted; stopping the plant and the bridge");
+            plant.terminate();
+            bridge.terminate();
+            break;
+        }
+        if plant.exited()? {
+            break;
+        }
+        if bridge.exited()? {
+            let ran = bridge_started.elapsed();
+            quick_exits = if ran < BRIDGE_QUICK_EXIT {
+                quick_exits + 1
+            } else {
+                0
+            };
+            if quick_exits >= BRIDGE_MAX_QUICK_EXITS {
+                errln!(
+                    "launch: the bridge (link {link}) exited {quick_exits} times in a row within \
+                     {:.0} s of its start ({}); giving up: stopping the plant",
+                    BRIDGE_QUICK_EXIT.as_secs_f64(),
+                    bridge.describe()
+                );
+                gave_up = true;
+                plant.terminate();
+                break;
+            }
+            errln!(
+                "launch: the bridge (link {link}) exited ({}) after {:.1} s; starting it again in \
+                 {:.0} s (the plant brakes to rest by its watchdog meanwhile)",
+                bridge.describe(),
+                ran.as_secs_f64(),
+                BRIDGE_RESTART_DELAY.as_secs_f64()
+            );
+            bridge.join_output(Duration::from_millis(200));
+            std::thread::sleep(BRIDGE_RESTART_DELAY);
+            bridge = ChildProc::spawn("bridge", &programs.bridge, &bridge_args, false)?;
+            bridge_started = Instant::now();
+            continue;
+        }
+        std::thread::sleep(POLL);
+    }
+    plant.wait_or_kill(grace)?;
+    // The bridge stops by itself once the controller's host has the plant's report.
+    if !bridge.exited()? {
+        let start = Instant::now();
+        while !bridge.exited()? && start.elapsed() < grace && !interrupted && !gave_up {
+            if ipc::termination_requested(&node) {
+                break;
+            }
+            std::thread::sleep(POLL);
+        }
+        if !bridge.exited()? {
+            bridge.terminate();
+        }
+        bridge.wait_or_kill(grace)?;
+    }
+    plant.join_output(grace);
+    bridge.join_output(grace);
+    outln!(
+        "launch: plant host: plant pid {} ({}), bridge pid {} ({})",
+        plant.pid(),
+        plant.describe(),
+        bridge.pid(),
+        bridge.describe()
+    );
+    Ok(if interrupted {
+        Status::Interrupted
+    } else if plant.success() && !gave_up {
+        Status::Success
+    } else {
+        errln!("launch: plant host failed (plant {})", plant.describe());
+        Status::Failure
+    })
 }
 
 fn read_report<T: serde::de::DeserializeOwned>(path: &Path, who: &str) -> Option<T> {
@@ -542,11 +816,12 @@ fn per_tick(n: u64, ticks: u64) -> f64 {
 pub fn summary_text(s: &Summary) -> String {
     let lp = &s.loop_;
     let mut out = format!(
-        "loop ({}, {} Hz): {} ticks, {} late commands, {} refused, {} watchdog trips, {} faults",
+        "loop ({}, {} Hz): {} ticks, {} late commands ({} stale dropped), {} refused, {} watchdog trips, {} faults",
         s.mode.name(),
         lp.rate_hz,
         lp.ticks,
         lp.late_commands,
+        lp.stale_commands,
         lp.refused_commands,
         lp.watchdog_trips,
         lp.faults

@@ -18,6 +18,8 @@
 //! - [`latency`]: the `latency` benchmark (round trips against bare iceoryx2 and sockets, and
 //!   `launch` runs through [`cli`]).
 
+#[cfg(feature = "bridge")]
+pub mod bridge;
 pub mod cli;
 pub mod core;
 pub mod experiment;

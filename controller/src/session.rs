@@ -27,7 +27,7 @@ use common::config::WakeMode;
 use common::errln;
 use common::ipc::{self, ControllerPorts, IpcError, IpcNode};
 use common::learning::{History, Learner, Plan, TrialEnd, TrialRecord};
-use common::messages::{MAX_JOINTS, TrialKind};
+use common::messages::{ERR_UNREACHABLE, MAX_JOINTS, TrialKind, error_text};
 use common::model::Model;
 use common::runtime::{AllocMeter, LatencyHistogram, RtStatus, configure_thread};
 use std::time::{Duration, Instant};
@@ -220,10 +220,19 @@ impl Session<'_> {
         };
         self.first_request = false;
         if !response.is_accepted() {
+            if response.error_code == ERR_UNREACHABLE {
+                bail!(
+                    "trial {trial}: the {kind:?} request did not reach the plant: {} (error \
+                     code {}); is the link to the plant's host up?",
+                    error_text(response.error_code),
+                    response.error_code
+                );
+            }
             bail!(
-                "trial {trial}: the plant refused the {kind:?} request (error code {}); is it \
-                 simulating the same scenario?",
-                response.error_code
+                "trial {trial}: the plant refused the {kind:?} request (error code {}: {}); is \
+                 it simulating the same scenario?",
+                response.error_code,
+                error_text(response.error_code)
             );
         }
         Ok(true)

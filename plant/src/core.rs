@@ -221,6 +221,11 @@ impl PlantCore {
         )
     }
 
+    /// Counts a command dropped by the loop as too late (more than `bridge.max_late_ticks`).
+    pub fn count_stale(&mut self) {
+        self.counters.stale_commands += 1;
+    }
+
     /// Trips the watchdog now (lockstep: no command within the peer timeout).
     pub fn trip_watchdog(&mut self) {
         if !self.safe_stop {

@@ -18,8 +18,11 @@
 //! in slices of at most 100 us (`nanosleep`: an iceoryx2 event wait with a timeout oversleeps
 //! by milliseconds on this machine), and spinning for the last `loop.spin_us`. At the
 //! deadline it ticks with the newest command of the trial: fresh if it answers the last
-//! sample, otherwise the tick is counted late and the older command (or the last torque) is
-//! held; it is never waited for. A deadline that has already passed by more than a period
+//! sample; otherwise the tick is counted late and an older command is applied as the newest
+//! if it answers a sample at most [`bridge.max_late_ticks`](common::config::BridgeConfig::max_late_ticks)
+//! ticks old (across a network a command arrives a tick late at times; the plant uses it
+//! rather than nothing), while an older one is dropped (counted in `stale_commands`) and the
+//! last torque held, towards the watchdog. A command is never waited for. A deadline that has already passed by more than a period
 //! (the process was descheduled) is skipped and counted as an overrun instead of ticking
 //! twice in a row.
 //!
@@ -76,6 +79,11 @@ pub struct PlantLoop<'a> {
     spin: Duration,
     watch: Duration,
     peer_timeout: Duration,
+    /// Realtime: the oldest sample (in ticks before the last one) a command may answer and
+    /// still be applied.
+    max_late_ticks: u64,
+    /// `loop.watchdog_ticks`, for its message.
+    watchdog_ticks: u64,
     latency: LatencyHistogram,
     periods: LatencyHistogram,
     meter: AllocMeter,
@@ -93,6 +101,10 @@ pub struct PlantLoop<'a> {
     shutdown: bool,
     interrupted: bool,
     realtime: bool,
+    /// Realtime: the watchdog's safe stop of this trial, when it started (reported once).
+    trip: Option<(Instant, u64)>,
+    /// Realtime: the safe stop's arrival at rest was reported.
+    rest_reported: bool,
 }
 
 /// What the loop measured, for the plant's report.
@@ -132,6 +144,8 @@ impl<'a> PlantLoop<'a> {
             spin: Duration::from_secs_f64(cfg.loop_.spin_us * 1e-6),
             watch: period.mul_f64(WATCH_FRACTION),
             peer_timeout: Duration::from_secs_f64(cfg.ipc.peer_timeout_s),
+            max_late_ticks: cfg.bridge.max_late_ticks,
+            watchdog_ticks: cfg.loop_.watchdog_ticks,
             latency: LatencyHistogram::new(),
             periods: LatencyHistogram::new(),
             meter: AllocMeter::new(),
@@ -144,6 +158,8 @@ impl<'a> PlantLoop<'a> {
             shutdown: false,
             interrupted: false,
             realtime: false,
+            trip: None,
+            rest_reported: false,
         }
     }
 
@@ -357,7 +373,15 @@ impl PlantLoop<'_> {
     /// then hold (not ticking) until the next reset.
     fn lockstep_safe_stop(&mut self) -> Result<()> {
         self.core.trip_watchdog();
+        errln!(
+            "plant: watchdog: no command for {:.1} s in trial {}; braking to rest",
+            self.peer_timeout.as_secs_f64(),
+            self.core.trial()
+        );
+        let start = Instant::now();
+        let mut ticks = 0u32;
         for _ in 0..MAX_BRAKE_TICKS {
+            ticks += 1;
             if !self.core.running() {
                 break;
             }
@@ -367,9 +391,49 @@ impl PlantLoop<'_> {
                 break;
             }
         }
+        errln!(
+            "plant: watchdog: {} in {ticks} ticks ({:.3} s); holding until the next reset",
+            if self.core.at_rest() {
+                "braked to rest"
+            } else {
+                "braked (not yet at rest)"
+            },
+            start.elapsed().as_secs_f64()
+        );
         self.core.hold();
         self.meter.discard();
         Ok(())
+    }
+
+    /// Realtime: reports the watchdog's safe stop once when it starts and once when the robot
+    /// is at rest (the fault path, not a tick's: printing is fine here).
+    fn report_safe_stop(&mut self) {
+        if !self.core.safe_stop() {
+            return;
+        }
+        let ticks = self.core.counters().ticks;
+        match self.trip {
+            None => {
+                self.trip = Some((Instant::now(), ticks));
+                errln!(
+                    "plant: watchdog: no valid command for {} ticks in trial {}; braking to rest",
+                    self.watchdog_ticks,
+                    self.core.trial()
+                );
+                self.meter.discard();
+            }
+            Some((at, from)) if !self.rest_reported && self.core.at_rest() => {
+                self.rest_reported = true;
+                errln!(
+                    "plant: watchdog: braked to rest in {} ticks ({:.3} s); holding at rest \
+                     until the next reset",
+                    ticks - from,
+                    at.elapsed().as_secs_f64()
+                );
+                self.meter.discard();
+            }
+            Some(_) => {}
+        }
     }
 
     /// Runs the realtime loop until `REQ_SHUTDOWN` or a signal.
@@ -392,6 +456,8 @@ impl PlantLoop<'_> {
             if epoch != self.epoch {
                 // A trial started: tick 1 is due a period after tick 0 went out.
                 epoch = self.epoch;
+                self.trip = None;
+                self.rest_reported = false;
                 deadline = self.last_publish.unwrap_or_else(Instant::now) + self.period;
                 stash = None;
             }
@@ -428,6 +494,7 @@ impl PlantLoop<'_> {
             self.core
                 .tick(held.as_ref().map(|(c, _)| c), held.is_some_and(|(_, f)| f));
             self.publish()?;
+            self.report_safe_stop();
             if !self.core.running() {
                 // A fault ended the trial (the flagged sample went out).
                 continue;
@@ -457,7 +524,13 @@ impl PlantLoop<'_> {
             return;
         }
         self.time_answer(&c, at);
-        let fresh = c.state_seq == self.core.sample().seq;
+        let seq = self.core.sample().seq;
+        let fresh = c.state_seq == seq;
+        if c.state_seq > seq || seq - c.state_seq > self.max_late_ticks {
+            // Answers no sample published (a peer's bug) or one too old: dropped, counted.
+            self.core.count_stale();
+            return;
+        }
         let keep_fresh = matches!(slot, Some((_, true))) && !fresh;
         if !keep_fresh {
             *slot = Some((c, fresh));

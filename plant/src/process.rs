@@ -127,8 +127,14 @@ pub fn run(args: &PlantArgs) -> Result<PlantReport> {
 fn print_summary(r: &PlantReport) {
     let c = &r.counters;
     let mut line = format!(
-        "plant: {} ticks in {} trials, late commands {}, refused {}, watchdog trips {}, faults {}",
-        c.ticks, c.trials_started, c.late_commands, c.refused_commands, c.watchdog_trips, c.faults
+        "plant: {} ticks in {} trials, late commands {} (stale dropped {}), refused {}, watchdog trips {}, faults {}",
+        c.ticks,
+        c.trials_started,
+        c.late_commands,
+        c.stale_commands,
+        c.refused_commands,
+        c.watchdog_trips,
+        c.faults
     );
     if let Some(p) = &r.tick_period_us {
         line += &format!(

@@ -117,9 +117,20 @@ pub struct Proc {
 impl Proc {
     /// Starts `program args` in `dir`, stdout and stderr captured.
     pub fn start(program: &Path, args: &[&str], dir: &Path) -> Result<Self, TestError> {
+        Self::start_env(program, args, dir, &[])
+    }
+
+    /// [`Proc::start`] with extra environment variables (e.g. another iceoryx2 domain).
+    pub fn start_env(
+        program: &Path,
+        args: &[&str],
+        dir: &Path,
+        env: &[(&str, &str)],
+    ) -> Result<Self, TestError> {
         use std::os::unix::process::CommandExt as _;
         let mut child = Command::new(program)
             .args(args)
+            .envs(env.iter().copied())
             .current_dir(dir)
             .stdin(Stdio::null())
             .stdout(Stdio::piped())

@@ -6,7 +6,7 @@
 use std::time::Duration;
 use system_tests::{Proc, TempDir, TestError, bin, read_json, serial};
 
-const KEYS: [&str; 9] = [
+const KEYS: [&str; 10] = [
     "iceoryx2_poll",
     "iceoryx2_event",
     "udp",
@@ -16,6 +16,7 @@ const KEYS: [&str; 9] = [
     "realtime_tick_to_command",
     "realtime_period",
     "realtime_tick_to_command_rerun",
+    "bridge_loopback",
 ];
 
 #[test]

@@ -77,3 +77,85 @@ impl Config {
         }
     }
 }
+
+/// `--bridge SPEC`: `on` (the config's `[bridge]` mode and endpoints), `listen=ENDPOINT[,..]`
+/// or `connect=ENDPOINT[,..]` (endpoints `tcp/HOST:PORT`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct BridgeSpec {
+    /// The mode, when given (`None`: the config's).
+    pub mode: Option<super::schema::BridgeMode>,
+    /// The endpoints, when given.
+    pub endpoints: Option<Vec<String>>,
+}
+
+impl BridgeSpec {
+    /// Parses a `--bridge` value (for clap's `value_parser`).
+    pub fn parse(text: &str) -> Result<Self, String> {
+        use super::schema::BridgeMode;
+        let text = text.trim();
+        if text == "on" {
+            return Ok(Self {
+                mode: None,
+                endpoints: None,
+            });
+        }
+        let (mode, list) = text.split_once('=').ok_or_else(|| {
+            format!("`{text}`: expected on, listen=tcp/HOST:PORT or connect=tcp/HOST:PORT")
+        })?;
+        let mode = match mode {
+            "listen" => BridgeMode::Listen,
+            "connect" => BridgeMode::Connect,
+            other => {
+                return Err(format!(
+                    "`{other}` is not a bridge mode: expected on, listen=tcp/HOST:PORT or \
+                     connect=tcp/HOST:PORT"
+                ));
+            }
+        };
+        let endpoints: Vec<String> = list.split(',').map(|e| e.trim().to_string()).collect();
+        if endpoints.len() > 8 {
+            return Err(format!("{} endpoints: at most 8", endpoints.len()));
+        }
+        for e in &endpoints {
+            if let Some(why) = super::validate::endpoint_problem(e) {
+                return Err(format!("endpoint `{e}`: {why}"));
+            }
+        }
+        Ok(Self {
+            mode: Some(mode),
+            endpoints: Some(endpoints),
+        })
+    }
+}
+
+impl Config {
+    /// Applies a `--bridge` value to `[bridge]`.
+    pub fn apply_bridge(&mut self, spec: &BridgeSpec) {
+        if let Some(m) = spec.mode {
+            self.bridge.mode = m;
+        }
+        if let Some(e) = &spec.endpoints {
+            self.bridge.endpoints = e.clone();
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::BridgeMode;
+
+    #[test]
+    fn bridge_spec_parses_and_names_errors() {
+        let spec = BridgeSpec::parse("connect=tcp/10.0.0.2:7447").expect("valid");
+        assert_eq!(spec.mode, Some(BridgeMode::Connect));
+        assert_eq!(spec.endpoints, Some(vec!["tcp/10.0.0.2:7447".to_string()]));
+        assert_eq!(BridgeSpec::parse("on").map(|s| s.mode), Ok(None));
+        let e = BridgeSpec::parse("dial=tcp/h:1").expect_err("mode");
+        assert!(e.contains("`dial` is not a bridge mode"), "{e}");
+        let e = BridgeSpec::parse("listen=udp/h:1").expect_err("transport");
+        assert!(e.contains("udp/h:1") && e.contains("tcp/HOST:PORT"), "{e}");
+        let e = BridgeSpec::parse("tcp/h:1").expect_err("no mode");
+        assert!(e.contains("expected on"), "{e}");
+    }
+}

@@ -9,10 +9,11 @@
 //! [viewer]      # sink
 //! [ipc]         # optional: instance, wake modes, peer and shutdown timeouts
 //! [output]      # optional: dir (learning state, fallback .rrd, process reports)
+//! [bridge]      # optional: the Zenoh bridge's mode, endpoints, max_late_ticks, link_timeout_s
 //! [scenarios.paper-line]   # robot, path, plant mismatch, learning overrides
 //! ```
 //!
-//! The `[ipc]` and `[output]` sections and the realtime keys of `[loop]` (`spin_us`,
+//! The `[ipc]`, `[output]` and `[bridge]` sections and the realtime keys of `[loop]` (`spin_us`,
 //! `rt_priority`) may be left out: each key then takes the default its doc names.
 //!
 //! Files, bottom up: [`schema`] (the types), [`error`], [`validate`] (every range, and the
@@ -28,15 +29,17 @@ pub mod load;
 pub mod schema;
 pub mod validate;
 
-pub use cli::{ExperimentArgs, RunArgs};
+pub use cli::{BridgeSpec, ExperimentArgs, RunArgs};
 pub use error::ConfigError;
 pub use load::DEFAULT_CONFIG;
 pub use schema::{
-    Config, IpcConfig, Learner, LearningConfig, LearningOverride, LoopConfig, MAX_DELAY_TICKS,
-    Mismatch, Mode, OutputConfig, PathConfig, PayloadConfig, PlantNoise, ReferenceConfig,
-    RobotConfig, Scenario, SpaceConfig, ViewerConfig, WakeMode,
+    BridgeConfig, BridgeMode, Config, IpcConfig, Learner, LearningConfig, LearningOverride,
+    LoopConfig, MAX_DELAY_TICKS, Mismatch, Mode, OutputConfig, PathConfig, PayloadConfig,
+    PlantNoise, ReferenceConfig, RobotConfig, Scenario, SpaceConfig, ViewerConfig, WakeMode,
 };
-pub use validate::{GRID, TRIALS, parse_grid, parse_instance, parse_trials, valid_instance};
+pub use validate::{
+    GRID, TRIALS, endpoint_problem, parse_grid, parse_instance, parse_trials, valid_instance,
+};
 
 #[cfg(test)]
 #[cfg(test)]
@@ -101,6 +104,60 @@ mod tests {
         let err = Config::from_toml(&bad, "x.toml").expect_err("bad instance");
         assert!(err.to_string().contains("ipc.instance"), "{err}");
         assert!(valid_instance("tol-test_1.x") && !valid_instance("") && !valid_instance("a b"));
+    }
+
+    #[test]
+    fn bridge_section_is_optional_and_checked() {
+        let cfg = Config::from_toml(DEFAULT_CONFIG, "launch.toml").expect("valid");
+        assert_eq!(cfg.bridge.mode, BridgeMode::Listen);
+        let mut bare = String::new();
+        let mut skip = false;
+        for line in DEFAULT_CONFIG.lines() {
+            if line.starts_with('[') {
+                skip = line.starts_with("[bridge]");
+            }
+            if !skip {
+                bare += line;
+                bare.push('\n');
+            }
+        }
+        assert_eq!(
+            Config::from_toml(&bare, "x.toml").ok().map(|c| c.bridge),
+            Some(BridgeConfig::default())
+        );
+        let with = |section: &str| format!("{bare}\n[bridge]\n{section}\n");
+        let ok = Config::from_toml(
+            &with("mode = \"connect\"\nendpoints = [\"tcp/plant-host:7447\", \"tcp/[::1]:7000\"]\nmax_late_ticks = 3"),
+            "x.toml",
+        )
+        .expect("valid bridge section");
+        assert_eq!(ok.bridge.mode, BridgeMode::Connect);
+        assert_eq!(ok.bridge.max_late_ticks, 3);
+        for (section, key, hint) in [
+            (
+                "endpoints = [\"udp/h:1\"]",
+                "bridge.endpoints[0]",
+                "tcp/HOST:PORT",
+            ),
+            ("endpoints = [\"tcp/host\"]", "bridge.endpoints[0]", ":PORT"),
+            (
+                "endpoints = [\"tcp/host:0\"]",
+                "bridge.endpoints[0]",
+                "1..=65535",
+            ),
+            ("endpoints = []", "bridge.endpoints", "1..=8"),
+            ("max_late_ticks = 21", "bridge.max_late_ticks", "0..=20"),
+            ("link_timeout_s = 0.0", "bridge.link_timeout_s", "(0, 600]"),
+            ("mode = \"dial\"", "dial", "listen"),
+            ("endpoint = []", "endpoint", ""),
+        ] {
+            let err = Config::from_toml(&with(section), "x.toml").expect_err(section);
+            let text = err.to_string();
+            assert!(
+                text.contains(key) && text.contains(hint),
+                "{section}: {text}"
+            );
+        }
     }
 
     #[test]

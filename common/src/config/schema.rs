@@ -26,6 +26,9 @@ pub struct Config {
     /// Output files (optional section).
     #[serde(default)]
     pub output: OutputConfig,
+    /// The Zenoh bridge to a plant on another host (optional section).
+    #[serde(default)]
+    pub bridge: BridgeConfig,
     /// Named scenarios.
     pub scenarios: BTreeMap<String, Scenario>,
     /// The directory relative file names in the config (a URDF robot's `file`) are read
@@ -96,6 +99,62 @@ impl Default for IpcConfig {
             controller_wake: WakeMode::Event,
             peer_timeout_s: 2.0,
             shutdown_timeout_s: 5.0,
+        }
+    }
+}
+
+/// The Zenoh bridge (`[bridge]`; the section and each key are optional): how the two hosts'
+/// bridges meet, and how late a command the plant still applies.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BridgeConfig {
+    /// `listen` (wait on `endpoints` for the other host's bridge: the plant host's default)
+    /// or `connect` (to the other host's bridge at `endpoints`). `launch --bridge
+    /// listen=ENDPOINT` / `connect=ENDPOINT` overrides this and `endpoints`.
+    pub mode: BridgeMode,
+    /// Zenoh endpoints, `tcp/HOST:PORT` (TCP is the one transport built in), 1..=8 of them
+    /// (default `["tcp/0.0.0.0:7447"]`).
+    pub endpoints: Vec<String>,
+    /// The plant applies a command that arrives up to this many ticks late (it answers a
+    /// sample that many ticks old) as the newest one, counted in `late_commands`; an older
+    /// one is dropped and counted in `stale_commands`, and the tick holds the last torque
+    /// (towards the watchdog). `0..=loop.watchdog_ticks` (default 2). Applies to every plant,
+    /// bridged or not; in lockstep every applied command is fresh.
+    pub max_late_ticks: u64,
+    /// The connecting bridge's longest wait for the link (at start, and for a trial request
+    /// while it is down), s; a link lost after it was up ends the connecting bridge at once.
+    /// `(0, 600]` (default 10).
+    pub link_timeout_s: f64,
+}
+
+impl Default for BridgeConfig {
+    fn default() -> Self {
+        Self {
+            mode: BridgeMode::Listen,
+            endpoints: vec!["tcp/0.0.0.0:7447".to_string()],
+            max_late_ticks: 2,
+            link_timeout_s: 10.0,
+        }
+    }
+}
+
+/// How a bridge meets the other host's (`bridge.mode`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum BridgeMode {
+    /// Listen on the endpoints.
+    #[default]
+    Listen,
+    /// Connect to the endpoints.
+    Connect,
+}
+
+impl BridgeMode {
+    /// The name the config and the command line use.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Listen => "listen",
+            Self::Connect => "connect",
         }
     }
 }

@@ -107,6 +107,57 @@ fn law_error(prefix: &str, e: LawError) -> ConfigError {
     }
 }
 
+/// Why `endpoint` is not a `tcp/HOST:PORT` endpoint (`None`: it is one).
+pub fn endpoint_problem(endpoint: &str) -> Option<String> {
+    let Some(addr) = endpoint.strip_prefix("tcp/") else {
+        return Some("not `tcp/HOST:PORT` (TCP is the one transport this build has)".to_string());
+    };
+    let Some((host, port)) = addr.rsplit_once(':') else {
+        return Some("no `:PORT` after the host".to_string());
+    };
+    let host = host.trim_start_matches('[').trim_end_matches(']');
+    if host.is_empty() || host.contains(|c: char| c.is_whitespace() || c == '/' || c == '#') {
+        return Some(format!("`{host}` is not a host name or address"));
+    }
+    match port.parse::<u16>() {
+        Ok(p) if p > 0 => None,
+        _ => Some(format!("port `{port}` is not in 1..=65535")),
+    }
+}
+
+impl super::schema::BridgeConfig {
+    /// Checks the `[bridge]` keys (`watchdog_ticks` bounds `max_late_ticks`).
+    pub fn validate(&self, watchdog_ticks: u64) -> Result<(), ConfigError> {
+        check(
+            "bridge.endpoints",
+            format!("{:?}", self.endpoints),
+            (1..=8).contains(&self.endpoints.len()),
+            "1..=8 endpoints",
+        )?;
+        for (i, e) in self.endpoints.iter().enumerate() {
+            if let Some(why) = endpoint_problem(e) {
+                return Err(ConfigError::Range {
+                    key: format!("bridge.endpoints[{i}]"),
+                    value: format!("{e:?}"),
+                    expected: format!("tcp/HOST:PORT, e.g. tcp/0.0.0.0:7447 ({why})"),
+                });
+            }
+        }
+        check(
+            "bridge.max_late_ticks",
+            self.max_late_ticks,
+            self.max_late_ticks <= watchdog_ticks,
+            &format!("0..={watchdog_ticks} (at most loop.watchdog_ticks)"),
+        )?;
+        check(
+            "bridge.link_timeout_s",
+            self.link_timeout_s,
+            self.link_timeout_s > 0.0 && self.link_timeout_s <= 600.0,
+            "(0, 600] s",
+        )
+    }
+}
+
 impl Config {
     /// Checks every range (called by every loader).
     pub fn validate(&self) -> Result<(), ConfigError> {
@@ -162,6 +213,7 @@ impl Config {
         ] {
             check(key, v, v > 0.0 && v <= 600.0, "(0, 600] s")?;
         }
+        self.bridge.validate(l.watchdog_ticks)?;
         check(
             "output.dir",
             &self.output.dir,

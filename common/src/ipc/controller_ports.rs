@@ -74,9 +74,21 @@ impl TrialClient {
         qd0: &[f64],
         timeout: Duration,
     ) -> Result<TrialResponse, IpcError> {
-        let service = ServiceKind::Trial;
         self.next_id = self.next_id.wrapping_add(1);
         let request = TrialRequest::new(self.next_id, kind, trial, q0, qd0)?;
+        self.forward(&request, timeout)
+    }
+
+    /// Sends `request` as it is (its id included: a bridge forwards another client's
+    /// request) and waits up to `timeout` for its response, as [`TrialClient::request`] does.
+    /// The request is not validated here: the plant refuses a malformed one.
+    pub fn forward(
+        &mut self,
+        request: &TrialRequest,
+        timeout: Duration,
+    ) -> Result<TrialResponse, IpcError> {
+        let service = ServiceKind::Trial;
+        let request = *request;
         let start = Instant::now();
         let pending = loop {
             let pending = self

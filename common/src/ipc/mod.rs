@@ -110,8 +110,10 @@
 //! Files, bottom up: [`kind`] (the services by kind), [`error`], [`services`] (names, QoS,
 //! one opener per service), [`node`]
 //! (config, node, dead-node cleanup, signals), [`wait`] (waiting, newest sample, publish,
-//! notify), [`plant_ports`] and [`controller_ports`] (the two sides' bundles).
+//! notify), [`plant_ports`] and [`controller_ports`] (the two sides' bundles), [`bridge_ports`]
+//! (the small bundles a bridge to another host uses in place of the absent peer).
 
+pub mod bridge_ports;
 pub mod controller_ports;
 pub mod error;
 pub mod kind;
@@ -121,6 +123,7 @@ pub mod services;
 pub mod wait;
 
 pub use crate::config::WakeMode;
+pub use bridge_ports::{CommandInjector, CommandTap, StateInjector, StateTap, TrialServer};
 pub use controller_ports::{ControllerPorts, TrialClient};
 pub use error::IpcError;
 pub use kind::ServiceKind;

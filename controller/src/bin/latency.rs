@@ -99,6 +99,11 @@ fn run(cli: Cli) -> Result<()> {
     let uds = round_trip(Transport::Uds)?;
     let loop_lockstep = round_trip(Transport::Protocol)?;
     let loop_lockstep_spin = round_trip(Transport::ProtocolSpin)?;
+    let bridge_loopback = if cfg!(feature = "bridge") {
+        Some(round_trip(Transport::BridgeLoopback)?)
+    } else {
+        None
+    };
     // The paper's line lasts about 0.17 s a trial plus a few ms between trials.
     let realtime_trials = (cli.seconds * 5).max(1);
     eprintln!("latency: launch --mode lockstep (30 trials, real compute)");
@@ -155,6 +160,7 @@ fn run(cli: Cli) -> Result<()> {
         realtime_tick_to_command: realtime.tick_to_command,
         realtime_period,
         realtime_tick_to_command_rerun: realtime_rerun.tick_to_command,
+        bridge_loopback,
         ratios,
     };
     print!("{}", report.text());

@@ -47,6 +47,11 @@ pub enum Transport {
     Protocol,
     /// The project's ports, both sides spinning.
     ProtocolSpin,
+    /// The project's ports through two Zenoh bridges on the loopback: this side the plant's
+    /// ports and `bridge --side plant` (listening) in this process's iceoryx2 domain, the
+    /// peer the controller's ports and `bridge --side controller` (connecting) in a domain of
+    /// their own, so the round trip crosses both bridges and the TCP link twice.
+    BridgeLoopback,
 }
 
 impl Transport {
@@ -59,6 +64,7 @@ impl Transport {
             Self::Uds => "uds",
             Self::Protocol => "protocol",
             Self::ProtocolSpin => "protocol-spin",
+            Self::BridgeLoopback => "bridge-loopback",
         }
     }
 }
@@ -369,8 +375,18 @@ impl Drop for Peer {
 }
 
 fn start_peer(exe: &Path, transport: Transport, endpoint: &str) -> Result<Peer> {
+    start_peer_env(exe, transport, endpoint, &[])
+}
+
+fn start_peer_env(
+    exe: &Path,
+    transport: Transport,
+    endpoint: &str,
+    env: &[(&str, String)],
+) -> Result<Peer> {
     let child = Command::new(exe)
         .args(["peer", transport.name(), endpoint])
+        .envs(env.iter().map(|(k, v)| (*k, v.as_str())))
         .stdin(Stdio::null())
         .stdout(Stdio::null())
         .stderr(Stdio::inherit())
@@ -390,7 +406,22 @@ pub fn measure(
     let tag = format!("tol-latency-{}-{}", std::process::id(), transport.name());
     let node = ipc::make_node(&tag)?;
     let scratch = std::env::temp_dir().join(&tag);
+    // The two bridges of `BridgeLoopback` (killed on drop).
+    let mut bridges: Vec<Peer> = Vec::new();
     let (mut side, mut peer): (Box<dyn Side>, Peer) = match transport {
+        Transport::BridgeLoopback => {
+            let ports = PlantPorts::open(&node, &tag)?;
+            let (env, bridge_peers) = start_bridges(exe, &tag, &scratch)?;
+            bridges = bridge_peers;
+            let peer = start_peer_env(exe, transport, &tag, &env)?;
+            (
+                Box::new(PlantSide {
+                    ports,
+                    wake: WakeMode::Event,
+                }),
+                peer,
+            )
+        }
         Transport::Iceoryx2Poll | Transport::Iceoryx2Event => {
             let event = transport == Transport::Iceoryx2Event;
             let side = raw_side(
@@ -473,8 +504,59 @@ pub fn measure(
         peer.0 = Some(child);
     }
     drop(peer);
+    drop(bridges);
     let _ = std::fs::remove_dir_all(&scratch);
     result.with_context(|| format!("{} round trips", transport.name()))
+}
+
+/// Starts the two bridges of `instance` on a free loopback port: the plant's (listening) in
+/// this process's iceoryx2 domain, the controller's (connecting) in a domain of its own
+/// (an iceoryx2 config under `scratch` with its own root path and prefix). Returns the
+/// environment of that domain (for the peer) and the bridge processes.
+fn start_bridges(
+    exe: &Path,
+    instance: &str,
+    scratch: &Path,
+) -> Result<(Vec<(&'static str, String)>, Vec<Peer>)> {
+    if cfg!(not(feature = "bridge")) {
+        bail!("this build has no Zenoh bridge (the controller crate's `bridge` feature)");
+    }
+    std::fs::create_dir_all(scratch.join("iox2"))
+        .with_context(|| format!("creating {}", scratch.display()))?;
+    let config = scratch.join("iceoryx2.toml");
+    std::fs::write(
+        &config,
+        format!(
+            "[global]\nroot-path = \"{}/\"\nprefix = \"tollat{}_\"\n",
+            scratch.join("iox2").display(),
+            std::process::id() % 100_000
+        ),
+    )
+    .with_context(|| format!("writing {}", config.display()))?;
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .context("finding a free loopback port")?
+        .port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let env = vec![
+        (ipc::CONFIG_ENV, config.display().to_string()),
+        ("XDG_RUNTIME_DIR", scratch.display().to_string()),
+    ];
+    let bridge = |side: &str, spec: String, env: &[(&str, String)]| -> Result<Peer> {
+        let child = Command::new(exe)
+            .args(["bridge", "--side", side, "--instance", instance, "--bridge"])
+            .arg(spec)
+            .envs(env.iter().map(|(k, v)| (*k, v.as_str())))
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .with_context(|| format!("starting the {side} side's bridge"))?;
+        Ok(Peer(Some(child)))
+    };
+    let plant = bridge("plant", format!("listen={endpoint}"), &[])?;
+    let controller = bridge("controller", format!("connect={endpoint}"), &env)?;
+    Ok((env, vec![plant, controller]))
 }
 
 fn round_trips(side: &mut dyn Side, count: usize, warmup: usize) -> Result<LatencyHistogram> {
@@ -521,14 +603,16 @@ pub fn peer(transport: Transport, endpoint: &str) -> Result<()> {
             pong,
             |s: &StateSample| s.seq,
         )?),
-        Transport::Protocol | Transport::ProtocolSpin => Box::new(ControllerSide {
-            ports: ControllerPorts::open(&node, endpoint)?,
-            wake: if transport == Transport::Protocol {
-                WakeMode::Event
-            } else {
-                WakeMode::Spin
-            },
-        }),
+        Transport::Protocol | Transport::ProtocolSpin | Transport::BridgeLoopback => {
+            Box::new(ControllerSide {
+                ports: ControllerPorts::open(&node, endpoint)?,
+                wake: if transport == Transport::ProtocolSpin {
+                    WakeMode::Spin
+                } else {
+                    WakeMode::Event
+                },
+            })
+        }
         Transport::Udp => {
             let socket = UdpSocket::bind("127.0.0.1:0")?;
             socket.connect(endpoint)?;

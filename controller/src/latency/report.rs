@@ -26,6 +26,10 @@ pub struct Report {
     pub realtime_period: Measurement,
     /// Realtime at 1 kHz, recording to a file: tick to command.
     pub realtime_tick_to_command_rerun: Measurement,
+    /// Our protocol through two Zenoh bridges on the loopback (plant's ports, bridge, TCP,
+    /// bridge, controller's ports, and back); absent from a build without the bridge.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bridge_loopback: Option<Measurement>,
     /// The ratios of the targets.
     pub ratios: Ratios,
 }
@@ -70,8 +74,8 @@ impl Ratios {
 
 impl Report {
     /// `(key, measurement)` in table order.
-    pub fn rows(&self) -> [(&'static str, &Measurement); 10] {
-        [
+    pub fn rows(&self) -> Vec<(&'static str, &Measurement)> {
+        let mut rows = vec![
             ("iceoryx2_poll", &self.iceoryx2_poll),
             ("iceoryx2_event", &self.iceoryx2_event),
             ("udp", &self.udp),
@@ -85,7 +89,11 @@ impl Report {
                 "realtime_tick_to_command_rerun",
                 &self.realtime_tick_to_command_rerun,
             ),
-        ]
+        ];
+        if let Some(b) = &self.bridge_loopback {
+            rows.push(("bridge_loopback", b));
+        }
+        rows
     }
 
     /// The table and the ratios, as printed (Markdown, so that it pastes into

@@ -1,0 +1,139 @@
+//! The Zenoh side of a bridge: the session (peer mode, no scouting, explicit TCP endpoints,
+//! the low-latency transport), the key expressions of one instance, and the link's state.
+
+use anyhow::{Context, Result, anyhow};
+use common::config::{BridgeConfig, BridgeMode};
+use std::time::{Duration, Instant};
+use zenoh::Wait;
+
+/// The key expressions of one instance: `tol/<instance>/...`.
+#[derive(Debug, Clone)]
+pub struct Keys {
+    /// Plant -> controller: the diagnostics records and the state sample of one tick, in one
+    /// frame (so they arrive together and in the plant's order).
+    pub state: String,
+    /// Controller -> plant: one torque command per frame.
+    pub command: String,
+    /// Trial control: a queryable on the plant's host, queried from the controller's.
+    pub trial: String,
+    /// The plant's report (JSON), served by the plant host's bridge once the plant wrote it.
+    pub report: String,
+}
+
+impl Keys {
+    /// The keys of `instance` (a valid instance name is a valid key chunk: `A-Z a-z 0-9 - _ .`).
+    pub fn new(instance: &str) -> Self {
+        Self {
+            state: format!("tol/{instance}/state"),
+            command: format!("tol/{instance}/command"),
+            trial: format!("tol/{instance}/trial"),
+            report: format!("tol/{instance}/plant/report"),
+        }
+    }
+}
+
+/// One side's Zenoh session and what it was told.
+#[derive(Debug)]
+pub struct Link {
+    /// The session.
+    pub session: zenoh::Session,
+    /// The instance's keys.
+    pub keys: Keys,
+    /// `listen` / `connect` and the endpoints, for messages (`connect tcp/10.0.0.2:7447`).
+    pub describe: String,
+    /// The mode.
+    pub mode: BridgeMode,
+}
+
+/// Link lease, ms: a peer silent this long (a cable pulled, a host frozen) counts as gone. A
+/// killed bridge is noticed at once (its TCP connection closes).
+const LEASE_MS: u64 = 1000;
+
+/// The Zenoh configuration of a bridge: peer mode, multicast and gossip scouting off (the
+/// peer is where the endpoints say), the low-latency unicast transport (which needs QoS
+/// off: with it the priority below has no effect on the wire, but is kept for a transport
+/// with QoS), the endpoints to listen on or connect to, a short lease.
+pub fn zenoh_config(cfg: &BridgeConfig) -> Result<zenoh::Config> {
+    let mut c = zenoh::Config::default();
+    let endpoints = serde_json::to_string(&cfg.endpoints)?;
+    let timeout_ms = (cfg.link_timeout_s * 1000.0).round() as i64;
+    let mut set = |key: &str, value: &str| {
+        c.insert_json5(key, value)
+            .map_err(|e| anyhow!("zenoh config {key} = {value}: {e}"))
+    };
+    set("mode", "\"peer\"")?;
+    set("scouting/multicast/enabled", "false")?;
+    set("scouting/gossip/enabled", "false")?;
+    set("transport/unicast/lowlatency", "true")?;
+    set("transport/unicast/qos/enabled", "false")?;
+    set("transport/link/tx/lease", &LEASE_MS.to_string())?;
+    match cfg.mode {
+        BridgeMode::Listen => {
+            set("listen/endpoints", &endpoints)?;
+            set("listen/timeout_ms", "0")?;
+            set("listen/exit_on_failure", "true")?;
+        }
+        BridgeMode::Connect => {
+            set("listen/endpoints", "[]")?;
+            set("connect/endpoints", &endpoints)?;
+            // Opening waits for the other host's bridge up to the link timeout, then fails
+            // with a message naming the endpoints.
+            set("connect/timeout_ms", &timeout_ms.to_string())?;
+            set("connect/exit_on_failure", "true")?;
+            set(
+                "connect/retry",
+                "{ period_init_ms: 100, period_max_ms: 500, period_increase_factor: 2 }",
+            )?;
+        }
+    }
+    Ok(c)
+}
+
+impl Link {
+    /// Opens the session of `instance` as `cfg` says.
+    pub fn open(cfg: &BridgeConfig, instance: &str) -> Result<Self> {
+        let describe = format!("{} {}", cfg.mode.name(), cfg.endpoints.join(","));
+        let config = zenoh_config(cfg)?;
+        let session = zenoh::open(config).wait().map_err(|e| {
+            let hint = match cfg.mode {
+                BridgeMode::Listen => "is the port free and the address this host's?",
+                BridgeMode::Connect => {
+                    "is the plant host's bridge running and listening there, and the port open?"
+                }
+            };
+            anyhow!("opening the Zenoh link ({describe}): {e} ({hint})")
+        })?;
+        Ok(Self {
+            session,
+            keys: Keys::new(instance),
+            describe,
+            mode: cfg.mode,
+        })
+    }
+
+    /// How many peers (the other host's bridge, normally one) the session has now.
+    pub fn peers(&self) -> usize {
+        self.session.info().peers_zid().wait().count()
+    }
+
+    /// Waits up to `timeout` for a peer; whether one came.
+    pub fn wait_peer(&self, timeout: Duration, stop: impl Fn() -> bool) -> bool {
+        let start = Instant::now();
+        while start.elapsed() < timeout && !stop() {
+            if self.peers() > 0 {
+                return true;
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        self.peers() > 0
+    }
+}
+
+/// Closes the session (best effort).
+pub fn close(link: Link) -> Result<()> {
+    link.session
+        .close()
+        .wait()
+        .map_err(|e| anyhow!("{e}"))
+        .context("closing the Zenoh session")
+}

@@ -1,0 +1,36 @@
+//! The Zenoh bridge (feature `bridge`, on by default): the plant on another host. Two bridges,
+//! one per host, carry one instance's loop services between the hosts' iceoryx2 and a Zenoh
+//! link; on each host the bridge stands in for the process that is not there, on the same
+//! services, QoS and wake-up events, so the plant and the controller run unchanged.
+//!
+//! ```text
+//!  plant host                                     controller host
+//!  plant <-iceoryx2-> bridge --side plant  <-Zenoh TCP->  bridge --side controller <-iceoryx2-> controller
+//!                     (listen)           tol/<instance>/...       (connect)
+//! ```
+//!
+//! Zenoh keys ([`link::Keys`]): `tol/<instance>/state` (a tick's diagnostics and state sample
+//! in one frame), `tol/<instance>/command`, `tol/<instance>/trial` (a queryable: one query per
+//! request), `tol/<instance>/plant/report` (the plant's report, for the controller host's
+//! summary). Payloads are the messages' own bytes in tagged, size-checked records
+//! ([`common::wire`]).
+//!
+//! Choices where the issue is silent:
+//! - Zenoh peer mode, multicast and gossip scouting off, explicit TCP endpoints only (the
+//!   crate is built with `transport_tcp` alone), the low-latency unicast transport (QoS off),
+//!   express publishers at `Priority::RealTime` that drop under congestion, a 1 s lease.
+//! - Latest value for samples, one query per trial request sent only while the other side is
+//!   matched and answered exactly once ([`forward`]'s docs).
+//! - The connecting bridge ends when the link is lost (its launcher fails naming the link); the
+//!   listening one waits for the link to come back ([`process`]'s docs).
+//! - Observers on the controller's host: not served (`tol/observe/*` stay on the plant's host).
+//!
+//! Files, bottom up: [`link`] (the session and keys), [`forward`] (the threads of both
+//! sides), [`process`] (`launch bridge`).
+
+pub mod forward;
+pub mod link;
+pub mod process;
+
+pub use forward::Side;
+pub use process::{BridgeArgs, main_with};

@@ -1,0 +1,337 @@
+//! The Zenoh bridge with the real processes: the plant and the controller in two iceoryx2
+//! domains (each "host" has its own iceoryx2 config, root path and prefix, through
+//! `TOL_IOX2_CONFIG`, and its own lock directory, through `XDG_RUNTIME_DIR`), so they can
+//! meet only through the two bridges on a loopback TCP port.
+//!
+//! - the paper line learned across the bridges, lockstep (bit-identical to the in-process
+//!   runner) and realtime (within 0.5 % of the optimum; the late-command count and the plant's
+//!   tick-to-command figures, i.e. the round trip through both bridges, printed);
+//! - the domains are apart: a controller host with no bridge on the other end fails naming
+//!   the link;
+//! - a killed bridge: the plant brakes to rest, the launch fails naming the link, the plant
+//!   host starts its bridge again and the next launch runs.
+//!
+//! Needs a build with the controller's `bridge` feature (the default).
+
+use common::config::{DEFAULT_CONFIG, Learner};
+use common::reports::Summary;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+use system_tests::{Finished, Proc, TempDir, TestError, bin, in_process, serial, unique};
+
+const TIMEOUT: Duration = Duration::from_secs(180);
+
+/// One simulated host: its own iceoryx2 domain and lock directory, and a working directory.
+struct Host {
+    dir: TempDir,
+    iox2: PathBuf,
+    runtime: PathBuf,
+}
+
+impl Host {
+    fn new(tag: &str, n: u32) -> Result<Self, TestError> {
+        let dir = TempDir::new(tag)?;
+        let root = dir.join("iox2");
+        let runtime = dir.join("run");
+        std::fs::create_dir_all(&root)?;
+        std::fs::create_dir_all(&runtime)?;
+        let iox2 = dir.join("iceoryx2.toml");
+        // A prefix of its own (shared-memory names) and a root path of its own (service,
+        // node and event files): nothing of one host's iceoryx2 is visible to the other.
+        let prefix = format!("tolb{}{n}_", std::process::id() % 100_000);
+        std::fs::write(
+            &iox2,
+            format!(
+                "[global]\nroot-path = \"{}/\"\nprefix = \"{prefix}\"\n",
+                root.display()
+            ),
+        )?;
+        Ok(Self { dir, iox2, runtime })
+    }
+
+    fn start(&self, args: &[&str]) -> Result<Proc, TestError> {
+        Proc::start_env(
+            &bin("launch")?,
+            args,
+            &self.dir.0,
+            &[
+                ("TOL_IOX2_CONFIG", s(&self.iox2)?),
+                ("XDG_RUNTIME_DIR", s(&self.runtime)?),
+            ],
+        )
+    }
+
+    /// The pid in the lock file of `role` on `instance` (the process holding it).
+    fn lock_pid(&self, instance: &str, role: &str) -> Option<i64> {
+        let text =
+            std::fs::read_to_string(self.runtime.join(format!("tol-{instance}-{role}.lock")))
+                .ok()?;
+        text.trim().parse().ok()
+    }
+}
+
+fn s(p: &Path) -> Result<&str, TestError> {
+    p.to_str().ok_or_else(|| "non-UTF-8 path".into())
+}
+
+/// A loopback TCP port nobody listens on right now.
+fn free_port() -> Result<u16, TestError> {
+    let l = std::net::TcpListener::bind("127.0.0.1:0")?;
+    Ok(l.local_addr()?.port())
+}
+
+fn alive(pid: i64) -> bool {
+    Path::new(&format!("/proc/{pid}")).exists()
+}
+
+/// A config with a short link timeout (the tests' faults show in seconds).
+fn config(host: &Host) -> Result<PathBuf, TestError> {
+    let path = host.dir.join("launch.toml");
+    let text = DEFAULT_CONFIG.replace("link_timeout_s = 10.0", "link_timeout_s = 3.0");
+    assert_ne!(
+        text, DEFAULT_CONFIG,
+        "no link_timeout_s line in the default config"
+    );
+    std::fs::write(&path, text)?;
+    Ok(path)
+}
+
+struct Pair {
+    plant_host: Host,
+    controller_host: Host,
+    instance: String,
+    port: u16,
+    plant_cfg: PathBuf,
+    controller_cfg: PathBuf,
+}
+
+impl Pair {
+    fn new(tag: &str) -> Result<Self, TestError> {
+        let plant_host = Host::new(&format!("{tag}-p"), 1)?;
+        let controller_host = Host::new(&format!("{tag}-c"), 2)?;
+        let plant_cfg = config(&plant_host)?;
+        let controller_cfg = config(&controller_host)?;
+        Ok(Self {
+            plant_host,
+            controller_host,
+            instance: unique(tag),
+            port: free_port()?,
+            plant_cfg,
+            controller_cfg,
+        })
+    }
+
+    fn endpoint(&self) -> String {
+        format!("tcp/127.0.0.1:{}", self.port)
+    }
+
+    /// `launch --plant-host --bridge listen=...` on the plant's host.
+    fn start_plant_host(&self, mode: &str) -> Result<Proc, TestError> {
+        let listen = format!("listen={}", self.endpoint());
+        self.plant_host.start(&[
+            "--config",
+            s(&self.plant_cfg)?,
+            "--mode",
+            mode,
+            "--instance",
+            &self.instance,
+            "--plant-host",
+            "--bridge",
+            &listen,
+        ])
+    }
+
+    /// `launch --bridge connect=... ARGS` on the controller's host.
+    fn start_launch(&self, mode: &str, summary: &Path, extra: &[&str]) -> Result<Proc, TestError> {
+        let connect = format!("connect={}", self.endpoint());
+        let mut args = vec![
+            "--config",
+            s(&self.controller_cfg)?,
+            "--mode",
+            mode,
+            "--rerun",
+            "off",
+            "--instance",
+            &self.instance,
+            "--summary",
+            s(summary)?,
+            "--bridge",
+            &connect,
+        ];
+        args.extend_from_slice(extra);
+        self.controller_host.start(&args)
+    }
+}
+
+fn print(what: &str, f: &Finished) {
+    println!(
+        "--- {what}: {}\n{}\n--- stderr\n{}",
+        f.status, f.stdout, f.stderr
+    );
+}
+
+#[test]
+fn the_paper_line_is_learned_across_the_bridges_in_lockstep_bit_for_bit() -> Result<(), TestError> {
+    let _serial = serial();
+    let pair = Pair::new("brl")?;
+    let plant = pair.start_plant_host("lockstep")?;
+    let summary = pair.controller_host.dir.join("summary.json");
+    let f = pair
+        .start_launch("lockstep", &summary, &[])?
+        .finish(TIMEOUT)?;
+    print("controller host", &f);
+    let f = f.check("launch across the bridges (lockstep)")?;
+    let p = plant.finish(TIMEOUT)?;
+    print("plant host", &p);
+    p.check("the plant host")?;
+    let s = Summary::read(&summary)?;
+    assert!(s.converged, "not converged: {:?}", s.trials.len());
+    let reference = in_process("paper-line", Learner::Paper, None)?;
+    let trials: Vec<_> = s.trials.iter().map(|t| t.outcome.clone()).collect();
+    assert_eq!(
+        trials, reference,
+        "lockstep across the bridges differs from the in-process runner"
+    );
+    assert_eq!(s.loop_.late_commands, 0);
+    assert!(s.loop_.ticks > 100, "{:?}", s.loop_);
+    assert!(f.stdout.contains("ran on the other host"), "{}", f.stdout);
+    Ok(())
+}
+
+#[test]
+fn the_paper_line_is_learned_across_the_bridges_in_realtime() -> Result<(), TestError> {
+    let _serial = serial();
+    let pair = Pair::new("brr")?;
+    let plant = pair.start_plant_host("realtime")?;
+    let summary = pair.controller_host.dir.join("summary.json");
+    let f = pair
+        .start_launch("realtime", &summary, &[])?
+        .finish(TIMEOUT)?;
+    print("controller host", &f);
+    f.check("launch across the bridges (realtime)")?;
+    plant.finish(TIMEOUT)?.check("the plant host")?;
+    let s = Summary::read(&summary)?;
+    let gap = s.gap_percent.ok_or("no gap")?;
+    let lp = &s.loop_;
+    println!(
+        "across the bridges, realtime: {} trials, {gap:+.3} % above the optimum, converged {}; \
+         {} ticks, {} late commands ({} stale dropped), {} watchdog trips; tick -> command \
+         (publish to the command's arrival, through both bridges) p50 {:.1} us, p99 {:.1} us, \
+         max {:.1} us",
+        s.trials.len(),
+        s.converged,
+        lp.ticks,
+        lp.late_commands,
+        lp.stale_commands,
+        lp.watchdog_trips,
+        lp.tick_to_command_us.p50,
+        lp.tick_to_command_us.p99,
+        lp.tick_to_command_us.max
+    );
+    assert!(s.converged, "not converged in {} trials", s.trials.len());
+    assert!(gap.abs() <= 0.5, "gap {gap} %");
+    assert_eq!(lp.watchdog_trips, 0, "{lp:?}");
+    Ok(())
+}
+
+#[test]
+fn a_controller_host_without_the_other_bridge_fails_naming_the_link() -> Result<(), TestError> {
+    let _serial = serial();
+    let pair = Pair::new("brn")?;
+    let summary = pair.controller_host.dir.join("summary.json");
+    let start = Instant::now();
+    let f = pair
+        .start_launch("lockstep", &summary, &[])?
+        .finish(TIMEOUT)?;
+    print("controller host alone", &f);
+    println!(
+        "no bridge on the other end: exit {:?} after {:?}",
+        f.status.code(),
+        start.elapsed()
+    );
+    assert_eq!(f.status.code(), Some(1), "{f:?}");
+    assert!(f.stderr.contains(&pair.endpoint()), "{}", f.stderr);
+    assert!(f.stderr.contains("link"), "{}", f.stderr);
+    Ok(())
+}
+
+#[test]
+fn a_killed_bridge_brakes_the_plant_fails_the_launch_and_a_restarted_one_runs_the_next()
+-> Result<(), TestError> {
+    let _serial = serial();
+    let pair = Pair::new("brk")?;
+    let plant = pair.start_plant_host("realtime")?;
+    let summary = pair.controller_host.dir.join("summary.json");
+    let run = pair.start_launch("realtime", &summary, &["--trials", "40", "--all-trials"])?;
+    let state = pair
+        .controller_host
+        .dir
+        .join(&format!("tol-runs/{}-paper-line-paper.json", pair.instance));
+    let start = Instant::now();
+    while !state.exists() {
+        if start.elapsed() > TIMEOUT {
+            return Err("no trial finished across the bridges".into());
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    // In the middle of a trial (they take ~0.2 s each, with ~0.05 s between them).
+    std::thread::sleep(Duration::from_millis(100));
+    let bridge = pair
+        .plant_host
+        .lock_pid(&pair.instance, "bridge-plant")
+        .ok_or("the plant host's bridge holds no lock")?;
+    let killed = Instant::now();
+    // SAFETY: kill(2) on the bridge process this test's plant host started.
+    assert_eq!(
+        unsafe { libc::kill(bridge as libc::pid_t, libc::SIGKILL) },
+        0
+    );
+    let f = run.finish(TIMEOUT)?;
+    let failed_after = killed.elapsed();
+    print("controller host, bridge killed", &f);
+    println!(
+        "plant host's bridge kill -9: the controller host's launch exit {:?} after {failed_after:?}",
+        f.status.code()
+    );
+    assert_eq!(f.status.code(), Some(1), "{f:?}");
+    assert!(
+        f.stderr.contains(&pair.endpoint()) && f.stderr.contains("link"),
+        "the failure does not name the link:\n{}",
+        f.stderr
+    );
+    // The plant host starts a new bridge (a new pid on the lock) within a few seconds.
+    let start = Instant::now();
+    let restarted = loop {
+        match pair.plant_host.lock_pid(&pair.instance, "bridge-plant") {
+            Some(pid) if pid != bridge && alive(pid) => break pid,
+            _ if start.elapsed() > Duration::from_secs(20) => {
+                return Err("the plant host did not start its bridge again".into());
+            }
+            _ => std::thread::sleep(Duration::from_millis(20)),
+        }
+    };
+    println!(
+        "bridge started again (pid {restarted}) {:?} after the kill",
+        killed.elapsed()
+    );
+    let summary2 = pair.controller_host.dir.join("summary2.json");
+    let f = pair
+        .start_launch("realtime", &summary2, &["--trials", "3", "--all-trials"])?
+        .finish(TIMEOUT)?;
+    print("controller host, next launch", &f);
+    f.check("the launch after the bridge came back")?;
+    let s = Summary::read(&summary2)?;
+    assert_eq!(s.trials.len(), 3);
+    // The plant's counters cover its whole life: the first launch's safe stop is there.
+    assert!(s.loop_.watchdog_trips >= 1, "{:?}", s.loop_);
+    let p = plant.finish(TIMEOUT)?;
+    print("plant host", &p);
+    let p = p.check("the plant host")?;
+    assert!(
+        p.stderr.contains("braked to rest"),
+        "the plant did not brake to rest:\n{}",
+        p.stderr
+    );
+    assert!(p.stderr.contains("starting it again"), "{}", p.stderr);
+    Ok(())
+}
