@@ -176,8 +176,11 @@ pub fn encode<T: Wire>(value: &T) -> Vec<u8> {
     out
 }
 
+/// A record split off a frame: its tag, its payload, and the bytes after it.
+pub type Split<'a> = ([u8; 4], &'a [u8], &'a [u8]);
+
 /// The tag and payload of the record at the front of `bytes`, and the bytes after it.
-pub fn split_record(bytes: &[u8]) -> Result<([u8; 4], &[u8], &[u8]), WireError> {
+pub fn split_record(bytes: &[u8]) -> Result<Split<'_>, WireError> {
     let (header, rest) = bytes.split_at_checked(HEADER).ok_or(WireError::Truncated {
         got: bytes.len(),
         needed: HEADER,

@@ -69,11 +69,50 @@ fn short_realtime_run_reports_its_loop() -> Result<(), TestError> {
 #[test]
 fn stalled_commands_are_counted_late() -> Result<(), TestError> {
     let _serial = serial();
-    let dir = TempDir::new("stall")?;
-    let instance = unique("stall");
+    let (p, stalls) = stalled_run("stall", DEFAULT_CONFIG)?;
+    // The default `bridge.max_late_ticks` (2) applies a command 2 ticks late: the stalled ones
+    // are mostly applied late (one that took 3 ticks is dropped).
+    println!(
+        "{stalls} stalls: {} stale commands dropped",
+        p.counters.stale_commands
+    );
+    Ok(())
+}
+
+/// The same stalls with `bridge.max_late_ticks = 0`: a stalled command (at least two ticks
+/// late) that reaches the plant is dropped as stale and counted, never applied. (Not every one
+/// reaches it: the controller answers the newest sample right after a stall, and the command
+/// service keeps only the latest command, so the stalled one is often overwritten unread.)
+#[test]
+fn commands_later_than_max_late_ticks_are_dropped_and_counted() -> Result<(), TestError> {
+    let _serial = serial();
+    let text = DEFAULT_CONFIG.replace("max_late_ticks = 2", "max_late_ticks = 0");
+    assert_ne!(
+        text, DEFAULT_CONFIG,
+        "no max_late_ticks line in the default config"
+    );
+    let (p, stalls) = stalled_run("stale", &text)?;
+    println!(
+        "max_late_ticks = 0: {} stale commands dropped for {stalls} stalls",
+        p.counters.stale_commands
+    );
+    assert!(
+        p.counters.stale_commands >= 1,
+        "no stalled command was dropped: {:?}",
+        p.counters
+    );
+    Ok(())
+}
+
+/// Runs the plant in realtime with `config_text`, plays its controller holding back every
+/// 25th command by 2.5 periods, and returns the plant's report and the number of stalls
+/// (after the checks every such run must pass).
+fn stalled_run(tag: &str, config_text: &str) -> Result<(PlantReport, u64), TestError> {
+    let dir = TempDir::new(tag)?;
+    let instance = unique(tag);
     let report = dir.join("plant.json");
     let config = dir.join("launch.toml");
-    std::fs::write(&config, DEFAULT_CONFIG)?;
+    std::fs::write(&config, config_text)?;
     let plant = Proc::start(
         &bin("plant")?,
         &[
@@ -177,7 +216,7 @@ fn stalled_commands_are_counted_late() -> Result<(), TestError> {
              check does not apply"
         );
     }
-    Ok(())
+    Ok((p, stalls))
 }
 
 fn next_state(ports: &ControllerPorts, after: &StateSample) -> Result<StateSample, TestError> {

@@ -308,11 +308,19 @@ fn serve_report(query: &zenoh::query::Query, p: &Params, shared: &Shared) {
             .reply_err("this bridge serves no plant report".to_string())
             .wait(),
         Some(path) => match std::fs::read(path) {
-            Ok(bytes) => {
-                let r = query.reply(query.key_expr().clone(), bytes).wait();
-                shared.report_served.store(r.is_ok(), Ordering::Relaxed);
-                r
-            }
+            Ok(bytes) => match compact_report(&bytes) {
+                Ok(bytes) => {
+                    let r = query.reply(query.key_expr().clone(), bytes).wait();
+                    shared.report_served.store(r.is_ok(), Ordering::Relaxed);
+                    r
+                }
+                Err(e) => query
+                    .reply_err(format!(
+                        "the plant's report {} is unreadable: {e}",
+                        path.display()
+                    ))
+                    .wait(),
+            },
             Err(e) => query
                 .reply_err(format!(
                     "the plant's report {} is not there (yet): {e}",
@@ -324,6 +332,28 @@ fn serve_report(query: &zenoh::query::Query, p: &Params, shared: &Shared) {
     if let Err(e) = reply {
         errln!("bridge: answering a report query: {e}");
     }
+}
+
+/// Largest report sent in one reply: the low-latency transport does not fragment, and a
+/// batch holds at most 64 KiB.
+const MAX_REPORT_BYTES: usize = 60_000;
+
+/// The plant's report as compact JSON, within [`MAX_REPORT_BYTES`] (the distributions are
+/// left out, as empty lists, if it would not fit; the percentiles stay).
+fn compact_report(bytes: &[u8]) -> Result<Vec<u8>, serde_json::Error> {
+    let mut value: serde_json::Value = serde_json::from_slice(bytes)?;
+    let mut out = serde_json::to_vec(&value)?;
+    if out.len() > MAX_REPORT_BYTES {
+        for key in ["tick_to_command_cdf", "tick_period_cdf"] {
+            if let Some(v) = value.get_mut(key)
+                && v.is_array()
+            {
+                *v = serde_json::Value::Array(Vec::new());
+            }
+        }
+        out = serde_json::to_vec(&value)?;
+    }
+    Ok(out)
 }
 
 /// The records of one state frame, checked: diagnostics first, then one state sample.
@@ -579,5 +609,31 @@ mod tests {
         long.push(1);
         assert!(parse_state_frame(&long, &mut diags).is_err());
         assert!(parse_state_frame(&wire::encode(&TorqueCommand::default()), &mut diags).is_err());
+    }
+
+    #[test]
+    fn a_large_report_loses_its_distributions_only() {
+        let cdf: Vec<[f64; 2]> = (0..8000).map(|i| [f64::from(i) * 1.5, 0.5]).collect();
+        let report = serde_json::json!({
+            "pid": 7,
+            "tick_to_command_cdf": cdf,
+            "tick_period_cdf": null,
+            "tick_to_command_us": { "p50": 1.0 },
+        });
+        let text = serde_json::to_vec_pretty(&report).expect("json");
+        let out = compact_report(&text).expect("valid");
+        assert!(out.len() <= MAX_REPORT_BYTES, "{}", out.len());
+        let back: serde_json::Value = serde_json::from_slice(&out).expect("json");
+        assert_eq!(back["pid"], 7);
+        assert_eq!(back["tick_to_command_cdf"], serde_json::json!([]));
+        assert_eq!(back["tick_to_command_us"]["p50"], 1.0);
+        assert!(compact_report(b"{ not json").is_err());
+        let small = serde_json::to_vec_pretty(
+            &serde_json::json!({ "pid": 1, "tick_to_command_cdf": [[1.0, 1.0]] }),
+        )
+        .expect("json");
+        let kept: serde_json::Value =
+            serde_json::from_slice(&compact_report(&small).expect("valid")).expect("json");
+        assert_eq!(kept["tick_to_command_cdf"], serde_json::json!([[1.0, 1.0]]));
     }
 }

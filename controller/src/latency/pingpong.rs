@@ -509,15 +509,14 @@ pub fn measure(
     result.with_context(|| format!("{} round trips", transport.name()))
 }
 
+/// Environment variables of a child process.
+type Env = Vec<(&'static str, String)>;
+
 /// Starts the two bridges of `instance` on a free loopback port: the plant's (listening) in
 /// this process's iceoryx2 domain, the controller's (connecting) in a domain of its own
 /// (an iceoryx2 config under `scratch` with its own root path and prefix). Returns the
 /// environment of that domain (for the peer) and the bridge processes.
-fn start_bridges(
-    exe: &Path,
-    instance: &str,
-    scratch: &Path,
-) -> Result<(Vec<(&'static str, String)>, Vec<Peer>)> {
+fn start_bridges(exe: &Path, instance: &str, scratch: &Path) -> Result<(Env, Vec<Peer>)> {
     if cfg!(not(feature = "bridge")) {
         bail!("this build has no Zenoh bridge (the controller crate's `bridge` feature)");
     }
