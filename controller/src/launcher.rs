@@ -20,6 +20,17 @@
 //!    and times and the plant's loop figures. Exit status 0 only if both processes exited 0
 //!    and both reports were read; 130 when interrupted (both processes still stop cleanly and
 //!    report: the controller keeps the trials done, its learning state is on disk).
+//!
+//! With the plant on another host (feature `bridge`):
+//! - `launch --bridge connect=tcp/HOST:PORT` (the controller's host) starts `launch bridge
+//!   --side controller` in the plant's place: the same life cycle, with the bridge watched as
+//!   the plant is (it exiting first, e.g. because the link was lost, fails the launch with a
+//!   message naming the link); `REQ_SHUTDOWN` goes to the remote plant through the bridges,
+//!   and the bridge then fetches the plant's report over the link and exits, so the summary
+//!   is complete.
+//! - `launch --plant-host [--bridge listen=tcp/HOST:PORT]` (the plant's host, [`run_plant_host`])
+//!   starts the plant and `launch bridge --side plant`, restarts a bridge that exits, and ends
+//!   with the plant.
 
 use crate::experiment::Experiment;
 use anyhow::{Context, Result, bail};
