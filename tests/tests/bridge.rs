@@ -163,6 +163,27 @@ impl Pair {
     }
 }
 
+/// Counts the samples on `<instance>/tol/observe/state` (this process's iceoryx2 domain)
+/// until `stop`.
+fn observe(instance: &str, stop: &std::sync::atomic::AtomicBool) -> Result<u64, String> {
+    use common::ipc;
+    let node = ipc::make_node(&format!("tol-st-observer-{}", std::process::id()))
+        .map_err(|e| e.to_string())?;
+    let subscriber = ipc::observe_state_service(&node, instance)
+        .map_err(|e| e.to_string())?
+        .subscriber_builder()
+        .create()
+        .map_err(|e| e.to_string())?;
+    let mut seen = 0u64;
+    while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+        while let Some(_sample) = subscriber.receive().map_err(|e| e.to_string())? {
+            seen += 1;
+        }
+        std::thread::sleep(Duration::from_micros(200));
+    }
+    Ok(seen)
+}
+
 fn print(what: &str, f: &Finished) {
     println!(
         "--- {what}: {}\n{}\n--- stderr\n{}",
@@ -176,11 +197,27 @@ fn the_paper_line_is_learned_across_the_bridges_in_lockstep_bit_for_bit() -> Res
     let pair = Pair::new("brl")?;
     let plant = pair.start_plant_host("lockstep")?;
     let summary = pair.controller_host.dir.join("summary.json");
+    // This test process is an observer on the controller's host (its only iceoryx2 use in
+    // this test binary, so the domain can be chosen here, before the first node).
+    // SAFETY: set before any other thread of this process reads the environment for it.
+    unsafe { std::env::set_var(common::ipc::CONFIG_ENV, &pair.controller_host.iox2) };
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let observer = {
+        let (stop, instance) = (stop.clone(), pair.instance.clone());
+        std::thread::spawn(move || observe(&instance, &stop))
+    };
     let f = pair
         .start_launch("lockstep", &summary, &[])?
         .finish(TIMEOUT)?;
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    let observed = observer.join().map_err(|_| "observer panicked")??;
     print("controller host", &f);
     let f = f.check("launch across the bridges (lockstep)")?;
+    println!("an observer on the controller's host saw {observed} state samples");
+    assert!(
+        observed > 100,
+        "the observer on the controller's host saw {observed} samples"
+    );
     let p = plant.finish(TIMEOUT)?;
     print("plant host", &p);
     p.check("the plant host")?;

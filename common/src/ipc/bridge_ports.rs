@@ -6,7 +6,7 @@
 //!   notifies `wake/plant`), and a [`TrialClient`](super::TrialClient) that forwards requests
 //!   ([`TrialClient::forward`](super::TrialClient::forward)).
 //! - On the controller's host the bridge is the plant: [`StateInjector`] (publishes state and
-//!   diagnostics and notifies `wake/controller`), [`CommandTap`] (subscribes to commands,
+//!   diagnostics, also on `tol/observe/*`, and notifies `wake/controller`), [`CommandTap`] (subscribes to commands,
 //!   woken by `wake/plant`) and [`TrialServer`] (serves trial requests, notifies
 //!   `wake/controller` after each response).
 //!
@@ -16,6 +16,7 @@
 
 use super::error::IpcError;
 use super::kind::ServiceKind;
+use super::plant_ports::Observe;
 use super::services::{
     EVENT_COMMAND, EVENT_STATE, EVENT_TRIAL_RESPONSE, IpcNode, command_service,
     controller_wake_service, diagnostics_service, plant_wake_service, port_error, state_service,
@@ -129,12 +130,16 @@ impl CommandInjector {
     }
 }
 
-/// Controller host: the plant's state and diagnostics publishers, for a bridge (state in).
+/// Controller host: the plant's state and diagnostics publishers, for a bridge (state in),
+/// and the plant's `tol/observe/*` publishers, so observers on this host see the same
+/// samples as on the plant's.
 #[derive(Debug)]
 pub struct StateInjector {
     state: Publisher<ipc::Service, StateSample, ()>,
     diagnostics: Publisher<ipc::Service, Diagnostics, ()>,
     wake_controller: Notifier<ipc::Service>,
+    observe: Option<Observe>,
+    observe_error: Option<IpcError>,
 }
 
 impl StateInjector {
@@ -156,21 +161,43 @@ impl StateInjector {
             .default_event_id(EVENT_STATE)
             .create()
             .map_err(|e| port_error(instance, ServiceKind::ControllerWake, "notifier", e))?;
+        let (observe, observe_error) = match Observe::open(node, instance) {
+            Ok(o) => (Some(o), None),
+            Err(e) => (None, Some(e)),
+        };
         Ok(Self {
             state,
             diagnostics,
             wake_controller,
+            observe,
+            observe_error,
         })
+    }
+
+    /// Why the `tol/observe/*` services could not be opened here, if so.
+    pub fn observers_unavailable(&self) -> Option<&IpcError> {
+        self.observe_error.as_ref()
     }
 
     /// Publishes one diagnostics record (no wake-up, as the plant).
     pub fn publish_diagnostics(&self, diagnostics: &Diagnostics) -> Result<(), IpcError> {
-        publish(&self.diagnostics, ServiceKind::Diagnostics, *diagnostics)
+        publish(&self.diagnostics, ServiceKind::Diagnostics, *diagnostics)?;
+        if let Some(o) = &self.observe {
+            publish(
+                &o.diagnostics,
+                ServiceKind::ObserveDiagnostics,
+                *diagnostics,
+            )?;
+        }
+        Ok(())
     }
 
     /// Publishes one state sample and wakes the controller, as the plant does.
     pub fn publish_state(&self, state: &StateSample) -> Result<(), IpcError> {
         publish(&self.state, ServiceKind::State, *state)?;
+        if let Some(o) = &self.observe {
+            publish(&o.state, ServiceKind::ObserveState, *state)?;
+        }
         notify(
             &self.wake_controller,
             ServiceKind::ControllerWake,

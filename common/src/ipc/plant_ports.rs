@@ -57,13 +57,13 @@ pub struct PlantPorts {
 
 /// The plant's publishers on the observe services.
 #[derive(Debug)]
-struct Observe {
-    state: Publisher<ipc::Service, StateSample, ()>,
-    diagnostics: Publisher<ipc::Service, Diagnostics, ()>,
+pub(super) struct Observe {
+    pub(super) state: Publisher<ipc::Service, StateSample, ()>,
+    pub(super) diagnostics: Publisher<ipc::Service, Diagnostics, ()>,
 }
 
 impl Observe {
-    fn open(node: &IpcNode, instance: &str) -> Result<Self, IpcError> {
+    pub(super) fn open(node: &IpcNode, instance: &str) -> Result<Self, IpcError> {
         let state = observe_state_service(node, instance)?
             .publisher_builder()
             .max_loaned_samples(1)

@@ -383,6 +383,9 @@ pub fn controller_state_down(link: &Link, p: &Params, shared: &Shared) -> Result
     let node = node("state")?;
     let injector = StateInjector::open(&node, &p.instance)
         .context("opening the state publishers (is a plant running on this host?)")?;
+    if let Some(e) = injector.observers_unavailable() {
+        errln!("bridge: running without observers on this host (tol/observe/* unavailable): {e}");
+    }
     let subscriber = link
         .session
         .declare_subscriber(&link.keys.state)

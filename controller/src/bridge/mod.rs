@@ -23,7 +23,10 @@
 //!   matched and answered exactly once ([`forward`]'s docs).
 //! - The connecting bridge ends when the link is lost (its launcher fails naming the link); the
 //!   listening one waits for the link to come back ([`process`]'s docs).
-//! - Observers on the controller's host: not served (`tol/observe/*` stay on the plant's host).
+//! - Observers on the controller's host: the controller host's bridge republishes the samples
+//!   on `tol/observe/*` there, as the plant does on its host (so an observer works on either
+//!   host); an observer elsewhere can also subscribe to the Zenoh key `tol/<instance>/state`
+//!   (records of [`common::wire`]).
 //!
 //! Files, bottom up: [`link`] (the session and keys), [`forward`] (the threads of both
 //! sides), [`process`] (`launch bridge`).
