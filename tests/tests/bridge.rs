@@ -230,6 +230,7 @@ fn the_paper_line_is_learned_across_the_bridges_in_lockstep_bit_for_bit() -> Res
         "lockstep across the bridges differs from the in-process runner"
     );
     assert_eq!(s.loop_.late_commands, 0);
+    assert_eq!(s.loop_.watchdog_trips, 0, "{:?}", s.loop_);
     assert!(s.loop_.ticks > 100, "{:?}", s.loop_);
     assert!(f.stdout.contains("ran on the other host"), "{}", f.stdout);
     Ok(())

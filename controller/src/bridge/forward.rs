@@ -17,7 +17,11 @@
 //!
 //! Trial control is a Zenoh query per request (reliable: TCP, and the query's reply comes
 //! back on the same session): the controller host's bridge sends a request only while the
-//! plant host's queryable is matched (declared and reachable), exactly once, and answers the
+//! plant host's queryable and command subscriber are matched (declared and reachable), and
+//! the plant host's bridge carries it out only once the controller host's state subscriber
+//! is matched (so that the sample a start publishes, and the command answering it, are not
+//! dropped for want of a route while the link comes up: seen once in a lockstep test, where
+//! the first trial then waited out its watchdog); exactly once, and answers the
 //! iceoryx2 client exactly once: with the plant's response, or, when the link or the plant
 //! behind it does not answer, with a refusal coded [`ERR_UNREACHABLE`] (never a retry that
 //! could carry out a request twice). A client that stopped waiting gets no answer (iceoryx2
@@ -254,6 +258,13 @@ pub fn plant_trial(link: &Link, p: &Params, shared: &Shared) -> Result<()> {
         .declare_queryable(&link.keys.report)
         .wait()
         .map_err(zerr("declaring the report queryable"))?;
+    // Matched once the controller host's bridge subscribes to the states: a request is
+    // carried out only then, so the sample a start publishes is not lost on the way.
+    let state_probe = link
+        .session
+        .declare_publisher(&link.keys.state)
+        .wait()
+        .map_err(zerr("declaring the state probe"))?;
     while !shared.stopped() {
         if let Ok(Some(query)) = report.try_recv() {
             serve_report(&query, p, shared);
@@ -278,6 +289,16 @@ pub fn plant_trial(link: &Link, p: &Params, shared: &Shared) -> Result<()> {
             }
         };
         shared.requests.fetch_add(1, Ordering::Relaxed);
+        if !wait_matched(&state_probe, p.link_timeout, shared) {
+            let _ = query
+                .reply_err(format!(
+                    "the controller host's bridge did not subscribe to the states within \
+                     {:.1} s",
+                    p.link_timeout.as_secs_f64()
+                ))
+                .wait();
+            continue;
+        }
         let reply = match client.forward(&request, p.peer_timeout) {
             Ok(response) => query
                 .reply(query.key_expr().clone(), wire::encode(&response))
@@ -300,6 +321,28 @@ pub fn plant_trial(link: &Link, p: &Params, shared: &Shared) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// Waits up to `timeout` until `publisher` has a subscriber on the link; whether it has.
+fn wait_matched(
+    publisher: &zenoh::pubsub::Publisher<'_>,
+    timeout: Duration,
+    shared: &Shared,
+) -> bool {
+    let deadline = Instant::now() + timeout;
+    loop {
+        if publisher
+            .matching_status()
+            .wait()
+            .is_ok_and(|m| m.matching())
+        {
+            return true;
+        }
+        if Instant::now() >= deadline || shared.stopped() {
+            return false;
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
 }
 
 fn serve_report(query: &zenoh::query::Query, p: &Params, shared: &Shared) {
@@ -447,13 +490,25 @@ pub fn controller_trial(link: &Link, p: &Params, shared: &Shared) -> Result<()> 
         .timeout(query_timeout)
         .wait()
         .map_err(zerr("declaring the trial querier"))?;
+    // Matched once the plant host's bridge subscribes to the commands.
+    let command_probe = link
+        .session
+        .declare_publisher(&link.keys.command)
+        .wait()
+        .map_err(zerr("declaring the command probe"))?;
     while !shared.stopped() {
         if !server.wait_request(SLICE)? {
             continue;
         }
         server.serve(|request, waiting| {
             shared.requests.fetch_add(1, Ordering::Relaxed);
-            let answer = query_plant(&querier, request, waiting, p.link_timeout, shared);
+            let answer = query_plant(
+                (&querier, &command_probe),
+                request,
+                waiting,
+                p.link_timeout,
+                shared,
+            );
             match answer {
                 Some(Ok(response)) => {
                     if request.kind == TrialKind::Shutdown.code() && response.is_accepted() {
@@ -482,20 +537,25 @@ pub fn controller_trial(link: &Link, p: &Params, shared: &Shared) -> Result<()> 
 /// One request to the plant through the link: `None` when the client stopped waiting before
 /// it was sent, else the plant's response or why there is none.
 fn query_plant(
-    querier: &zenoh::query::Querier<'_>,
+    (querier, command_probe): (&zenoh::query::Querier<'_>, &zenoh::pubsub::Publisher<'_>),
     request: &TrialRequest,
     waiting: &dyn Fn() -> bool,
     link_timeout: Duration,
     shared: &Shared,
 ) -> Option<Result<TrialResponse, String>> {
-    // Not sent before the plant host's queryable is matched: a request sent into a link that
-    // is down would be lost (or, worse, carried out after we gave up).
+    // Not sent before the plant host's queryable is matched (a request sent into a link that
+    // is down would be lost, or, worse, carried out after we gave up), nor before its command
+    // subscriber is (the answer to the sample a start publishes would be lost).
     let deadline = Instant::now() + link_timeout;
     loop {
         if !waiting() {
             return None;
         }
-        if querier.matching_status().wait().is_ok_and(|m| m.matching()) {
+        let matched =
+            |m: zenoh::Result<zenoh::matching::MatchingStatus>| m.is_ok_and(|m| m.matching());
+        if matched(querier.matching_status().wait())
+            && matched(command_probe.matching_status().wait())
+        {
             break;
         }
         if Instant::now() >= deadline || shared.stopped() {
