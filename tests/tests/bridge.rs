@@ -373,3 +373,67 @@ fn a_killed_bridge_brakes_the_plant_fails_the_launch_and_a_restarted_one_runs_th
     assert!(p.stderr.contains("starting it again"), "{}", p.stderr);
     Ok(())
 }
+
+#[test]
+fn a_killed_controller_host_bridge_fails_the_launch_naming_it_and_the_next_runs()
+-> Result<(), TestError> {
+    let _serial = serial();
+    let pair = Pair::new("brc")?;
+    let plant = pair.start_plant_host("realtime")?;
+    let summary = pair.controller_host.dir.join("summary.json");
+    let run = pair.start_launch("realtime", &summary, &["--trials", "40", "--all-trials"])?;
+    let state = pair
+        .controller_host
+        .dir
+        .join(&format!("tol-runs/{}-paper-line-paper.json", pair.instance));
+    let start = Instant::now();
+    while !state.exists() {
+        if start.elapsed() > TIMEOUT {
+            return Err("no trial finished across the bridges".into());
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    std::thread::sleep(Duration::from_millis(100));
+    let bridge = pair
+        .controller_host
+        .lock_pid(&pair.instance, "bridge-controller")
+        .ok_or("the controller host's bridge holds no lock")?;
+    let killed = Instant::now();
+    // SAFETY: kill(2) on the bridge process this test's launch started.
+    assert_eq!(
+        unsafe { libc::kill(bridge as libc::pid_t, libc::SIGKILL) },
+        0
+    );
+    let f = run.finish(TIMEOUT)?;
+    print("controller host, its bridge killed", &f);
+    println!(
+        "controller host's bridge kill -9: its launch exit {:?} after {:?}",
+        f.status.code(),
+        killed.elapsed()
+    );
+    assert_eq!(f.status.code(), Some(1), "{f:?}");
+    assert!(
+        f.stderr.contains("the bridge to the plant's host") && f.stderr.contains(&pair.endpoint()),
+        "the failure does not name the bridge and its link:\n{}",
+        f.stderr
+    );
+    // The plant host's bridge (listening) waits for the link; the plant brakes to rest
+    // meanwhile (about 0.6 s); then the next launch finds the link.
+    std::thread::sleep(Duration::from_millis(1500));
+    let summary2 = pair.controller_host.dir.join("summary2.json");
+    let f = pair
+        .start_launch("realtime", &summary2, &["--trials", "2", "--all-trials"])?
+        .finish(TIMEOUT)?;
+    print("controller host, next launch", &f);
+    f.check("the launch after the controller host's bridge was killed")?;
+    let p = plant.finish(TIMEOUT)?;
+    print("plant host", &p);
+    let p = p.check("the plant host")?;
+    assert!(p.stderr.contains("braked to rest"), "{}", p.stderr);
+    assert!(
+        p.stderr.contains("waiting for it to come back"),
+        "{}",
+        p.stderr
+    );
+    Ok(())
+}
