@@ -49,8 +49,19 @@ impl InstanceLock {
         if r != 0 {
             let err = std::io::Error::last_os_error();
             if err.raw_os_error() == Some(libc::EWOULDBLOCK) {
+                // The holder writes its pid just after taking the lock: a lock taken a moment
+                // ago may not show it yet (seen in the two-launches test), so look again for
+                // up to 50 ms.
                 let mut holder = String::new();
-                let _ = file.read_to_string(&mut holder);
+                for _ in 0..50 {
+                    holder.clear();
+                    let _ = file.rewind();
+                    let _ = file.read_to_string(&mut holder);
+                    if !holder.trim().is_empty() {
+                        break;
+                    }
+                    std::thread::sleep(std::time::Duration::from_millis(1));
+                }
                 let holder = holder.trim();
                 let who = if holder.is_empty() {
                     "another process".to_string()
