@@ -437,3 +437,78 @@ fn a_killed_controller_host_bridge_fails_the_launch_naming_it_and_the_next_runs(
     );
     Ok(())
 }
+
+/// A link that goes silent without closing (here: the plant host's bridge stopped with
+/// SIGSTOP, its TCP connection left open, as with a cable pulled) is noticed by the Zenoh
+/// lease (1 s): the launch fails naming the link; once the bridge runs again, the next
+/// launch runs.
+#[test]
+fn a_silent_link_is_noticed_by_the_lease() -> Result<(), TestError> {
+    let _serial = serial();
+    let pair = Pair::new("brs")?;
+    let plant = pair.start_plant_host("realtime")?;
+    let summary = pair.controller_host.dir.join("summary.json");
+    let run = pair.start_launch("realtime", &summary, &["--trials", "40", "--all-trials"])?;
+    let state = pair
+        .controller_host
+        .dir
+        .join(&format!("tol-runs/{}-paper-line-paper.json", pair.instance));
+    let start = Instant::now();
+    while !state.exists() {
+        if start.elapsed() > TIMEOUT {
+            return Err("no trial finished across the bridges".into());
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    std::thread::sleep(Duration::from_millis(100));
+    let bridge = pair
+        .plant_host
+        .lock_pid(&pair.instance, "bridge-plant")
+        .ok_or("the plant host's bridge holds no lock")?;
+    let stopped = Instant::now();
+    // SAFETY: kill(2) on the bridge process this test's plant host started.
+    assert_eq!(
+        unsafe { libc::kill(bridge as libc::pid_t, libc::SIGSTOP) },
+        0
+    );
+    let f = run.finish(TIMEOUT);
+    // SAFETY: as above.
+    unsafe { libc::kill(bridge as libc::pid_t, libc::SIGCONT) };
+    let f = f?;
+    let after = stopped.elapsed();
+    print("controller host, link silent", &f);
+    println!(
+        "plant host's bridge stopped (SIGSTOP): the launch exit {:?} after {after:?}",
+        f.status.code()
+    );
+    assert_eq!(f.status.code(), Some(1), "{f:?}");
+    assert!(
+        f.stderr.contains(&pair.endpoint()) && f.stderr.contains("link"),
+        "the failure does not name the link:\n{}",
+        f.stderr
+    );
+    // The one timing bound here, and a loose one: the bridges' 1 s heartbeat lease (about
+    // 1.1 s measured) against Zenoh's own, which let such a link stand for about 10 s; the
+    // controller's own peer timeout (2 s) would end the run later and name no link.
+    assert!(
+        after < Duration::from_secs(8),
+        "the silent link took {after:?} to be noticed"
+    );
+    assert!(
+        f.stderr.contains("was lost"),
+        "not noticed as a lost link:\n{}",
+        f.stderr
+    );
+    std::thread::sleep(Duration::from_millis(1500));
+    let summary2 = pair.controller_host.dir.join("summary2.json");
+    let f = pair
+        .start_launch("realtime", &summary2, &["--trials", "2", "--all-trials"])?
+        .finish(TIMEOUT)?;
+    print("controller host, next launch", &f);
+    f.check("the launch after the link came back")?;
+    let p = plant.finish(TIMEOUT)?;
+    print("plant host", &p);
+    let p = p.check("the plant host")?;
+    assert!(p.stderr.contains("braked to rest"), "{}", p.stderr);
+    Ok(())
+}

@@ -18,6 +18,10 @@ pub struct Keys {
     pub trial: String,
     /// The plant's report (JSON), served by the plant host's bridge once the plant wrote it.
     pub report: String,
+    /// The plant host's bridge's heartbeat (every 100 ms).
+    pub alive_plant: String,
+    /// The controller host's bridge's heartbeat.
+    pub alive_controller: String,
 }
 
 impl Keys {
@@ -28,6 +32,8 @@ impl Keys {
             command: format!("tol/{instance}/command"),
             trial: format!("tol/{instance}/trial"),
             report: format!("tol/{instance}/plant/report"),
+            alive_plant: format!("tol/{instance}/alive/plant"),
+            alive_controller: format!("tol/{instance}/alive/controller"),
         }
     }
 }

@@ -18,7 +18,11 @@
 //! Choices where the issue is silent:
 //! - Zenoh peer mode, multicast and gossip scouting off, explicit TCP endpoints only (the
 //!   crate is built with `transport_tcp` alone), the low-latency unicast transport (QoS off),
-//!   express publishers at `Priority::RealTime` that drop under congestion, a 1 s lease.
+//!   express publishers at `Priority::RealTime` that drop under congestion.
+//! - A link's liveness: the bridges' own heartbeats (`tol/<instance>/alive/{plant,controller}`,
+//!   every 100 ms; a peer silent for 1 s is gone), because Zenoh's lease, set to 1 s, let a
+//!   silent link of the low-latency transport (a peer frozen with SIGSTOP) stand for about
+//!   10 s here. A closed connection (a killed bridge) is seen at once.
 //! - Latest value for samples, one query per trial request sent only while the other side is
 //!   matched and answered exactly once ([`forward`]'s docs).
 //! - The connecting bridge ends when the link is lost (its launcher fails naming the link); the

@@ -24,6 +24,7 @@ use std::ffi::OsString;
 use std::path::PathBuf;
 use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
+use zenoh::Wait;
 
 /// `launch bridge`: one instance's services between iceoryx2 and Zenoh.
 #[derive(Debug, Clone, Parser)]
@@ -65,6 +66,10 @@ pub fn main_with(args: impl IntoIterator<Item = OsString>) -> std::process::Exit
 
 /// How often the main thread looks at the link, the signal flag and the threads.
 const WATCH: Duration = Duration::from_millis(5);
+/// How often a bridge tells the other it is alive.
+const BEAT: Duration = Duration::from_millis(100);
+/// A peer not heard for this long counts as gone (the link's lease).
+const SILENCE: Duration = Duration::from_millis(1000);
 
 /// Runs the bridge until a signal or a failure.
 pub fn run(args: &BridgeArgs) -> Result<RoleEnd> {
@@ -159,7 +164,42 @@ fn watch(
     let mut up = false;
     let mut ever_up = false;
     let ends_on_loss = forward::link_loss_ends(link.mode);
+    // Heartbeats both ways: Zenoh's own lease (1 s configured) was measured not to end a
+    // silent link of the low-latency transport before about 10 s (a peer stopped with
+    // SIGSTOP, its TCP connection open), so each bridge says it is alive every
+    // `BEAT` and a peer not heard for `SILENCE` counts as gone.
+    let (mine, theirs) = match args.side {
+        Side::Plant => (&link.keys.alive_plant, &link.keys.alive_controller),
+        Side::Controller => (&link.keys.alive_controller, &link.keys.alive_plant),
+    };
+    // Milliseconds after `start` of the last heartbeat heard (0: none yet).
+    let heard = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
+    let _heartbeats = {
+        let heard = heard.clone();
+        link.session
+            .declare_subscriber(theirs.as_str())
+            .callback(move |_| {
+                let ms = u64::try_from(start.elapsed().as_millis()).unwrap_or(u64::MAX);
+                heard.store(ms.max(1), Ordering::Relaxed);
+            })
+            .wait()
+            .map_err(|e| anyhow::anyhow!("declaring the heartbeat subscriber: {e}"))?
+    };
+    let beat = link
+        .session
+        .declare_publisher(mine.as_str())
+        .congestion_control(zenoh::qos::CongestionControl::Drop)
+        .express(true)
+        .wait()
+        .map_err(|e| anyhow::anyhow!("declaring the heartbeat publisher: {e}"))?;
+    let mut last_beat: Option<Instant> = None;
+    let mut up_ms = 0u64;
     loop {
+        if last_beat.is_none_or(|t| t.elapsed() >= BEAT) {
+            // A lost heartbeat is what the watch is for: the put's own error is not.
+            let _ = beat.put([1u8].as_slice()).wait();
+            last_beat = Some(Instant::now());
+        }
         if ipc::termination_requested(node) {
             shared.interrupt();
         }
@@ -170,16 +210,21 @@ fn watch(
             return Ok(RoleEnd::Failed);
         }
         let peers = link.peers();
-        if peers > 0 && !up {
+        let now_ms = u64::try_from(start.elapsed().as_millis()).unwrap_or(u64::MAX);
+        let silent_ms = now_ms.saturating_sub(heard.load(Ordering::Relaxed).max(up_ms));
+        let silent = up && silent_ms >= SILENCE.as_millis() as u64;
+        if peers > 0 && !up && (heard.load(Ordering::Relaxed) > up_ms || up_ms == 0) {
             up = true;
+            up_ms = now_ms;
             ever_up = true;
             outln!(
                 "bridge: link up ({}, {peers} peer) after {:.2} s",
                 link.describe,
                 start.elapsed().as_secs_f64()
             );
-        } else if peers == 0 && up {
+        } else if (peers == 0 || silent) && up {
             up = false;
+            up_ms = now_ms;
             if ends_on_loss {
                 shared.fail(format!(
                     "the link to the other host's bridge was lost ({}): the other bridge or \
