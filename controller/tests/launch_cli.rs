@@ -22,7 +22,15 @@ fn bad_experiment_input_fails_before_anything_starts() {
     let dir = std::env::temp_dir().join(format!("tol-launch-cli-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
     let config = concat!(env!("CARGO_MANIFEST_DIR"), "/../launch.toml");
-    let cases: [(&[&str], &[&str]); 6] = [
+    let cases: [(&[&str], &[&str]); 8] = [
+        (
+            &["--bridge", "dial=tcp/h:1"],
+            &["dial", "not a bridge mode"],
+        ),
+        (
+            &["--bridge", "connect=udp/h:1"],
+            &["udp/h:1", "tcp/HOST:PORT"],
+        ),
         (&["--scenario", "paper-lin"], &["paper-lin", "paper-line"]),
         (&["--trials", "0"], &["--trials", "1..=1000"]),
         (&["--rerun", "bogus"], &["bogus"]),
@@ -53,6 +61,44 @@ fn bad_experiment_input_fails_before_anything_starts() {
             !stdout.contains("starting the plant"),
             "{args:?} started the processes:\n{stdout}"
         );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_bad_bridge_section_is_refused_naming_the_key() {
+    let dir = std::env::temp_dir().join(format!("tol-bridge-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../launch.toml"))
+        .expect("launch.toml");
+    let cases = [
+        (
+            "endpoints = [\"tcp/0.0.0.0:7447\"]",
+            "endpoints = [\"tcp/0.0.0.0\"]",
+            "bridge.endpoints[0]",
+        ),
+        (
+            "max_late_ticks = 2 ",
+            "max_late_ticks = 500 ",
+            "bridge.max_late_ticks",
+        ),
+    ];
+    for (from, to, key) in cases {
+        let bad = text.replace(from, to);
+        assert_ne!(bad, text, "no `{from}` in launch.toml");
+        let config = dir.join("bad.toml");
+        std::fs::write(&config, bad).expect("write config");
+        for args in [
+            &["bridge", "--side", "plant", "--config"][..],
+            &["--plant-host", "--config"][..],
+        ] {
+            let mut full = args.to_vec();
+            full.push(config.to_str().expect("utf8"));
+            let (ok, stdout, stderr) = launch_in(&dir, &full);
+            assert!(!ok, "{full:?} succeeded");
+            assert!(stderr.contains(key), "{full:?}: `{key}` not in:\n{stderr}");
+            assert!(!stdout.contains("starting"), "{full:?} started:\n{stdout}");
+        }
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
