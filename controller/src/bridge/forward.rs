@@ -28,7 +28,8 @@
 //! drops it, as for a local plant).
 //!
 //! Malformed frames from the link (wrong tag, size, byte order: [`common::wire`]) are
-//! dropped with a message (the first, then every 1000th), never forwarded, never a panic.
+//! dropped with a message (the first of each kind, then every 1000th), never forwarded,
+//! never a panic; a malformed trial request is answered with an error naming what was wrong.
 
 use super::link::Link;
 use anyhow::{Context, Result, anyhow};
@@ -89,6 +90,8 @@ pub struct Shared {
     pub unreachable: AtomicU64,
     /// Malformed frames dropped.
     pub malformed: AtomicU64,
+    /// The kinds of malformed frames seen (each is reported the first time).
+    malformed_kinds: Mutex<Vec<&'static str>>,
     /// A `REQ_SHUTDOWN` forwarded and accepted by the plant (controller's host).
     pub plant_shut_down: AtomicBool,
     /// The plant's report was served (plant's host).
@@ -130,9 +133,16 @@ impl Shared {
         self.failure.lock().ok().and_then(|f| f.clone())
     }
 
-    fn malformed(&self, what: &str, e: impl std::fmt::Display) {
+    fn malformed(&self, what: &'static str, e: impl std::fmt::Display) {
         let n = self.malformed.fetch_add(1, Ordering::Relaxed) + 1;
-        if n == 1 || n.is_multiple_of(1000) {
+        let first_of_its_kind = self.malformed_kinds.lock().is_ok_and(|mut kinds| {
+            let new = !kinds.contains(&what);
+            if new {
+                kinds.push(what);
+            }
+            new
+        });
+        if first_of_its_kind || n.is_multiple_of(1000) {
             errln!("bridge: dropped a malformed {what} from the link: {e} ({n} so far)");
         }
     }
