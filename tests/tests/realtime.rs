@@ -80,9 +80,10 @@ fn stalled_commands_are_counted_late() -> Result<(), TestError> {
 }
 
 /// The same stalls with `bridge.max_late_ticks = 0`: a stalled command (at least two ticks
-/// late) that reaches the plant is dropped as stale and counted, never applied. (Not every one
-/// reaches it: the controller answers the newest sample right after a stall, and the command
-/// service keeps only the latest command, so the stalled one is often overwritten unread.)
+/// late) that reaches the plant is dropped as stale and counted, never applied. After each
+/// stall the test waits 1.5 periods before it answers a newer sample, so that the plant reads
+/// the stalled command (the command service keeps only the latest: without the wait it was
+/// overwritten unread in some runs, 0 of 16 dropped once in CI).
 #[test]
 fn commands_later_than_max_late_ticks_are_dropped_and_counted() -> Result<(), TestError> {
     let _serial = serial();
@@ -96,9 +97,11 @@ fn commands_later_than_max_late_ticks_are_dropped_and_counted() -> Result<(), Te
         "max_late_ticks = 0: {} stale commands dropped for {stalls} stalls",
         p.counters.stale_commands
     );
+    // Measured: every one (15 of 15, three runs); at least half leaves room for a busy machine.
     assert!(
-        p.counters.stale_commands >= 1,
-        "no stalled command was dropped: {:?}",
+        stalls > 0 && 2 * p.counters.stale_commands >= stalls,
+        "{} of {stalls} stalled commands dropped: {:?}",
+        p.counters.stale_commands,
         p.counters
     );
     Ok(())
@@ -130,6 +133,7 @@ fn stalled_run(tag: &str, config_text: &str) -> Result<(PlantReport, u64), TestE
     let cfg = Config::load(&config)?;
     let watchdog = Duration::from_secs_f64(cfg.loop_.watchdog_ticks as f64 / cfg.loop_.rate_hz);
     let stall = Duration::from_secs_f64(2.5 / cfg.loop_.rate_hz);
+    let settle = Duration::from_secs_f64(1.5 / cfg.loop_.rate_hz);
     let exp = Experiment::new(cfg, &ExperimentArgs::default(), &RunArgs::default())?;
     let (q0, n) = exp.start_joints()?;
     let plan = exp.new_learner()?.plan()?;
@@ -168,11 +172,17 @@ fn stalled_run(tag: &str, config_text: &str) -> Result<(PlantReport, u64), TestE
                 }
                 Step::Answer { command, .. } => {
                     answered += 1;
-                    if answered.is_multiple_of(25) {
+                    let stalled = answered.is_multiple_of(25);
+                    if stalled {
                         std::thread::sleep(stall);
                         stalls += 1;
                     }
                     ports.send_command(&command)?;
+                    if stalled {
+                        // Let the plant's next tick read the stalled command before a newer
+                        // one overwrites it (the command service keeps only the latest).
+                        std::thread::sleep(settle);
+                    }
                     let now = Instant::now();
                     if let Some(t) = last_sent {
                         longest_gap = longest_gap.max(now - t);
