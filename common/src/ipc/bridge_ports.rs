@@ -10,6 +10,11 @@
 //!   woken by `wake/plant`) and [`TrialServer`] (serves trial requests, notifies
 //!   `wake/controller` after each response).
 //!
+//! The plant's and the controller's own ports are built from the same halves
+//! ([`PlantPorts`](super::PlantPorts) publishes through a [`StateInjector`],
+//! [`ControllerPorts`](super::ControllerPorts) is a [`StateTap`], a [`CommandInjector`] and a
+//! [`TrialClient`](super::TrialClient)), so a bridge's stand-in does exactly what the peer does.
+//!
 //! Each bundle is small so that a bridge can give each direction its own thread (the ports are
 //! `!Send`: open each bundle on the thread that uses it, on that thread's own node). Waiting
 //! and receiving allocate nothing, as for the plant's and the controller's ports.
@@ -31,6 +36,7 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::server::Server;
 use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::ipc;
 
 /// Plant host: the controller's subscriptions, for a bridge (state and diagnostics in).
@@ -62,6 +68,11 @@ impl StateTap {
             diagnostics,
             wake_me,
         })
+    }
+
+    /// The newest state received since the last call, if any. Never blocks.
+    pub fn try_receive_state(&self) -> Result<Option<StateSample>, IpcError> {
+        newest(&self.state, ServiceKind::State)
     }
 
     /// Waits up to `timeout` for the next state (the newest if several arrived).
@@ -190,6 +201,31 @@ impl StateInjector {
             )?;
         }
         Ok(())
+    }
+
+    /// Wakes the controller for a trial response (the plant's ports serve the requests).
+    pub(super) fn notify_trial_response(&self) -> Result<(), IpcError> {
+        notify(
+            &self.wake_controller,
+            ServiceKind::ControllerWake,
+            EVENT_TRIAL_RESPONSE,
+        )
+    }
+
+    /// Connects newly joined subscribers now (and delivers the state history to them).
+    pub(super) fn update_connections(&self) -> Result<(), IpcError> {
+        self.state
+            .update_connections()
+            .map_err(|source| IpcError::Connection {
+                service: ServiceKind::State,
+                source,
+            })?;
+        self.diagnostics
+            .update_connections()
+            .map_err(|source| IpcError::Connection {
+                service: ServiceKind::Diagnostics,
+                source,
+            })
     }
 
     /// Publishes one state sample and wakes the controller, as the plant does.

@@ -1,14 +1,14 @@
 //! The controller's ports ([`ControllerPorts`]) and the trial-control client they contain
 //! ([`TrialClient`], also usable alone, e.g. by a launcher sending a shutdown).
 
+use super::bridge_ports::{CommandInjector, StateTap};
 use super::error::IpcError;
 use super::kind::ServiceKind;
 use super::services::{
-    EVENT_COMMAND, EVENT_TRIAL_REQUEST, IpcNode, MAX_WAIT_SLICE, command_service,
-    controller_wake_service, diagnostics_service, plant_wake_service, port_error, state_service,
-    trial_service,
+    EVENT_TRIAL_REQUEST, IpcNode, MAX_WAIT_SLICE, controller_wake_service, plant_wake_service,
+    port_error, trial_service,
 };
-use super::wait::{Poll, newest, notify, publish, wait_until};
+use super::wait::{Poll, notify, wait_until};
 use crate::config::WakeMode;
 use crate::messages::{
     Diagnostics, StateSample, TorqueCommand, TrialKind, TrialRequest, TrialResponse,
@@ -17,8 +17,6 @@ use core::time::Duration;
 use iceoryx2::port::client::Client;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
-use iceoryx2::port::publisher::Publisher;
-use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::ipc;
 use std::time::Instant;
 
@@ -174,61 +172,27 @@ impl TrialClient {
 /// ```
 #[derive(Debug)]
 pub struct ControllerPorts {
-    state: Subscriber<ipc::Service, StateSample, ()>,
-    diagnostics: Subscriber<ipc::Service, Diagnostics, ()>,
-    command: Publisher<ipc::Service, TorqueCommand, ()>,
-    /// Wakes the plant (`wake/plant`) after a command.
-    wake_plant: Notifier<ipc::Service>,
-    /// Woken by the plant (`wake/controller`) after a state.
-    wake_me: Listener<ipc::Service>,
+    /// State and diagnostics in, woken by the plant (`wake/controller`).
+    tap: StateTap,
+    /// Commands out, waking the plant (`wake/plant`).
+    out: CommandInjector,
     trial: TrialClient,
 }
 
 impl ControllerPorts {
     /// Opens (or creates) all services of `instance` and the controller's ports on them.
     pub fn open(node: &IpcNode, instance: &str) -> Result<Self, IpcError> {
-        let state_service = state_service(node, instance)?;
-        let diagnostics_service = diagnostics_service(node, instance)?;
-        let command_service = command_service(node, instance)?;
-        let plant_wake = plant_wake_service(node, instance)?;
-        let controller_wake = controller_wake_service(node, instance)?;
-        let state = state_service
-            .subscriber_builder()
-            .create()
-            .map_err(|e| port_error(instance, ServiceKind::State, "subscriber", e))?;
-        let diagnostics = diagnostics_service
-            .subscriber_builder()
-            .create()
-            .map_err(|e| port_error(instance, ServiceKind::Diagnostics, "subscriber", e))?;
-        let command = command_service
-            .publisher_builder()
-            .max_loaned_samples(1)
-            .create()
-            .map_err(|e| port_error(instance, ServiceKind::Command, "publisher", e))?;
-        let wake_plant = plant_wake
-            .notifier_builder()
-            .default_event_id(EVENT_COMMAND)
-            .create()
-            .map_err(|e| port_error(instance, ServiceKind::PlantWake, "notifier", e))?;
-        let wake_me = controller_wake
-            .listener_builder()
-            .create()
-            .map_err(|e| port_error(instance, ServiceKind::ControllerWake, "listener", e))?;
-        let trial = TrialClient::open(node, instance)?;
         Ok(Self {
-            state,
-            diagnostics,
-            command,
-            wake_plant,
-            wake_me,
-            trial,
+            tap: StateTap::open(node, instance)?,
+            out: CommandInjector::open(node, instance)?,
+            trial: TrialClient::open(node, instance)?,
         })
     }
 
     /// The newest state received since the last call, if any. Never blocks. Not validated:
     /// use the [`StateSample`] accessors.
     pub fn try_receive_state(&self) -> Result<Option<StateSample>, IpcError> {
-        newest(&self.state, ServiceKind::State)
+        self.tap.try_receive_state()
     }
 
     /// Waits up to `timeout` for the next state (the newest, if several arrived). `None` on
@@ -238,36 +202,18 @@ impl ControllerPorts {
         mode: WakeMode,
         timeout: Duration,
     ) -> Result<Option<StateSample>, IpcError> {
-        wait_until(
-            mode,
-            timeout,
-            &self.wake_me,
-            ServiceKind::ControllerWake,
-            || {
-                Ok(match self.try_receive_state()? {
-                    Some(state) => Poll::Ready(state),
-                    None => Poll::Pending,
-                })
-            },
-        )
+        self.tap.wait_state(mode, timeout)
     }
 
     /// Publishes one command and wakes the plant. Per tick; no allocation. The command is
     /// sent as given (build it with [`TorqueCommand::new`] to have it checked first).
     pub fn send_command(&self, command: &TorqueCommand) -> Result<(), IpcError> {
-        publish(&self.command, ServiceKind::Command, *command)?;
-        notify(&self.wake_plant, ServiceKind::PlantWake, EVENT_COMMAND)
+        self.out.send(command)
     }
 
     /// The oldest diagnostics record not yet received, if any (short FIFO, see module docs).
     pub fn try_receive_diagnostics(&self) -> Result<Option<Diagnostics>, IpcError> {
-        self.diagnostics
-            .receive()
-            .map(|sample| sample.map(|s| *s.payload()))
-            .map_err(|source| IpcError::Receive {
-                service: ServiceKind::Diagnostics,
-                source,
-            })
+        self.tap.try_receive_diagnostics()
     }
 
     /// Sends a trial request and waits for its response; see [`TrialClient::request`].

@@ -1,23 +1,21 @@
 //! The plant's ports: publishes states and diagnostics, receives commands, serves trial
 //! requests.
 
+use super::bridge_ports::StateInjector;
 use super::error::IpcError;
 use super::kind::ServiceKind;
 use super::services::{
-    EVENT_STATE, EVENT_TRIAL_RESPONSE, IpcNode, command_service, controller_wake_service,
-    diagnostics_service, observe_diagnostics_service, observe_state_service, plant_wake_service,
-    port_error, state_service, trial_service,
+    IpcNode, command_service, observe_diagnostics_service, observe_state_service,
+    plant_wake_service, port_error, trial_service,
 };
-use super::wait::{Poll, newest, notify, publish, wait_until};
+use super::wait::{Poll, newest, wait_until};
 use crate::config::WakeMode;
 use crate::messages::{Diagnostics, StateSample, TorqueCommand, TrialRequest, TrialResponse};
 use core::time::Duration;
 use iceoryx2::port::listener::Listener;
-use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::server::Server;
 use iceoryx2::port::subscriber::Subscriber;
-use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::ipc;
 
 /// What [`PlantPorts::wait_command`] ended with.
@@ -40,19 +38,13 @@ pub enum CommandWait {
 /// ```
 #[derive(Debug)]
 pub struct PlantPorts {
-    state: Publisher<ipc::Service, StateSample, ()>,
-    diagnostics: Publisher<ipc::Service, Diagnostics, ()>,
+    /// State and diagnostics out (also on `tol/observe/*`), waking the controller
+    /// (`wake/controller`).
+    out: StateInjector,
     command: Subscriber<ipc::Service, TorqueCommand, ()>,
     trial: Server<ipc::Service, TrialRequest, (), TrialResponse, ()>,
-    /// Notifies the controller (`wake/controller`).
-    wake_controller: Notifier<ipc::Service>,
     /// Woken by the controller (`wake/plant`).
     wake_me: Listener<ipc::Service>,
-    /// The same samples again on `tol/observe/*`, for observers (`None` if those services
-    /// could not be opened: see [`PlantPorts::observers_unavailable`]).
-    observe: Option<Observe>,
-    /// Why the observe services could not be opened.
-    observe_error: Option<IpcError>,
 }
 
 /// The plant's publishers on the observe services.
@@ -81,86 +73,41 @@ impl Observe {
 impl PlantPorts {
     /// Opens (or creates) all services of `instance` and the plant's ports on them.
     pub fn open(node: &IpcNode, instance: &str) -> Result<Self, IpcError> {
-        let state_service = state_service(node, instance)?;
-        let diagnostics_service = diagnostics_service(node, instance)?;
-        let command_service = command_service(node, instance)?;
-        let trial_service = trial_service(node, instance)?;
-        let controller_wake = controller_wake_service(node, instance)?;
-        let plant_wake = plant_wake_service(node, instance)?;
-
-        let state = state_service
-            .publisher_builder()
-            .max_loaned_samples(1)
-            .create()
-            .map_err(|e| port_error(instance, ServiceKind::State, "publisher", e))?;
-        let diagnostics = diagnostics_service
-            .publisher_builder()
-            .max_loaned_samples(1)
-            .create()
-            .map_err(|e| port_error(instance, ServiceKind::Diagnostics, "publisher", e))?;
-        let command = command_service
+        let out = StateInjector::open(node, instance)?;
+        let command = command_service(node, instance)?
             .subscriber_builder()
             .create()
             .map_err(|e| port_error(instance, ServiceKind::Command, "subscriber", e))?;
-        let trial = trial_service
+        let trial = trial_service(node, instance)?
             .server_builder()
             .create()
             .map_err(|e| port_error(instance, ServiceKind::Trial, "server", e))?;
-        let wake_controller = controller_wake
-            .notifier_builder()
-            .default_event_id(EVENT_STATE)
-            .create()
-            .map_err(|e| port_error(instance, ServiceKind::ControllerWake, "notifier", e))?;
-        let wake_me = plant_wake
+        let wake_me = plant_wake_service(node, instance)?
             .listener_builder()
             .create()
             .map_err(|e| port_error(instance, ServiceKind::PlantWake, "listener", e))?;
-        let (observe, observe_error) = match Observe::open(node, instance) {
-            Ok(o) => (Some(o), None),
-            Err(e) => (None, Some(e)),
-        };
         Ok(Self {
-            state,
-            diagnostics,
+            out,
             command,
             trial,
-            wake_controller,
             wake_me,
-            observe,
-            observe_error,
         })
     }
 
     /// Why the `tol/observe/*` services could not be opened (the loop runs without them:
     /// observers see nothing), if so.
     pub fn observers_unavailable(&self) -> Option<&IpcError> {
-        self.observe_error.as_ref()
+        self.out.observers_unavailable()
     }
 
     /// Publishes one state sample and wakes the controller. Per tick; no allocation.
     pub fn publish_state(&self, state: &StateSample) -> Result<(), IpcError> {
-        publish(&self.state, ServiceKind::State, *state)?;
-        if let Some(o) = &self.observe {
-            publish(&o.state, ServiceKind::ObserveState, *state)?;
-        }
-        notify(
-            &self.wake_controller,
-            ServiceKind::ControllerWake,
-            EVENT_STATE,
-        )
+        self.out.publish_state(state)
     }
 
     /// Publishes one diagnostics record (no wake-up: nobody blocks on diagnostics).
     pub fn publish_diagnostics(&self, diagnostics: &Diagnostics) -> Result<(), IpcError> {
-        publish(&self.diagnostics, ServiceKind::Diagnostics, *diagnostics)?;
-        if let Some(o) = &self.observe {
-            publish(
-                &o.diagnostics,
-                ServiceKind::ObserveDiagnostics,
-                *diagnostics,
-            )?;
-        }
-        Ok(())
+        self.out.publish_diagnostics(diagnostics)
     }
 
     /// The newest command received since the last call, if any. Never blocks.
@@ -172,12 +119,7 @@ impl PlantPorts {
     /// Also delivers the state history to a controller that subscribed late (lockstep
     /// restart). No allocation.
     pub fn wait_command(&self, mode: WakeMode, timeout: Duration) -> Result<CommandWait, IpcError> {
-        self.state
-            .update_connections()
-            .map_err(|source| IpcError::Connection {
-                service: ServiceKind::State,
-                source,
-            })?;
+        self.out.update_connections()?;
         let mut trial_pending = false;
         let command = wait_until(mode, timeout, &self.wake_me, ServiceKind::PlantWake, || {
             if let Some(command) = self.try_receive_command()? {
@@ -228,11 +170,7 @@ impl PlantPorts {
             served += 1;
         }
         if served > 0 {
-            notify(
-                &self.wake_controller,
-                ServiceKind::ControllerWake,
-                EVENT_TRIAL_RESPONSE,
-            )?;
+            self.out.notify_trial_response()?;
         }
         Ok(served)
     }
@@ -240,17 +178,6 @@ impl PlantPorts {
     /// Establishes connections to newly joined peers now (and delivers the state history).
     /// Sending does this implicitly; call it while idle for a long time.
     pub fn update_connections(&self) -> Result<(), IpcError> {
-        self.state
-            .update_connections()
-            .map_err(|source| IpcError::Connection {
-                service: ServiceKind::State,
-                source,
-            })?;
-        self.diagnostics
-            .update_connections()
-            .map_err(|source| IpcError::Connection {
-                service: ServiceKind::Diagnostics,
-                source,
-            })
+        self.out.update_connections()
     }
 }
