@@ -372,17 +372,7 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
     for p in [&plant_report, &controller_report] {
         let _ = std::fs::remove_file(p);
     }
-    let node = ipc::make_node(&format!("tol-launch-{}", std::process::id()))?;
-    // Installs iceoryx2's SIGINT/SIGTERM handler (polled below).
-    let _ = ipc::termination_requested(&node);
-    // A closed terminal (SIGHUP) reaches all three processes: each stops as on SIGTERM.
-    common::runtime::hangup_as_termination();
-    if plant_serving(&node, &instance)? {
-        bail!(
-            "a plant is already running on instance `{instance}` (another launch?); \
-             choose another with --instance NAME"
-        );
-    }
+    let node = launcher_node(&instance)?;
 
     let mut common_args = Vec::new();
     if let Some(c) = &args.experiment.config {
@@ -570,6 +560,22 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
     Ok(status)
 }
 
+/// The launcher's iceoryx2 node, with iceoryx2's SIGINT/SIGTERM handler installed (polled
+/// by the caller) and a closed terminal (SIGHUP) taken as SIGTERM; refuses an instance whose
+/// plant is already serving.
+fn launcher_node(instance: &str) -> Result<ipc::IpcNode> {
+    let node = ipc::make_node(&format!("tol-launch-{}", std::process::id()))?;
+    let _ = ipc::termination_requested(&node);
+    common::runtime::hangup_as_termination();
+    if plant_serving(&node, instance)? {
+        bail!(
+            "a plant is already running on instance `{instance}` (another launch?); \
+             choose another with --instance NAME"
+        );
+    }
+    Ok(node)
+}
+
 /// Whether a plant already serves the trial service of `instance` (checked before starting
 /// ours: its controller would otherwise talk to the other run's plant).
 fn plant_serving(node: &ipc::IpcNode, instance: &str) -> Result<bool> {
@@ -662,15 +668,7 @@ pub fn run_plant_host(args: &LaunchArgs, programs: &Programs) -> Result<Status> 
     check_writable(&plant_report)
         .with_context(|| format!("--report {}", plant_report.display()))?;
     let _ = std::fs::remove_file(&plant_report);
-    let node = ipc::make_node(&format!("tol-launch-{}", std::process::id()))?;
-    let _ = ipc::termination_requested(&node);
-    common::runtime::hangup_as_termination();
-    if plant_serving(&node, &instance)? {
-        bail!(
-            "a plant is already running on instance `{instance}` (another launch?); \
-             choose another with --instance NAME"
-        );
-    }
+    let node = launcher_node(&instance)?;
     let mut plant_args = Vec::new();
     if let Some(c) = &args.experiment.config {
         plant_args.push("--config".to_string());
