@@ -865,5 +865,11 @@ pub fn summary_text(s: &Summary) -> String {
             per_tick(ca.lib, ca.ticks),
         );
     }
+    let cpu = |c: Option<usize>| c.map_or_else(|| "unpinned".to_string(), |c| format!("CPU {c}"));
+    out += &format!(
+        "  control threads    plant {}, controller {} (loop.cpus)\n",
+        cpu(lp.rt.plant.cpu),
+        cpu(lp.rt.controller.cpu)
+    );
     out
 }

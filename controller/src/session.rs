@@ -23,7 +23,7 @@ use crate::scene::robot_event;
 use crate::state::LearningState;
 use crate::telemetry::{Event, Telemetry, Tick};
 use anyhow::{Context, Result, bail};
-use common::config::WakeMode;
+use common::config::{ControlRole, WakeMode};
 use common::errln;
 use common::ipc::{self, ControllerPorts, IpcError, IpcNode};
 use common::learning::{History, Learner, Plan, TrialEnd, TrialRecord};
@@ -85,7 +85,13 @@ pub fn run_session(
     }
     // A closed terminal (SIGHUP) stops it like SIGTERM: cleanly, with its report.
     common::runtime::hangup_as_termination();
-    let rt = configure_thread(exp.cfg.loop_.rt_priority);
+    let cpu = exp.cfg.loop_.cpus.cpu_of(
+        ControlRole::Controller,
+        exp.cfg.loop_.mode,
+        &exp.cfg.ipc,
+        common::runtime::last_allowed_cpu(),
+    );
+    let rt = configure_thread(exp.cfg.loop_.rt_priority, cpu);
     for w in &rt.warnings {
         errln!("controller: warning: {w}");
     }

@@ -11,7 +11,7 @@ use crate::core::PlantCore;
 use crate::loops::PlantLoop;
 use anyhow::{Context, Result, bail};
 use clap::Parser;
-use common::config::ExperimentArgs;
+use common::config::{ControlRole, ExperimentArgs};
 use common::ipc::{self, PlantPorts};
 use common::reports::{PlantEnd, PlantReport};
 use common::runtime::{
@@ -82,7 +82,13 @@ pub fn run(args: &PlantArgs) -> Result<PlantReport> {
     }
     // A closed terminal (SIGHUP) stops it like SIGTERM: cleanly, with its report.
     common::runtime::hangup_as_termination();
-    let rt = configure_thread(cfg.loop_.rt_priority);
+    let cpu = cfg.loop_.cpus.cpu_of(
+        ControlRole::Plant,
+        mode,
+        &cfg.ipc,
+        common::runtime::last_allowed_cpu(),
+    );
+    let rt = configure_thread(cfg.loop_.rt_priority, cpu);
     for w in &rt.warnings {
         errln!("plant: warning: {w}");
     }

@@ -33,7 +33,7 @@ pub use cli::{BridgeSpec, ExperimentArgs, RunArgs};
 pub use error::ConfigError;
 pub use load::DEFAULT_CONFIG;
 pub use schema::{
-    BridgeConfig, BridgeMode, Config, IpcConfig, Learner, LearningConfig, LearningOverride,
+    BridgeConfig, BridgeMode, Config, ControlRole, CpuPlacement, IpcConfig, Learner, LearningConfig, LearningOverride,
     LoopConfig, MAX_DELAY_TICKS, Mismatch, Mode, OutputConfig, PathConfig, PayloadConfig,
     PlantNoise, ReferenceConfig, RobotConfig, Scenario, SpaceConfig, ViewerConfig, WakeMode,
 };
@@ -80,6 +80,71 @@ mod tests {
         );
         let err = Config::from_toml(&bad, "x.toml").expect_err("range");
         assert!(err.to_string().contains("loop.substeps"), "{err}");
+    }
+
+    #[test]
+    fn cpus_take_auto_none_or_a_pair_and_name_a_bad_value() {
+        let with = |value: &str| {
+            let text = DEFAULT_CONFIG.replace("cpus = \"auto\"", &format!("cpus = {value}"));
+            assert_ne!(text, DEFAULT_CONFIG, "no `cpus = \"auto\"` line in the default config");
+            Config::from_toml(&text, "x.toml")
+        };
+        let cfg = Config::from_toml(DEFAULT_CONFIG, "launch.toml").expect("valid");
+        assert_eq!(cfg.loop_.cpus, CpuPlacement::Auto);
+        assert_eq!(with("\"none\"").expect("none").loop_.cpus, CpuPlacement::None);
+        assert_eq!(
+            with("[3, 1]").expect("pair").loop_.cpus,
+            CpuPlacement::Fixed {
+                plant: 3,
+                controller: 1
+            }
+        );
+        for bad in ["\"all\"", "[1]", "[0, -1]", "[0, 1, 2]", "2"] {
+            let err = with(bad).expect_err(bad).to_string();
+            assert!(err.contains("cpus"), "{bad}: {err}");
+        }
+        // The key is optional: without it, `auto`.
+        let bare: String = DEFAULT_CONFIG
+            .lines()
+            .filter(|l| !l.starts_with("cpus"))
+            .map(|l| format!("{l}\n"))
+            .collect();
+        assert_eq!(
+            Config::from_toml(&bare, "x.toml").expect("optional").loop_.cpus,
+            CpuPlacement::Auto
+        );
+    }
+
+    #[test]
+    fn auto_cpus_share_one_cpu_only_in_lockstep_with_both_sides_blocking() {
+        let event = IpcConfig::default();
+        let spin = IpcConfig {
+            plant_wake: WakeMode::Spin,
+            ..IpcConfig::default()
+        };
+        let auto = CpuPlacement::Auto;
+        for role in [ControlRole::Plant, ControlRole::Controller] {
+            assert_eq!(auto.cpu_of(role, Mode::Lockstep, &event, Some(5)), Some(5));
+            assert_eq!(auto.cpu_of(role, Mode::Lockstep, &event, None), None);
+            assert_eq!(auto.cpu_of(role, Mode::Lockstep, &spin, Some(5)), None);
+            assert_eq!(auto.cpu_of(role, Mode::Realtime, &event, Some(5)), None);
+            assert_eq!(
+                CpuPlacement::None.cpu_of(role, Mode::Lockstep, &event, Some(5)),
+                None
+            );
+        }
+        let fixed = CpuPlacement::Fixed {
+            plant: 2,
+            controller: 0,
+        };
+        assert_eq!(
+            fixed.cpu_of(ControlRole::Plant, Mode::Realtime, &spin, Some(5)),
+            Some(2)
+        );
+        assert_eq!(
+            fixed.cpu_of(ControlRole::Controller, Mode::Lockstep, &event, None),
+            Some(0)
+        );
     }
 
     #[test]

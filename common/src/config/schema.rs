@@ -62,6 +62,122 @@ pub struct LoopConfig {
     /// is a warning and the run goes on with normal scheduling.
     #[serde(default)]
     pub rt_priority: u32,
+    /// The CPU each control thread runs on ([`CpuPlacement`]): `"auto"` (the default),
+    /// `"none"`, or `[plant_cpu, controller_cpu]`.
+    #[serde(default)]
+    pub cpus: CpuPlacement,
+}
+
+/// Where the plant's and the controller's control threads run (`loop.cpus`).
+///
+/// - `auto` (the default): in lockstep with both wake-ups `event`, both control threads on
+///   one CPU, the last one the process may run on (its affinity mask, inherited from the
+///   shell: `taskset -c K launch ...` puts a run on CPU `K`, so parallel sweeps can each have
+///   their own). Lockstep strictly alternates the two processes, so they lose no parallelism,
+///   and each wake-up is a context switch on the same CPU instead of a cross-CPU wake-up (an
+///   inter-processor interrupt, and on a VM the wake-up of an idle virtual CPU). Elsewhere
+///   (realtime, or a side that spins) nothing is pinned: a spinning side needs its own core.
+/// - `none`: nothing is pinned.
+/// - `[plant_cpu, controller_cpu]`: each control thread on the CPU named, in every mode (the
+///   real-time setup of a machine with isolated cores).
+///
+/// Helper threads (the controller's telemetry, iceoryx2's) are not pinned. A CPU the process
+/// may not run on is a warning, and the thread runs unpinned.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(try_from = "CpuPlacementRepr", into = "CpuPlacementRepr")]
+pub enum CpuPlacement {
+    /// See the type's docs.
+    #[default]
+    Auto,
+    /// Nothing pinned.
+    None,
+    /// The plant's and the controller's CPU.
+    Fixed {
+        /// The plant's control thread's CPU.
+        plant: usize,
+        /// The controller's control thread's CPU.
+        controller: usize,
+    },
+}
+
+/// `loop.cpus` as written in the file.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(untagged)]
+enum CpuPlacementRepr {
+    Word(String),
+    Pair(Vec<i64>),
+    /// Anything else (a number, a table): refused with the expected forms.
+    #[serde(skip_serializing)]
+    Other(serde::de::IgnoredAny),
+}
+
+impl TryFrom<CpuPlacementRepr> for CpuPlacement {
+    type Error = String;
+    fn try_from(repr: CpuPlacementRepr) -> Result<Self, String> {
+        const EXPECTED: &str = "expected \"auto\", \"none\" or [plant_cpu, controller_cpu]";
+        match repr {
+            CpuPlacementRepr::Word(w) if w == "auto" => Ok(Self::Auto),
+            CpuPlacementRepr::Word(w) if w == "none" => Ok(Self::None),
+            CpuPlacementRepr::Word(w) => Err(format!("loop.cpus = \"{w}\": {EXPECTED}")),
+            CpuPlacementRepr::Pair(v) => match v[..] {
+                [p, c] if (0..1024).contains(&p) && (0..1024).contains(&c) => Ok(Self::Fixed {
+                    plant: p as usize,
+                    controller: c as usize,
+                }),
+                _ => Err(format!(
+                    "loop.cpus = {v:?}: {EXPECTED}, two CPU numbers in 0..1024"
+                )),
+            },
+            CpuPlacementRepr::Other(_) => Err(format!("loop.cpus: {EXPECTED}")),
+        }
+    }
+}
+
+impl From<CpuPlacement> for CpuPlacementRepr {
+    fn from(p: CpuPlacement) -> Self {
+        match p {
+            CpuPlacement::Auto => Self::Word("auto".into()),
+            CpuPlacement::None => Self::Word("none".into()),
+            CpuPlacement::Fixed { plant, controller } => {
+                Self::Pair(vec![plant as i64, controller as i64])
+            }
+        }
+    }
+}
+
+/// Which process's control thread ([`CpuPlacement::cpu_of`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ControlRole {
+    /// The plant's loop.
+    Plant,
+    /// The controller's loop.
+    Controller,
+}
+
+impl CpuPlacement {
+    /// The CPU `role`'s control thread is to run on in `mode` with the wake-ups `ipc`, or
+    /// `None` to leave it unpinned. `last_allowed` is the last CPU of the process's affinity
+    /// mask (`auto`'s choice; `None` if it cannot be read).
+    pub fn cpu_of(
+        self,
+        role: ControlRole,
+        mode: Mode,
+        ipc: &IpcConfig,
+        last_allowed: Option<usize>,
+    ) -> Option<usize> {
+        match self {
+            Self::None => None,
+            Self::Fixed { plant, controller } => Some(match role {
+                ControlRole::Plant => plant,
+                ControlRole::Controller => controller,
+            }),
+            Self::Auto => (mode == Mode::Lockstep
+                && ipc.plant_wake == WakeMode::Event
+                && ipc.controller_wake == WakeMode::Event)
+                .then_some(last_allowed)
+                .flatten(),
+        }
+    }
 }
 
 fn default_spin_us() -> f64 {

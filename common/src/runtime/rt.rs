@@ -1,7 +1,11 @@
-//! Real-time setup of a control thread (Linux): timer slack, `SCHED_FIFO`, locked memory.
+//! Real-time setup of a control thread (Linux): timer slack, CPU affinity, `SCHED_FIFO`,
+//! locked memory.
 //!
 //! - Timer slack 1 ns (`PR_SET_TIMERSLACK`): the kernel otherwise may wake a sleeping
 //!   normal-priority thread up to 50 us late, a twentieth of a tick.
+//! - The CPU, when one is given (`loop.cpus`, [`crate::config::CpuPlacement`]:
+//!   `sched_setaffinity` of the calling thread only). Refused (a CPU the process may not run
+//!   on), it is a warning and the thread runs where it was allowed to.
 //! - `SCHED_FIFO` at `priority` (1..=99) when asked (`loop.rt_priority`), and
 //!   `mlockall(MCL_CURRENT)` so that the pages allocated at setup (buffers, histograms) do not
 //!   fault inside the loop. Both need `CAP_SYS_NICE` / `CAP_IPC_LOCK` (root);
@@ -15,17 +19,68 @@
 pub struct RtStatus {
     /// `SCHED_FIFO` priority in effect (0: normal scheduling).
     pub fifo_priority: u32,
+    /// The CPU the thread is pinned to, if it is.
+    #[serde(default)]
+    pub cpu: Option<usize>,
     /// Memory locked with `mlockall`.
     pub memory_locked: bool,
     /// Why something was refused, if it was.
     pub warnings: Vec<String>,
 }
 
-/// Configures the calling thread; see the module docs.
-pub fn configure_thread(priority: u32) -> RtStatus {
+/// The last CPU the calling thread may run on (its affinity mask), `None` if the mask
+/// cannot be read (or off Linux).
+pub fn last_allowed_cpu() -> Option<usize> {
+    #[cfg(target_os = "linux")]
+    {
+        // SAFETY: a zeroed cpu_set_t is a valid empty set; sched_getaffinity writes at most
+        // size_of::<cpu_set_t>() bytes into it; pid 0 is the calling thread.
+        let mut set: libc::cpu_set_t = unsafe { std::mem::zeroed() };
+        let r = unsafe {
+            libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set)
+        };
+        if r != 0 {
+            return None;
+        }
+        // SAFETY: CPU_ISSET reads the set for an index below CPU_SETSIZE.
+        (0..libc::CPU_SETSIZE as usize)
+            .rev()
+            .find(|&c| unsafe { libc::CPU_ISSET(c, &set) })
+    }
+    #[cfg(not(target_os = "linux"))]
+    None
+}
+
+/// Configures the calling thread; see the module docs. `cpu`: pin it there (the caller's
+/// choice, [`crate::config::CpuPlacement::cpu_of`]).
+pub fn configure_thread(priority: u32, cpu: Option<usize>) -> RtStatus {
     let mut status = RtStatus::default();
     #[cfg(target_os = "linux")]
     {
+        if let Some(c) = cpu {
+            if c < libc::CPU_SETSIZE as usize {
+                // SAFETY: a zeroed cpu_set_t is a valid empty set, `c` is below CPU_SETSIZE,
+                // and sched_setaffinity reads size_of::<cpu_set_t>() bytes; pid 0 is the
+                // calling thread.
+                let r = unsafe {
+                    let mut set: libc::cpu_set_t = std::mem::zeroed();
+                    libc::CPU_SET(c, &mut set);
+                    libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set)
+                };
+                if r == 0 {
+                    status.cpu = Some(c);
+                } else {
+                    status.warnings.push(format!(
+                        "CPU {c}: {} (running unpinned)",
+                        std::io::Error::last_os_error()
+                    ));
+                }
+            } else {
+                status
+                    .warnings
+                    .push(format!("CPU {c}: beyond this system's CPU set (running unpinned)"));
+            }
+        }
         // SAFETY: prctl(PR_SET_TIMERSLACK, ns) only changes the calling thread's timer slack.
         let r = unsafe { libc::prctl(libc::PR_SET_TIMERSLACK, 1 as libc::c_ulong, 0, 0, 0) };
         if r != 0 {
@@ -59,6 +114,12 @@ pub fn configure_thread(priority: u32) -> RtStatus {
                     .push(format!("mlockall: {}", std::io::Error::last_os_error()));
             }
         }
+    }
+    #[cfg(not(target_os = "linux"))]
+    if cpu.is_some() {
+        status
+            .warnings
+            .push("CPU pinning is only set up on Linux".to_string());
     }
     #[cfg(not(target_os = "linux"))]
     if priority > 0 {
