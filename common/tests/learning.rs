@@ -2,7 +2,9 @@
 
 use common::config::{Config, DEFAULT_CONFIG};
 use common::constraints::Constraints;
-use common::learning::{Learner, PaperLaw, PaperParams, Plan, SeededLearner, TrialOutcome};
+use common::learning::{
+    Learner, PaperLaw, PaperParams, Plan, SeededLearner, Sequence, TrialOutcome,
+};
 use common::model::Model;
 use common::path::Path;
 use common::reference::{GridRows, Profile, Reachability};
@@ -177,6 +179,10 @@ fn run(scenario: &str, seeded: bool) -> Run {
 }
 
 fn run_with(cfg: &Config, scenario: &str, seeded: bool) -> Run {
+    run_filtered(cfg, scenario, seeded, true)
+}
+
+fn run_filtered(cfg: &Config, scenario: &str, seeded: bool, filter: bool) -> Run {
     let model = cfg.model(scenario, false).expect("model");
     let plant_model = cfg.model(scenario, true).expect("plant");
     let path = cfg.path(scenario).expect("path");
@@ -189,6 +195,7 @@ fn run_with(cfg: &Config, scenario: &str, seeded: bool) -> Run {
     let plant_opt = optimum(&plant_model, &path).time + delay;
     let (mut plant, _) = plant_sim(cfg, scenario).expect("plant");
     let mut ctrl = TrialController::new(model.clone(), path.clone()).expect("controller");
+    ctrl.set_state_filter(filter);
     ctrl.set_command_delay(
         cfg.scenario(scenario)
             .expect("scenario")
@@ -339,8 +346,8 @@ fn seeded_learner_with_model_mismatch() {
 
 /// The noisy plants (encoder noise, one tick of delay, torque ripple): both learners stop by
 /// their own rule within the budget, on a trial that stopped within beta without contact. The
-/// figures (percent above the plant's optimum) are printed; the issue's noisy targets are not
-/// all met (see the issue note).
+/// figures (percent above the plant's optimum) are printed; the seeded learner's noisy targets
+/// are checked in `state_filter_on_the_noisy_plants`.
 #[test]
 fn both_learners_converge_on_the_noisy_plants() {
     for scenario in ["paper-line-noisy", "paper-circle-noisy"] {
@@ -428,4 +435,65 @@ fn command_delay_compensation_reaches_the_delayed_plants_optimum() {
         without > with + 0.02,
         "compensated {with} %, not {without} %"
     );
+}
+
+/// The noisy plants with the controller's state filter (noise measured at rest, model-based
+/// Kalman filter): the seeded learner stops within 0.5 % of the plant's own optimum in at most
+/// 6 trials on the line and on the circle (the issue's target; measured +0.105 % in 3 and
+/// +0.027 % in 6), where the raw readings give +0.631 % and +0.593 %. On an exact plant the
+/// filter never engages (nothing measured at rest) and the raw and filtered runs are the same.
+#[test]
+fn state_filter_on_the_noisy_plants() {
+    let cfg = Config::from_toml(DEFAULT_CONFIG, "launch.toml").expect("config");
+    for scenario in ["paper-line-noisy", "paper-circle-noisy"] {
+        let f = run_filtered(&cfg, scenario, true, true);
+        let raw = run_filtered(&cfg, scenario, true, false);
+        let (last, last_raw) = (
+            f.out.last().expect("trials"),
+            raw.out.last().expect("trials"),
+        );
+        println!(
+            "{scenario}: filtered {} trials {:+.3} %, raw {} trials {:+.3} % (vs the plant's optimum)",
+            f.out.len(),
+            f.plant_gap(last),
+            raw.out.len(),
+            raw.plant_gap(last_raw)
+        );
+        assert!(
+            f.converged && f.out.len() <= 6,
+            "{scenario}: {} trials",
+            f.out.len()
+        );
+        assert!(!last.contact() && last.delta.abs() < f.beta);
+        assert!(
+            f.plant_gap(last) <= 0.5,
+            "{scenario}: {:+.3} %",
+            f.plant_gap(last)
+        );
+        assert!(
+            f.plant_gap(last) < raw.plant_gap(last_raw) - 0.2,
+            "{scenario}: the filter does not help"
+        );
+    }
+    // The exact plant: bit-identical with and without the filter.
+    let f = run_filtered(&cfg, "paper-line", true, true);
+    let raw = run_filtered(&cfg, "paper-line", true, false);
+    assert_eq!(f.out, raw.out);
+    let model = cfg.model("paper-line", false).expect("model");
+    let path = cfg.path("paper-line").expect("path");
+    let (mut plant, _) = plant_sim(&cfg, "paper-line").expect("plant");
+    let mut ctrl = TrialController::new(model, path.clone()).expect("controller");
+    let plan = Plan::Sequence(Sequence::single(0.4, 0.5).expect("sequence"));
+    run_trial_end(&mut plant, &mut ctrl, &path, 1, &plan, 2000, |_, _| {}).expect("trial");
+    assert!(!ctrl.state_filter_active());
+    assert_eq!(ctrl.measured_noise(0), (0.0, 0.0));
+    // The noisy plant: noise measured at rest, the filter runs.
+    let model = cfg.model("paper-line-noisy", false).expect("model");
+    let (mut plant, _) = plant_sim(&cfg, "paper-line-noisy").expect("plant");
+    let mut ctrl = TrialController::new(model, path.clone()).expect("controller");
+    ctrl.set_command_delay(1);
+    run_trial_end(&mut plant, &mut ctrl, &path, 1, &plan, 2000, |_, _| {}).expect("trial");
+    assert!(ctrl.state_filter_active());
+    let (sp, sv) = ctrl.measured_noise(0);
+    assert!(sp > 0.0 && sv > 0.0, "{sp} {sv}");
 }

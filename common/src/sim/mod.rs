@@ -4,12 +4,14 @@
 //! Files, bottom up: [`error`], [`projector`] (the path projection both use), [`brake`] (the
 //! drives' safe stop and static torque), [`plant`]
 //! ([`PlantSim`]: the robot's true dynamics), [`nominal`] (the phase-plane plan of a trial),
+//! [`observer`] (the model-based filter of noisy readings),
 //! [`trial`] ([`TrialController`]: estimate, phase, torque), [`runner`] ([`run_trial`]: one
 //! trial in process, no clock).
 
 pub mod brake;
 pub mod error;
 pub mod nominal;
+pub mod observer;
 pub mod plant;
 pub mod projector;
 pub mod runner;

@@ -4,6 +4,14 @@
 //! the bounds of the constraint rows and the torque that realizes it ([`Constraints`],
 //! redundant case: [`TorqueAllocator`]), and accumulates the [`TrialOutcome`].
 //!
+//! On a noisy plant the measured path coordinates and rates first pass a model-based Kalman
+//! filter ([`StateObserver`], module [`super::observer`]): the encoder noise is estimated from
+//! the samples at rest before each trial's first command acts, and the filter engages only
+//! where it is not zero, so an exact plant's trials are bit-identical to the raw readings'.
+//! Everything the law and the trial's measurements use (the projection onto the path, the plan
+//! feedback, the tracking feedback, the switches, contacts and the end) reads the filtered
+//! state. The noise cost mostly through the tracking feedback (see the observer's docs).
+//!
 //! The redundant case's torque comes from the active-set [`TorqueAllocator`] by default (exact,
 //! allocation-free, warm-started; the `allocation` and `kernels` benches time it against
 //! clarabel); clarabel's [`TorqueQp`] solves the same QP and stays selectable
@@ -12,6 +20,7 @@
 
 use super::error::SimError;
 use super::nominal::Nominal;
+use super::observer::StateObserver;
 use super::projector::PathProjector;
 use crate::config::MAX_DELAY_TICKS;
 use crate::constraints::{Constraints, Rows, TorqueAllocator, TorqueQp};
@@ -112,6 +121,10 @@ pub struct TrialController {
     /// acted over the tick just measured); the others are in flight.
     u_hist: [f64; MAX_DELAY_TICKS as usize + 1],
     u_head: usize,
+    /// Model-based filter of the measured path coordinates, on where noise is measured.
+    observer: StateObserver,
+    /// The filter may engage ([`TrialController::set_state_filter`]).
+    filter_on: bool,
 }
 
 /// Default phase-plane feedback gain: an error in `sdot^2` decays over 1/40 of `s`.
@@ -131,6 +144,7 @@ pub const END_MIN_TRAVEL: f64 = 0.01;
 impl TrialController {
     /// A controller for `model` (the controller's own) along `path`.
     pub fn new(model: Model, path: Path) -> Result<Self, SimError> {
+        let model_for_obs = model.clone();
         let cons = Constraints::new(model, path.clone())?;
         let qp = if cons.is_square() {
             None
@@ -175,6 +189,8 @@ impl TrialController {
             delay: 0,
             u_hist: [0.0; MAX_DELAY_TICKS as usize + 1],
             u_head: 0,
+            observer: StateObserver::new(&model_for_obs),
+            filter_on: true,
         })
     }
 
@@ -189,6 +205,23 @@ impl TrialController {
         self.delay = ticks.min(MAX_DELAY_TICKS) as usize;
         self.u_hist = [0.0; MAX_DELAY_TICKS as usize + 1];
         self.u_head = 0;
+    }
+
+    /// Whether the measured state may be filtered where noise is measured at rest (default
+    /// on; [`super::observer`]). Off, the law uses the raw readings, as on an exact plant.
+    pub fn set_state_filter(&mut self, on: bool) {
+        self.filter_on = on;
+    }
+
+    /// The state filter ran in the current (or last) trial.
+    pub fn state_filter_active(&self) -> bool {
+        self.observer.active()
+    }
+
+    /// The measurement noise estimated so far from the samples at rest, per path coordinate:
+    /// `(position, rate)` standard deviations (zero on an exact plant).
+    pub fn measured_noise(&self, k: usize) -> (f64, f64) {
+        self.observer.noise(k)
     }
 
     /// The state `delay` ticks ahead of the measured `(s, sdot)` under the commands in flight.
@@ -275,6 +308,7 @@ impl TrialController {
         // The drives hold the robot at rest until the first command acts.
         self.u_hist = [0.0; MAX_DELAY_TICKS as usize + 1];
         self.u_head = 0;
+        self.observer.begin();
         if let Some(Redundant::ActiveSet(a)) = self.qp.as_mut() {
             a.reset();
         }
@@ -339,6 +373,20 @@ impl TrialController {
         let mut xd = [0.0; MAX_DOF];
         model.path_coords_from_joints(q, qd, &mut x, &mut xd);
         let d = model.path_dim();
+        // On a noisy plant the readings are filtered (the observer's module docs): the samples
+        // before the first command acts (the robot at rest) feed the noise estimate; from
+        // the last of them on, the model-based filter runs where noise was measured.
+        if model.path_is_gen() && self.filter_on {
+            if self.ticks <= self.delay as u64 {
+                self.observer.observe_rest(&x[..d], &xd[..d]);
+            }
+            let m = model.m();
+            let tau = sample.applied_torques().ok().filter(|t| t.len() == m);
+            if self.ticks >= self.delay as u64 {
+                self.observer
+                    .filter(model, &mut x[..d], &mut xd[..d], tau, self.dt);
+            }
+        }
         let (s, sdot, _) = self.projector.project(&x[..d], &xd[..d], self.s);
         let (s_prev, sdot_prev, t_prev) = (self.s, self.sdot, self.t);
         self.s = s;
