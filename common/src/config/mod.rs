@@ -33,9 +33,10 @@ pub use cli::{BridgeSpec, ExperimentArgs, RunArgs};
 pub use error::ConfigError;
 pub use load::DEFAULT_CONFIG;
 pub use schema::{
-    BridgeConfig, BridgeMode, Config, ControlRole, CpuPlacement, IpcConfig, Learner, LearningConfig, LearningOverride,
-    LoopConfig, MAX_DELAY_TICKS, Mismatch, Mode, OutputConfig, PathConfig, PayloadConfig,
-    PlantNoise, ReferenceConfig, RobotConfig, Scenario, SpaceConfig, ViewerConfig, WakeMode,
+    BridgeConfig, BridgeMode, Config, ControlRole, CpuPlacement, IpcConfig, Learner,
+    LearningConfig, LearningOverride, LoopConfig, MAX_DELAY_TICKS, Mismatch, Mode, OutputConfig,
+    PathConfig, PayloadConfig, PlantNoise, ReferenceConfig, RobotConfig, Scenario, SpaceConfig,
+    ViewerConfig, WakeMode,
 };
 pub use validate::{
     GRID, TRIALS, endpoint_problem, parse_grid, parse_instance, parse_trials, valid_instance,
@@ -86,12 +87,18 @@ mod tests {
     fn cpus_take_auto_none_or_a_pair_and_name_a_bad_value() {
         let with = |value: &str| {
             let text = DEFAULT_CONFIG.replace("cpus = \"auto\"", &format!("cpus = {value}"));
-            assert_ne!(text, DEFAULT_CONFIG, "no `cpus = \"auto\"` line in the default config");
+            assert_ne!(
+                text, DEFAULT_CONFIG,
+                "no `cpus = \"auto\"` line in the default config"
+            );
             Config::from_toml(&text, "x.toml")
         };
         let cfg = Config::from_toml(DEFAULT_CONFIG, "launch.toml").expect("valid");
         assert_eq!(cfg.loop_.cpus, CpuPlacement::Auto);
-        assert_eq!(with("\"none\"").expect("none").loop_.cpus, CpuPlacement::None);
+        assert_eq!(
+            with("\"none\"").expect("none").loop_.cpus,
+            CpuPlacement::None
+        );
         assert_eq!(
             with("[3, 1]").expect("pair").loop_.cpus,
             CpuPlacement::Fixed {
@@ -110,7 +117,10 @@ mod tests {
             .map(|l| format!("{l}\n"))
             .collect();
         assert_eq!(
-            Config::from_toml(&bare, "x.toml").expect("optional").loop_.cpus,
+            Config::from_toml(&bare, "x.toml")
+                .expect("optional")
+                .loop_
+                .cpus,
             CpuPlacement::Auto
         );
     }

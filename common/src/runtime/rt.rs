@@ -36,9 +36,8 @@ pub fn last_allowed_cpu() -> Option<usize> {
         // SAFETY: a zeroed cpu_set_t is a valid empty set; sched_getaffinity writes at most
         // size_of::<cpu_set_t>() bytes into it; pid 0 is the calling thread.
         let mut set: libc::cpu_set_t = unsafe { std::mem::zeroed() };
-        let r = unsafe {
-            libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set)
-        };
+        let r =
+            unsafe { libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set) };
         if r != 0 {
             return None;
         }
@@ -76,9 +75,9 @@ pub fn configure_thread(priority: u32, cpu: Option<usize>) -> RtStatus {
                     ));
                 }
             } else {
-                status
-                    .warnings
-                    .push(format!("CPU {c}: beyond this system's CPU set (running unpinned)"));
+                status.warnings.push(format!(
+                    "CPU {c}: beyond this system's CPU set (running unpinned)"
+                ));
             }
         }
         // SAFETY: prctl(PR_SET_TIMERSLACK, ns) only changes the calling thread's timer slack.
