@@ -69,6 +69,26 @@ fn latency_benchmark_runs_and_reports_every_measurement() -> Result<(), TestErro
             "ratio {r}"
         );
     }
+    // The lockstep speed: each wait mode timed, the same robot time in every one (lockstep
+    // is deterministic).
+    let speed = v["lockstep_speed"].as_array().ok_or("lockstep_speed")?;
+    let waits: Vec<&str> = speed.iter().filter_map(|r| r["wait"].as_str()).collect();
+    assert_eq!(waits, ["event", "event_unpinned", "spin"]);
+    let robot = speed[0]["robot_s"].as_f64().ok_or("robot_s")?;
+    for r in speed {
+        assert!(r["runs"].as_u64().is_some_and(|n| n > 0), "{r}");
+        assert_eq!(r["robot_s"].as_f64(), Some(robot), "{r}");
+        let (lo, mid, hi) = (
+            r["wall_min_s"].as_f64().unwrap_or(f64::NAN),
+            r["wall_median_s"].as_f64().unwrap_or(f64::NAN),
+            r["wall_max_s"].as_f64().unwrap_or(f64::NAN),
+        );
+        assert!(lo > 0.0 && lo <= mid && mid <= hi, "{r}");
+    }
+    assert!(
+        robot > 1.0,
+        "30 trials of the circle: {robot} s of robot time"
+    );
     let svg = std::fs::read_to_string(&plot)?;
     assert!(svg.starts_with("<svg"), "not an SVG");
     for key in KEYS {

@@ -40,6 +40,9 @@ struct Cli {
     plot: Option<PathBuf>,
 }
 
+/// Timed lockstep runs per wait mode ([`runs::lockstep_speed`]).
+const SPEED_RUNS: usize = 5;
+
 /// The hidden peer role.
 #[derive(Debug, Parser)]
 #[command(name = "latency peer")]
@@ -115,6 +118,7 @@ fn run(cli: Cli) -> Result<()> {
             trials: 30,
             rerun: false,
             tag: "lockstep",
+            scenario: None,
         },
     )?;
     eprintln!("latency: launch --mode realtime ({realtime_trials} trials, telemetry off)");
@@ -126,6 +130,7 @@ fn run(cli: Cli) -> Result<()> {
             trials: realtime_trials,
             rerun: false,
             tag: "realtime",
+            scenario: None,
         },
     )?;
     eprintln!("latency: launch --mode realtime ({realtime_trials} trials, recording to a file)");
@@ -137,8 +142,16 @@ fn run(cli: Cli) -> Result<()> {
             trials: realtime_trials,
             rerun: true,
             tag: "realtime-rerun",
+            scenario: None,
         },
     )?;
+    eprintln!(
+        "latency: lockstep speed ({} x {} trials of {}, event / event unpinned / spin)",
+        SPEED_RUNS,
+        runs::SPEED_TRIALS,
+        runs::SPEED_SCENARIO
+    );
+    let lockstep_speed = runs::lockstep_speed(&exe, config.as_deref(), SPEED_RUNS)?;
     let realtime_period = realtime
         .period
         .clone()
@@ -162,6 +175,7 @@ fn run(cli: Cli) -> Result<()> {
         realtime_tick_to_command_rerun: realtime_rerun.tick_to_command,
         bridge_loopback,
         ratios,
+        lockstep_speed,
     };
     print!("{}", report.text());
     if let Some(path) = &cli.json {

@@ -11,6 +11,7 @@
 //! | `loop_lockstep_compute` | the real loop: `launch --mode lockstep` on the paper's line, real plant and controller processes, the dual arm's compute | the plant's tick-to-command |
 //! | `realtime_tick_to_command`, `realtime_period` | `launch` in realtime at 1 kHz for `--seconds`, telemetry off | the plant's tick-to-command and tick period |
 //! | `realtime_tick_to_command_rerun` | the same with the rerun telemetry recording to a file | likewise |
+//! | `lockstep_speed` | `launch --mode lockstep` on the paper circle, 30 trials (`--all-trials`), five runs per wait: `event` (the configuration's `loop.cpus`, by default both control threads on one CPU), `event_unpinned` (`loop.cpus = "none"`), `spin` (both sides busy-poll); median, least and most wall clock of the whole launch against the robot time of its ticks | this process, around each `launch` |
 //! | `bridge_loopback` | our protocol through two Zenoh bridges on the loopback (feature `bridge`): this process plays the plant with `bridge --side plant` in its iceoryx2 domain, the peer the controller with `bridge --side controller` in another domain; event wake-up | the plant side, publish to command |
 //!
 //! The bare iceoryx2 pair is the one place besides [`common::ipc`] that builds iceoryx2

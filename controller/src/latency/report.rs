@@ -32,6 +32,9 @@ pub struct Report {
     pub bridge_loopback: Option<Measurement>,
     /// The ratios of the issue's targets.
     pub ratios: Ratios,
+    /// How much faster than real time lockstep runs, per wait mode.
+    #[serde(default)]
+    pub lockstep_speed: Vec<super::runs::SpeedRow>,
 }
 
 /// The comparisons the benchmark exists for (each `a / b` of two p50s or p99s).
@@ -132,6 +135,28 @@ impl Report {
             rr.late_commands.unwrap_or(0),
             rr.ticks.unwrap_or(0),
         );
+        if !self.lockstep_speed.is_empty() {
+            out += &format!(
+                "\nlockstep speed: `launch --mode lockstep --scenario {} --trials {} \
+                 --all-trials`, wall clock of the whole launch (start-up included)\n\n\
+                 | wait | runs | wall median s | min s | max s | robot s | x real time |\n\
+                 |---|---:|---:|---:|---:|---:|---:|\n",
+                super::runs::SPEED_SCENARIO,
+                super::runs::SPEED_TRIALS
+            );
+            for r in &self.lockstep_speed {
+                out += &format!(
+                    "| {} | {} | {:.3} | {:.3} | {:.3} | {:.2} | {:.1} |\n",
+                    r.wait,
+                    r.runs,
+                    r.wall_median_s,
+                    r.wall_min_s,
+                    r.wall_max_s,
+                    r.robot_s,
+                    r.times_real_time
+                );
+            }
+        }
         out
     }
 }

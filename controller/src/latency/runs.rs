@@ -2,12 +2,18 @@
 //! `launch` command line, whose plant and controller are this binary again in their roles),
 //! in a scratch directory, their output in a log file there. What they measure comes from the
 //! plant's report (`output.dir/<instance>-plant.report.json`): percentiles and distributions.
+//! [`lockstep_speed`]: how much faster than real time lockstep runs, wall clock of the whole
+//! `launch` (start-up and shutdown included, as a user sees it) against the robot time of its
+//! ticks, for each way the two processes can wait for each other.
 
 use super::measurement::Measurement;
 use anyhow::{Context, Result, bail};
+use common::config::{Config, CpuPlacement, WakeMode};
 use common::reports::PlantReport;
+use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
+use std::time::Instant;
 
 /// One `launch` run and what its plant measured.
 #[derive(Debug, Clone)]
@@ -16,6 +22,10 @@ pub struct LoopRun {
     pub tick_to_command: Measurement,
     /// Realtime: the tick period.
     pub period: Option<Measurement>,
+    /// Wall-clock time of the whole `launch`, s.
+    pub wall_s: f64,
+    /// Robot time integrated: ticks / rate, s.
+    pub robot_s: f64,
 }
 
 /// The launch options of a run.
@@ -29,6 +39,8 @@ pub struct RunSpec<'a> {
     pub rerun: bool,
     /// A tag for the instance and the scratch directory.
     pub tag: &'a str,
+    /// The scenario (`None`: the configuration's default).
+    pub scenario: Option<&'a str>,
 }
 
 /// Runs `exe launch` with `spec` on the default scenario (the paper's line with the paper's
@@ -66,7 +78,12 @@ pub fn run(exe: &Path, config: Option<&Path>, spec: &RunSpec<'_>) -> Result<Loop
     .stdin(Stdio::null())
     .stdout(log.try_clone()?)
     .stderr(log);
+    if let Some(s) = spec.scenario {
+        cmd.args(["--scenario", s]);
+    }
+    let started = Instant::now();
     let status = cmd.status().context("running launch")?;
+    let wall_s = started.elapsed().as_secs_f64();
     if !status.success() {
         let text = std::fs::read_to_string(&log_path).unwrap_or_default();
         bail!(
@@ -98,7 +115,125 @@ pub fn run(exe: &Path, config: Option<&Path>, spec: &RunSpec<'_>) -> Result<Loop
     Ok(LoopRun {
         tick_to_command,
         period,
+        wall_s,
+        robot_s: report.counters.ticks as f64 / report.rate_hz,
     })
+}
+
+/// One way of running lockstep, timed ([`lockstep_speed`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SpeedRow {
+    /// `event` (both wake-ups, `loop.cpus` auto: one shared CPU), `event_unpinned`
+    /// (`loop.cpus = "none"`), `spin` (both sides busy-poll, on two cores).
+    pub wait: String,
+    /// Runs timed.
+    pub runs: usize,
+    /// Wall clock of the whole `launch`: median, least, most, s.
+    pub wall_median_s: f64,
+    /// Least wall clock, s.
+    pub wall_min_s: f64,
+    /// Most wall clock, s.
+    pub wall_max_s: f64,
+    /// Robot time of a run (the same in every run: lockstep is deterministic), s.
+    pub robot_s: f64,
+    /// `robot_s / wall_median_s`.
+    pub times_real_time: f64,
+}
+
+/// The scenario, learner and trials [`lockstep_speed`] runs: the paper circle, 30 trials
+/// (`--all-trials`), the case.
+pub const SPEED_SCENARIO: &str = "paper-circle";
+/// Trials per timed run.
+pub const SPEED_TRIALS: u32 = 30;
+
+/// How a timed variant changes the configuration.
+type Variant = fn(&mut Config);
+
+/// Times `runs` lockstep runs of [`SPEED_SCENARIO`] for each wait (`event` with the
+/// configuration's `loop.cpus`, the same with `"none"`, and `spin`), alternating between
+/// them so that the machine's load falls on each alike. The variants are the configuration
+/// in use (`config`, else the built-in one) with only those keys changed, written beside it
+/// (relative file names in it keep their meaning) and removed afterwards.
+pub fn lockstep_speed(exe: &Path, config: Option<&Path>, runs: usize) -> Result<Vec<SpeedRow>> {
+    let base = Config::load_or_builtin(config).context("the configuration to time")?;
+    let dir = config
+        .and_then(Path::parent)
+        .map(Path::to_path_buf)
+        .unwrap_or_else(std::env::temp_dir);
+    let variants: [(&str, Variant); 3] = [
+        ("event", |c| {
+            c.ipc.plant_wake = WakeMode::Event;
+            c.ipc.controller_wake = WakeMode::Event;
+        }),
+        ("event_unpinned", |c| {
+            c.ipc.plant_wake = WakeMode::Event;
+            c.ipc.controller_wake = WakeMode::Event;
+            c.loop_.cpus = CpuPlacement::None;
+        }),
+        ("spin", |c| {
+            c.ipc.plant_wake = WakeMode::Spin;
+            c.ipc.controller_wake = WakeMode::Spin;
+        }),
+    ];
+    let mut files = Vec::new();
+    for (name, change) in &variants {
+        let mut cfg = base.clone();
+        change(&mut cfg);
+        let path = dir.join(format!(".tol-latency-{}-{name}.toml", std::process::id()));
+        let text = toml::to_string(&cfg).context("writing a variant of the configuration")?;
+        std::fs::write(&path, text).with_context(|| format!("writing {}", path.display()))?;
+        files.push(path);
+    }
+    let timed = (|| -> Result<Vec<SpeedRow>> {
+        let mut walls = vec![Vec::new(); variants.len()];
+        let mut robot = vec![0.0; variants.len()];
+        for i in 0..runs {
+            for (k, (name, _)) in variants.iter().enumerate() {
+                let tag = format!("speed-{name}-{i}");
+                let r = run(
+                    exe,
+                    Some(&files[k]),
+                    &RunSpec {
+                        mode: "lockstep",
+                        trials: SPEED_TRIALS,
+                        rerun: false,
+                        tag: &tag,
+                        scenario: Some(SPEED_SCENARIO),
+                    },
+                )?;
+                walls[k].push(r.wall_s);
+                robot[k] = r.robot_s;
+            }
+        }
+        Ok(variants
+            .iter()
+            .zip(walls)
+            .zip(robot)
+            .map(|(((name, _), mut w), robot_s)| {
+                w.sort_by(f64::total_cmp);
+                let median = if w.is_empty() {
+                    f64::NAN
+                } else if w.len() % 2 == 1 {
+                    w[w.len() / 2]
+                } else {
+                    0.5 * (w[w.len() / 2 - 1] + w[w.len() / 2])
+                };
+                SpeedRow {
+                    wait: name.to_string(),
+                    runs: w.len(),
+                    wall_median_s: median,
+                    wall_min_s: w.first().copied().unwrap_or(f64::NAN),
+                    wall_max_s: w.last().copied().unwrap_or(f64::NAN),
+                    robot_s,
+                    times_real_time: robot_s / median,
+                }
+            })
+            .collect())
+    })();
+    for f in &files {
+        let _ = std::fs::remove_file(f);
+    }
+    timed
 }
 
 /// `./launch.toml` as an absolute path, if there is one (the runs happen elsewhere).
