@@ -33,6 +33,7 @@ fn run(cfg: &Config, scenario: &str, seeded: bool) -> Result<(), Box<dyn std::er
     let mut ctrl = TrialController::new(model.clone(), path.clone())?;
     ctrl.set_tick(1.0 / cfg.loop_.rate_hz);
     ctrl.set_command_delay(cfg.scenario(scenario)?.command_delay_ticks);
+    ctrl.set_state_filter(cfg.scenario(scenario)?.state_filter);
     let beta = cfg.paper_params(Some(scenario)).beta;
     let mut learner = if seeded {
         Learner::Seeded(SeededLearner::new(

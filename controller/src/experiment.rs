@@ -80,7 +80,9 @@ impl Experiment {
         let mut ctrl = TrialController::new(self.model.clone(), self.path.clone())
             .with_context(|| format!("the trial controller of scenario `{}`", self.scenario))?;
         ctrl.set_tick(1.0 / self.cfg.loop_.rate_hz);
-        ctrl.set_command_delay(self.cfg.scenario(&self.scenario)?.command_delay_ticks);
+        let sc = self.cfg.scenario(&self.scenario)?;
+        ctrl.set_command_delay(sc.command_delay_ticks);
+        ctrl.set_state_filter(sc.state_filter);
         ctrl.set_allocation(self.allocation)
             .with_context(|| format!("the torque allocation of scenario `{}`", self.scenario))?;
         Ok(ctrl)

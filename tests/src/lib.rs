@@ -288,8 +288,19 @@ pub fn in_process(
     learner: common::config::Learner,
     trials: Option<u32>,
 ) -> Result<Vec<common::learning::TrialOutcome>, TestError> {
-    use common::config::{Config, DEFAULT_CONFIG, ExperimentArgs, Mode, RunArgs};
-    let cfg = Config::from_toml(DEFAULT_CONFIG, "launch.toml")?;
+    in_process_with(common::config::DEFAULT_CONFIG, scenario, learner, trials)
+}
+
+/// [`in_process`] with the configuration `config_text` (what a `launch.toml` in the run's
+/// directory holds).
+pub fn in_process_with(
+    config_text: &str,
+    scenario: &str,
+    learner: common::config::Learner,
+    trials: Option<u32>,
+) -> Result<Vec<common::learning::TrialOutcome>, TestError> {
+    use common::config::{Config, ExperimentArgs, Mode, RunArgs};
+    let cfg = Config::from_toml(config_text, "launch.toml")?;
     let exp = controller::experiment::Experiment::new(
         cfg,
         &ExperimentArgs {

@@ -12,7 +12,8 @@ use common::learning::TrialOutcome;
 use common::reports::{ControllerReport, PlantEnd, PlantReport, Summary};
 use std::time::Duration;
 use system_tests::{
-    Standalone, TempDir, TestError, in_process, launch, read_json, run_lockstep_as, serial, unique,
+    Standalone, TempDir, TestError, in_process, in_process_with, launch, read_json,
+    run_lockstep_as, serial, unique,
 };
 
 /// Generous bound for one lockstep launch (they take about a second).
@@ -192,14 +193,25 @@ fn noisy_plant_over_ipc_matches_the_in_process_runner() -> Result<(), TestError>
     Ok(())
 }
 
-/// The paper's law on the noisy circle overshoots far past the end in some contact trials;
-/// in trial 2 the controller's rows fail out of the arm's reach (`ControllerError`: not
-/// learned from, the next trial repeats the plan). The in-process runner ends such a trial the
-/// same way, so the two stay bit-identical through it.
+/// Without the state filter (`state_filter = false`), the paper's law on the noisy circle
+/// overshoots far past the end in some contact trials; in trial 2 the controller's rows fail
+/// out of the arm's reach (`ControllerError`: not learned from, the next trial repeats the
+/// plan). The in-process runner ends such a trial the same way, so the two stay bit-identical
+/// through it. (With the filter, the default, no trial of this scenario ends so.)
 #[test]
 fn controller_error_trials_match_the_in_process_runner() -> Result<(), TestError> {
     let _serial = serial();
     let dir = TempDir::new("noisy-circle")?;
+    let header = "[scenarios.paper-circle-noisy]\n";
+    let text =
+        common::config::DEFAULT_CONFIG.replace(header, &format!("{header}state_filter = false\n"));
+    assert_ne!(
+        text,
+        common::config::DEFAULT_CONFIG,
+        "no noisy circle scenario"
+    );
+    // `launch` reads `./launch.toml` of its working directory.
+    std::fs::write(dir.join("launch.toml"), &text)?;
     let (summary, _) = run_lockstep(&dir, "paper-circle-noisy", "paper", &[])?;
     assert!(
         summary
@@ -210,13 +222,11 @@ fn controller_error_trials_match_the_in_process_runner() -> Result<(), TestError
     );
     assert_same(
         &outcomes(&summary),
-        &in_process("paper-circle-noisy", LearnerKind::Paper, None)?,
+        &in_process_with(&text, "paper-circle-noisy", LearnerKind::Paper, None)?,
     );
     Ok(())
 }
 
-/// Three trials, then `--resume` on the same instance up to the law's stop: the same trials
-/// as one uninterrupted in-process run.
 #[test]
 fn resume_continues_bit_identically() -> Result<(), TestError> {
     let _serial = serial();

@@ -611,4 +611,13 @@ pub struct Scenario {
     /// command at the state predicted that far ahead ([`crate::sim::TrialController::set_command_delay`]).
     #[serde(default)]
     pub command_delay_ticks: u32,
+    /// Whether the controller filters the measured state where it measures noise at rest
+    /// (default true; [`crate::sim::observer`], [`crate::sim::TrialController::set_state_filter`]).
+    /// `false`: the law uses the raw readings (an exact plant is unaffected either way).
+    #[serde(default = "default_true")]
+    pub state_filter: bool,
+}
+
+fn default_true() -> bool {
+    true
 }
