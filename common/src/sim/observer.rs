@@ -183,8 +183,8 @@ impl StateObserver {
     }
 
     /// Filter the measured `(p, v)` in place. `tau`: the torque that acted over the tick since
-    /// the previous sample (`None`: the drives held the robot at rest); `dt` the tick.
-    /// Returns whether it filtered (false: the readings are left as they are).
+    /// the previous sample (`None`: the drives held the robot at rest); `dt` the tick. Where
+    /// no noise was measured the readings are left as they are.
     pub fn filter(
         &mut self,
         model: &Model,
@@ -192,16 +192,16 @@ impl StateObserver {
         v: &mut [f64],
         tau: Option<&[f64]>,
         dt: f64,
-    ) -> bool {
+    ) {
         let n = self.n;
         if p.len() < n || v.len() < n || !dt.is_finite() || dt <= 0.0 {
-            return false;
+            return;
         }
         if !self.started {
             self.started = true;
             self.on = self.noisy();
             if !self.on {
-                return false;
+                return;
             }
             for k in 0..n {
                 let (sp, sv) = self.noise(k);
@@ -211,10 +211,10 @@ impl StateObserver {
                 self.v[k] = v[k];
                 self.cov[k] = [self.rp[k], self.rv[k]];
             }
-            return true;
+            return;
         }
         if !self.on {
-            return false;
+            return;
         }
         // Prediction: Heun's step under the acting torque.
         let mut a1 = [0.0; MAX_DOF];
@@ -278,6 +278,5 @@ impl StateObserver {
             p[k] = ep;
             v[k] = ev;
         }
-        true
     }
 }

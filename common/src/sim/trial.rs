@@ -144,7 +144,6 @@ pub const END_MIN_TRAVEL: f64 = 0.01;
 impl TrialController {
     /// A controller for `model` (the controller's own) along `path`.
     pub fn new(model: Model, path: Path) -> Result<Self, SimError> {
-        let model_for_obs = model.clone();
         let cons = Constraints::new(model, path.clone())?;
         let qp = if cons.is_square() {
             None
@@ -153,6 +152,7 @@ impl TrialController {
         };
         let margin = 0.5 * (path.sf() - path.s0());
         let wrapped = cons.model().wrapped_path_coords();
+        let observer = StateObserver::new(cons.model());
         let s0 = path.s0();
         let seq = Sequence::single(s0, s0).map_err(|e| SimError::Message(e.to_string()))?;
         Ok(Self {
@@ -189,7 +189,7 @@ impl TrialController {
             delay: 0,
             u_hist: [0.0; MAX_DELAY_TICKS as usize + 1],
             u_head: 0,
-            observer: StateObserver::new(&model_for_obs),
+            observer,
             filter_on: true,
         })
     }
