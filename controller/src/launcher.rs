@@ -374,19 +374,7 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
     }
     let node = launcher_node(&instance)?;
 
-    let mut common_args = Vec::new();
-    if let Some(c) = &args.experiment.config {
-        common_args.push("--config".to_string());
-        common_args.push(c.display().to_string());
-    }
-    common_args.extend([
-        "--scenario".to_string(),
-        exp.scenario.clone(),
-        "--mode".to_string(),
-        mode.name().to_string(),
-        "--instance".to_string(),
-        instance.clone(),
-    ]);
+    let common_args = experiment_args(&args.experiment, &exp.scenario, mode, &instance);
     let mut plant_args = common_args.clone();
     plant_args.extend(["--report".to_string(), plant_report.display().to_string()]);
     let bridge_cfg = &exp.cfg.bridge;
@@ -607,12 +595,36 @@ fn shutdown_plant(node: &ipc::IpcNode, instance: &str, timeout: Duration) -> boo
 }
 
 /// The arguments of `launch bridge` for `side`, from the resolved configuration.
+/// `--config` (if given), `--scenario`, `--mode`, `--instance`: what picks the experiment,
+/// for a child process (plant, controller).
+fn experiment_args(
+    exp: &ExperimentArgs,
+    scenario: &str,
+    mode: Mode,
+    instance: &str,
+) -> Vec<String> {
+    let mut a = config_arg(exp);
+    a.extend([
+        "--scenario".to_string(),
+        scenario.to_string(),
+        "--mode".to_string(),
+        mode.name().to_string(),
+        "--instance".to_string(),
+        instance.to_string(),
+    ]);
+    a
+}
+
+/// `--config FILE` when the launch was given one, else nothing.
+fn config_arg(exp: &ExperimentArgs) -> Vec<String> {
+    exp.config
+        .iter()
+        .flat_map(|c| ["--config".to_string(), c.display().to_string()])
+        .collect()
+}
+
 fn bridge_args(exp: &ExperimentArgs, cfg: &Config, side: &str, extra: &[String]) -> Vec<String> {
-    let mut a = Vec::new();
-    if let Some(c) = &exp.config {
-        a.push("--config".to_string());
-        a.push(c.display().to_string());
-    }
+    let mut a = config_arg(exp);
     a.extend([
         "--side".to_string(),
         side.to_string(),
@@ -669,21 +681,8 @@ pub fn run_plant_host(args: &LaunchArgs, programs: &Programs) -> Result<Status> 
         .with_context(|| format!("--report {}", plant_report.display()))?;
     let _ = std::fs::remove_file(&plant_report);
     let node = launcher_node(&instance)?;
-    let mut plant_args = Vec::new();
-    if let Some(c) = &args.experiment.config {
-        plant_args.push("--config".to_string());
-        plant_args.push(c.display().to_string());
-    }
-    plant_args.extend([
-        "--scenario".to_string(),
-        scenario.clone(),
-        "--mode".to_string(),
-        mode.name().to_string(),
-        "--instance".to_string(),
-        instance.clone(),
-        "--report".to_string(),
-        plant_report.display().to_string(),
-    ]);
+    let mut plant_args = experiment_args(&args.experiment, &scenario, mode, &instance);
+    plant_args.extend(["--report".to_string(), plant_report.display().to_string()]);
     let bridge_args = bridge_args(
         &args.experiment,
         &cfg,
