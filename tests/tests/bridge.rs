@@ -187,6 +187,33 @@ impl Pair {
         Ok((plant, run, bridge, sent))
     }
 
+    /// After a fault: the next realtime launch of `trials` trials from the controller's host
+    /// must run (`what` names it in a failure), then the plant host ends cleanly, its plant
+    /// having braked to rest during the fault. Returns the launch's summary and the plant
+    /// host's output.
+    fn next_launch_runs(
+        &self,
+        plant: Proc,
+        trials: &str,
+        what: &str,
+    ) -> Result<(Summary, Finished), TestError> {
+        let summary = self.controller_host.dir.join("summary2.json");
+        let f = self
+            .start_launch("realtime", &summary, &["--trials", trials, "--all-trials"])?
+            .finish(TIMEOUT)?;
+        print("controller host, next launch", &f);
+        f.check(what)?;
+        let p = plant.finish(TIMEOUT)?;
+        print("plant host", &p);
+        let p = p.check("the plant host")?;
+        assert!(
+            p.stderr.contains("braked to rest"),
+            "the plant did not brake to rest:\n{}",
+            p.stderr
+        );
+        Ok((Summary::read(&summary)?, p))
+    }
+
     fn start_launch(&self, mode: &str, summary: &Path, extra: &[&str]) -> Result<Proc, TestError> {
         let connect = format!("connect={}", self.endpoint());
         let mut args = vec![
@@ -387,24 +414,10 @@ fn a_killed_bridge_brakes_the_plant_fails_the_launch_and_a_restarted_one_runs_th
         "bridge started again (pid {restarted}) {:?} after the kill",
         killed.elapsed()
     );
-    let summary2 = pair.controller_host.dir.join("summary2.json");
-    let f = pair
-        .start_launch("realtime", &summary2, &["--trials", "3", "--all-trials"])?
-        .finish(TIMEOUT)?;
-    print("controller host, next launch", &f);
-    f.check("the launch after the bridge came back")?;
-    let s = Summary::read(&summary2)?;
+    let (s, p) = pair.next_launch_runs(plant, "3", "the launch after the bridge came back")?;
     assert_eq!(s.trials.len(), 3);
     // The plant's counters cover its whole life: the first launch's safe stop is there.
     assert!(s.loop_.watchdog_trips >= 1, "{:?}", s.loop_);
-    let p = plant.finish(TIMEOUT)?;
-    print("plant host", &p);
-    let p = p.check("the plant host")?;
-    assert!(
-        p.stderr.contains("braked to rest"),
-        "the plant did not brake to rest:\n{}",
-        p.stderr
-    );
     assert!(p.stderr.contains("starting it again"), "{}", p.stderr);
     Ok(())
 }
@@ -431,16 +444,11 @@ fn a_killed_controller_host_bridge_fails_the_launch_naming_it_and_the_next_runs(
     // The plant host's bridge (listening) waits for the link; the plant brakes to rest
     // meanwhile (about 0.6 s); then the next launch finds the link.
     std::thread::sleep(Duration::from_millis(1500));
-    let summary2 = pair.controller_host.dir.join("summary2.json");
-    let f = pair
-        .start_launch("realtime", &summary2, &["--trials", "2", "--all-trials"])?
-        .finish(TIMEOUT)?;
-    print("controller host, next launch", &f);
-    f.check("the launch after the controller host's bridge was killed")?;
-    let p = plant.finish(TIMEOUT)?;
-    print("plant host", &p);
-    let p = p.check("the plant host")?;
-    assert!(p.stderr.contains("braked to rest"), "{}", p.stderr);
+    let (_, p) = pair.next_launch_runs(
+        plant,
+        "2",
+        "the launch after the controller host's bridge was killed",
+    )?;
     assert!(
         p.stderr.contains("waiting for it to come back"),
         "{}",
@@ -487,15 +495,6 @@ fn a_silent_link_is_noticed_by_the_lease() -> Result<(), TestError> {
         f.stderr
     );
     std::thread::sleep(Duration::from_millis(1500));
-    let summary2 = pair.controller_host.dir.join("summary2.json");
-    let f = pair
-        .start_launch("realtime", &summary2, &["--trials", "2", "--all-trials"])?
-        .finish(TIMEOUT)?;
-    print("controller host, next launch", &f);
-    f.check("the launch after the link came back")?;
-    let p = plant.finish(TIMEOUT)?;
-    print("plant host", &p);
-    let p = p.check("the plant host")?;
-    assert!(p.stderr.contains("braked to rest"), "{}", p.stderr);
+    pair.next_launch_runs(plant, "2", "the launch after the link came back")?;
     Ok(())
 }
