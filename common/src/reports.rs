@@ -7,8 +7,10 @@
 //! (where the plant differs from the model: `plant_optimal_time_s`, `plant_gap_percent`,
 //! `noise_seed`, `plant_noise`),
 //! `trials_used`, `trials[]` (each with `trial`, `switch_points`, `delta`, `time_s`, `contact`,
-//! `max_path_deviation`, ...), and `loop` with `ticks`, `late_commands`, `tick_to_command_us`
-//! and `controller_compute_us` (each with `p50`, `p99`, `max`, ...).
+//! `max_path_deviation`, ...), and `loop` with `ticks`, `late_commands`, `tick_to_command_us`,
+//! `controller_compute_us` (the controller's own work per tick, to the command built),
+//! `controller_tick_us` (to the command sent) and `plant_tick_us` (the simulation's tick)
+//! (each with `p50`, `p99`, `max`, ...).
 
 use crate::config::{Learner, Mode, PlantNoise};
 use crate::learning::TrialRecord;
@@ -81,6 +83,10 @@ pub struct PlantReport {
     pub tick_period_us: Option<Percentiles>,
     /// From publishing a sample to the first command answering it, us.
     pub tick_to_command_us: Percentiles,
+    /// One tick of the simulation (apply the command, integrate, measure; the publish
+    /// excluded), us. Safe stops apart.
+    #[serde(default)]
+    pub tick_us: Percentiles,
     /// The distribution of `tick_to_command_us`: `[us, fraction of samples at or below]`,
     /// log-spaced (what the `latency` benchmark plots).
     #[serde(default)]
@@ -160,8 +166,11 @@ pub struct ControllerReport {
     pub resumed_trials: u32,
     /// Every trial (loaded ones included).
     pub trials: Vec<TrialRecord>,
-    /// From waking on a sample to having sent its command, us.
+    /// From waking on a sample to its command built (the publish excluded), us.
     pub compute_us: Percentiles,
+    /// From waking on a sample to its command sent (published, the plant notified), us.
+    #[serde(default)]
+    pub tick_us: Percentiles,
     /// Heap allocations of the control thread per tick.
     pub allocations: AllocReport,
     /// Telemetry.
@@ -206,8 +215,16 @@ pub struct LoopSummary {
     pub tick_period_us: Option<Percentiles>,
     /// From a sample's publication to its command's arrival (measured by the plant), us.
     pub tick_to_command_us: Percentiles,
-    /// From the controller's wake-up on a sample to its command sent, us.
+    /// From the controller's wake-up on a sample to its command built, us: the controller's
+    /// own work per tick (the publish and notification are in `controller_tick_us`).
     pub controller_compute_us: Percentiles,
+    /// From the controller's wake-up on a sample to its command sent, us (with both control
+    /// threads on one CPU this may include the plant's tick: the notification switches to it).
+    #[serde(default)]
+    pub controller_tick_us: Percentiles,
+    /// The plant's tick (apply, integrate, measure; the publish excluded), us.
+    #[serde(default)]
+    pub plant_tick_us: Percentiles,
     /// Heap allocations per tick of both loops.
     pub allocations: PerProcess<AllocReport>,
     /// Real-time setup of both control threads.
@@ -306,6 +323,8 @@ impl Summary {
                 tick_period_us: p.tick_period_us,
                 tick_to_command_us: p.tick_to_command_us,
                 controller_compute_us: c.compute_us,
+                controller_tick_us: c.tick_us,
+                plant_tick_us: p.tick_us,
                 allocations: PerProcess {
                     plant: p.allocations,
                     controller: c.allocations,

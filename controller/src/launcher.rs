@@ -849,6 +849,8 @@ pub fn summary_text(s: &Summary) -> String {
     }
     out += &row("tick -> command", &lp.tick_to_command_us);
     out += &row("controller compute", &lp.controller_compute_us);
+    out += &row("controller tick", &lp.controller_tick_us);
+    out += &row("plant tick", &lp.plant_tick_us);
     let (pa, ca) = (&lp.allocations.plant, &lp.allocations.controller);
     if pa.measured && ca.measured {
         out += &format!(

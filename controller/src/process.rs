@@ -171,6 +171,7 @@ pub fn run(args: &ControllerArgs) -> Result<ControllerReport> {
         resumed_trials,
         trials: history.trials.clone(),
         compute_us: session.compute.percentiles(),
+        tick_us: session.tick.percentiles(),
         allocations: session.meter.report(),
         telemetry: TelemetryReport {
             sink: sink.to_string(),

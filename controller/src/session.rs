@@ -7,7 +7,11 @@
 //! [`ControllerCore::admit`] it (or skip it); drain the diagnostics published with it into
 //! [`ControllerCore::diagnostics`]; [`ControllerCore::step`]; push one [`Tick`] to the
 //! telemetry channel (and a [`Pose`](crate::telemetry::Pose) every [`POSE_EVERY`] ticks); send
-//! the command. That is `run_trial`'s order, so a lockstep run is bit-identical to it. Nothing
+//! the command. Measured per tick: `compute`, from the wake-up on the sample to the command
+//! built (admit, diagnostics, step: the controller's own work), and `tick`, to the command
+//! sent (the publish and the plant's notification as well; with both control threads on one
+//! CPU the notification may switch to the plant at once, whose tick then counts in this one).
+//! That is `run_trial`'s order, so a lockstep run is bit-identical to it. Nothing
 //! on this path allocates, prints, locks or calls rerun: counted per tick by [`AllocMeter`]
 //! (iceoryx2's calls and the trial controller's step apart) and reported.
 //!
@@ -45,8 +49,10 @@ const STARTUP_TIMEOUT: Duration = Duration::from_secs(15);
 /// What the session measured.
 #[derive(Debug)]
 pub struct SessionResult {
-    /// From waking on a sample to having sent its command.
+    /// From waking on a sample to its command built (before the publish).
     pub compute: LatencyHistogram,
+    /// From waking on a sample to its command sent (published and the plant notified).
+    pub tick: LatencyHistogram,
     /// Allocations per tick.
     pub meter: AllocMeter,
     /// Real-time setup of the control thread.
@@ -108,6 +114,7 @@ pub fn run_session(
         q0,
         joints,
         compute: LatencyHistogram::new(),
+        tick: LatencyHistogram::new(),
         meter: AllocMeter::new(),
         interrupted: false,
     };
@@ -165,6 +172,7 @@ pub fn run_session(
     }
     Ok(SessionResult {
         compute: session.compute,
+        tick: session.tick,
         meter: session.meter,
         rt,
         interrupted,
@@ -185,6 +193,7 @@ struct Session<'a> {
     q0: [f64; MAX_JOINTS],
     joints: usize,
     compute: LatencyHistogram,
+    tick: LatencyHistogram,
     meter: AllocMeter,
     interrupted: bool,
 }
@@ -328,6 +337,7 @@ impl Session<'_> {
                     return Ok(Some(TrialEnd::ControllerError));
                 }
             };
+            let computed = woke.elapsed();
             let mut tau = [0.0; MAX_JOINTS];
             for (t, c) in tau.iter_mut().zip(&command.tau).take(m) {
                 *t = *c;
@@ -342,6 +352,7 @@ impl Session<'_> {
                 path_deviation: self.core.deviation(),
             });
             if tick.is_multiple_of(POSE_EVERY)
+                && self.telemetry.is_active()
                 && let Ok(q) = state.positions()
                 && let Some(pose) = robot_event(self.model, q, trial, state.plant_time)
             {
@@ -354,7 +365,8 @@ impl Session<'_> {
             let ports = &self.ports;
             self.meter.send(|| ports.send_command(&command))?;
             self.meter.end();
-            self.compute.record(woke.elapsed());
+            self.compute.record(computed);
+            self.tick.record(woke.elapsed());
             if (tick + 1).is_multiple_of(SIGNAL_POLL_TICKS) && ipc::termination_requested(self.node)
             {
                 self.interrupted = true;

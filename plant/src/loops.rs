@@ -30,6 +30,8 @@
 //! - tick-to-command latency: from publishing sample `k` to the arrival of the first command
 //!   answering it (both modes; in realtime a late one is still measured);
 //! - tick period: between the publications of consecutive samples of a trial (realtime);
+//! - the tick's own time: [`PlantCore::tick`] (apply the command, integrate, measure; the
+//!   publish excluded), both modes, safe stops apart;
 //! - heap allocations on the loop thread per tick, ours apart from iceoryx2's
 //!   ([`AllocMeter`]): every iceoryx2 call is wrapped, the rest is ours.
 //!
@@ -86,6 +88,8 @@ pub struct PlantLoop<'a> {
     watchdog_ticks: u64,
     latency: LatencyHistogram,
     periods: LatencyHistogram,
+    /// The ticks' own time (`PlantCore::tick`), safe stops apart.
+    ticks: LatencyHistogram,
     meter: AllocMeter,
     overruns: u64,
     /// `((trial, seq), publication time)` of the last samples, for the latency of late
@@ -120,6 +124,9 @@ pub struct LoopFigures {
     pub tick_to_command_us: Percentiles,
     /// Its distribution, `[us, cumulative fraction]`.
     pub tick_to_command_cdf: Vec<[f64; 2]>,
+    /// One tick of the simulation (`PlantCore::tick`: apply, integrate, measure), safe stops
+    /// apart.
+    pub tick_us: Percentiles,
     /// Realtime: the tick period's distribution.
     pub tick_period_cdf: Option<Vec<[f64; 2]>>,
     /// Allocations per tick.
@@ -148,6 +155,7 @@ impl<'a> PlantLoop<'a> {
             watchdog_ticks: cfg.loop_.watchdog_ticks,
             latency: LatencyHistogram::new(),
             periods: LatencyHistogram::new(),
+            ticks: LatencyHistogram::new(),
             meter: AllocMeter::new(),
             overruns: 0,
             pub_ring: [((u32::MAX, u64::MAX), None); PUB_RING],
@@ -177,6 +185,7 @@ impl<'a> PlantLoop<'a> {
             tick_period_us: self.realtime.then(|| self.periods.percentiles()),
             tick_to_command_us: self.latency.percentiles(),
             tick_to_command_cdf: self.latency.cdf(),
+            tick_us: self.ticks.percentiles(),
             tick_period_cdf: self.realtime.then(|| self.periods.cdf()),
             allocations: self.meter.report(),
             shutdown: self.shutdown,
@@ -362,7 +371,7 @@ impl PlantLoop<'_> {
                     continue; // stale: answers another sample
                 }
                 self.time_answer(&c, arrived);
-                self.core.tick(Some(&c), true);
+                self.timed_tick(Some(&c), true);
                 self.publish()?;
             }
         }
@@ -491,8 +500,7 @@ impl PlantLoop<'_> {
             }
             // The tick.
             let held = stash.take();
-            self.core
-                .tick(held.as_ref().map(|(c, _)| c), held.is_some_and(|(_, f)| f));
+            self.timed_tick(held.as_ref().map(|(c, _)| c), held.is_some_and(|(_, f)| f));
             self.publish()?;
             self.report_safe_stop();
             if !self.core.running() {
@@ -515,6 +523,13 @@ impl PlantLoop<'_> {
             }
         }
         Ok(())
+    }
+
+    /// One tick of the core, timed (the loops' ticks; the safe stops tick untimed).
+    fn timed_tick(&mut self, cmd: Option<&TorqueCommand>, fresh: bool) {
+        let start = Instant::now();
+        self.core.tick(cmd, fresh);
+        self.ticks.record(start.elapsed());
     }
 
     /// Keeps the newest command of the running trial for the coming tick (a fresh one, i.e.

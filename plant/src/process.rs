@@ -113,6 +113,7 @@ pub fn run(args: &PlantArgs) -> Result<PlantReport> {
         tick_period_us: figures.tick_period_us,
         tick_to_command_us: figures.tick_to_command_us,
         tick_to_command_cdf: figures.tick_to_command_cdf,
+        tick_us: figures.tick_us,
         tick_period_cdf: figures.tick_period_cdf,
         allocations: figures.allocations,
         rt,
@@ -152,6 +153,11 @@ fn print_summary(r: &PlantReport) {
     line += &format!(
         "; tick->command p50 {:.1} / p99 {:.1} / max {:.1} us",
         l.p50, l.p99, l.max
+    );
+    let t = &r.tick_us;
+    line += &format!(
+        "; simulation tick p50 {:.1} / p99 {:.1} / max {:.1} us",
+        t.p50, t.p99, t.max
     );
     let a = &r.allocations;
     if a.measured {

@@ -6,7 +6,8 @@
 use std::time::Duration;
 use system_tests::{Proc, TempDir, TestError, bin, read_json, serial};
 
-const KEYS: [&str; 10] = [
+/// The measurements with a distribution, each a curve of the plot.
+const PLOTTED: [&str; 10] = [
     "iceoryx2_poll",
     "iceoryx2_event",
     "udp",
@@ -17,6 +18,14 @@ const KEYS: [&str; 10] = [
     "realtime_period",
     "realtime_tick_to_command_rerun",
     "bridge_loopback",
+];
+
+/// The per-tick compute of both processes in the lockstep and realtime runs (percentiles only).
+const COMPUTE: [&str; 4] = [
+    "lockstep_controller_compute",
+    "lockstep_plant_tick",
+    "realtime_controller_compute",
+    "realtime_plant_tick",
 ];
 
 #[test]
@@ -41,7 +50,7 @@ fn latency_benchmark_runs_and_reports_every_measurement() -> Result<(), TestErro
     .check("latency")?;
     println!("{}", out.stdout);
     let v = read_json(&json)?;
-    for key in KEYS {
+    for key in PLOTTED.iter().chain(&COMPUTE) {
         let m = &v[key];
         let samples = m["samples"].as_u64().ok_or(format!("{key}.samples"))?;
         assert!(samples > 100, "{key}: {samples} samples");
@@ -91,7 +100,7 @@ fn latency_benchmark_runs_and_reports_every_measurement() -> Result<(), TestErro
     );
     let svg = std::fs::read_to_string(&plot)?;
     assert!(svg.starts_with("<svg"), "not an SVG");
-    for key in KEYS {
+    for key in PLOTTED {
         assert!(svg.contains(key), "the plot has no curve labelled {key}");
     }
     assert!(out.stdout.contains("| loop_lockstep |"), "{}", out.stdout);

@@ -87,7 +87,12 @@ fn paper_line_over_ipc_matches_the_in_process_runner() -> Result<(), TestError> 
     for key in ["ticks", "late_commands"] {
         assert!(raw["loop"].get(key).is_some(), "loop lacks {key}");
     }
-    for series in ["tick_to_command_us", "controller_compute_us"] {
+    for series in [
+        "tick_to_command_us",
+        "controller_compute_us",
+        "controller_tick_us",
+        "plant_tick_us",
+    ] {
         for q in ["p50", "p99", "max"] {
             assert!(
                 raw["loop"][series][q].as_f64().is_some(),
@@ -101,6 +106,12 @@ fn paper_line_over_ipc_matches_the_in_process_runner() -> Result<(), TestError> 
     assert_eq!(lp.late_commands, 0, "lockstep never has late commands");
     assert!(lp.tick_period_us.is_none(), "no tick period in lockstep");
     assert!(raw["loop"].get("tick_period_us").is_none());
+    // Every tick's simulation is timed (no safe stop in this run), and the controller's
+    // compute is a prefix of its tick (the command built, then sent).
+    assert_eq!(lp.plant_tick_us.count, lp.ticks, "{:?}", lp.plant_tick_us);
+    let (compute, tick) = (&lp.controller_compute_us, &lp.controller_tick_us);
+    assert_eq!(compute.count, tick.count);
+    assert!(compute.count > 100 && compute.p50 <= tick.p50 && compute.max <= tick.max);
 
     // Two distinct OS processes besides the launcher.
     let p = &summary.processes;

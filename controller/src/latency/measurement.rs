@@ -5,7 +5,7 @@ use common::runtime::{LatencyHistogram, Percentiles};
 use serde::{Deserialize, Serialize};
 
 /// Percentiles of one measurement, in microseconds, and its distribution.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct Measurement {
     /// Median, us.
     pub p50_us: f64,

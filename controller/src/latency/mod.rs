@@ -11,6 +11,8 @@
 //! | `loop_lockstep_compute` | the real loop: `launch --mode lockstep` on the paper's line, real plant and controller processes, the dual arm's compute | the plant's tick-to-command |
 //! | `realtime_tick_to_command`, `realtime_period` | `launch` in realtime at 1 kHz for `--seconds`, telemetry off | the plant's tick-to-command and tick period |
 //! | `realtime_tick_to_command_rerun` | the same with the rerun telemetry recording to a file | likewise |
+//! | `lockstep_controller_compute`, `realtime_controller_compute` | the lockstep run of `loop_lockstep_compute` and the realtime run (telemetry off): the controller's own work per tick | the controller, its wake-up on the sample to the command built (the publish excluded) |
+//! | `lockstep_plant_tick`, `realtime_plant_tick` | the same two runs: the simulation's tick | the plant, around `PlantCore::tick` (apply, integrate, measure; the publish excluded) |
 //! | `lockstep_speed` | `launch --mode lockstep` on the paper circle, 30 trials (`--all-trials`), five runs per wait: `event` (the configuration's `loop.cpus`, by default both control threads on one CPU), `event_unpinned` (`loop.cpus = "none"`), `spin` (both sides busy-poll); median, least and most wall clock of the whole launch against the robot time of its ticks | this process, around each `launch` |
 //! | `bridge_loopback` | our protocol through two Zenoh bridges on the loopback (feature `bridge`): this process plays the plant with `bridge --side plant` in its iceoryx2 domain, the peer the controller with `bridge --side controller` in another domain; event wake-up | the plant side, publish to command |
 //!

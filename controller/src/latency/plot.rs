@@ -21,9 +21,11 @@ const COLORS: [RGBColor; 10] = [
     RGBColor(23, 190, 207),
 ];
 
-/// Writes the plot of `report` to `path` (SVG, 1200 x 700).
+/// Writes the plot of `report` to `path` (SVG, 1200 x 700): the rows with a distribution
+/// (the per-tick compute rows have percentiles only).
 pub fn write_svg(report: &Report, path: &Path) -> Result<()> {
-    let rows = report.rows();
+    let mut rows = report.rows();
+    rows.retain(|(_, m)| !m.cdf.is_empty());
     let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
     for (_, m) in &rows {
         for p in m.cdf.iter().filter(|p| p[0] > 0.0) {

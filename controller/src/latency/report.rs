@@ -26,6 +26,19 @@ pub struct Report {
     pub realtime_period: Measurement,
     /// Realtime at 1 kHz, recording to a file: tick to command.
     pub realtime_tick_to_command_rerun: Measurement,
+    /// The lockstep run of `loop_lockstep_compute`: the controller's compute per tick (its
+    /// wake-up on the sample to the command built).
+    #[serde(default)]
+    pub lockstep_controller_compute: Measurement,
+    /// The same run: the plant's simulation tick (apply, integrate, measure).
+    #[serde(default)]
+    pub lockstep_plant_tick: Measurement,
+    /// The realtime run (telemetry off): the controller's compute per tick.
+    #[serde(default)]
+    pub realtime_controller_compute: Measurement,
+    /// The realtime run (telemetry off): the plant's simulation tick.
+    #[serde(default)]
+    pub realtime_plant_tick: Measurement,
     /// Our protocol through two Zenoh bridges on the loopback (plant's ports, bridge, TCP,
     /// bridge, controller's ports, and back); absent from a build without the bridge.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -92,6 +105,16 @@ impl Report {
                 "realtime_tick_to_command_rerun",
                 &self.realtime_tick_to_command_rerun,
             ),
+            (
+                "lockstep_controller_compute",
+                &self.lockstep_controller_compute,
+            ),
+            ("lockstep_plant_tick", &self.lockstep_plant_tick),
+            (
+                "realtime_controller_compute",
+                &self.realtime_controller_compute,
+            ),
+            ("realtime_plant_tick", &self.realtime_plant_tick),
         ];
         if let Some(b) = &self.bridge_loopback {
             rows.push(("bridge_loopback", b));

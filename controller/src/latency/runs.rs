@@ -1,7 +1,8 @@
 //! The real loop: `launch` runs (this binary started as `latency launch ...`, which is the
 //! `launch` command line, whose plant and controller are this binary again in their roles),
 //! in a scratch directory, their output in a log file there. What they measure comes from the
-//! plant's report (`output.dir/<instance>-plant.report.json`): percentiles and distributions.
+//! plant's report (`output.dir/<instance>-plant.report.json`: percentiles and distributions)
+//! and the controller's (`<instance>-controller.report.json`: its compute per tick).
 //! [`lockstep_speed`]: how much faster than real time lockstep runs, wall clock of the whole
 //! `launch` (start-up and shutdown included, as a user sees it) against the robot time of its
 //! ticks, for each way the two processes can wait for each other.
@@ -9,7 +10,7 @@
 use super::measurement::Measurement;
 use anyhow::{Context, Result, bail};
 use common::config::{Config, CpuPlacement, WakeMode};
-use common::reports::PlantReport;
+use common::reports::{ControllerReport, PlantReport};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -22,6 +23,10 @@ pub struct LoopRun {
     pub tick_to_command: Measurement,
     /// Realtime: the tick period.
     pub period: Option<Measurement>,
+    /// The plant's simulation tick (the publish excluded).
+    pub plant_tick: Measurement,
+    /// The controller's compute per tick (wake-up to the command built).
+    pub controller_compute: Measurement,
     /// Wall-clock time of the whole `launch`, s.
     pub wall_s: f64,
     /// Robot time integrated: ticks / rate, s.
@@ -92,13 +97,8 @@ pub fn run(exe: &Path, config: Option<&Path>, spec: &RunSpec<'_>) -> Result<Loop
             spec.tag
         );
     }
-    let report_path = dir
-        .join("tol-runs")
-        .join(format!("{instance}-plant.report.json"));
-    let text = std::fs::read_to_string(&report_path)
-        .with_context(|| format!("reading {}", report_path.display()))?;
-    let report: PlantReport = serde_json::from_str(&text)
-        .with_context(|| format!("parsing {}", report_path.display()))?;
+    let report: PlantReport = read_report(&dir, &instance, "plant")?;
+    let controller: ControllerReport = read_report(&dir, &instance, "controller")?;
     let mut tick_to_command = Measurement::from_percentiles(
         &report.tick_to_command_us,
         report.tick_to_command_cdf.clone(),
@@ -115,9 +115,25 @@ pub fn run(exe: &Path, config: Option<&Path>, spec: &RunSpec<'_>) -> Result<Loop
     Ok(LoopRun {
         tick_to_command,
         period,
+        plant_tick: Measurement::from_percentiles(&report.tick_us, Vec::new()),
+        controller_compute: Measurement::from_percentiles(&controller.compute_us, Vec::new()),
         wall_s,
         robot_s: report.counters.ticks as f64 / report.rate_hz,
     })
+}
+
+/// The report `role` (`plant`, `controller`) of the run `instance` in `dir`.
+fn read_report<T: serde::de::DeserializeOwned>(
+    dir: &Path,
+    instance: &str,
+    role: &str,
+) -> Result<T> {
+    let path = dir
+        .join("tol-runs")
+        .join(format!("{instance}-{role}.report.json"));
+    let text =
+        std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+    serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))
 }
 
 /// One way of running lockstep, timed ([`lockstep_speed`]).
