@@ -19,12 +19,13 @@
 //! `REQ_RESET` to the path start at rest, `REQ_START`, ticks until the core ends the trial (the
 //! stop, `loop.max_trial_s`, a sample flagged fault or watchdog), no sample for
 //! `ipc.peer_timeout_s`, or a signal; then `REQ_STOP`. Between trials: the learner's update and
-//! the learning state on disk ([`learn`]'s `after`), the trial's telemetry, a progress line.
+//! the learning state handed to its writer thread ([`learn`]'s `after`, [`StateWriter`]: on
+//! disk while the next trial runs), the trial's telemetry, a progress line.
 
 use crate::core::{ControllerCore, Step};
 use crate::experiment::{Experiment, Flow, learn};
 use crate::scene::robot_event;
-use crate::state::LearningState;
+use crate::state::{LearningState, StateWriter};
 use crate::telemetry::{Event, Telemetry, Tick};
 use anyhow::{Context, Result, bail};
 use common::config::{ControlRole, WakeMode};
@@ -91,6 +92,8 @@ pub fn run_session(
     }
     // A closed terminal (SIGHUP) stops it like SIGTERM: cleanly, with its report.
     common::runtime::hangup_as_termination();
+    // Before this thread pins itself: the writer runs beside the loop, not on its CPU.
+    let writer = StateWriter::spawn(state_path.to_path_buf())?;
     let cpu = exp.cfg.loop_.cpus.cpu_of(
         ControlRole::Controller,
         exp.cfg.loop_.mode,
@@ -143,7 +146,7 @@ pub fn run_session(
                     ""
                 }
             );
-            LearningState::new(exp, learner, history).save(state_path)?;
+            writer.save(LearningState::new(exp, learner, history))?;
             if record.end == TrialEnd::Fault {
                 errln!(
                     "controller: the plant faulted in trial {} (see the plant's message); the \
@@ -170,6 +173,7 @@ pub fn run_session(
             Err(e) => errln!("controller: shutting the plant down: {e}"),
         }
     }
+    writer.finish()?;
     Ok(SessionResult {
         compute: session.compute,
         tick: session.tick,
