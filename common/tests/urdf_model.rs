@@ -2,7 +2,7 @@
 //! and the `urdf` robot kind of `launch.toml`: equation (7) against the inverse dynamics it
 //! comes from, the rows against their definitions, the config's errors naming what was wrong.
 
-use common::config::{Config, ConfigError, DEFAULT_CONFIG};
+use common::config::{Checked, Config, ConfigError, DEFAULT_CONFIG};
 use common::constraints::{Constraints, Rows};
 use common::model::{MAX_DOF, Model, PathCoeffs};
 use common::path::PathPoint;
@@ -225,4 +225,64 @@ fn config_errors_name_the_file_and_the_joint() {
         msg.contains("elbow_joint") && msg.contains("scenarios.arm6.path"),
         "{msg}"
     );
+}
+
+/// The plant and the controller check only the scenario they run in depth (the launcher,
+/// `Config::load`, every one): a file whose arm6 path leaves the elbow's limits loads for
+/// `paper-line` and is refused for `arm6`, naming the joint; the values of every scenario are
+/// range-checked either way, and an unknown scenario is named.
+#[test]
+fn a_process_checks_in_depth_only_the_scenario_it_runs() {
+    let urdf = concat!(env!("CARGO_MANIFEST_DIR"), "/../assets/urdf/ur5e.urdf");
+    let broken = DEFAULT_CONFIG
+        .replace("assets/urdf/ur5e.urdf", urdf)
+        .replace(
+            "[[0.0, -0.3, 0.6, -1.4, -1.57, 0.0],",
+            "[[0.0, -0.3, 3.5, -1.4, -1.57, 0.0],",
+        );
+    assert!(
+        broken.contains("[[0.0, -0.3, 3.5,"),
+        "the arm6 path's first waypoint moved"
+    );
+    let dir = std::env::temp_dir().join(format!("tol-checked-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("dir");
+    let file = dir.join("launch.toml");
+    std::fs::write(&file, &broken).expect("write");
+    let load = |checked| Config::load_or_builtin_checked(Some(&file), checked);
+
+    let every = load(Checked::Every).expect_err("the whole file is checked");
+    assert!(every.to_string().contains("elbow_joint"), "{every}");
+    assert!(
+        Config::load(&file).is_err(),
+        "Config::load checks every scenario"
+    );
+    let cfg = load(Checked::Only(Some("paper-line"))).expect("paper-line is fine");
+    assert!(
+        cfg.scenarios.contains_key("arm6"),
+        "loaded with the broken scenario in it"
+    );
+    load(Checked::Only(None)).expect("the default scenario, paper-line, is fine");
+    let own = load(Checked::Only(Some("arm6"))).expect_err("arm6 is the broken one");
+    let msg = own.to_string();
+    assert!(
+        msg.contains("elbow_joint") && msg.contains("scenarios.arm6.path"),
+        "{msg}"
+    );
+    let unknown = load(Checked::Only(Some("no-such"))).expect_err("unknown");
+    assert!(unknown.to_string().contains("no-such"), "{unknown}");
+
+    // A value out of range in another scenario is refused all the same.
+    let out_of_range = DEFAULT_CONFIG.replace(
+        "[scenarios.arm6]\n",
+        "[scenarios.arm6]\ncommand_delay_ticks = 100000\n",
+    );
+    assert_ne!(out_of_range, DEFAULT_CONFIG);
+    std::fs::write(&file, &out_of_range).expect("write");
+    let err = load(Checked::Only(Some("paper-line"))).expect_err("range");
+    assert!(
+        err.to_string()
+            .contains("scenarios.arm6.command_delay_ticks"),
+        "{err}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -62,9 +62,10 @@ pub fn main_with(args: impl IntoIterator<Item = OsString>) -> std::process::Exit
 
 /// Runs the experiment against a plant on the instance; returns (and writes) the report.
 pub fn run(args: &ControllerArgs) -> Result<ControllerReport> {
+    // Only this run's scenario is checked in depth (the launcher checked the whole file).
     let cfg = args
         .experiment
-        .load()
+        .load_own()
         .context("loading the configuration")?;
     let exp = Experiment::new(cfg, &args.experiment, &args.run)?;
     // This process is the instance's controller (a second one is refused here, by name).

@@ -52,7 +52,8 @@ pub fn main_with(args: impl IntoIterator<Item = OsString>) -> std::process::Exit
 /// Runs the plant until `REQ_SHUTDOWN` or a signal; returns (and writes) its report.
 pub fn run(args: &PlantArgs) -> Result<PlantReport> {
     let exp = &args.experiment;
-    let cfg = exp.load().context("loading the configuration")?;
+    // Only this run's scenario is checked in depth (the launcher checked the whole file).
+    let cfg = exp.load_own().context("loading the configuration")?;
     let scenario = exp.scenario_in(&cfg);
     cfg.scenario(&scenario)?;
     let mode = exp.mode.unwrap_or(cfg.loop_.mode);

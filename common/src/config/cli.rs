@@ -50,6 +50,16 @@ impl ExperimentArgs {
         Config::load_or_builtin(self.config.as_deref())
     }
 
+    /// [`Self::load`] for a process that runs only the scenario these arguments name (the
+    /// plant, the controller): the costly checks for that one alone (see
+    /// [`Config::validate_for`]).
+    pub fn load_own(&self) -> Result<Config, super::ConfigError> {
+        Config::load_or_builtin_checked(
+            self.config.as_deref(),
+            super::Checked::Only(self.scenario.as_deref()),
+        )
+    }
+
     /// The scenario these arguments name in `cfg`.
     pub fn scenario_in(&self, cfg: &Config) -> String {
         self.scenario

@@ -31,7 +31,7 @@ pub mod validate;
 
 pub use cli::{BridgeSpec, ExperimentArgs, RunArgs};
 pub use error::ConfigError;
-pub use load::DEFAULT_CONFIG;
+pub use load::{Checked, DEFAULT_CONFIG};
 pub use schema::{
     BridgeConfig, BridgeMode, Config, ControlRole, CpuPlacement, IpcConfig, Learner,
     LearningConfig, LearningOverride, LoopConfig, MAX_DELAY_TICKS, Mismatch, Mode, OutputConfig,

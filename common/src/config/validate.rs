@@ -1,6 +1,15 @@
 //! Range checks of a loaded configuration: every key against its allowed range, with a message
 //! that names the key. The ranges the command line shares (`--trials`, `--grid`) are defined
 //! once here and used by both.
+//!
+//! Every scenario's values are range-checked always. The costly checks, a scenario's robot
+//! model built (a URDF parsed) and its path followed (reach, singular poses, joint limits,
+//! a task-space path's inverse kinematics), run for every scenario in [`Config::validate`]
+//! (the launcher, `Config::from_toml`: a file with a broken scenario is refused whichever
+//! one is run), and for the selected one only in [`Config::validate_for`]: the plant and
+//! the controller, which the launcher starts after it has checked the whole file, and which
+//! run one scenario each (about 10 ms less start-up each: the file's task-space arm alone
+//! takes 6 ms to follow).
 
 use super::error::ConfigError;
 use super::schema::{Config, RobotConfig};
@@ -161,6 +170,26 @@ impl super::schema::BridgeConfig {
 impl Config {
     /// Checks every range (called by every loader).
     pub fn validate(&self) -> Result<(), ConfigError> {
+        self.validate_values()?;
+        for name in self.scenarios.keys() {
+            self.follow_scenario(name)?;
+        }
+        Ok(())
+    }
+
+    /// [`Config::validate`] with the costly checks (the model built, the path followed) only
+    /// for `scenario` (`None`: the file's `default_scenario`), which must exist.
+    pub fn validate_for(&self, scenario: Option<&str>) -> Result<(), ConfigError> {
+        self.validate_values()?;
+        let name = scenario.unwrap_or(&self.default_scenario);
+        if !self.scenarios.contains_key(name) {
+            return Err(self.unknown(name));
+        }
+        self.follow_scenario(name)
+    }
+
+    /// Every value against its range, every scenario's included.
+    fn validate_values(&self) -> Result<(), ConfigError> {
         let l = &self.loop_;
         check(
             "loop.rate_hz",
@@ -239,6 +268,32 @@ impl Config {
             self.validate_scenario(name)?;
         }
         Ok(())
+    }
+
+    /// The costly checks of scenario `name`: its model built and its path followed.
+    fn follow_scenario(&self, name: &str) -> Result<(), ConfigError> {
+        let model = self.model(name, false)?;
+        let path = self.path(name)?;
+        model.check_path(&path).map_err(|e| ConfigError::Range {
+            key: format!("scenarios.{name}.path"),
+            value: format!("{} coordinates", path.dim()),
+            expected: e.to_string(),
+        })?;
+        // Reachable and away from singular poses everywhere on [s0, sf], also between the
+        // samples (the check refines every local minimum of the distance from a singularity).
+        check_path_kinematics(&model, &path, PATH_CHECK_SAMPLES).map_err(|e| {
+            let mut detail = e.to_string();
+            if let (KinematicsError::JointLimit { joint, .. }, Model::Arm3d { arm, .. }) =
+                (&e, &model)
+                && let Some(j) = arm.spec().joint_names.get(*joint)
+            {
+                detail.push_str(&format!(" (URDF joint `{j}`)"));
+            }
+            ConfigError::Unfollowable {
+                key: format!("scenarios.{name}.path"),
+                detail,
+            }
+        })
     }
 
     fn validate_scenario(&self, name: &str) -> Result<(), ConfigError> {
@@ -375,27 +430,6 @@ impl Config {
                 ">= 0",
             )?;
         }
-        let model = self.model(name, false)?;
-        let path = self.path(name)?;
-        model.check_path(&path).map_err(|e| ConfigError::Range {
-            key: format!("scenarios.{name}.path"),
-            value: format!("{} coordinates", path.dim()),
-            expected: e.to_string(),
-        })?;
-        // Reachable and away from singular poses everywhere on [s0, sf], also between the
-        // samples (the check refines every local minimum of the distance from a singularity).
-        check_path_kinematics(&model, &path, PATH_CHECK_SAMPLES).map_err(|e| {
-            let mut detail = e.to_string();
-            if let (KinematicsError::JointLimit { joint, .. }, Model::Arm3d { arm, .. }) =
-                (&e, &model)
-                && let Some(j) = arm.spec().joint_names.get(*joint)
-            {
-                detail.push_str(&format!(" (URDF joint `{j}`)"));
-            }
-            ConfigError::Unfollowable {
-                key: format!("scenarios.{name}.path"),
-                detail,
-            }
-        })
+        Ok(())
     }
 }
