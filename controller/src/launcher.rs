@@ -309,17 +309,31 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
     if args.plant_host {
         return run_plant_host(args, programs);
     }
+    // The run's own scenario first; the whole file below, beside the experiment's build.
     let mut cfg = args
         .experiment
-        .load()
+        .load_own()
         .context("loading the configuration")?;
     if let Some(spec) = &args.bridge {
         cfg.apply_bridge(spec);
-        cfg.validate().context("the configuration with --bridge")?;
+        cfg.validate_for(args.experiment.scenario.as_deref())
+            .context("the configuration with --bridge")?;
     }
     let remote = args.bridge.is_some();
-    // Check everything the children will check, before starting them.
-    let exp = Experiment::new(cfg, &args.experiment, &args.run)?;
+    // Check everything the children will check, before starting them: every scenario of the
+    // file in depth (on a second thread: about 10 ms, as long as the reference solve of the
+    // experiment's build) and the experiment.
+    let whole = cfg.clone();
+    let (checked, exp) = std::thread::scope(|s| {
+        let checked = s.spawn(|| whole.validate());
+        let exp = Experiment::new(cfg, &args.experiment, &args.run);
+        (checked.join(), exp)
+    });
+    match checked {
+        Ok(r) => r.context("loading the configuration")?,
+        Err(_) => bail!("checking the configuration: the checking thread panicked"),
+    }
+    let exp = exp?;
     exp.cfg
         .viewer
         .sink

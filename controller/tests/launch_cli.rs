@@ -102,3 +102,46 @@ fn a_bad_bridge_section_is_refused_naming_the_key() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The launcher checks every scenario of the file in depth, not only the one it runs (the
+/// plant and the controller check only theirs): a file whose arm6 path leaves the elbow's
+/// limits is refused for a run of `paper-line`, naming the scenario and the joint, before
+/// anything starts.
+#[test]
+fn a_broken_scenario_the_run_does_not_use_is_still_refused() {
+    let dir = std::env::temp_dir().join(format!("tol-other-scenario-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let urdf = concat!(env!("CARGO_MANIFEST_DIR"), "/../assets/urdf/ur5e.urdf");
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../launch.toml"))
+        .expect("launch.toml");
+    let bad = text.replace("assets/urdf/ur5e.urdf", urdf).replace(
+        "[[0.0, -0.3, 0.6, -1.4, -1.57, 0.0],",
+        "[[0.0, -0.3, 3.5, -1.4, -1.57, 0.0],",
+    );
+    assert!(
+        bad.contains("[[0.0, -0.3, 3.5,"),
+        "the arm6 path's first waypoint moved"
+    );
+    let config = dir.join("bad.toml");
+    std::fs::write(&config, bad).expect("write config");
+    let args = [
+        "--config",
+        config.to_str().expect("utf8"),
+        "--scenario",
+        "paper-line",
+        "--mode",
+        "lockstep",
+        "--rerun",
+        "off",
+        "--instance",
+        "tol-other-scenario",
+    ];
+    let (ok, stdout, stderr) = launch_in(&dir, &args);
+    assert!(!ok, "a file with a broken arm6 was accepted:\n{stdout}");
+    assert!(
+        stderr.contains("scenarios.arm6.path") && stderr.contains("elbow_joint"),
+        "{stderr}"
+    );
+    assert!(!stdout.contains("starting"), "started:\n{stdout}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
