@@ -445,6 +445,10 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
     let mut controller =
         ChildProc::spawn("controller", &programs.controller, &controller_args, true)?;
     let grace = Duration::from_secs_f64(exp.cfg.ipc.shutdown_timeout_s);
+    // The client of the plant's shutdown, opened while the children start (opening a port
+    // costs a few ms of file syncs; at the end it would delay the plant's exit by as much).
+    // If it cannot be opened now, it is opened at the end.
+    let mut shutdown_client = TrialClient::open(&node, &instance).ok();
 
     let mut interrupted = false;
     let mut plant_first = false;
@@ -485,7 +489,8 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
     }
     let mut plant_killed = false;
     if !plant.exited()? {
-        let shut_down = !interrupted && shutdown_plant(&node, &instance, grace);
+        let shut_down =
+            !interrupted && shutdown_plant(&node, &instance, shutdown_client.take(), grace);
         if remote && !shut_down {
             // The bridge ends by itself only after the plant's shutdown.
             plant.terminate();
@@ -587,13 +592,24 @@ fn plant_serving(node: &ipc::IpcNode, instance: &str) -> Result<bool> {
     Ok(service.dynamic_config().number_of_servers() > 0)
 }
 
-/// `REQ_SHUTDOWN` to the plant of `instance` (best effort: it is killed after the grace
-/// period anyway); whether the plant accepted it.
-fn shutdown_plant(node: &ipc::IpcNode, instance: &str, timeout: Duration) -> bool {
-    // A controller that was killed leaves its ports behind; remove them first (quietly,
-    // instead of iceoryx2 warning about them when the service is opened).
-    let _ = ipc::cleanup_dead_nodes();
-    match TrialClient::open(node, instance) {
+/// `REQ_SHUTDOWN` to the plant of `instance` through `client` (opened now if `None`; best
+/// effort: the plant is killed after the grace period anyway); whether the plant accepted it.
+fn shutdown_plant(
+    node: &ipc::IpcNode,
+    instance: &str,
+    client: Option<TrialClient>,
+    timeout: Duration,
+) -> bool {
+    let client = client.map_or_else(
+        || {
+            // A controller that was killed leaves its ports behind; remove them first
+            // (quietly, instead of iceoryx2 warning about them when the service is opened).
+            let _ = ipc::cleanup_dead_nodes();
+            TrialClient::open(node, instance)
+        },
+        Ok,
+    );
+    match client {
         Ok(mut client) => match client.request(TrialKind::Shutdown, 0, &[], &[], timeout) {
             Ok(r) if r.is_accepted() => return true,
             Ok(r) => errln!(
