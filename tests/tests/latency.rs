@@ -7,7 +7,7 @@ use std::time::Duration;
 use system_tests::{Proc, TempDir, TestError, bin, read_json, serial};
 
 /// The measurements with a distribution, each a curve of the plot.
-const PLOTTED: [&str; 10] = [
+const PLOTTED: [&str; 11] = [
     "iceoryx2_poll",
     "iceoryx2_event",
     "udp",
@@ -17,15 +17,18 @@ const PLOTTED: [&str; 10] = [
     "realtime_tick_to_command",
     "realtime_period",
     "realtime_tick_to_command_rerun",
+    "realtime_spin_tick_to_command",
     "bridge_loopback",
 ];
 
 /// The per-tick compute of both processes in the lockstep and realtime runs (percentiles only).
-const COMPUTE: [&str; 4] = [
+const COMPUTE: [&str; 6] = [
     "lockstep_controller_compute",
     "lockstep_plant_tick",
     "realtime_controller_compute",
     "realtime_plant_tick",
+    "realtime_spin_controller_compute",
+    "realtime_spin_plant_tick",
 ];
 
 #[test]

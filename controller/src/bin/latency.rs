@@ -133,6 +133,21 @@ fn run(cli: Cli) -> Result<()> {
             scenario: None,
         },
     )?;
+    eprintln!(
+        "latency: launch --mode realtime ({realtime_trials} trials, telemetry off, the \
+         controller spinning)"
+    );
+    let realtime_spin = runs::run_controller_spinning(
+        &exe,
+        config.as_deref(),
+        &RunSpec {
+            mode: "realtime",
+            trials: realtime_trials,
+            rerun: false,
+            tag: "realtime-spin",
+            scenario: None,
+        },
+    )?;
     eprintln!("latency: launch --mode realtime ({realtime_trials} trials, recording to a file)");
     let realtime_rerun = runs::run(
         &exe,
@@ -176,6 +191,9 @@ fn run(cli: Cli) -> Result<()> {
         realtime_controller_compute: realtime.controller_compute,
         realtime_plant_tick: realtime.plant_tick,
         realtime_period,
+        realtime_spin_tick_to_command: realtime_spin.tick_to_command,
+        realtime_spin_controller_compute: realtime_spin.controller_compute,
+        realtime_spin_plant_tick: realtime_spin.plant_tick,
         realtime_tick_to_command_rerun: realtime_rerun.tick_to_command,
         bridge_loopback,
         ratios,

@@ -24,6 +24,15 @@ pub struct Report {
     pub realtime_tick_to_command: Measurement,
     /// Realtime at 1 kHz, telemetry off: tick period.
     pub realtime_period: Measurement,
+    /// Realtime at 1 kHz, telemetry off, `ipc.controller_wake = "spin"`: tick to command.
+    #[serde(default)]
+    pub realtime_spin_tick_to_command: Measurement,
+    /// The same run: the controller's compute per tick.
+    #[serde(default)]
+    pub realtime_spin_controller_compute: Measurement,
+    /// The same run: the plant's simulation tick.
+    #[serde(default)]
+    pub realtime_spin_plant_tick: Measurement,
     /// Realtime at 1 kHz, recording to a file: tick to command.
     pub realtime_tick_to_command_rerun: Measurement,
     /// The lockstep run of `loop_lockstep_compute`: the controller's compute per tick (its
@@ -115,6 +124,15 @@ impl Report {
                 &self.realtime_controller_compute,
             ),
             ("realtime_plant_tick", &self.realtime_plant_tick),
+            (
+                "realtime_spin_tick_to_command",
+                &self.realtime_spin_tick_to_command,
+            ),
+            (
+                "realtime_spin_controller_compute",
+                &self.realtime_spin_controller_compute,
+            ),
+            ("realtime_spin_plant_tick", &self.realtime_spin_plant_tick),
         ];
         if let Some(b) = &self.bridge_loopback {
             rows.push(("bridge_loopback", b));
@@ -138,6 +156,7 @@ impl Report {
         let r = &self.ratios;
         let rt = &self.realtime_tick_to_command;
         let rr = &self.realtime_tick_to_command_rerun;
+        let rs = &self.realtime_spin_tick_to_command;
         out += &format!(
             "\n| ratio | value | target |\n|---|---:|---|\n\
              | loop_lockstep / iceoryx2_event (p50) | {:.2} | <= 1.2 |\n\
@@ -152,11 +171,14 @@ impl Report {
             r.rerun_on_over_off_p99,
         );
         out += &format!(
-            "\nrealtime late commands: {} of {} ticks (telemetry off), {} of {} (on)\n",
+            "\nrealtime late commands: {} of {} ticks (telemetry off), {} of {} (on), {} of {} \
+             (off, the controller spinning)\n",
             rt.late_commands.unwrap_or(0),
             rt.ticks.unwrap_or(0),
             rr.late_commands.unwrap_or(0),
             rr.ticks.unwrap_or(0),
+            rs.late_commands.unwrap_or(0),
+            rs.ticks.unwrap_or(0),
         );
         if !self.lockstep_speed.is_empty() {
             out += &format!(

@@ -172,10 +172,7 @@ type Variant = fn(&mut Config);
 /// (relative file names in it keep their meaning) and removed afterwards.
 pub fn lockstep_speed(exe: &Path, config: Option<&Path>, runs: usize) -> Result<Vec<SpeedRow>> {
     let base = Config::load_or_builtin(config).context("the configuration to time")?;
-    let dir = config
-        .and_then(Path::parent)
-        .map(Path::to_path_buf)
-        .unwrap_or_else(std::env::temp_dir);
+    let dir = variant_dir(config);
     let variants: [(&str, Variant); 3] = [
         ("event", |c| {
             c.ipc.plant_wake = WakeMode::Event;
@@ -193,12 +190,7 @@ pub fn lockstep_speed(exe: &Path, config: Option<&Path>, runs: usize) -> Result<
     ];
     let mut files = Vec::new();
     for (name, change) in &variants {
-        let mut cfg = base.clone();
-        change(&mut cfg);
-        let path = dir.join(format!(".tol-latency-{}-{name}.toml", std::process::id()));
-        let text = toml::to_string(&cfg).context("writing a variant of the configuration")?;
-        std::fs::write(&path, text).with_context(|| format!("writing {}", path.display()))?;
-        files.push(path);
+        files.push(write_variant(&base, &dir, name, *change)?);
     }
     let timed = (|| -> Result<Vec<SpeedRow>> {
         let mut walls = vec![Vec::new(); variants.len()];
@@ -250,6 +242,42 @@ pub fn lockstep_speed(exe: &Path, config: Option<&Path>, runs: usize) -> Result<
         let _ = std::fs::remove_file(f);
     }
     timed
+}
+
+/// The folder of the variants of `config` (beside it: its relative file names keep their
+/// meaning), the system's temporary folder for the built-in one.
+fn variant_dir(config: Option<&Path>) -> PathBuf {
+    config
+        .and_then(Path::parent)
+        .map(Path::to_path_buf)
+        .unwrap_or_else(std::env::temp_dir)
+}
+
+/// Writes `base` changed by `change` as `.tol-latency-<pid>-<name>.toml` in `dir`; its path.
+fn write_variant(base: &Config, dir: &Path, name: &str, change: Variant) -> Result<PathBuf> {
+    let mut cfg = base.clone();
+    change(&mut cfg);
+    let path = dir.join(format!(".tol-latency-{}-{name}.toml", std::process::id()));
+    let text = toml::to_string(&cfg).context("writing a variant of the configuration")?;
+    std::fs::write(&path, text).with_context(|| format!("writing {}", path.display()))?;
+    Ok(path)
+}
+
+/// [`run`] on the configuration in use (`config`, else the built-in one) with
+/// `ipc.controller_wake = "spin"`: the controller busy-polls for each sample instead of
+/// blocking on its event (a core spent on it; in realtime the plant's wait is its own).
+pub fn run_controller_spinning(
+    exe: &Path,
+    config: Option<&Path>,
+    spec: &RunSpec<'_>,
+) -> Result<LoopRun> {
+    let base = Config::load_or_builtin(config).context("the configuration to time")?;
+    let file = write_variant(&base, &variant_dir(config), spec.tag, |c| {
+        c.ipc.controller_wake = WakeMode::Spin;
+    })?;
+    let r = run(exe, Some(&file), spec);
+    let _ = std::fs::remove_file(&file);
+    r
 }
 
 /// `./launch.toml` as an absolute path, if there is one (the runs happen elsewhere).
