@@ -38,12 +38,17 @@ macro_rules! out {
     }};
 }
 
-/// `eprintln!` that never panics (a closed stderr is ignored).
+/// `eprintln!` that never panics (a closed stderr is ignored). The line is formatted first
+/// and written in one call: stderr is unbuffered, and `writeln!` on it makes one write per
+/// piece of the format (20 for a trial's progress line), each a wake-up of the launcher's
+/// thread that forwards the child's output.
 #[macro_export]
 macro_rules! errln {
     ($($arg:tt)*) => {{
         use ::std::io::Write as _;
-        let _ = ::std::writeln!(::std::io::stderr().lock(), $($arg)*);
+        let mut line = ::std::format!($($arg)*);
+        line.push('\n');
+        let _ = ::std::io::stderr().lock().write_all(line.as_bytes());
     }};
 }
 
