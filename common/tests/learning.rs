@@ -497,3 +497,42 @@ fn state_filter_on_the_noisy_plants() {
     let (sp, sv) = ctrl.measured_noise(0);
     assert!(sp > 0.0 && sv > 0.0, "{sp} {sv}");
 }
+
+/// The seeded learner keeps its last two solves (the update solves the next plan to predict
+/// its gain; the next plan is that solve): every plan it gives from its memo is the plan a
+/// learner without one solves from scratch (the same state, serialized and read back, its
+/// model attached again), over the trials of the circle, contacts and back-offs included.
+#[test]
+fn the_seeded_learners_memo_gives_the_plans_it_would_solve() {
+    let (cfg, model, _, path) = setup("paper-circle");
+    let (mut plant, _) = plant_sim(&cfg, "paper-circle").expect("plant");
+    let mut ctrl = TrialController::new(model.clone(), path.clone()).expect("controller");
+    let cons = || Constraints::new(model.clone(), path.clone()).expect("constraints");
+    let params = cfg.paper_params(Some("paper-circle"));
+    let mut learner = SeededLearner::new(
+        cons(),
+        cfg.reference.grid,
+        params.beta,
+        cfg.learning.contact_backoff,
+    )
+    .expect("seed");
+    let max_ticks = (cfg.loop_.max_trial_s * cfg.loop_.rate_hz).ceil() as u64;
+    let mut contacts = 0;
+    for k in 1..=8 {
+        let plan = learner.plan().expect("plan");
+        let text = serde_json::to_string(&learner).expect("serialize");
+        let mut fresh: SeededLearner = serde_json::from_str(&text).expect("read back");
+        fresh.attach(cons());
+        assert_eq!(plan, fresh.plan().expect("fresh plan"), "trial {k}");
+        let (o, end) = run_trial_end(&mut plant, &mut ctrl, &path, k, &plan, max_ticks, |_, _| {})
+            .expect("trial");
+        contacts += usize::from(o.contact());
+        if end.learnable() {
+            learner.update(&o);
+        }
+        if learner.converged() {
+            break;
+        }
+    }
+    assert!(contacts > 0, "the circle's trials back off after a contact");
+}

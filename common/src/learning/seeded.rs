@@ -99,7 +99,19 @@ pub struct SeededLearner {
     cons: Option<Constraints>,
     #[serde(skip)]
     last_gain: Option<f64>,
+    /// The last profiles solved, by what they depend on: the update solves the next trial's
+    /// plan to predict its gain, and the next plan is that same solve (one reference solve a
+    /// trial instead of three).
+    #[serde(skip)]
+    memo: std::cell::RefCell<Vec<(ProfileKey, Profile)>>,
 }
+
+/// What [`SeededLearner::profile`] depends on besides the fixed model, path and grid: the
+/// target, the torque fraction and the back-off window, bit for bit.
+type ProfileKey = (u64, u64, Option<(u64, u64)>);
+
+/// Profiles the memo keeps (the next plan's and the current one's).
+const MEMO: usize = 2;
 
 impl PartialEq for SeededLearner {
     fn eq(&self, other: &Self) -> bool {
@@ -151,12 +163,14 @@ impl SeededLearner {
             s0,
             cons: Some(cons),
             last_gain: None,
+            memo: std::cell::RefCell::default(),
         })
     }
 
     /// Re-attach the model after loading a persisted state.
     pub fn attach(&mut self, cons: Constraints) {
         self.cons = Some(cons);
+        self.memo.get_mut().clear();
     }
 
     /// The learned state.
@@ -171,6 +185,27 @@ impl SeededLearner {
 
     /// The model's optimum to `target` within `limit_scale` of the torque box.
     fn profile(&self, target: f64, limit_scale: f64) -> Result<Profile, LawError> {
+        let key = (
+            target.to_bits(),
+            limit_scale.to_bits(),
+            self.state
+                .backoff_window
+                .map(|(lo, hi)| (lo.to_bits(), hi.to_bits())),
+        );
+        if let Some((_, p)) = self.memo.borrow().iter().find(|(k, _)| *k == key) {
+            return Ok(p.clone());
+        }
+        let profile = self.solve_profile(target, limit_scale)?;
+        let mut memo = self.memo.borrow_mut();
+        if memo.len() == MEMO {
+            memo.remove(0);
+        }
+        memo.push((key, profile.clone()));
+        Ok(profile)
+    }
+
+    /// [`Self::profile`], solved.
+    fn solve_profile(&self, target: f64, limit_scale: f64) -> Result<Profile, LawError> {
         let cons = self.cons.as_ref().ok_or_else(|| {
             LawError::Seed("no model attached (call attach after loading)".into())
         })?;
