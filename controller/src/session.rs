@@ -5,9 +5,10 @@
 //! # Per tick (the 1 kHz path)
 //! Wait for the next sample ([`ipc.controller_wake`](common::config::IpcConfig::controller_wake));
 //! [`ControllerCore::admit`] it (or skip it); drain the diagnostics published with it into
-//! [`ControllerCore::diagnostics`]; [`ControllerCore::step`]; push one [`Tick`] to the
-//! telemetry channel (and a [`Pose`](crate::telemetry::Pose) every [`POSE_EVERY`] ticks); send
-//! the command. Measured per tick: `compute`, from the wake-up on the sample to the command
+//! [`ControllerCore::diagnostics`]; [`ControllerCore::step`]; send the command; push one
+//! [`Tick`] to the telemetry channel (and a [`Pose`](crate::telemetry::Pose) every
+//! [`POSE_EVERY`] ticks: after the send, so that the telemetry does not delay the plant; the
+//! last tick of a trial sends nothing and is pushed all the same). Measured per tick: `compute`, from the wake-up on the sample to the command
 //! built (admit, diagnostics, step: the controller's own work), and `tick`, to the command
 //! sent (the publish and the plant's notification as well; with both control threads on one
 //! CPU the notification may switch to the plant at once, whose tick then counts in this one).
@@ -342,6 +343,12 @@ impl Session<'_> {
                 }
             };
             let computed = woke.elapsed();
+            // The command goes out first; the telemetry after it does not delay the plant.
+            let ports = &self.ports;
+            if end.is_none() {
+                self.meter.send(|| ports.send_command(&command))?;
+            }
+            let sent = woke.elapsed();
             let mut tau = [0.0; MAX_JOINTS];
             for (t, c) in tau.iter_mut().zip(&command.tau).take(m) {
                 *t = *c;
@@ -362,15 +369,12 @@ impl Session<'_> {
             {
                 self.telemetry.push(pose);
             }
+            self.meter.end();
             if let Some(end) = end {
-                self.meter.end();
                 return Ok(Some(end));
             }
-            let ports = &self.ports;
-            self.meter.send(|| ports.send_command(&command))?;
-            self.meter.end();
             self.compute.record(computed);
-            self.tick.record(woke.elapsed());
+            self.tick.record(sent);
             if (tick + 1).is_multiple_of(SIGNAL_POLL_TICKS) && ipc::termination_requested(self.node)
             {
                 self.interrupted = true;
