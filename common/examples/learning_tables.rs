@@ -3,6 +3,12 @@
 //! where a user's run stops (the learner's stop rule, or its trial budget).
 //! `cargo run --release -p common --example learning_tables [-- FILTER]`: only the cases whose
 //! `scenario/learner` name contains FILTER.
+//!
+//! Each headline gives the wall time of a run's trials against their robot time: a single run,
+//! whose first trial computes the controller's plan rows as its plan reaches them (as the
+//! processes do). For the paper's law also a sweep's run: the rows computed once per model and
+//! path beforehand (`TrialController::prefill_plan_rows`), the same trials (checked). The
+//! seeded learner's plans are ready profiles and need no plan rows.
 use common::config::{Config, DEFAULT_CONFIG};
 use common::constraints::Constraints;
 use common::learning::{Learner, PaperLaw, SeededLearner, TrialEnd, TrialRecord, format_table};
@@ -29,49 +35,82 @@ fn run(cfg: &Config, scenario: &str, seeded: bool) -> Result<(), Box<dyn std::er
         .plant_noise
         .delay_s(cfg.loop_.rate_hz);
     let (model_opt, plant_opt) = (opt(&model)?, opt(&plant_model)? + delay);
-    let (mut plant, _) = common::sim::plant_sim(cfg, scenario)?;
-    let mut ctrl = TrialController::new(model.clone(), path.clone())?;
-    ctrl.set_tick(1.0 / cfg.loop_.rate_hz);
-    ctrl.set_command_delay(cfg.scenario(scenario)?.command_delay_ticks);
-    ctrl.set_state_filter(cfg.scenario(scenario)?.state_filter);
+    let new_ctrl = || -> Result<TrialController, Box<dyn std::error::Error>> {
+        let mut ctrl = TrialController::new(model.clone(), path.clone())?;
+        ctrl.set_tick(1.0 / cfg.loop_.rate_hz);
+        ctrl.set_command_delay(cfg.scenario(scenario)?.command_delay_ticks);
+        ctrl.set_state_filter(cfg.scenario(scenario)?.state_filter);
+        Ok(ctrl)
+    };
     let beta = cfg.paper_params(Some(scenario)).beta;
-    let mut learner = if seeded {
-        Learner::Seeded(SeededLearner::new(
-            Constraints::new(model, path.clone())?,
-            cfg.reference.grid,
-            beta,
-            cfg.learning.contact_backoff,
-        )?)
-    } else {
-        Learner::Paper(PaperLaw::new(
-            cfg.paper_params(Some(scenario)),
-            path.s0(),
-            path.sf(),
-        )?)
+    let new_learner = || -> Result<Learner, Box<dyn std::error::Error>> {
+        Ok(if seeded {
+            Learner::Seeded(SeededLearner::new(
+                Constraints::new(model.clone(), path.clone())?,
+                cfg.reference.grid,
+                beta,
+                cfg.learning.contact_backoff,
+            )?)
+        } else {
+            Learner::Paper(PaperLaw::new(
+                cfg.paper_params(Some(scenario)),
+                path.s0(),
+                path.sf(),
+            )?)
+        })
     };
     let max_ticks = (cfg.loop_.max_trial_s * cfg.loop_.rate_hz).ceil() as u64;
-    let mut rows = Vec::new();
-    let mut records = Vec::new();
-    let started = std::time::Instant::now();
-    for k in 1..=trials {
-        let plan = learner.plan()?;
-        let (o, end) = run_trial_end(&mut plant, &mut ctrl, &path, k, &plan, max_ticks, |_, _| {})?;
-        let record = TrialRecord::new(o, end).with_gap(model_opt);
-        let mut row = learner.table_row(&record.outcome);
-        row.gap_percent = record.gap_percent;
-        rows.push(row);
-        if end.learnable() {
-            learner.update(&record.outcome);
-        }
-        records.push(record);
-        if learner.converged() {
-            break;
-        }
-    }
-    let wall = started.elapsed().as_secs_f64();
+    // The trials of one run on a fresh plant: their records, table rows and wall time.
+    let run_trials =
+        |mut ctrl: TrialController,
+         mut learner: Learner|
+         -> Result<(Vec<TrialRecord>, Vec<_>, f64, bool), Box<dyn std::error::Error>> {
+            let (mut plant, _) = common::sim::plant_sim(cfg, scenario)?;
+            let mut rows = Vec::new();
+            let mut records = Vec::new();
+            let started = std::time::Instant::now();
+            for k in 1..=trials {
+                let plan = learner.plan()?;
+                let (o, end) =
+                    run_trial_end(&mut plant, &mut ctrl, &path, k, &plan, max_ticks, |_, _| {})?;
+                let record = TrialRecord::new(o, end).with_gap(model_opt);
+                let mut row = learner.table_row(&record.outcome);
+                row.gap_percent = record.gap_percent;
+                rows.push(row);
+                if end.learnable() {
+                    learner.update(&record.outcome);
+                }
+                records.push(record);
+                if learner.converged() {
+                    break;
+                }
+            }
+            let wall = started.elapsed().as_secs_f64();
+            Ok((records, rows, wall, learner.converged()))
+        };
+    // A single run, as the processes: its first trial computes the plan rows its plan reaches.
+    let (records, rows, wall, converged) = run_trials(new_ctrl()?, new_learner()?)?;
     let robot: f64 = records.iter().map(|r| r.outcome.time_s).sum();
+    // The paper's law in a sweep: the plan rows computed once beforehand, the same trials.
+    let sweep = if seeded {
+        String::new()
+    } else {
+        let mut ctrl = new_ctrl()?;
+        let t = std::time::Instant::now();
+        ctrl.prefill_plan_rows();
+        let fill = t.elapsed().as_secs_f64();
+        let (again, _, wall, _) = run_trials(ctrl, new_learner()?)?;
+        if again != records {
+            return Err(format!("{scenario}: the prefilled controller's trials differ").into());
+        }
+        format!(
+            "; in a sweep, the plan rows computed once before ({:.1} ms): {wall:.3} s, {:.0}x",
+            fill * 1e3,
+            robot / wall.max(1e-9)
+        )
+    };
     println!(
-        "== {scenario}, {} law ({wall:.3} s of wall time for {robot:.2} s of robot time: {:.0}x)",
+        "== {scenario}, {} law ({wall:.3} s of wall time for {robot:.2} s of robot time: {:.0}x{sweep})",
         if seeded { "seeded" } else { "paper's" },
         robot / wall.max(1e-9)
     );
@@ -86,7 +125,7 @@ fn run(cfg: &Config, scenario: &str, seeded: bool) -> Result<(), Box<dyn std::er
         Some(t) => println!(
             "stop after {} trials, converged {}: learned trial {} t {:.5} s: {:+.3} % above the model's optimum {model_opt:.5} s, {:+.3} % above the plant's own {plant_opt:.5} s\n",
             records.len(),
-            learner.converged(),
+            converged,
             t.outcome.trial,
             t.outcome.time_s,
             100.0 * (t.outcome.time_s / model_opt - 1.0),
@@ -95,7 +134,7 @@ fn run(cfg: &Config, scenario: &str, seeded: bool) -> Result<(), Box<dyn std::er
         None => println!(
             "stop after {} trials, converged {}: no trial within beta without contact (optimum {model_opt:.5} s, plant's {plant_opt:.5} s)\n",
             records.len(),
-            learner.converged()
+            converged
         ),
     }
     Ok(())

@@ -536,3 +536,42 @@ fn the_seeded_learners_memo_gives_the_plans_it_would_solve() {
     }
     assert!(contacts > 0, "the circle's trials back off after a contact");
 }
+
+/// A trial controller whose plan rows were computed before the first trial
+/// (`prefill_plan_rows`, what a sweep does once per model and path) gives the same trials,
+/// bit for bit, as one that computes them as the first plan reaches them: the paper's law on
+/// the line and on the circle.
+#[test]
+fn prefilled_plan_rows_give_the_same_trials() {
+    for scenario in ["paper-line", "paper-circle"] {
+        let (cfg, model, _, path) = setup(scenario);
+        let max_ticks = (cfg.loop_.max_trial_s * cfg.loop_.rate_hz).ceil() as u64;
+        let run = |prefill: bool| -> Vec<TrialOutcome> {
+            let (mut plant, _) = plant_sim(&cfg, scenario).expect("plant");
+            let mut ctrl = TrialController::new(model.clone(), path.clone()).expect("controller");
+            if prefill {
+                ctrl.prefill_plan_rows();
+            }
+            let params = cfg.paper_params(Some(scenario));
+            let mut law = PaperLaw::new(params, path.s0(), path.sf()).expect("law");
+            let mut out = Vec::new();
+            for k in 1..=cfg.trials(scenario) {
+                let plan = Plan::Sequence(law.sequence().expect("plan"));
+                let (o, end) =
+                    run_trial_end(&mut plant, &mut ctrl, &path, k, &plan, max_ticks, |_, _| {})
+                        .expect("trial");
+                if end.learnable() {
+                    law.update(&o);
+                }
+                out.push(o);
+                if law.converged() {
+                    break;
+                }
+            }
+            out
+        };
+        let (lazy, filled) = (run(false), run(true));
+        assert!(lazy.len() >= 5, "{scenario}: {} trials", lazy.len());
+        assert_eq!(lazy, filled, "{scenario}");
+    }
+}

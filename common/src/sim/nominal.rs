@@ -100,6 +100,16 @@ impl Nominal {
         }
     }
 
+    /// Computes the constraint rows of every grid point now (they are otherwise computed as
+    /// the first plans reach them): the same rows, so the same plans. Where the rows fail, the
+    /// failure is kept, as it would be then.
+    pub(super) fn prefill(&mut self, cons: &mut Constraints, rows: &mut Rows) {
+        let (s0, h) = (self.s0, self.h);
+        let _ = self
+            .cache
+            .accel_bounds(cons, rows, NOMINAL_STEPS, |i| s0 + i as f64 * h, 0.0);
+    }
+
     /// `(x, u)` of the plan at `s`: `x` linear between grid points, `u = dx/ds / 2`.
     pub(super) fn at(&self, s: f64) -> Option<(f64, f64)> {
         if self.len < 2 || s >= self.s_stop {

@@ -285,6 +285,20 @@ impl TrialController {
 
     /// Start trial `trial` with `seq`.
     pub fn begin(&mut self, trial: u32, seq: Sequence) {
+        self.reset_for(trial, seq);
+        if self
+            .nominal
+            .plan(&mut self.cons, &mut self.rows, &seq)
+            .is_err()
+        {
+            // Rows failed along the plan (path out of reach): no plan, the law falls back to
+            // the bounds at the measured state.
+            self.nominal.len = 0;
+        }
+    }
+
+    /// The trial's state back to its start, for `seq` (the nominal curve is the caller's).
+    fn reset_for(&mut self, trial: u32, seq: Sequence) {
         self.seq = seq;
         self.trial = trial;
         self.phase = 0;
@@ -312,15 +326,14 @@ impl TrialController {
         if let Some(Redundant::ActiveSet(a)) = self.qp.as_mut() {
             a.reset();
         }
-        if self
-            .nominal
-            .plan(&mut self.cons, &mut self.rows, &seq)
-            .is_err()
-        {
-            // Rows failed along the plan (path out of reach): no plan, the law falls back to
-            // the bounds at the measured state.
-            self.nominal.len = 0;
-        }
+    }
+
+    /// Computes the constraint rows of the nominal plans' grid now (6001 points, about 6 ms
+    /// on the dual arm), not as the first trial's plan reaches them. The plans are the same
+    /// either way. For sweeps: a controller filled once and cloned for each run of the same
+    /// model and path saves each run its first trial's rows.
+    pub fn prefill_plan_rows(&mut self) {
+        self.nominal.prefill(&mut self.cons, &mut self.rows);
     }
 
     /// Start trial `trial` with a [`Plan`]: a sequence (integrated on the model) or a ready
@@ -329,7 +342,9 @@ impl TrialController {
         match plan {
             Plan::Sequence(seq) => self.begin(trial, *seq),
             Plan::Profile { s, x, sequence } => {
-                self.begin(trial, *sequence);
+                // The profile is the nominal curve: the sequence's own is not integrated
+                // (it would be overwritten whole).
+                self.reset_for(trial, *sequence);
                 self.nominal.take_profile(s, x);
             }
         }
