@@ -11,9 +11,19 @@
 //! seeded learner's plans are ready profiles and need no plan rows.
 use common::config::{Config, DEFAULT_CONFIG};
 use common::constraints::Constraints;
-use common::learning::{Learner, PaperLaw, SeededLearner, TrialEnd, TrialRecord, format_table};
+use common::learning::{
+    Learner, PaperLaw, SeededLearner, TableRow, TrialEnd, TrialRecord, format_table,
+};
 use common::reference::{GridRows, Reachability};
 use common::sim::{TrialController, run_trial_end};
+
+/// The trials of one run.
+struct Run {
+    records: Vec<TrialRecord>,
+    rows: Vec<TableRow>,
+    wall: f64,
+    converged: bool,
+}
 
 fn run(cfg: &Config, scenario: &str, seeded: bool) -> Result<(), Box<dyn std::error::Error>> {
     let trials = cfg.trials(scenario);
@@ -61,35 +71,44 @@ fn run(cfg: &Config, scenario: &str, seeded: bool) -> Result<(), Box<dyn std::er
     };
     let max_ticks = (cfg.loop_.max_trial_s * cfg.loop_.rate_hz).ceil() as u64;
     // The trials of one run on a fresh plant: their records, table rows and wall time.
-    let run_trials =
-        |mut ctrl: TrialController,
-         mut learner: Learner|
-         -> Result<(Vec<TrialRecord>, Vec<_>, f64, bool), Box<dyn std::error::Error>> {
-            let (mut plant, _) = common::sim::plant_sim(cfg, scenario)?;
-            let mut rows = Vec::new();
-            let mut records = Vec::new();
-            let started = std::time::Instant::now();
-            for k in 1..=trials {
-                let plan = learner.plan()?;
-                let (o, end) =
-                    run_trial_end(&mut plant, &mut ctrl, &path, k, &plan, max_ticks, |_, _| {})?;
-                let record = TrialRecord::new(o, end).with_gap(model_opt);
-                let mut row = learner.table_row(&record.outcome);
-                row.gap_percent = record.gap_percent;
-                rows.push(row);
-                if end.learnable() {
-                    learner.update(&record.outcome);
-                }
-                records.push(record);
-                if learner.converged() {
-                    break;
-                }
+    let run_trials = |mut ctrl: TrialController,
+                      mut learner: Learner|
+     -> Result<Run, Box<dyn std::error::Error>> {
+        let (mut plant, _) = common::sim::plant_sim(cfg, scenario)?;
+        let mut rows = Vec::new();
+        let mut records = Vec::new();
+        let started = std::time::Instant::now();
+        for k in 1..=trials {
+            let plan = learner.plan()?;
+            let (o, end) =
+                run_trial_end(&mut plant, &mut ctrl, &path, k, &plan, max_ticks, |_, _| {})?;
+            let record = TrialRecord::new(o, end).with_gap(model_opt);
+            let mut row = learner.table_row(&record.outcome);
+            row.gap_percent = record.gap_percent;
+            rows.push(row);
+            if end.learnable() {
+                learner.update(&record.outcome);
             }
-            let wall = started.elapsed().as_secs_f64();
-            Ok((records, rows, wall, learner.converged()))
-        };
+            records.push(record);
+            if learner.converged() {
+                break;
+            }
+        }
+        let wall = started.elapsed().as_secs_f64();
+        Ok(Run {
+            records,
+            rows,
+            wall,
+            converged: learner.converged(),
+        })
+    };
     // A single run, as the processes: its first trial computes the plan rows its plan reaches.
-    let (records, rows, wall, converged) = run_trials(new_ctrl()?, new_learner()?)?;
+    let Run {
+        records,
+        rows,
+        wall,
+        converged,
+    } = run_trials(new_ctrl()?, new_learner()?)?;
     let robot: f64 = records.iter().map(|r| r.outcome.time_s).sum();
     // The paper's law in a sweep: the plan rows computed once beforehand, the same trials.
     let sweep = if seeded {
@@ -99,8 +118,9 @@ fn run(cfg: &Config, scenario: &str, seeded: bool) -> Result<(), Box<dyn std::er
         let t = std::time::Instant::now();
         ctrl.prefill_plan_rows();
         let fill = t.elapsed().as_secs_f64();
-        let (again, _, wall, _) = run_trials(ctrl, new_learner()?)?;
-        if again != records {
+        let again = run_trials(ctrl, new_learner()?)?;
+        let wall = again.wall;
+        if again.records != records {
             return Err(format!("{scenario}: the prefilled controller's trials differ").into());
         }
         format!(
