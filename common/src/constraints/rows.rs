@@ -169,28 +169,24 @@ impl Rows {
         let (alpha, beta) = if beta > 0.0 {
             (alpha, beta)
         } else {
-            let (mut up, mut lo) = (None::<usize>, None::<usize>);
+            // The keys of the best rows so far are kept, not divided out again at each
+            // comparison (the same values, so the same choice).
+            let (mut up, mut lo) = (None::<(usize, f64, f64)>, None::<(usize, f64, f64)>);
             let key = |i: usize| (b[i] / a[i], g[i] / a[i]);
             for k in 0..n {
                 if a[k] > 0.0 {
                     let (s, c) = key(k);
-                    if up.is_none_or(|u| {
-                        let (su, cu) = key(u);
-                        s > su || (s == su && c < cu)
-                    }) {
-                        up = Some(k);
+                    if up.is_none_or(|(_, su, cu)| s > su || (s == su && c < cu)) {
+                        up = Some((k, s, c));
                     }
                 } else if a[k] < 0.0 {
                     let (s, c) = key(k);
-                    if lo.is_none_or(|l| {
-                        let (sl, cl) = key(l);
-                        s < sl || (s == sl && c > cl)
-                    }) {
-                        lo = Some(k);
+                    if lo.is_none_or(|(_, sl, cl)| s < sl || (s == sl && c > cl)) {
+                        lo = Some((k, s, c));
                     }
                 }
             }
-            line(up?, lo?)
+            line(up?.0, lo?.0)
         };
         if beta.is_nan() || beta <= 0.0 {
             return None;

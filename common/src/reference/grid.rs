@@ -91,7 +91,13 @@ impl GridRows {
     /// by `x_{i+1} = x + 2 Delta u`, and `lo <= x + 2 Delta u <= hi` (the next set).
     pub fn stage(&self, i: usize, next: (f64, f64), out: &mut Rows) {
         let delta = self.s[i + 1] - self.s[i];
-        *out = self.rows[i];
+        // The used rows only (a whole `Rows` is 2.9 kB, the used ones about a quarter).
+        let own = &self.rows[i];
+        let n = own.count;
+        out.a[..n].copy_from_slice(&own.a[..n]);
+        out.b[..n].copy_from_slice(&own.b[..n]);
+        out.g[..n].copy_from_slice(&own.g[..n]);
+        out.count = n;
         let r = &self.rows[i + 1];
         for k in 0..r.count {
             out.push(r.a[k] + 2.0 * delta * r.b[k], r.b[k], r.g[k]);
