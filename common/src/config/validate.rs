@@ -8,8 +8,8 @@
 //! (the launcher, `Config::from_toml`: a file with a broken scenario is refused whichever
 //! one is run), and for the selected one only in [`Config::validate_for`]: the plant and
 //! the controller, which the launcher starts after it has checked the whole file, and which
-//! run one scenario each (about 10 ms less start-up each: the file's task-space arm alone
-//! takes 6 ms to follow).
+//! run one scenario each (the whole file's checks take about 7 ms, 5 of them the task-space
+//! arm's path).
 
 use super::error::ConfigError;
 use super::schema::{Config, RobotConfig};

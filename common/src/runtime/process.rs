@@ -40,7 +40,7 @@ macro_rules! out {
 
 /// `eprintln!` that never panics (a closed stderr is ignored). The line is formatted first
 /// and written in one call: stderr is unbuffered, and `writeln!` on it makes one write per
-/// piece of the format (20 for a trial's progress line), each a wake-up of the launcher's
+/// piece of the format (about 20 for a trial's progress line), each a wake-up of the launcher's
 /// thread that forwards the child's output.
 #[macro_export]
 macro_rules! errln {

@@ -121,18 +121,16 @@ fn run(cli: Cli) -> Result<()> {
             scenario: None,
         },
     )?;
+    // The three realtime runs differ in telemetry and the controller's wait only.
+    let realtime_spec = |tag, rerun| RunSpec {
+        mode: "realtime",
+        trials: realtime_trials,
+        rerun,
+        tag,
+        scenario: None,
+    };
     eprintln!("latency: launch --mode realtime ({realtime_trials} trials, telemetry off)");
-    let realtime = runs::run(
-        &exe,
-        config.as_deref(),
-        &RunSpec {
-            mode: "realtime",
-            trials: realtime_trials,
-            rerun: false,
-            tag: "realtime",
-            scenario: None,
-        },
-    )?;
+    let realtime = runs::run(&exe, config.as_deref(), &realtime_spec("realtime", false))?;
     eprintln!(
         "latency: launch --mode realtime ({realtime_trials} trials, telemetry off, the \
          controller spinning)"
@@ -140,25 +138,13 @@ fn run(cli: Cli) -> Result<()> {
     let realtime_spin = runs::run_controller_spinning(
         &exe,
         config.as_deref(),
-        &RunSpec {
-            mode: "realtime",
-            trials: realtime_trials,
-            rerun: false,
-            tag: "realtime-spin",
-            scenario: None,
-        },
+        &realtime_spec("realtime-spin", false),
     )?;
     eprintln!("latency: launch --mode realtime ({realtime_trials} trials, recording to a file)");
     let realtime_rerun = runs::run(
         &exe,
         config.as_deref(),
-        &RunSpec {
-            mode: "realtime",
-            trials: realtime_trials,
-            rerun: true,
-            tag: "realtime-rerun",
-            scenario: None,
-        },
+        &realtime_spec("realtime-rerun", true),
     )?;
     eprintln!(
         "latency: lockstep speed ({} x {} trials of {}, event / event unpinned / spin)",
