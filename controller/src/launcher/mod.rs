@@ -32,21 +32,25 @@
 //!   starts the plant and `launch bridge --side plant`, restarts a bridge that exits, and ends
 //!   with the plant.
 
+mod child;
+mod figures;
+mod plant_host;
+
 use crate::experiment::Experiment;
 use anyhow::{Context, Result, bail};
-use common::config::{BridgeMode, BridgeSpec, Config, ExperimentArgs, Mode, RunArgs};
+use child::ChildProc;
+use common::config::{BridgeSpec, Config, ExperimentArgs, Mode, RunArgs};
 use common::ipc::{self, TrialClient};
 use common::messages::TrialKind;
 use common::reports::{ControllerReport, PlantReport, Processes, Summary};
+use common::runtime::write_json;
 use common::runtime::{InstanceLock, check_writable};
-use common::runtime::{Percentiles, write_json};
 use common::{errln, out, outln};
+pub use figures::summary_text;
+pub use plant_host::run_plant_host;
 use std::ffi::OsString;
-use std::io::{BufRead, BufReader, Read, Write};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitStatus, Stdio};
-use std::thread::JoinHandle;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 /// Runs a process role when `args[1]` names one (`plant`, `controller`): `PROGRAM plant rest...`
 /// is the plant process with the arguments `rest...`, so a binary that launches the experiment
@@ -116,180 +120,6 @@ impl Programs {
             bridge: (exe, vec!["bridge".to_string()]),
         })
     }
-}
-
-/// One child process and its output forwarders.
-struct ChildProc {
-    name: String,
-    child: Child,
-    status: Option<ExitStatus>,
-    forwarders: Vec<JoinHandle<()>>,
-}
-
-impl ChildProc {
-    fn spawn(
-        name: &str,
-        program: &(PathBuf, Vec<String>),
-        args: &[String],
-        raw_stdout: bool,
-    ) -> Result<Self> {
-        let mut cmd = Command::new(&program.0);
-        cmd.args(&program.1)
-            .args(args)
-            .stdin(Stdio::null())
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped());
-        #[cfg(target_os = "linux")]
-        {
-            use std::os::unix::process::CommandExt as _;
-            // SAFETY: the closure runs in the forked child before exec and only makes the
-            // async-signal-safe prctl system call.
-            unsafe {
-                cmd.pre_exec(|| {
-                    libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM, 0, 0, 0);
-                    Ok(())
-                });
-            }
-        }
-        let mut child = cmd
-            .spawn()
-            .with_context(|| format!("starting the {name} ({})", program.0.display()))?;
-        let mut forwarders = Vec::new();
-        let prefix = format!("[{name}] ");
-        if let Some(out) = child.stdout.take() {
-            let prefix = if raw_stdout {
-                String::new()
-            } else {
-                prefix.clone()
-            };
-            forwarders.push(forward(out, prefix, false));
-        }
-        if let Some(err) = child.stderr.take() {
-            forwarders.push(forward(err, prefix, true));
-        }
-        Ok(Self {
-            name: name.to_string(),
-            child,
-            status: None,
-            forwarders,
-        })
-    }
-
-    fn pid(&self) -> u32 {
-        self.child.id()
-    }
-
-    /// Whether it has exited (records the status).
-    fn exited(&mut self) -> Result<bool> {
-        if self.status.is_none() {
-            self.status = self
-                .child
-                .try_wait()
-                .with_context(|| format!("waiting for the {}", self.name))?;
-        }
-        Ok(self.status.is_some())
-    }
-
-    fn terminate(&self) {
-        if let Ok(pid) = libc::pid_t::try_from(self.child.id()) {
-            // SAFETY: kill(2) with a pid we spawned and have not reaped yet.
-            unsafe {
-                libc::kill(pid, libc::SIGTERM);
-            }
-        }
-    }
-
-    /// Waits up to `timeout` for it to exit, then kills it. Returns whether it had to be
-    /// killed.
-    fn wait_or_kill(&mut self, timeout: Duration) -> Result<bool> {
-        let start = Instant::now();
-        while !self.exited()? {
-            if start.elapsed() >= timeout {
-                errln!(
-                    "launch: the {} (pid {}) did not exit within {:.1} s; killing it",
-                    self.name,
-                    self.pid(),
-                    timeout.as_secs_f64()
-                );
-                let _ = self.child.kill();
-                self.status = Some(self.child.wait()?);
-                return Ok(true);
-            }
-            std::thread::sleep(POLL);
-        }
-        Ok(false)
-    }
-
-    /// Waits (at most `timeout`) for the output forwarders to see the end of the child's
-    /// pipes. A grandchild that inherited them (e.g. a viewer started by hand from a
-    /// controller replaced by the user's own) can keep them open forever: then the
-    /// remaining forwarders are left behind; they end with the launcher.
-    fn join_output(&mut self, timeout: Duration) {
-        let deadline = Instant::now() + timeout;
-        while self.forwarders.iter().any(|f| !f.is_finished()) && Instant::now() < deadline {
-            std::thread::sleep(Duration::from_millis(5));
-        }
-        for f in self.forwarders.drain(..) {
-            if f.is_finished() {
-                let _ = f.join();
-            } else {
-                errln!(
-                    "launch: the {}'s output is still open (held by a process it started); not waiting for it",
-                    self.name
-                );
-            }
-        }
-    }
-
-    fn success(&self) -> bool {
-        self.status.is_some_and(|s| s.success())
-    }
-
-    fn describe(&self) -> String {
-        match self.status {
-            Some(s) => match s.code() {
-                Some(c) => format!("exit {c}"),
-                None => format!("{s}"),
-            },
-            None => "still running".to_string(),
-        }
-    }
-}
-
-impl Drop for ChildProc {
-    fn drop(&mut self) {
-        if self.status.is_none() {
-            let _ = self.child.kill();
-            let _ = self.child.wait();
-        }
-    }
-}
-
-/// Copies `input` to our stdout or stderr line by line with a prefix.
-fn forward(input: impl Read + Send + 'static, prefix: String, to_stderr: bool) -> JoinHandle<()> {
-    std::thread::spawn(move || {
-        let mut reader = BufReader::new(input);
-        let mut line = Vec::new();
-        loop {
-            line.clear();
-            match reader.read_until(b'\n', &mut line) {
-                Ok(0) | Err(_) => break,
-                Ok(_) => {
-                    let text = String::from_utf8_lossy(&line);
-                    let text = text.trim_end_matches(['\n', '\r']);
-                    let result = if to_stderr {
-                        writeln!(std::io::stderr().lock(), "{prefix}{text}")
-                    } else {
-                        writeln!(std::io::stdout().lock(), "{prefix}{text}")
-                    };
-                    if result.is_err() {
-                        // Our output is gone (closed pipe): keep draining the child.
-                        continue;
-                    }
-                }
-            }
-        }
-    })
 }
 
 /// How a launch ended (the caller maps it to the exit status: 0, 1, 130).
@@ -671,160 +501,6 @@ fn bridge_args(exp: &ExperimentArgs, cfg: &Config, side: &str, extra: &[String])
     a
 }
 
-/// A bridge that ran less than this long before exiting failed to start.
-const BRIDGE_QUICK_EXIT: Duration = Duration::from_secs(2);
-/// Quick bridge failures in a row after which the plant host gives up.
-const BRIDGE_MAX_QUICK_EXITS: u32 = 3;
-/// Wait before a bridge that exited is started again.
-const BRIDGE_RESTART_DELAY: Duration = Duration::from_secs(1);
-
-/// `launch --plant-host --bridge listen=ENDPOINT`: the plant and this host's bridge, until
-/// the plant ends (the controller host's launch sends `REQ_SHUTDOWN` through the bridges at
-/// its end) or a signal. A bridge that exits (killed, or its link failed) is started again
-/// after a second, so the next launch from the controller's host finds the plant; three
-/// bridges in a row that do not last two seconds end the run (the endpoint is unusable).
-/// The plant's report is served to the controller's host over the link before the bridge
-/// stops.
-pub fn run_plant_host(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
-    let mut cfg = args
-        .experiment
-        .load()
-        .context("loading the configuration")?;
-    if let Some(spec) = &args.bridge {
-        cfg.apply_bridge(spec);
-    }
-    cfg.apply(&args.experiment, &args.run);
-    cfg.validate().context("the configuration")?;
-    let scenario = args.experiment.scenario_in(&cfg);
-    cfg.scenario(&scenario)?;
-    let instance = cfg.ipc.instance.clone();
-    let mode = cfg.loop_.mode;
-    let out_dir = PathBuf::from(&cfg.output.dir);
-    std::fs::create_dir_all(&out_dir)
-        .with_context(|| format!("creating the output directory {}", out_dir.display()))?;
-    let _launch_lock = InstanceLock::acquire(&instance, "launch")?;
-    for role in ["plant", "bridge-plant"] {
-        InstanceLock::check_free(&instance, role)?;
-    }
-    let plant_report = out_dir.join(format!("{instance}-plant.report.json"));
-    check_writable(&plant_report)
-        .with_context(|| format!("--report {}", plant_report.display()))?;
-    let _ = std::fs::remove_file(&plant_report);
-    let node = launcher_node(&instance)?;
-    let mut plant_args = experiment_args(&args.experiment, &scenario, mode, &instance);
-    plant_args.extend(["--report".to_string(), plant_report.display().to_string()]);
-    let bridge_args = bridge_args(
-        &args.experiment,
-        &cfg,
-        "plant",
-        &[
-            "--plant-report".to_string(),
-            plant_report.display().to_string(),
-            "--exit-after-report".to_string(),
-        ],
-    );
-    let link = format!(
-        "{} {}",
-        cfg.bridge.mode.name(),
-        cfg.bridge.endpoints.join(",")
-    );
-    if cfg.bridge.mode == BridgeMode::Connect {
-        errln!(
-            "launch: note: this plant host's bridge connects ({link}); a connecting bridge ends \
-             when the link is lost (and is started again here)"
-        );
-    }
-    outln!(
-        "launch: plant host: scenario {scenario}, {}, instance {instance}: starting the plant \
-         and its bridge (link {link}); the controller's host runs `launch --bridge \
-         connect=tcp/THIS_HOST:PORT`",
-        mode.name()
-    );
-    let mut plant = ChildProc::spawn("plant", &programs.plant, &plant_args, false)?;
-    let mut bridge = ChildProc::spawn("bridge", &programs.bridge, &bridge_args, false)?;
-    let mut bridge_started = Instant::now();
-    let mut quick_exits = 0u32;
-    let grace = Duration::from_secs_f64(cfg.ipc.shutdown_timeout_s);
-    let mut interrupted = false;
-    let mut gave_up = false;
-    loop {
-        if ipc::termination_requested(&node) {
-            interrupted = true;
-            errln!("launch: interrupted; stopping the plant and the bridge");
-            plant.terminate();
-            bridge.terminate();
-            break;
-        }
-        if plant.exited()? {
-            break;
-        }
-        if bridge.exited()? {
-            let ran = bridge_started.elapsed();
-            quick_exits = if ran < BRIDGE_QUICK_EXIT {
-                quick_exits + 1
-            } else {
-                0
-            };
-            if quick_exits >= BRIDGE_MAX_QUICK_EXITS {
-                errln!(
-                    "launch: the bridge (link {link}) exited {quick_exits} times in a row within \
-                     {:.0} s of its start ({}); giving up: stopping the plant",
-                    BRIDGE_QUICK_EXIT.as_secs_f64(),
-                    bridge.describe()
-                );
-                gave_up = true;
-                plant.terminate();
-                break;
-            }
-            errln!(
-                "launch: the bridge (link {link}) exited ({}) after {:.1} s; starting it again in \
-                 {:.0} s (the plant brakes to rest by its watchdog meanwhile)",
-                bridge.describe(),
-                ran.as_secs_f64(),
-                BRIDGE_RESTART_DELAY.as_secs_f64()
-            );
-            bridge.join_output(Duration::from_millis(200));
-            std::thread::sleep(BRIDGE_RESTART_DELAY);
-            bridge = ChildProc::spawn("bridge", &programs.bridge, &bridge_args, false)?;
-            bridge_started = Instant::now();
-            continue;
-        }
-        std::thread::sleep(POLL);
-    }
-    plant.wait_or_kill(grace)?;
-    // The bridge stops by itself once the controller's host has the plant's report.
-    if !bridge.exited()? {
-        let start = Instant::now();
-        while !bridge.exited()? && start.elapsed() < grace && !interrupted && !gave_up {
-            if ipc::termination_requested(&node) {
-                break;
-            }
-            std::thread::sleep(POLL);
-        }
-        if !bridge.exited()? {
-            bridge.terminate();
-        }
-        bridge.wait_or_kill(grace)?;
-    }
-    plant.join_output(grace);
-    bridge.join_output(grace);
-    outln!(
-        "launch: plant host: plant pid {} ({}), bridge pid {} ({})",
-        plant.pid(),
-        plant.describe(),
-        bridge.pid(),
-        bridge.describe()
-    );
-    Ok(if interrupted {
-        Status::Interrupted
-    } else if plant.success() && !gave_up {
-        Status::Success
-    } else {
-        errln!("launch: plant host failed (plant {})", plant.describe());
-        Status::Failure
-    })
-}
-
 fn read_report<T: serde::de::DeserializeOwned>(path: &Path, who: &str) -> Option<T> {
     let text = match std::fs::read_to_string(path) {
         Ok(t) => t,
@@ -840,67 +516,4 @@ fn read_report<T: serde::de::DeserializeOwned>(path: &Path, who: &str) -> Option
             None
         }
     }
-}
-
-fn per_tick(n: u64, ticks: u64) -> f64 {
-    if ticks == 0 {
-        0.0
-    } else {
-        n as f64 / ticks as f64
-    }
-}
-
-/// The loop figures printed after the controller's table.
-pub fn summary_text(s: &Summary) -> String {
-    let lp = &s.loop_;
-    let mut out = format!(
-        "loop ({}, {} Hz): {} ticks, {} late commands ({} stale dropped), {} refused, {} watchdog trips, {} faults",
-        s.mode.name(),
-        lp.rate_hz,
-        lp.ticks,
-        lp.late_commands,
-        lp.stale_commands,
-        lp.refused_commands,
-        lp.watchdog_trips,
-        lp.faults
-    );
-    if s.mode == Mode::Realtime {
-        out += &format!(", {} overruns", lp.overruns);
-    }
-    out.push('\n');
-    let row = |name: &str, q: &Percentiles| {
-        format!(
-            "  {name:<18} p50 {:8.1} us   p99 {:8.1} us   max {:8.1} us   ({} samples)\n",
-            q.p50, q.p99, q.max, q.count
-        )
-    };
-    if let Some(period) = &lp.tick_period_us {
-        out += &row("tick period", period);
-    }
-    out += &row("tick -> command", &lp.tick_to_command_us);
-    out += &row("controller compute", &lp.controller_compute_us);
-    out += &row("controller tick", &lp.controller_tick_us);
-    out += &row("plant tick", &lp.plant_tick_us);
-    let (pa, ca) = (&lp.allocations.plant, &lp.allocations.controller);
-    if pa.measured && ca.measured {
-        out += &format!(
-            "  heap allocations   plant: ours {} in {} ticks, iceoryx2 {:.2} per sample sent; \
-             controller: ours {} in {} ticks, iceoryx2 {:.2} per command sent, \
-             TrialController::step {:.2} per tick\n",
-            pa.ours + pa.lib,
-            pa.ticks,
-            per_tick(pa.ipc_send, pa.sends),
-            ca.ours,
-            ca.ticks,
-            per_tick(ca.ipc_send, ca.sends),
-            per_tick(ca.lib, ca.ticks),
-        );
-    }
-    let cpu = |c: Option<usize>| c.map_or_else(|| "unpinned".to_string(), |c| format!("CPU {c}"));
-    out += &format!(
-        "  control threads    plant {}, controller {} (loop.cpus)\n",
-        cpu(lp.rt.plant.cpu),
-        cpu(lp.rt.controller.cpu)
-    );
-    out
 }

@@ -1,0 +1,68 @@
+//! The loop figures printed after the controller's table.
+
+use common::config::Mode;
+use common::reports::Summary;
+use common::runtime::Percentiles;
+
+fn per_tick(n: u64, ticks: u64) -> f64 {
+    if ticks == 0 {
+        0.0
+    } else {
+        n as f64 / ticks as f64
+    }
+}
+
+/// The loop figures printed after the controller's table.
+pub fn summary_text(s: &Summary) -> String {
+    let lp = &s.loop_;
+    let mut out = format!(
+        "loop ({}, {} Hz): {} ticks, {} late commands ({} stale dropped), {} refused, {} watchdog trips, {} faults",
+        s.mode.name(),
+        lp.rate_hz,
+        lp.ticks,
+        lp.late_commands,
+        lp.stale_commands,
+        lp.refused_commands,
+        lp.watchdog_trips,
+        lp.faults
+    );
+    if s.mode == Mode::Realtime {
+        out += &format!(", {} overruns", lp.overruns);
+    }
+    out.push('\n');
+    let row = |name: &str, q: &Percentiles| {
+        format!(
+            "  {name:<18} p50 {:8.1} us   p99 {:8.1} us   max {:8.1} us   ({} samples)\n",
+            q.p50, q.p99, q.max, q.count
+        )
+    };
+    if let Some(period) = &lp.tick_period_us {
+        out += &row("tick period", period);
+    }
+    out += &row("tick -> command", &lp.tick_to_command_us);
+    out += &row("controller compute", &lp.controller_compute_us);
+    out += &row("controller tick", &lp.controller_tick_us);
+    out += &row("plant tick", &lp.plant_tick_us);
+    let (pa, ca) = (&lp.allocations.plant, &lp.allocations.controller);
+    if pa.measured && ca.measured {
+        out += &format!(
+            "  heap allocations   plant: ours {} in {} ticks, iceoryx2 {:.2} per sample sent; \
+             controller: ours {} in {} ticks, iceoryx2 {:.2} per command sent, \
+             TrialController::step {:.2} per tick\n",
+            pa.ours + pa.lib,
+            pa.ticks,
+            per_tick(pa.ipc_send, pa.sends),
+            ca.ours,
+            ca.ticks,
+            per_tick(ca.ipc_send, ca.sends),
+            per_tick(ca.lib, ca.ticks),
+        );
+    }
+    let cpu = |c: Option<usize>| c.map_or_else(|| "unpinned".to_string(), |c| format!("CPU {c}"));
+    out += &format!(
+        "  control threads    plant {}, controller {} (loop.cpus)\n",
+        cpu(lp.rt.plant.cpu),
+        cpu(lp.rt.controller.cpu)
+    );
+    out
+}
