@@ -5,6 +5,7 @@
 //!   N = 250, 1000, 4000 intervals.
 //! - `socp/{line,circle}/N`: `solve_socp` (clarabel) on the same prebuilt rows.
 //! - `grid_rows/{line,circle}/1000`: building the rows (`GridRows::new`, N = 1000).
+//! - `rows_and_solve/{line,circle}/1000`: both, from the model and the path.
 //! - `copp_shared/...`: our reachability against the `copp` crate's TOPP2-RA on the shared problem
 //!   of `tests/copp_agreement.rs` (3-link serial arm, joint-space spline, N = 1000, rest to rest,
 //!   same dynamics, limits, grid and discretization): the solve alone, and setup plus solve.
@@ -95,6 +96,38 @@ fn grid_rows(c: &mut Criterion) {
         let mut cons = paper_constraints(path);
         group.bench_function(BenchmarkId::new(name, 1000), |b| {
             b.iter(|| black_box(GridRows::new(&mut cons, 1000).expect("grid rows").mvc[500]))
+        });
+    }
+    group.finish();
+}
+
+/// The figure for the reference: the rows and the solve together, from the model and
+/// the path (`GridRows::new` then `Reachability::solve_into`, N = 1000).
+fn rows_and_solve(c: &mut Criterion) {
+    let mut group = c.benchmark_group("rows_and_solve");
+    group
+        .warm_up_time(Duration::from_millis(500))
+        .measurement_time(Duration::from_secs(2));
+    for (name, path) in paper_paths() {
+        let mut cons = paper_constraints(path);
+        let n = 1000;
+        let mut x = vec![0.0; n + 1];
+        let mut u = vec![0.0; n];
+        group.bench_function(BenchmarkId::new(name, n), |b| {
+            b.iter(|| {
+                let mut solver = Reachability::new(GridRows::new(&mut cons, n).expect("grid rows"));
+                solver.solve_into(&mut x, &mut u).expect("reachability");
+                black_box(x[n / 2])
+            })
+        });
+        // The rows on two threads (this machine's cores).
+        group.bench_function(BenchmarkId::new(format!("{name}_2_threads"), n), |b| {
+            b.iter(|| {
+                let grid = GridRows::new_parallel(&cons, n, 2).expect("grid rows");
+                let mut solver = Reachability::new(grid);
+                solver.solve_into(&mut x, &mut u).expect("reachability");
+                black_box(x[n / 2])
+            })
         });
     }
     group.finish();
@@ -226,7 +259,14 @@ fn report_shared() {
     );
 }
 
-criterion_group!(benches, copp_shared, reachability, grid_rows, socp);
+criterion_group!(
+    benches,
+    copp_shared,
+    reachability,
+    grid_rows,
+    rows_and_solve,
+    socp
+);
 
 fn main() {
     let start = Instant::now();

@@ -113,8 +113,23 @@ impl Rows {
             .unwrap_or_else(|| self.velocity_range_pairwise())
     }
 
+    /// [`Rows::velocity_range`] with Newton's method started from the pair active at `hint`
+    /// (where that pair closes to the right: its root is at or right of the range's upper
+    /// end, as every pair's is), e.g. a neighbouring grid point's upper end: then one step
+    /// usually confirms it. The same root, so the same number, but where several pairs meet
+    /// at the root (then it may differ in the last bit).
+    pub fn velocity_range_near(&self, hint: f64) -> VelocityRange {
+        self.newton_from(Some(hint))
+            .unwrap_or_else(|| self.velocity_range_pairwise())
+    }
+
     /// The fast path of [`Rows::velocity_range`]; `None` where it does not apply.
     pub fn velocity_range_newton(&self) -> Option<VelocityRange> {
+        self.newton_from(None)
+    }
+
+    /// [`Rows::velocity_range_newton`], started from the pair active at `hint` if given.
+    fn newton_from(&self, hint: Option<f64>) -> Option<VelocityRange> {
         let n = self.count;
         let (a, b, g) = (&self.a[..n], &self.b[..n], &self.g[..n]);
         // Rows with a = 0 bound x alone, exactly as in the pairwise scan.
@@ -133,23 +148,33 @@ impl Rows {
         }
         // The tightest upper and lower rows at x: argmin (g - b x) / a over a > 0, argmax
         // over a < 0 (`None` for either when there is no such row: no pairs at all).
+        // Without a division per row: for an upper row (`a > 0`) `(g_k - b_k x) / a_k <
+        // (g_j - b_j x) / a_j` is `(g_k - b_k x) a_j < (g_j - b_j x) a_k`, for a lower one
+        // (`a < 0`) `>` of the quotients is `<` of the same products with `|a|` for `a`. The
+        // two forms can rank two rows
+        // differently only where their bounds at `x` agree to the last bits; the root is
+        // computed from the chosen pair below either way. The first row of each side is
+        // taken as it comes, as in the division form; if its bound is NaN (nothing replaces
+        // a NaN there), the fast path does not apply.
         let active = |x: f64| -> Option<(Option<usize>, Option<usize>)> {
-            let (mut up, mut up_v) = (None, f64::INFINITY);
-            let (mut lo, mut lo_v) = (None, f64::NEG_INFINITY);
+            // (index, g - b x, |a|) of the tightest row of each side so far.
+            let (mut up, mut lo) = (None::<(usize, f64, f64)>, None::<(usize, f64, f64)>);
             for k in 0..n {
-                let v = (g[k] - b[k] * x) / a[k];
-                if a[k] > 0.0 {
-                    if v < up_v || up.is_none() {
-                        (up, up_v) = (Some(k), v);
+                let (ak, r) = (a[k], g[k] - b[k] * x);
+                if ak > 0.0 {
+                    if up.is_none_or(|(_, ru, au)| r * au < ru * ak) {
+                        up = Some((k, r, ak));
                     }
-                } else if a[k] < 0.0 && (v > lo_v || lo.is_none()) {
-                    (lo, lo_v) = (Some(k), v);
+                } else if ak < 0.0 && lo.is_none_or(|(_, rl, al)| r * al < rl * -ak) {
+                    lo = Some((k, r, -ak));
                 }
             }
-            if up_v.is_nan() || lo_v.is_nan() {
-                return None;
+            for (_, r, m) in up.iter().chain(&lo) {
+                if (r / m).is_nan() {
+                    return None;
+                }
             }
-            Some((up, lo))
+            Some((up.map(|u| u.0), lo.map(|l| l.0)))
         };
         // The pair's half-line `alpha - beta x >= 0`, as in the pairwise scan.
         let line = |j: usize, k: usize| (g[j] * -a[k] + g[k] * a[j], b[j] * -a[k] + b[k] * a[j]);
@@ -166,23 +191,43 @@ impl Rows {
         // is at or right of f's: start from the pair active at 0, or where that one opens to
         // the right, from the pair active as x grows without bound (the upper row of largest
         // b / a, the lower row of smallest b / a).
-        let (alpha, beta) = if beta > 0.0 {
+        // From the hint's pair where it closes to the right.
+        let hinted = match hint {
+            Some(h) if h.is_finite() && h > 0.0 => match active(h)? {
+                (Some(j), Some(k)) => Some(line(j, k)).filter(|&(_, beta)| beta > 0.0),
+                _ => None,
+            },
+            _ => None,
+        };
+        let (alpha, beta) = if let Some(pair) = hinted {
+            pair
+        } else if beta > 0.0 {
             (alpha, beta)
         } else {
-            // The keys of the best rows so far are kept, not divided out again at each
-            // comparison (the same values, so the same choice).
-            let (mut up, mut lo) = (None::<(usize, f64, f64)>, None::<(usize, f64, f64)>);
-            let key = |i: usize| (b[i] / a[i], g[i] / a[i]);
+            // Largest `b / a` of an upper row (the smallest `g / a` among equals), smallest of
+            // a lower one (the largest `g / a`), compared without dividing, as above: `(b_k,
+            // g_k, |a_k|)` of the best row of each side so far.
+            let (mut up, mut lo) = (
+                None::<(usize, f64, f64, f64)>,
+                None::<(usize, f64, f64, f64)>,
+            );
             for k in 0..n {
-                if a[k] > 0.0 {
-                    let (s, c) = key(k);
-                    if up.is_none_or(|(_, su, cu)| s > su || (s == su && c < cu)) {
-                        up = Some((k, s, c));
+                let (ak, bk, gk) = (a[k], b[k], g[k]);
+                if ak > 0.0 {
+                    let better = up.is_none_or(|(_, bu, gu, au)| {
+                        let (l, r) = (bk * au, bu * ak);
+                        l > r || (l == r && gk * au < gu * ak)
+                    });
+                    if better {
+                        up = Some((k, bk, gk, ak));
                     }
-                } else if a[k] < 0.0 {
-                    let (s, c) = key(k);
-                    if lo.is_none_or(|(_, sl, cl)| s < sl || (s == sl && c > cl)) {
-                        lo = Some((k, s, c));
+                } else if ak < 0.0 {
+                    let better = lo.is_none_or(|(_, bl, gl, al)| {
+                        let (l, r) = (bk * al, bl * -ak);
+                        l > r || (l == r && gk * al < gl * -ak)
+                    });
+                    if better {
+                        lo = Some((k, bk, gk, -ak));
                     }
                 }
             }
@@ -265,20 +310,32 @@ pub const NEWTON_STEPS: usize = 32;
 /// A violated row with `a = 0` (a joint velocity limit: no `sddot` helps) makes the interval
 /// empty with the other rows' bounds swapped, `lo = hi_other > hi = lo_other`, so that
 /// `min(lo, hi)` is the hardest braking they admit (infinite bounds when they admit none).
+///
+/// The tightest row of each side is found without a division per row (`r_k / a_k < r_j /
+/// a_j` as `r_k a_j < r_j a_k` for `a > 0`, with `|a|` for a lower row), and its bound is then
+/// divided out once: the bound of the same row as the minimum of the quotients, so the same
+/// number, except where two rows' quotients agree to the last bit and the products rank them
+/// the other way (then the two bounds differ in that bit).
 pub fn accel_bounds_of(a: &[f64], b: &[f64], g: &[f64], x: f64) -> AccelBounds {
-    let mut lo = f64::NEG_INFINITY;
-    let mut hi = f64::INFINITY;
+    // `(r, |a|)` of the tightest row of each side: `hi = r / a`, `lo = -r / |a|` (= `r / a`).
+    let (mut hi_r, mut hi_a) = (f64::INFINITY, 1.0);
+    let (mut lo_r, mut lo_a) = (f64::INFINITY, 1.0);
     let mut violated = false;
     for ((&a, &b), &g) in a.iter().zip(b).zip(g) {
         let r = g - b * x;
         if a > 0.0 {
-            hi = hi.min(r / a);
+            if r * hi_a < hi_r * a {
+                (hi_r, hi_a) = (r, a);
+            }
         } else if a < 0.0 {
-            lo = lo.max(r / a);
+            if r * lo_a < lo_r * -a {
+                (lo_r, lo_a) = (r, -a);
+            }
         } else if r < 0.0 {
             violated = true;
         }
     }
+    let (lo, hi) = (-(lo_r / lo_a), hi_r / hi_a);
     if violated {
         return if lo < hi && lo.is_finite() && hi.is_finite() {
             AccelBounds { lo: hi, hi: lo }
@@ -348,6 +405,7 @@ mod tests {
         let mut r = Lcg(7);
         let (mut fast, mut exact, mut worst) = (0, 0, 0.0_f64);
         let mut at_rest = 0;
+        let mut hinted_exact = 0;
         let cases = 20_000;
         for _ in 0..cases {
             let rows = random_rows(&mut r);
@@ -357,6 +415,20 @@ mod tests {
             if let Some(nv) = rows.velocity_range_newton() {
                 fast += 1;
                 assert_eq!(nv, v);
+            }
+            // Started from a hint anywhere (below, near or above the upper end, or none):
+            // the same range.
+            let hint = r.range(0.0, 2.0) * if v.x_hi.is_finite() { v.x_hi } else { 10.0 };
+            let hv = rows.velocity_range_near(hint);
+            assert_eq!(hv.feasible(), v.feasible(), "hint {hint}: {rows:?}");
+            if v.feasible() {
+                assert_eq!(hv.x_lo, v.x_lo, "hint {hint}");
+                let rel = (hv.x_hi - v.x_hi).abs() / v.x_hi.abs().max(1e-300);
+                assert!(
+                    hv.x_hi == v.x_hi || rel < 1e-14,
+                    "hint {hint}: {hv:?} vs {v:?}"
+                );
+                hinted_exact += usize::from(hv.x_hi == v.x_hi);
             }
             if !p.feasible() {
                 continue;
@@ -374,7 +446,8 @@ mod tests {
         }
         eprintln!(
             "newton: {cases} cases, {at_rest} feasible with the robot at rest, fast path on \
-             {fast}, upper end bit-identical on {exact}, worst other {worst:e}"
+             {fast}, upper end bit-identical on {exact}, worst other {worst:e}; from a hint \
+             the same upper end on {hinted_exact}"
         );
         assert!(worst < 1e-14, "upper ends differ by {worst:e} relative");
         assert!(

@@ -212,24 +212,18 @@ impl SeededLearner {
         let n = ((self.grid as f64) * (target - self.s0) / (self.sf - self.s0))
             .round()
             .max(2.0) as usize;
-        let grid = |scale: f64| {
-            let mut c = cons.with_limit_scale(scale);
-            GridRows::new_range(&mut c, self.s0, target, n)
-                .map_err(|e| LawError::Seed(e.to_string()))
-        };
-        let mut rows = grid(limit_scale)?;
-        if let Some((lo, hi)) = self.state.backoff_window
-            && limit_scale < 1.0
-        {
-            // The full box outside the window.
-            let full = grid(1.0)?;
-            for i in 0..rows.s.len() {
-                if !(lo..=hi).contains(&rows.s[i]) {
-                    rows.rows[i] = full.rows[i];
-                    rows.mvc[i] = full.mvc[i];
-                }
+        let scaled = cons.with_limit_scale(limit_scale);
+        // The margin on the window only, the full box outside it.
+        let window = self.state.backoff_window.filter(|_| limit_scale < 1.0);
+        let threads = crate::reference::grid_threads();
+        let rows = GridRows::from_fn_parallel(self.s0, target, n, threads, || {
+            let (mut scaled, mut full) = (scaled.clone(), cons.clone());
+            move |s: f64, rows: &mut crate::constraints::Rows| match window {
+                Some((lo, hi)) if !(lo..=hi).contains(&s) => full.rows(s, rows),
+                _ => scaled.rows(s, rows),
             }
-        }
+        })
+        .map_err(|e| LawError::Seed(e.to_string()))?;
         Reachability::new(rows)
             .solve()
             .map_err(|e| LawError::Seed(e.to_string()))

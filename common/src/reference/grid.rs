@@ -24,15 +24,50 @@ pub enum ReferenceError {
     Socp(String),
 }
 
-/// Precomputed rows on a grid, reusable by both solvers.
+/// Precomputed rows on a grid, reusable by both solvers. Each point's used rows are stored
+/// back to back (a whole [`Rows`] is 2.9 kB, a point of the dual arm uses 30 of its 120 rows:
+/// the grid of 1001 points would be 2.9 MB to clear, and is 0.7 MB).
 #[derive(Debug, Clone)]
 pub struct GridRows {
     /// Grid points.
     pub s: Vec<f64>,
-    /// Rows at each grid point.
-    pub rows: Vec<Rows>,
     /// `MVC(s_i)`.
     pub mvc: Vec<f64>,
+    /// Rows of point `i` are `start[i]..start[i + 1]` of `a`, `b`, `g`.
+    start: Vec<usize>,
+    a: Vec<f64>,
+    b: Vec<f64>,
+    g: Vec<f64>,
+}
+
+/// The rows of one grid point, as slices of one length (`a_k u + b_k x <= g_k`).
+#[derive(Debug, Clone, Copy)]
+pub struct PointRows<'a> {
+    /// Coefficients of `u = sddot`.
+    pub a: &'a [f64],
+    /// Coefficients of `x = sdot^2`.
+    pub b: &'a [f64],
+    /// Right-hand sides.
+    pub g: &'a [f64],
+}
+
+impl PointRows<'_> {
+    /// Number of rows.
+    pub fn len(&self) -> usize {
+        self.a.len()
+    }
+
+    /// No rows.
+    pub fn is_empty(&self) -> bool {
+        self.a.is_empty()
+    }
+
+    /// Append these rows to `out` (as far as it has room).
+    pub fn append_to(&self, out: &mut Rows) {
+        for k in 0..self.len() {
+            out.push(self.a[k], self.b[k], self.g[k]);
+        }
+    }
 }
 
 impl GridRows {
@@ -50,36 +85,145 @@ impl GridRows {
         sf: f64,
         n: usize,
     ) -> Result<Self, ReferenceError> {
-        if n < 2 {
-            return Err(ReferenceError::Grid(n));
+        Self::from_fn(s0, sf, n, |s, rows| cons.rows(s, rows))
+    }
+
+    /// Rows at `n + 1` evenly spaced points of `[s0, sf]`, each from `rows_at(s, rows)` (which
+    /// fills `rows` with the rows at `s`): for rows of more than one [`Constraints`], such as
+    /// a torque margin on part of the path only.
+    pub fn from_fn(
+        s0: f64,
+        sf: f64,
+        n: usize,
+        mut rows_at: impl FnMut(f64, &mut Rows) -> Result<(), ConstraintError>,
+    ) -> Result<Self, ReferenceError> {
+        let s = grid_points(s0, sf, n)?;
+        let part = Part::fill(&s, &mut rows_at)?;
+        Ok(Self::from_parts(s, vec![part]))
+    }
+
+    /// [`GridRows::new`] with the points shared among up to `threads` threads (this one and
+    /// `threads - 1` more, each on its own copy of `cons`; at least [`MIN_PER_THREAD`] points
+    /// each): the same rows, and the same error if some point fails (the first one's along
+    /// the path). On the dual arm's 1001 points and two cores about half the time.
+    pub fn new_parallel(
+        cons: &Constraints,
+        n: usize,
+        threads: usize,
+    ) -> Result<Self, ReferenceError> {
+        let (s0, sf) = (cons.path().s0(), cons.path().sf());
+        Self::from_fn_parallel(s0, sf, n, threads, || {
+            let mut c = cons.clone();
+            move |s: f64, rows: &mut Rows| c.rows(s, rows)
+        })
+    }
+
+    /// [`GridRows::from_fn`] on up to `threads` threads: each calls `make` once for its own
+    /// `rows_at` (which then owns what it mutates, such as a copy of a [`Constraints`]).
+    pub fn from_fn_parallel<F>(
+        s0: f64,
+        sf: f64,
+        n: usize,
+        threads: usize,
+        make: impl Fn() -> F + Sync,
+    ) -> Result<Self, ReferenceError>
+    where
+        F: FnMut(f64, &mut Rows) -> Result<(), ConstraintError>,
+    {
+        let s = grid_points(s0, sf, n)?;
+        let threads = threads.clamp(1, (s.len() / MIN_PER_THREAD).max(1));
+        if threads == 1 {
+            let part = Part::fill(&s, &mut make())?;
+            return Ok(Self::from_parts(s, vec![part]));
         }
-        if !(s0.is_finite() && sf.is_finite() && sf > s0) {
-            return Err(ReferenceError::Infeasible { s: sf });
+        let chunk = s.len().div_ceil(threads);
+        let parts: Vec<Result<Part, ReferenceError>> = std::thread::scope(|scope| {
+            let make = &make;
+            let mut chunks = s.chunks(chunk);
+            let first = chunks.next().unwrap_or(&[]);
+            let handles: Vec<_> = chunks
+                .map(|points| scope.spawn(move || Part::fill(points, &mut make())))
+                .collect();
+            let mut parts = vec![Part::fill(first, &mut make())];
+            for h in handles {
+                // A panic there is the one this thread would have had doing it itself.
+                parts.push(h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)));
+            }
+            parts
+        });
+        let parts = parts.into_iter().collect::<Result<Vec<_>, _>>()?;
+        Ok(Self::from_parts(s, parts))
+    }
+
+    /// The grid of `s` from its consecutive parts.
+    fn from_parts(s: Vec<f64>, mut parts: Vec<Part>) -> Self {
+        let mut grid = match parts.len() {
+            0 => Part::default(),
+            _ => parts.remove(0),
+        };
+        for p in parts {
+            let base = grid.a.len();
+            grid.a.extend_from_slice(&p.a);
+            grid.b.extend_from_slice(&p.b);
+            grid.g.extend_from_slice(&p.g);
+            grid.end.extend(p.end.iter().map(|e| e + base));
+            grid.mvc.extend_from_slice(&p.mvc);
         }
-        let s: Vec<f64> = (0..=n)
-            .map(|i| s0 + (sf - s0) * i as f64 / n as f64)
-            .collect();
-        let mut rows = vec![Rows::default(); n + 1];
-        let mut mvc = vec![0.0; n + 1];
-        for i in 0..=n {
-            cons.rows(s[i], &mut rows[i])?;
-            mvc[i] = rows[i].velocity_range().mvc();
+        let mut start = Vec::with_capacity(grid.end.len() + 1);
+        start.push(0);
+        start.extend_from_slice(&grid.end);
+        Self {
+            s,
+            mvc: grid.mvc,
+            start,
+            a: grid.a,
+            b: grid.b,
+            g: grid.g,
         }
-        Ok(Self { s, rows, mvc })
+    }
+
+    /// The rows of grid point `i`.
+    pub fn point(&self, i: usize) -> PointRows<'_> {
+        let r = self.start[i]..self.start[i + 1];
+        PointRows {
+            a: &self.a[r.clone()],
+            b: &self.b[r.clone()],
+            g: &self.g[r],
+        }
     }
 
     /// Keep the profile below `kappa * MVC(s)` (`kappa` in `(0, 1]`): a row `x <= kappa^2
-    /// MVC^2` at every grid point. Plans that touch the MVC only tangentially (the circle's
-    /// critical point) leave no room for a real plant; this gives them a velocity margin.
+    /// MVC^2` at every grid point (after its own rows). Plans that touch the MVC only
+    /// tangentially (the circle's critical point) leave no room for a real plant; this gives
+    /// them a velocity margin.
     pub fn cap_velocity(&mut self, kappa: f64) {
         if !(kappa.is_finite() && kappa > 0.0 && kappa < 1.0) {
             return;
         }
-        for (rows, mvc) in self.rows.iter_mut().zip(&self.mvc) {
-            if mvc.is_finite() {
-                rows.push(0.0, 1.0, kappa * kappa * mvc * mvc);
+        let points = self.s.len();
+        let cap = self.a.len() + points;
+        let (mut a, mut b, mut g) = (
+            Vec::with_capacity(cap),
+            Vec::with_capacity(cap),
+            Vec::with_capacity(cap),
+        );
+        let mut start = Vec::with_capacity(points + 1);
+        start.push(0);
+        for i in 0..points {
+            let p = self.point(i);
+            a.extend_from_slice(p.a);
+            b.extend_from_slice(p.b);
+            g.extend_from_slice(p.g);
+            let mvc = self.mvc[i];
+            // The same bound as a [`Rows`] of the point would take: at most [`MAX_ROWS`].
+            if mvc.is_finite() && p.len() < crate::constraints::MAX_ROWS {
+                a.push(0.0);
+                b.push(1.0);
+                g.push(kappa * kappa * mvc * mvc);
             }
+            start.push(a.len());
         }
+        (self.a, self.b, self.g, self.start) = (a, b, g, start);
     }
 
     /// Number of intervals.
@@ -90,20 +234,94 @@ impl GridRows {
     /// Stage rows of interval `i` on `(u_i, x_i)`: rows at `s_i`, rows at `s_{i+1}` shifted
     /// by `x_{i+1} = x + 2 Delta u`, and `lo <= x + 2 Delta u <= hi` (the next set).
     pub fn stage(&self, i: usize, next: (f64, f64), out: &mut Rows) {
+        self.point_rows(i, out);
+        let r = self.point(i + 1);
         let delta = self.s[i + 1] - self.s[i];
-        // The used rows only (a whole `Rows` is 2.9 kB, the used ones about a quarter).
-        let own = &self.rows[i];
-        let n = own.count;
-        out.a[..n].copy_from_slice(&own.a[..n]);
-        out.b[..n].copy_from_slice(&own.b[..n]);
-        out.g[..n].copy_from_slice(&own.g[..n]);
-        out.count = n;
-        let r = &self.rows[i + 1];
-        for k in 0..r.count {
+        for k in 0..r.len() {
             out.push(r.a[k] + 2.0 * delta * r.b[k], r.b[k], r.g[k]);
         }
         out.push(2.0 * delta, 1.0, next.1);
         out.push(-2.0 * delta, -1.0, -next.0);
+    }
+
+    /// The rows of grid point `i` into `out` (replacing what it held).
+    pub fn point_rows(&self, i: usize, out: &mut Rows) {
+        let own = self.point(i);
+        let n = own.len().min(crate::constraints::MAX_ROWS);
+        out.a[..n].copy_from_slice(&own.a[..n]);
+        out.b[..n].copy_from_slice(&own.b[..n]);
+        out.g[..n].copy_from_slice(&own.g[..n]);
+        out.count = n;
+    }
+}
+
+/// Fewest grid points a thread of [`GridRows::new_parallel`] takes (below this, starting a
+/// thread costs more than it saves).
+pub const MIN_PER_THREAD: usize = 200;
+
+/// Threads for [`GridRows::new_parallel`] where a caller has the machine to itself between
+/// its steps (the seeded learner's plans, between trials): this machine's cores, at most 4.
+pub fn grid_threads() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get().min(4))
+}
+
+/// `n + 1` evenly spaced points of `[s0, sf]`.
+fn grid_points(s0: f64, sf: f64, n: usize) -> Result<Vec<f64>, ReferenceError> {
+    if n < 2 {
+        return Err(ReferenceError::Grid(n));
+    }
+    if !(s0.is_finite() && sf.is_finite() && sf > s0) {
+        return Err(ReferenceError::Infeasible { s: sf });
+    }
+    Ok((0..=n)
+        .map(|i| s0 + (sf - s0) * i as f64 / n as f64)
+        .collect())
+}
+
+/// The rows and MVC of consecutive grid points.
+#[derive(Debug, Default)]
+struct Part {
+    a: Vec<f64>,
+    b: Vec<f64>,
+    g: Vec<f64>,
+    /// End of each point's rows in `a`, `b`, `g`.
+    end: Vec<usize>,
+    mvc: Vec<f64>,
+}
+
+impl Part {
+    /// The rows at `points`, in order; stops at the first point whose rows fail.
+    fn fill(
+        points: &[f64],
+        rows_at: &mut impl FnMut(f64, &mut Rows) -> Result<(), ConstraintError>,
+    ) -> Result<Self, ReferenceError> {
+        let mut part = Part {
+            end: Vec::with_capacity(points.len()),
+            mvc: Vec::with_capacity(points.len()),
+            ..Part::default()
+        };
+        let mut rows = Rows::default();
+        for (i, &s) in points.iter().enumerate() {
+            rows_at(s, &mut rows)?;
+            // From the last point's upper end: the MVC changes little between grid points.
+            let range = match part.mvc.last() {
+                Some(&v) if v > 0.0 && v < f64::INFINITY => rows.velocity_range_near(v * v),
+                _ => rows.velocity_range(),
+            };
+            part.mvc.push(range.mvc());
+            let k = rows.count;
+            if i == 0 {
+                // Every point has about as many rows as the first.
+                for v in [&mut part.a, &mut part.b, &mut part.g] {
+                    v.reserve(k * points.len());
+                }
+            }
+            part.a.extend_from_slice(&rows.a[..k]);
+            part.b.extend_from_slice(&rows.b[..k]);
+            part.g.extend_from_slice(&rows.g[..k]);
+            part.end.push(part.a.len());
+        }
+        Ok(part)
     }
 }
 

@@ -57,12 +57,13 @@ pub fn build_profile(grid: &GridRows, x: &[f64], u: &[f64]) -> Profile {
         t[i + 1] = t[i] + profile_time(&grid.s[i..i + 2], &x[i..i + 2]);
     }
     let mut arcs = Vec::with_capacity(n);
+    let mut st = Rows::default();
     for i in 0..n {
         // Bounds of u_i from the point rows only (not the next controllable set).
         let delta = grid.s[i + 1] - grid.s[i];
-        let mut st = grid.rows[i];
-        let r = &grid.rows[i + 1];
-        for k in 0..r.count {
+        grid.point_rows(i, &mut st);
+        let r = grid.point(i + 1);
+        for k in 0..r.len() {
             st.push(r.a[k] + 2.0 * delta * r.b[k], r.b[k], r.g[k]);
         }
         let b = st.accel_bounds(x[i]);

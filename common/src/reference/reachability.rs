@@ -41,7 +41,9 @@ impl Reachability {
         self.sets[n] = (0.0, 0.0);
         for i in (0..n).rev() {
             self.grid.stage(i, self.sets[i + 1], &mut self.stage);
-            let vr = self.stage.velocity_range();
+            // Started near the next set's upper end: the sets change little from one grid
+            // point to the next.
+            let vr = self.stage.velocity_range_near(self.sets[i + 1].1);
             if !vr.feasible() {
                 return Err(ReferenceError::Infeasible { s: self.grid.s[i] });
             }

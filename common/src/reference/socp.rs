@@ -65,8 +65,8 @@ pub fn solve_socp(grid: &GridRows) -> Result<(Profile, f64), ReferenceError> {
     // Nonnegative cone: the constraint rows of both ends of each interval, and c_i >= 0.
     for i in 0..n {
         for (point, bvar) in [(i, ib(i)), (i + 1, ib(i + 1))] {
-            let r = &grid.rows[point];
-            for k in 0..r.count {
+            let r = grid.point(point);
+            for k in 0..r.len() {
                 entry(row, ia(i), r.a[k], &mut ti, &mut tj, &mut tv);
                 entry(row, bvar, r.b[k], &mut ti, &mut tj, &mut tv);
                 rhs.push(r.g[k]);

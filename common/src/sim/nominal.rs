@@ -72,6 +72,14 @@ impl RowCache {
                 return Err(e);
             }
             let n = rows.count;
+            if i == 0 {
+                // Every point has about as many rows as the first: no regrowth (each would
+                // copy the rows so far, megabytes on the dual arm's 6001 points).
+                for v in [&mut self.a, &mut self.b, &mut self.g] {
+                    v.reserve(n * (NOMINAL_STEPS + 1));
+                }
+                self.start.reserve(NOMINAL_STEPS + 1);
+            }
             self.a.extend_from_slice(&rows.a[..n]);
             self.b.extend_from_slice(&rows.b[..n]);
             self.g.extend_from_slice(&rows.g[..n]);
