@@ -310,32 +310,23 @@ pub const NEWTON_STEPS: usize = 32;
 /// A violated row with `a = 0` (a joint velocity limit: no `sddot` helps) makes the interval
 /// empty with the other rows' bounds swapped, `lo = hi_other > hi = lo_other`, so that
 /// `min(lo, hi)` is the hardest braking they admit (infinite bounds when they admit none).
-///
-/// The tightest row of each side is found without a division per row (`r_k / a_k < r_j /
-/// a_j` as `r_k a_j < r_j a_k` for `a > 0`, with `|a|` for a lower row), and its bound is then
-/// divided out once: the bound of the same row as the minimum of the quotients, so the same
-/// number, except where two rows' quotients agree to the last bit and the products rank them
-/// the other way (then the two bounds differ in that bit).
 pub fn accel_bounds_of(a: &[f64], b: &[f64], g: &[f64], x: f64) -> AccelBounds {
-    // `(r, |a|)` of the tightest row of each side: `hi = r / a`, `lo = -r / |a|` (= `r / a`).
-    let (mut hi_r, mut hi_a) = (f64::INFINITY, 1.0);
-    let (mut lo_r, mut lo_a) = (f64::INFINITY, 1.0);
+    // A division a row is faster here than finding the tightest rows by products and
+    // dividing once (45 against 55 ns on the dual arm's 30 rows): the loop runs at the
+    // division's throughput, and the products' comparisons are data-dependent branches.
+    let mut lo = f64::NEG_INFINITY;
+    let mut hi = f64::INFINITY;
     let mut violated = false;
     for ((&a, &b), &g) in a.iter().zip(b).zip(g) {
         let r = g - b * x;
         if a > 0.0 {
-            if r * hi_a < hi_r * a {
-                (hi_r, hi_a) = (r, a);
-            }
+            hi = hi.min(r / a);
         } else if a < 0.0 {
-            if r * lo_a < lo_r * -a {
-                (lo_r, lo_a) = (r, -a);
-            }
+            lo = lo.max(r / a);
         } else if r < 0.0 {
             violated = true;
         }
     }
-    let (lo, hi) = (-(lo_r / lo_a), hi_r / hi_a);
     if violated {
         return if lo < hi && lo.is_finite() && hi.is_finite() {
             AccelBounds { lo: hi, hi: lo }
