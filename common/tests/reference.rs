@@ -232,3 +232,33 @@ fn grid_rows_on_threads_are_the_serial_rows() {
         assert!((at - (s0 + 0.3 * (sf - s0))).abs() < h, "failed at {at}");
     }
 }
+
+/// The forward pass's upper bound without the stage built is the built stage's, bit for bit,
+/// at every stage of both paper paths, at speeds inside and beyond the controllable sets.
+#[test]
+fn stage_upper_accel_is_the_stage_bound() {
+    for path in [Path::paper_line(), Path::paper_circle()] {
+        let mut cons = paper(path);
+        let grid = GridRows::new(&mut cons, 400).expect("grid");
+        let mut ra = Reachability::new(grid.clone());
+        ra.solve().expect("solve");
+        let sets = ra.controllable_sets().to_vec();
+        let mut stage = common::constraints::Rows::default();
+        let mut compared = 0;
+        for i in 0..grid.n() {
+            grid.stage(i, sets[i + 1], &mut stage);
+            for f in [0.0, 0.3, 0.9, 1.0, 1.5] {
+                let x = f * sets[i].1;
+                let b = stage.accel_bounds(x);
+                match grid.stage_upper_accel(i, sets[i + 1], x) {
+                    Some(hi) => {
+                        assert_eq!(hi.to_bits(), b.hi.to_bits(), "stage {i}, x {x}");
+                        compared += 1;
+                    }
+                    None => assert!(!b.hi.is_finite() || !b.feasible(), "stage {i}, x {x}"),
+                }
+            }
+        }
+        assert!(compared > 4 * grid.n(), "compared only {compared}");
+    }
+}

@@ -244,6 +244,35 @@ impl GridRows {
         out.push(-2.0 * delta, -1.0, -next.0);
     }
 
+    /// The largest `u` the rows of [`GridRows::stage`] `i` admit at `x`, without building the
+    /// stage: the same divisions as [`Rows::accel_bounds`] of the stage, so the same number
+    /// (a minimum does not depend on the order of its terms). `None` where that is not the
+    /// whole answer: a row on `x` alone is violated, or no row bounds `u` from above.
+    pub fn stage_upper_accel(&self, i: usize, next: (f64, f64), x: f64) -> Option<f64> {
+        let delta = self.s[i + 1] - self.s[i];
+        let mut hi = f64::INFINITY;
+        let mut violated = false;
+        let mut row = |a: f64, b: f64, g: f64| {
+            let r = g - b * x;
+            if a > 0.0 {
+                hi = hi.min(r / a);
+            } else if a == 0.0 && r < 0.0 {
+                violated = true;
+            }
+        };
+        let own = self.point(i);
+        for k in 0..own.len() {
+            row(own.a[k], own.b[k], own.g[k]);
+        }
+        let r = self.point(i + 1);
+        for k in 0..r.len() {
+            row(r.a[k] + 2.0 * delta * r.b[k], r.b[k], r.g[k]);
+        }
+        row(2.0 * delta, 1.0, next.1);
+        row(-2.0 * delta, -1.0, -next.0);
+        (!violated && hi.is_finite()).then_some(hi)
+    }
+
     /// The rows of grid point `i` into `out` (replacing what it held).
     pub fn point_rows(&self, i: usize, out: &mut Rows) {
         let own = self.point(i);

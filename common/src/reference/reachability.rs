@@ -54,12 +54,17 @@ impl Reachability {
         }
         x[0] = 0.0;
         for i in 0..n {
-            self.grid.stage(i, self.sets[i + 1], &mut self.stage);
-            let b = self.stage.accel_bounds(x[i]);
             // x_i is in K_i, so the interval is non-empty up to rounding: take its top, and
             // keep x_{i+1} inside K_{i+1}.
             let delta = self.grid.s[i + 1] - self.grid.s[i];
-            let ui = if b.hi.is_finite() { b.hi } else { b.lo };
+            let ui = match self.grid.stage_upper_accel(i, self.sets[i + 1], x[i]) {
+                Some(hi) => hi,
+                None => {
+                    self.grid.stage(i, self.sets[i + 1], &mut self.stage);
+                    let b = self.stage.accel_bounds(x[i]);
+                    if b.hi.is_finite() { b.hi } else { b.lo }
+                }
+            };
             if !ui.is_finite() {
                 return Err(ReferenceError::Infeasible { s: self.grid.s[i] });
             }
