@@ -59,7 +59,7 @@ pub struct Chain {
 }
 
 /// Sines and cosines of the absolute link angles of one configuration ([`Chain::trig`]).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Trig {
     /// `sin theta_k` (first `n` used).
     pub sin: [f64; MAX_LINKS],

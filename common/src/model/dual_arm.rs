@@ -96,14 +96,18 @@ pub struct DualArm {
 /// stage). Keyed by the pose's bits, so a hit returns exactly what a fresh evaluation would.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct DualArmCache {
-    pose: Option<([u64; 3], [ArmState; 2])>,
+    /// The bits of the pose `states` belong to (`None`: they belong to none).
+    pose: Option<[u64; 3]>,
+    /// Both arms' states, written in place (a fresh pair moved in was a 544-byte copy, a
+    /// tenth of the plant's tick).
+    states: [ArmState; 2],
     /// Both arms' joint angles at the cached pose, once asked for (the sample, the
     /// diagnostics and the energy share them; the dynamics need only the sines and cosines).
     angles: Option<[[f64; MAX_LINKS]; 2]>,
 }
 
 /// Per-arm kinematic state at a pose.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, Default)]
 struct ArmState {
     /// The inverse kinematics of the first two links, algebraic: the angles follow from it
     /// on demand ([`ArmState::q`]), the dynamics need only `trig`.
@@ -221,15 +225,29 @@ impl DualArm {
         Ok((ik, th3, (st, ct)))
     }
 
-    /// Arm `a`'s kinematic state at pose `x`: the same angles as [`DualArm::arm_ik`], their
-    /// sines and cosines by algebra (one `sin_cos` per arm instead of three `atan2` and
-    /// three `sin_cos`), the Jacobian and its inverse.
-    fn arm_state(&self, a: usize, x: &[f64], s: f64) -> Result<ArmState, KinematicsError> {
+    /// Both arms' states at pose `x`.
+    fn arm_states(&self, x: &[f64], s: f64) -> Result<[ArmState; 2], KinematicsError> {
+        let mut states = [ArmState::default(); 2];
+        for (a, st) in states.iter_mut().enumerate() {
+            self.arm_state_into(a, x, s, st)?;
+        }
+        Ok(states)
+    }
+
+    /// Arm `a`'s kinematic state at pose `x`, written into `out` (its sines and cosines
+    /// beyond the third link stay as they are: zero): the same angles as
+    /// [`DualArm::arm_ik`], their sines and cosines by algebra (one `sin_cos` per arm instead
+    /// of three `atan2` and three `sin_cos`), the Jacobian and its inverse. Written in place:
+    /// moving a fresh state in copies 272 bytes.
+    fn arm_state_into(
+        &self,
+        a: usize,
+        x: &[f64],
+        s: f64,
+        out: &mut ArmState,
+    ) -> Result<(), KinematicsError> {
         let (ik, th3, (st, ct)) = self.arm_ik_trig(a, x, s)?;
-        let mut trig = Trig {
-            sin: [0.0; MAX_LINKS],
-            cos: [0.0; MAX_LINKS],
-        };
+        let trig = &mut out.trig;
         trig.sin[0] = ik.s1;
         trig.cos[0] = ik.c1;
         // theta_2 = q1 + q2.
@@ -239,15 +257,13 @@ impl DualArm {
         trig.sin[2] = st;
         trig.cos[2] = ct;
         let mut jac = [[0.0; MAX_LINKS]; 3];
-        self.arms[a].tool_jacobian_trig(&trig, &mut jac);
+        self.arms[a].tool_jacobian_trig(trig, &mut jac);
         let j = Matrix3::from_fn(|r, c| jac[r][c]);
         match j.try_inverse() {
-            Some(jinv) => Ok(ArmState {
-                ik,
-                th3,
-                trig,
-                jinv,
-            }),
+            Some(jinv) => {
+                (out.ik, out.th3, out.jinv) = (ik, th3, jinv);
+                Ok(())
+            }
             None => Err(KinematicsError::Singular {
                 arm: ARM_NAMES[a],
                 pose: [x[0], x[1], x[2]],
@@ -265,24 +281,15 @@ impl DualArm {
         cache: &'c mut DualArmCache,
     ) -> Result<&'c [ArmState; 2], KinematicsError> {
         let key = [x[0].to_bits(), x[1].to_bits(), x[2].to_bits()];
-        if !matches!(&cache.pose, Some((k, _)) if *k == key) {
+        if cache.pose != Some(key) {
             cache.pose = None;
             cache.angles = None;
-            let states = [
-                self.arm_state(0, x, f64::NAN)?,
-                self.arm_state(1, x, f64::NAN)?,
-            ];
-            cache.pose = Some((key, states));
+            for a in 0..2 {
+                self.arm_state_into(a, x, f64::NAN, &mut cache.states[a])?;
+            }
+            cache.pose = Some(key);
         }
-        // Filled just above when it did not hold this pose (a borrow returned from the hit
-        // branch alone is what the borrow checker does not accept yet).
-        match &cache.pose {
-            Some((_, states)) => Ok(states),
-            None => Err(KinematicsError::NotFinite {
-                what: "dual-arm pose cache",
-                s: f64::NAN,
-            }),
-        }
+        Ok(&cache.states)
     }
 
     /// Both arms' joint angles (left `q1..q3`, right `q1..q3`) for payload pose `x`.
@@ -354,7 +361,7 @@ impl DualArm {
         s: f64,
         out: &mut [f64],
     ) -> Result<(), KinematicsError> {
-        let states = [self.arm_state(0, x, s)?, self.arm_state(1, x, s)?];
+        let states = self.arm_states(x, s)?;
         let r = self.inverse_dynamics_with(&states, x, xd, xdd, gravity_scale);
         out[..3].copy_from_slice(r.as_slice());
         Ok(())
@@ -430,7 +437,7 @@ impl DualArm {
         s: f64,
         b: &mut [[f64; MAX_DOF]; MAX_DOF],
     ) -> Result<(), KinematicsError> {
-        let states = [self.arm_state(0, x, s)?, self.arm_state(1, x, s)?];
+        let states = self.arm_states(x, s)?;
         Self::fill_input_matrix(&states, b);
         Ok(())
     }
@@ -445,7 +452,7 @@ impl DualArm {
         s: f64,
         out: &mut PathCoeffs,
     ) -> Result<(), KinematicsError> {
-        let states = [self.arm_state(0, x, s)?, self.arm_state(1, x, s)?];
+        let states = self.arm_states(x, s)?;
         let z = [0.0; 3];
         let c = self.inverse_dynamics_with(&states, x, &z, dx, 0.0);
         let d = self.inverse_dynamics_with(&states, x, dx, ddx, 0.0);
@@ -583,13 +590,9 @@ mod tests {
         let mut checked = 0;
         let mut worst: f64 = 0.0;
         for x in poses() {
-            let Ok(states) = [d.arm_state(0, &x, 0.0), d.arm_state(1, &x, 0.0)]
-                .into_iter()
-                .collect::<Result<Vec<_>, _>>()
-            else {
+            let Ok(states) = d.arm_states(&x, 0.0) else {
                 continue;
             };
-            let states = [states[0], states[1]];
             let m = d.mass_matrix(&states);
             let scale = m.abs().max();
             for j in 0..3 {
@@ -637,7 +640,9 @@ mod tests {
         let mut worst: f64 = 0.0;
         for x in poses() {
             for a in 0..2 {
-                let (Ok(q), Ok(st)) = (d.arm_ik(a, &x, 0.0), d.arm_state(a, &x, 0.0)) else {
+                let mut st = ArmState::default();
+                let (Ok(q), Ok(())) = (d.arm_ik(a, &x, 0.0), d.arm_state_into(a, &x, 0.0, &mut st))
+                else {
                     continue;
                 };
                 assert_eq!(st.q().map(f64::to_bits), q.map(f64::to_bits), "pose {x:?}");

@@ -159,7 +159,7 @@ pub fn two_link_ik(
 
 /// A two-link inverse kinematics solution in algebraic form: the sines and cosines of both
 /// joint angles without a trigonometric call, and the pieces the angles follow from.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct TwoLinkTrig {
     /// `target - base`.
     pub d: [f64; 2],
