@@ -225,13 +225,18 @@ impl DualArm {
         Ok((ik, th3, (st, ct)))
     }
 
-    /// Both arms' states at pose `x`.
-    fn arm_states(&self, x: &[f64], s: f64) -> Result<[ArmState; 2], KinematicsError> {
-        let mut states = [ArmState::default(); 2];
+    /// Both arms' states at pose `x`, into `states` (returning them by value was a 544-byte
+    /// copy).
+    fn arm_states_into(
+        &self,
+        x: &[f64],
+        s: f64,
+        states: &mut [ArmState; 2],
+    ) -> Result<(), KinematicsError> {
         for (a, st) in states.iter_mut().enumerate() {
             self.arm_state_into(a, x, s, st)?;
         }
-        Ok(states)
+        Ok(())
     }
 
     /// Arm `a`'s kinematic state at pose `x`, written into `out` (its sines and cosines
@@ -361,7 +366,8 @@ impl DualArm {
         s: f64,
         out: &mut [f64],
     ) -> Result<(), KinematicsError> {
-        let states = self.arm_states(x, s)?;
+        let mut states = [ArmState::default(); 2];
+        self.arm_states_into(x, s, &mut states)?;
         let r = self.inverse_dynamics_with(&states, x, xd, xdd, gravity_scale);
         out[..3].copy_from_slice(r.as_slice());
         Ok(())
@@ -437,7 +443,8 @@ impl DualArm {
         s: f64,
         b: &mut [[f64; MAX_DOF]; MAX_DOF],
     ) -> Result<(), KinematicsError> {
-        let states = self.arm_states(x, s)?;
+        let mut states = [ArmState::default(); 2];
+        self.arm_states_into(x, s, &mut states)?;
         Self::fill_input_matrix(&states, b);
         Ok(())
     }
@@ -452,7 +459,8 @@ impl DualArm {
         s: f64,
         out: &mut PathCoeffs,
     ) -> Result<(), KinematicsError> {
-        let states = self.arm_states(x, s)?;
+        let mut states = [ArmState::default(); 2];
+        self.arm_states_into(x, s, &mut states)?;
         let z = [0.0; 3];
         let c = self.inverse_dynamics_with(&states, x, &z, dx, 0.0);
         let d = self.inverse_dynamics_with(&states, x, dx, ddx, 0.0);
@@ -590,9 +598,10 @@ mod tests {
         let mut checked = 0;
         let mut worst: f64 = 0.0;
         for x in poses() {
-            let Ok(states) = d.arm_states(&x, 0.0) else {
+            let mut states = [ArmState::default(); 2];
+            if d.arm_states_into(&x, 0.0, &mut states).is_err() {
                 continue;
-            };
+            }
             let m = d.mass_matrix(&states);
             let scale = m.abs().max();
             for j in 0..3 {
