@@ -229,11 +229,28 @@ impl Chain {
         gravity_scale: f64,
         tau: &mut [f64],
     ) {
-        let n = self.n;
-        let mut w = [0.0; MAX_LINKS];
-        let mut a = [0.0; MAX_LINKS];
-        let mut e = [[0.0; 2]; MAX_LINKS];
-        let mut acc_com = [[0.0; 2]; MAX_LINKS];
+        // The dual arm's chains have three links: fixed-size scratch (nothing to clear beyond
+        // them) and unrolled loops, the same operations in the same order.
+        match self.n {
+            3 => self.rnea_fixed::<3>(t, qd, qdd, gravity_scale, tau),
+            _ => self.rnea_fixed::<MAX_LINKS>(t, qd, qdd, gravity_scale, tau),
+        }
+    }
+
+    /// [`Chain::rnea_trig`] with scratch of `N >= n` links (the loops run over `n`; the
+    /// compiler unrolls them where `N` is `n`).
+    fn rnea_fixed<const N: usize>(
+        &self,
+        t: &Trig,
+        qd: &[f64],
+        qdd: &[f64],
+        gravity_scale: f64,
+        tau: &mut [f64],
+    ) {
+        let n = if N == self.n { N } else { self.n.min(N) };
+        let mut a = [0.0; N];
+        let mut e = [[0.0; 2]; N];
+        let mut acc_com = [[0.0; 2]; N];
         // Gravity as a fictitious upward acceleration of the base.
         let mut acc_joint = [0.0, self.gravity * gravity_scale];
         let mut wk = 0.0;
@@ -241,7 +258,6 @@ impl Chain {
         for k in 0..n {
             wk += qd[k];
             ak += qdd[k];
-            w[k] = wk;
             a[k] = ak;
             let (s, c) = (t.sin[k], t.cos[k]);
             e[k] = [c, s];
@@ -272,7 +288,6 @@ impl Chain {
             f_next = f;
             n_next = nm;
         }
-        let _ = w;
     }
 
     /// The joint-space mass matrix at the pose of `t` for a chain of `N` links (`N` fixed at
