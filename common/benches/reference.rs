@@ -120,15 +120,6 @@ fn rows_and_solve(c: &mut Criterion) {
                 black_box(x[n / 2])
             })
         });
-        // The rows on two threads (this machine's cores).
-        group.bench_function(BenchmarkId::new(format!("{name}_2_threads"), n), |b| {
-            b.iter(|| {
-                let grid = GridRows::new_parallel(&cons, n, 2).expect("grid rows");
-                let mut solver = Reachability::new(grid);
-                solver.solve_into(&mut x, &mut u).expect("reachability");
-                black_box(x[n / 2])
-            })
-        });
     }
     group.finish();
 }

@@ -176,63 +176,6 @@ fn profile_stays_below_the_mvc_and_within_the_torque_limits() {
     }
 }
 
-/// The rows on several threads are the serial rows bit for bit (every point's rows and MVC),
-/// so the same optimum; and where points fail, the error is the serial one (the first failing
-/// point along the path), whichever thread met it.
-#[test]
-fn grid_rows_on_threads_are_the_serial_rows() {
-    for path in [Path::paper_line(), Path::paper_circle()] {
-        let mut cons = paper(path);
-        let serial = GridRows::new(&mut cons, 1000).expect("grid");
-        for threads in [2, 3, 5] {
-            let par = GridRows::new_parallel(&cons, 1000, threads).expect("grid");
-            assert_eq!(par.s, serial.s);
-            assert_eq!(par.mvc, serial.mvc, "{threads} threads");
-            for i in 0..=1000 {
-                let (p, q) = (par.point(i), serial.point(i));
-                assert_eq!(
-                    (p.a, p.b, p.g),
-                    (q.a, q.b, q.g),
-                    "point {i}, {threads} threads"
-                );
-            }
-            let t = |g: GridRows| Reachability::new(g).solve().expect("solve").time;
-            assert_eq!(t(par), t(serial.clone()));
-        }
-        // Fails at two points, one in each half: the earlier one is reported.
-        let (s0, sf) = (cons.path().s0(), cons.path().sf());
-        let h = (sf - s0) / 1000.0;
-        let fail = |s: f64| {
-            [0.3, 0.8]
-                .iter()
-                .any(|f| (s - (s0 + f * (sf - s0))).abs() < 0.5 * h)
-        };
-        let rows_at = |c: &mut Constraints, s: f64, rows: &mut common::constraints::Rows| {
-            if fail(s) {
-                Err(common::constraints::ConstraintError::SingularInput { s })
-            } else {
-                c.rows(s, rows)
-            }
-        };
-        let mut c = cons.clone();
-        let serial_err =
-            GridRows::from_fn(s0, sf, 1000, |s, r| rows_at(&mut c, s, r)).expect_err("fails");
-        let par_err = GridRows::from_fn_parallel(s0, sf, 1000, 2, || {
-            let mut c = cons.clone();
-            move |s: f64, r: &mut common::constraints::Rows| rows_at(&mut c, s, r)
-        })
-        .expect_err("fails");
-        assert_eq!(par_err, serial_err);
-        let at = match serial_err {
-            common::reference::ReferenceError::Constraints(
-                common::constraints::ConstraintError::SingularInput { s },
-            ) => s,
-            other => panic!("unexpected error {other}"),
-        };
-        assert!((at - (s0 + 0.3 * (sf - s0))).abs() < h, "failed at {at}");
-    }
-}
-
 /// The forward pass's upper bound without the stage built is the built stage's, bit for bit,
 /// at every stage of both paper paths, at speeds inside and beyond the controllable sets.
 #[test]

@@ -212,17 +212,22 @@ impl SeededLearner {
         let n = ((self.grid as f64) * (target - self.s0) / (self.sf - self.s0))
             .round()
             .max(2.0) as usize;
-        let scaled = cons.with_limit_scale(limit_scale);
-        // The margin on the window only, the full box outside it.
-        let window = self.state.backoff_window.filter(|_| limit_scale < 1.0);
-        let threads = crate::reference::grid_threads();
-        let rows = GridRows::from_fn_parallel(self.s0, target, n, threads, || {
-            let (mut scaled, mut full) = (scaled.clone(), cons.clone());
-            move |s: f64, rows: &mut crate::constraints::Rows| match window {
-                Some((lo, hi)) if !(lo..=hi).contains(&s) => full.rows(s, rows),
-                _ => scaled.rows(s, rows),
+        let mut scaled = cons.with_limit_scale(limit_scale);
+        let rows = match self.state.backoff_window {
+            // The margin on the window only, the full box outside it: one grid, each point's
+            // rows from one of the two.
+            Some((lo, hi)) if limit_scale < 1.0 => {
+                let mut full = cons.clone();
+                GridRows::from_fn(self.s0, target, n, |s, rows| {
+                    if (lo..=hi).contains(&s) {
+                        scaled.rows(s, rows)
+                    } else {
+                        full.rows(s, rows)
+                    }
+                })
             }
-        })
+            _ => GridRows::new_range(&mut scaled, self.s0, target, n),
+        }
         .map_err(|e| LawError::Seed(e.to_string()))?;
         Reachability::new(rows)
             .solve()

@@ -99,83 +99,15 @@ impl GridRows {
     ) -> Result<Self, ReferenceError> {
         let s = grid_points(s0, sf, n)?;
         let part = Part::fill(&s, &mut rows_at)?;
-        Ok(Self::from_parts(s, vec![part]))
+        Ok(Self::from_part(s, part))
     }
 
-    /// [`GridRows::new`] with the points shared among up to `threads` threads (this one and
-    /// `threads - 1` more, each on its own copy of `cons`; at least [`MIN_PER_THREAD`] points
-    /// each): the same rows, and the same error if some point fails (the first one's along
-    /// the path). On the dual arm's 1001 points and two cores about half the time.
-    pub fn new_parallel(
-        cons: &Constraints,
-        n: usize,
-        threads: usize,
-    ) -> Result<Self, ReferenceError> {
-        let (s0, sf) = (cons.path().s0(), cons.path().sf());
-        Self::from_fn_parallel(s0, sf, n, threads, || {
-            let mut c = cons.clone();
-            move |s: f64, rows: &mut Rows| c.rows(s, rows)
-        })
-    }
-
-    /// [`GridRows::from_fn`] on up to `threads` threads: each calls `make` once for its own
-    /// `rows_at` (which then owns what it mutates, such as a copy of a [`Constraints`]).
-    pub fn from_fn_parallel<F>(
-        s0: f64,
-        sf: f64,
-        n: usize,
-        threads: usize,
-        make: impl Fn() -> F + Sync,
-    ) -> Result<Self, ReferenceError>
-    where
-        F: FnMut(f64, &mut Rows) -> Result<(), ConstraintError>,
-    {
-        let s = grid_points(s0, sf, n)?;
-        let threads = threads.clamp(1, (s.len() / MIN_PER_THREAD).max(1));
-        if threads == 1 {
-            let part = Part::fill(&s, &mut make())?;
-            return Ok(Self::from_parts(s, vec![part]));
-        }
-        let chunk = s.len().div_ceil(threads);
-        let parts: Vec<Result<Part, ReferenceError>> = std::thread::scope(|scope| {
-            let make = &make;
-            let mut chunks = s.chunks(chunk);
-            let first = chunks.next().unwrap_or(&[]);
-            let handles: Vec<_> = chunks
-                .map(|points| scope.spawn(move || Part::fill(points, &mut make())))
-                .collect();
-            let mut parts = vec![Part::fill(first, &mut make())];
-            for h in handles {
-                // A panic there is the one this thread would have had doing it itself.
-                parts.push(h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)));
-            }
-            parts
-        });
-        let parts = parts.into_iter().collect::<Result<Vec<_>, _>>()?;
-        Ok(Self::from_parts(s, parts))
-    }
-
-    /// The grid of `s` from its consecutive parts.
-    fn from_parts(s: Vec<f64>, mut parts: Vec<Part>) -> Self {
-        let mut grid = match parts.len() {
-            0 => Part::default(),
-            _ => parts.remove(0),
-        };
-        for p in parts {
-            let base = grid.a.len();
-            grid.a.extend_from_slice(&p.a);
-            grid.b.extend_from_slice(&p.b);
-            grid.g.extend_from_slice(&p.g);
-            grid.end.extend(p.end.iter().map(|e| e + base));
-            grid.mvc.extend_from_slice(&p.mvc);
-        }
-        let mut start = Vec::with_capacity(grid.end.len() + 1);
-        start.push(0);
-        start.extend_from_slice(&grid.end);
+    /// The grid of `s` from the rows of its points.
+    fn from_part(s: Vec<f64>, grid: Part) -> Self {
         Self {
             s,
             mvc: grid.mvc,
-            start,
+            start: grid.start,
             a: grid.a,
             b: grid.b,
             g: grid.g,
@@ -284,16 +216,6 @@ impl GridRows {
     }
 }
 
-/// Fewest grid points a thread of [`GridRows::new_parallel`] takes (below this, starting a
-/// thread costs more than it saves).
-pub const MIN_PER_THREAD: usize = 200;
-
-/// Threads for [`GridRows::new_parallel`] where a caller has the machine to itself between
-/// its steps (the seeded learner's plans, between trials): this machine's cores, at most 4.
-pub fn grid_threads() -> usize {
-    std::thread::available_parallelism().map_or(1, |n| n.get().min(4))
-}
-
 /// `n + 1` evenly spaced points of `[s0, sf]`.
 fn grid_points(s0: f64, sf: f64, n: usize) -> Result<Vec<f64>, ReferenceError> {
     if n < 2 {
@@ -307,14 +229,14 @@ fn grid_points(s0: f64, sf: f64, n: usize) -> Result<Vec<f64>, ReferenceError> {
         .collect())
 }
 
-/// The rows and MVC of consecutive grid points.
+/// The rows and MVC of the grid's points, as they are computed.
 #[derive(Debug, Default)]
 struct Part {
     a: Vec<f64>,
     b: Vec<f64>,
     g: Vec<f64>,
-    /// End of each point's rows in `a`, `b`, `g`.
-    end: Vec<usize>,
+    /// Rows of point `i` are `start[i]..start[i + 1]` of `a`, `b`, `g`.
+    start: Vec<usize>,
     mvc: Vec<f64>,
 }
 
@@ -325,10 +247,11 @@ impl Part {
         rows_at: &mut impl FnMut(f64, &mut Rows) -> Result<(), ConstraintError>,
     ) -> Result<Self, ReferenceError> {
         let mut part = Part {
-            end: Vec::with_capacity(points.len()),
+            start: Vec::with_capacity(points.len() + 1),
             mvc: Vec::with_capacity(points.len()),
             ..Part::default()
         };
+        part.start.push(0);
         let mut rows = Rows::default();
         for (i, &s) in points.iter().enumerate() {
             rows_at(s, &mut rows)?;
@@ -348,7 +271,7 @@ impl Part {
             part.a.extend_from_slice(&rows.a[..k]);
             part.b.extend_from_slice(&rows.b[..k]);
             part.g.extend_from_slice(&rows.g[..k]);
-            part.end.push(part.a.len());
+            part.start.push(part.a.len());
         }
         Ok(part)
     }

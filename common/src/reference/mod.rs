@@ -25,9 +25,7 @@ pub mod profile;
 pub mod reachability;
 pub mod socp;
 
-pub use grid::{
-    DEFAULT_GRID, GridRows, MIN_PER_THREAD, PointRows, ReferenceError, grid_threads, profile_time,
-};
+pub use grid::{DEFAULT_GRID, GridRows, PointRows, ReferenceError, profile_time};
 pub use profile::{
     Arc, MVC_CONTACT_TOL, Profile, SWITCH_RUN, TorqueCheck, build_profile, check_torques,
 };
