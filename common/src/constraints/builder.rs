@@ -282,6 +282,9 @@ fn padded_square(c: &PathCoeffs) -> (SMatrix<f64, MAX_DOF, MAX_DOF>, usize) {
     (m, n)
 }
 
+/// Most facet pairs of a zonotope: `C(8, 2)` (its rows, twice that, fit in a [`Rows`]).
+const MAX_FACETS: usize = MAX_DOF * (MAX_DOF - 1) / 2;
+
 fn rows_from_coeffs(
     c: &PathCoeffs,
     kind: Actuation,
@@ -338,23 +341,40 @@ fn rows_from_coeffs(
                 centre += bj * mid;
                 scale = scale.max(bj.norm());
             }
+            // The facet normals first, then their rows written in place: the square roots and
+            // divisions of one pair no longer wait on the rows of the last (the same
+            // operations in the same order, so the same bits).
+            let cols: [Vector3<f64>; MAX_DOF] = std::array::from_fn(|j| {
+                if j < m {
+                    col(j)
+                } else {
+                    Vector3::zeros()
+                }
+            });
+            let mut normals = [Vector3::zeros(); MAX_FACETS];
+            let mut facets = 0;
             for i in 0..m {
                 for j in (i + 1)..m {
-                    let nu = col(i).cross(&col(j));
+                    let nu = cols[i].cross(&cols[j]);
                     let len = nu.norm();
                     if len <= 1e-12 * scale * scale {
                         continue; // parallel generators: no facet
                     }
-                    let nu = nu / len;
-                    let mut spread = 0.0;
-                    for k in 0..m {
-                        spread += half[k] * nu.dot(&col(k)).abs();
-                    }
-                    let (nc, nd, ne, nw) = (nu.dot(&cc), nu.dot(&cd), nu.dot(&ce), nu.dot(&centre));
-                    push(nc, nd, nw + spread - ne);
-                    push(-nc, -nd, -nw + spread + ne);
+                    normals[facets] = nu / len;
+                    facets += 1;
                 }
             }
+            for (f, nu) in normals[..facets].iter().enumerate() {
+                let mut spread = 0.0;
+                for k in 0..m {
+                    spread += half[k] * nu.dot(&cols[k]).abs();
+                }
+                let (nc, nd, ne, nw) = (nu.dot(&cc), nu.dot(&cd), nu.dot(&ce), nu.dot(&centre));
+                let r = 2 * f;
+                (rows.a[r], rows.b[r], rows.g[r]) = (nc, nd, nw + spread - ne);
+                (rows.a[r + 1], rows.b[r + 1], rows.g[r + 1]) = (-nc, -nd, -nw + spread + ne);
+            }
+            rows.count = 2 * facets;
             if rows.count == 0 {
                 return Err(ConstraintError::DegenerateZonotope { s });
             }
