@@ -344,13 +344,8 @@ fn rows_from_coeffs(
             // The facet normals first, then their rows written in place: the square roots and
             // divisions of one pair no longer wait on the rows of the last (the same
             // operations in the same order, so the same bits).
-            let cols: [Vector3<f64>; MAX_DOF] = std::array::from_fn(|j| {
-                if j < m {
-                    col(j)
-                } else {
-                    Vector3::zeros()
-                }
-            });
+            let cols: [Vector3<f64>; MAX_DOF] =
+                std::array::from_fn(|j| if j < m { col(j) } else { Vector3::zeros() });
             let mut normals = [Vector3::zeros(); MAX_FACETS];
             let mut facets = 0;
             for i in 0..m {

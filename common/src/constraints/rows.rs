@@ -132,20 +132,9 @@ impl Rows {
     fn newton_from(&self, hint: Option<f64>) -> Option<VelocityRange> {
         let n = self.count;
         let (a, b, g) = (&self.a[..n], &self.b[..n], &self.g[..n]);
-        // Rows with a = 0 bound x alone, exactly as in the pairwise scan.
-        let mut x_lo: f64 = 0.0;
-        let mut x_hi = f64::INFINITY;
-        for k in 0..n {
-            if a[k] == 0.0 {
-                if b[k] > 0.0 {
-                    x_hi = x_hi.min(g[k] / b[k]);
-                } else if b[k] < 0.0 {
-                    x_lo = x_lo.max(g[k] / b[k]);
-                } else if g[k] < 0.0 {
-                    x_lo = f64::INFINITY;
-                }
-            }
-        }
+        // Rows with a = 0 bound x alone, exactly as in the pairwise scan: `(x_lo, x_hi)` from
+        // them, found in the first pass of `active` (at x = 0).
+        let mut x_only = (0.0_f64, f64::INFINITY);
         // The tightest upper and lower rows at x: argmin (g - b x) / a over a > 0, argmax
         // over a < 0 (`None` for either when there is no such row: no pairs at all).
         // Without a division per row: for an upper row (`a > 0`) `(g_k - b_k x) / a_k <
@@ -156,7 +145,9 @@ impl Rows {
         // computed from the chosen pair below either way. The first row of each side is
         // taken as it comes, as in the division form; if its bound is NaN (nothing replaces
         // a NaN there), the fast path does not apply.
-        let active = |x: f64| -> Option<(Option<usize>, Option<usize>)> {
+        let active = |x: f64,
+                      mut x_only: Option<&mut (f64, f64)>|
+         -> Option<(Option<usize>, Option<usize>)> {
             // (index, g - b x, |a|) of the tightest row of each side so far.
             let (mut up, mut lo) = (None::<(usize, f64, f64)>, None::<(usize, f64, f64)>);
             for k in 0..n {
@@ -165,8 +156,21 @@ impl Rows {
                     if up.is_none_or(|(_, ru, au)| r * au < ru * ak) {
                         up = Some((k, r, ak));
                     }
-                } else if ak < 0.0 && lo.is_none_or(|(_, rl, al)| r * al < rl * -ak) {
-                    lo = Some((k, r, -ak));
+                } else if ak < 0.0 {
+                    if lo.is_none_or(|(_, rl, al)| r * al < rl * -ak) {
+                        lo = Some((k, r, -ak));
+                    }
+                } else if ak == 0.0
+                    && let Some((x_lo, x_hi)) = x_only.as_deref_mut()
+                {
+                    let (bk, gk) = (b[k], g[k]);
+                    if bk > 0.0 {
+                        *x_hi = x_hi.min(gk / bk);
+                    } else if bk < 0.0 {
+                        *x_lo = x_lo.max(gk / bk);
+                    } else if gk < 0.0 {
+                        *x_lo = f64::INFINITY;
+                    }
                 }
             }
             for (_, r, m) in up.iter().chain(&lo) {
@@ -178,7 +182,9 @@ impl Rows {
         };
         // The pair's half-line `alpha - beta x >= 0`, as in the pairwise scan.
         let line = |j: usize, k: usize| (g[j] * -a[k] + g[k] * a[j], b[j] * -a[k] + b[k] * a[j]);
-        let (Some(j), Some(k)) = active(0.0)? else {
+        let pair_at_0 = active(0.0, Some(&mut x_only))?;
+        let (x_lo, x_hi) = x_only;
+        let (Some(j), Some(k)) = pair_at_0 else {
             return Some(VelocityRange { x_lo, x_hi });
         };
         let (alpha, beta) = line(j, k);
@@ -193,7 +199,7 @@ impl Rows {
         // b / a, the lower row of smallest b / a).
         // From the hint's pair where it closes to the right.
         let hinted = match hint {
-            Some(h) if h.is_finite() && h > 0.0 => match active(h)? {
+            Some(h) if h.is_finite() && h > 0.0 => match active(h, None)? {
                 (Some(j), Some(k)) => Some(line(j, k)).filter(|&(_, beta)| beta > 0.0),
                 _ => None,
             },
@@ -241,7 +247,7 @@ impl Rows {
             if !x.is_finite() {
                 return None;
             }
-            let (Some(j), Some(k)) = active(x)? else {
+            let (Some(j), Some(k)) = active(x, None)? else {
                 return None;
             };
             let (alpha, beta) = line(j, k);
