@@ -328,7 +328,7 @@ impl TrialController {
         }
     }
 
-    /// Computes the constraint rows of the nominal plans' grid now (6001 points, 6-9 ms on
+    /// Computes the constraint rows of the nominal plans' grid now (6001 points, about 5 ms on
     /// the dual arm), not as the first trial's plan reaches them. The plans are the same
     /// either way. For sweeps: a controller filled once and cloned for each run of the same
     /// model and path saves each run its first trial's rows.

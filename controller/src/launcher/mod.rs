@@ -151,8 +151,8 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
     }
     let remote = args.bridge.is_some();
     // Check everything the children will check, before starting them: every scenario of the
-    // file in depth (on a second thread: about 10 ms, as long as the reference solve of the
-    // experiment's build) and the experiment.
+    // file in depth (on a second thread, about 7 ms, beside the experiment's build and its
+    // reference solve) and the experiment.
     let whole = cfg.clone();
     let (checked, exp) = std::thread::scope(|s| {
         let checked = s.spawn(|| whole.validate());
