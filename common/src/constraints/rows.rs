@@ -133,56 +133,23 @@ impl Rows {
         let n = self.count;
         let (a, b, g) = (&self.a[..n], &self.b[..n], &self.g[..n]);
         // Rows with a = 0 bound x alone, exactly as in the pairwise scan: `(x_lo, x_hi)` from
-        // them, found in the first pass of `active` (at x = 0).
+        // them, found in the first pass (at x = 0).
         let mut x_only = (0.0_f64, f64::INFINITY);
-        // The tightest upper and lower rows at x: argmin (g - b x) / a over a > 0, argmax
-        // over a < 0 (`None` for either when there is no such row: no pairs at all).
-        // Without a division per row: for an upper row (`a > 0`) `(g_k - b_k x) / a_k <
-        // (g_j - b_j x) / a_j` is `(g_k - b_k x) a_j < (g_j - b_j x) a_k`, for a lower one
-        // (`a < 0`) `>` of the quotients is `<` of the same products with `|a|` for `a`. The
-        // two forms can rank two rows
-        // differently only where their bounds at `x` agree to the last bits; the root is
-        // computed from the chosen pair below either way. The first row of each side is
-        // taken as it comes, as in the division form; if its bound is NaN (nothing replaces
-        // a NaN there), the fast path does not apply.
-        let active = |x: f64,
-                      mut x_only: Option<&mut (f64, f64)>|
-         -> Option<(Option<usize>, Option<usize>)> {
-            // (index, g - b x, |a|) of the tightest row of each side so far.
-            let (mut up, mut lo) = (None::<(usize, f64, f64)>, None::<(usize, f64, f64)>);
-            for k in 0..n {
-                let (ak, r) = (a[k], g[k] - b[k] * x);
-                if ak > 0.0 {
-                    if up.is_none_or(|(_, ru, au)| r * au < ru * ak) {
-                        up = Some((k, r, ak));
-                    }
-                } else if ak < 0.0 {
-                    if lo.is_none_or(|(_, rl, al)| r * al < rl * -ak) {
-                        lo = Some((k, r, -ak));
-                    }
-                } else if ak == 0.0
-                    && let Some((x_lo, x_hi)) = x_only.as_deref_mut()
-                {
-                    let (bk, gk) = (b[k], g[k]);
-                    if bk > 0.0 {
-                        *x_hi = x_hi.min(gk / bk);
-                    } else if bk < 0.0 {
-                        *x_lo = x_lo.max(gk / bk);
-                    } else if gk < 0.0 {
-                        *x_lo = f64::INFINITY;
-                    }
-                }
-            }
-            for (_, r, m) in up.iter().chain(&lo) {
-                if (r / m).is_nan() {
-                    return None;
-                }
-            }
-            Some((up.map(|u| u.0), lo.map(|l| l.0)))
-        };
+        // The tightest upper and lower rows at x ([`active_rows`]).
+        let active = |x: f64| active_rows([x], a, b, g, None)[0];
         // The pair's half-line `alpha - beta x >= 0`, as in the pairwise scan.
         let line = |j: usize, k: usize| (g[j] * -a[k] + g[k] * a[j], b[j] * -a[k] + b[k] * a[j]);
-        let pair_at_0 = active(0.0, Some(&mut x_only))?;
+        // At 0 and at the hint in one pass over the rows where there is a hint (the same
+        // choices as two passes); the rows on x alone with them.
+        let h = hint.filter(|h| h.is_finite() && *h > 0.0);
+        let (at_0, at_hint) = match h {
+            Some(h) => {
+                let [p0, ph] = active_rows([0.0, h], a, b, g, Some(&mut x_only));
+                (p0, Some(ph))
+            }
+            None => (active_rows([0.0], a, b, g, Some(&mut x_only))[0], None),
+        };
+        let pair_at_0 = at_0?;
         let (x_lo, x_hi) = x_only;
         let (Some(j), Some(k)) = pair_at_0 else {
             return Some(VelocityRange { x_lo, x_hi });
@@ -198,12 +165,12 @@ impl Rows {
         // the right, from the pair active as x grows without bound (the upper row of largest
         // b / a, the lower row of smallest b / a).
         // From the hint's pair where it closes to the right.
-        let hinted = match hint {
-            Some(h) if h.is_finite() && h > 0.0 => match active(h, None)? {
+        let hinted = match at_hint {
+            Some(pair) => match pair? {
                 (Some(j), Some(k)) => Some(line(j, k)).filter(|&(_, beta)| beta > 0.0),
                 _ => None,
             },
-            _ => None,
+            None => None,
         };
         let (alpha, beta) = if let Some(pair) = hinted {
             pair
@@ -247,7 +214,7 @@ impl Rows {
             if !x.is_finite() {
                 return None;
             }
-            let (Some(j), Some(k)) = active(x, None)? else {
+            let (Some(j), Some(k)) = active(x)? else {
                 return None;
             };
             let (alpha, beta) = line(j, k);
@@ -304,6 +271,67 @@ impl Rows {
         }
         VelocityRange { x_lo, x_hi }
     }
+}
+
+/// The tightest upper and lower rows at each of `xs` (one pass over the rows for all of
+/// them): argmin `(g - b x) / a` over `a > 0`, argmax over `a < 0` (`None` for a side without
+/// rows: no pairs at all), `None` at an `x` where the first row of a side has a NaN bound
+/// (nothing replaces a NaN there: the fast path does not apply). With `x_only`, the range
+/// `(x_lo, x_hi)` the rows with `a = 0` allow, exactly as the pairwise scan has it.
+///
+/// Without a division per row: for an upper row (`a > 0`) `(g_k - b_k x) / a_k < (g_j - b_j
+/// x) / a_j` is `(g_k - b_k x) a_j < (g_j - b_j x) a_k`, for a lower one (`a < 0`) `>` of the
+/// quotients is `<` of the same products with `|a|` for `a`. The two forms can rank two rows
+/// differently only where their bounds at `x` agree to the last bits; the root is computed
+/// from the chosen pair either way.
+#[inline(always)]
+fn active_rows<const M: usize>(
+    xs: [f64; M],
+    a: &[f64],
+    b: &[f64],
+    g: &[f64],
+    mut x_only: Option<&mut (f64, f64)>,
+) -> [Option<(Option<usize>, Option<usize>)>; M] {
+    // (index, g - b x, |a|) of the tightest row of each side so far, at each x.
+    let mut up = [None::<(usize, f64, f64)>; M];
+    let mut lo = [None::<(usize, f64, f64)>; M];
+    for k in 0..a.len() {
+        let ak = a[k];
+        if ak > 0.0 {
+            for p in 0..M {
+                let r = g[k] - b[k] * xs[p];
+                if up[p].is_none_or(|(_, ru, au)| r * au < ru * ak) {
+                    up[p] = Some((k, r, ak));
+                }
+            }
+        } else if ak < 0.0 {
+            for p in 0..M {
+                let r = g[k] - b[k] * xs[p];
+                if lo[p].is_none_or(|(_, rl, al)| r * al < rl * -ak) {
+                    lo[p] = Some((k, r, -ak));
+                }
+            }
+        } else if ak == 0.0
+            && let Some((x_lo, x_hi)) = x_only.as_deref_mut()
+        {
+            let (bk, gk) = (b[k], g[k]);
+            if bk > 0.0 {
+                *x_hi = x_hi.min(gk / bk);
+            } else if bk < 0.0 {
+                *x_lo = x_lo.max(gk / bk);
+            } else if gk < 0.0 {
+                *x_lo = f64::INFINITY;
+            }
+        }
+    }
+    std::array::from_fn(|p| {
+        for (_, r, m) in up[p].iter().chain(&lo[p]) {
+            if (r / m).is_nan() {
+                return None;
+            }
+        }
+        Some((up[p].map(|u| u.0), lo[p].map(|l| l.0)))
+    })
 }
 
 /// Most Newton steps of [`Rows::velocity_range`] before it falls back to the pairwise scan
