@@ -389,10 +389,18 @@ impl DualArm {
         );
         let v = Vector3::new(xd[0], xd[1], xd[2]);
         let acc = Vector3::new(xdd[0], xdd[1], xdd[2]);
+        // At rest (two of the path coefficients' three calls) the joint rates and the bias
+        // acceleration are zero: skipped. Bit for bit the computed ones: the rates' zeros may
+        // carry a sign, but every use adds them to `+0.0` first, which drops it.
+        let at_rest = xd[..3].iter().all(|&r| r == 0.0);
         for (a, st) in states.iter().enumerate() {
-            let qd = st.jinv * v;
-            let qd_arr = [qd[0], qd[1], qd[2]];
-            let (_, bias) = self.arms[a].tool_rates_trig(&st.trig, &qd_arr);
+            let (qd_arr, bias) = if at_rest {
+                ([0.0; 3], [0.0; 3])
+            } else {
+                let qd = st.jinv * v;
+                let qd_arr = [qd[0], qd[1], qd[2]];
+                (qd_arr, self.arms[a].tool_rates_trig(&st.trig, &qd_arr).1)
+            };
             let qdd = st.jinv * (acc - Vector3::from(bias));
             let mut tau = [0.0; MAX_LINKS];
             self.arms[a].rnea_trig(
