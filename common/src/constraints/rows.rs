@@ -178,7 +178,7 @@ impl Rows {
             (alpha, beta)
         } else {
             // Largest `b / a` of an upper row (the smallest `g / a` among equals), smallest of
-            // a lower one (the largest `g / a`), compared without dividing, as above: `(b_k,
+            // a lower one (the largest `g / a`), compared without dividing as in `active_rows`: `(b_k,
             // g_k, |a_k|)` of the best row of each side so far.
             let (mut up, mut lo) = (
                 None::<(usize, f64, f64, f64)>,

@@ -61,13 +61,6 @@ impl PointRows<'_> {
     pub fn is_empty(&self) -> bool {
         self.a.is_empty()
     }
-
-    /// Append these rows to `out` (as far as it has room).
-    pub fn append_to(&self, out: &mut Rows) {
-        for k in 0..self.len() {
-            out.push(self.a[k], self.b[k], self.g[k]);
-        }
-    }
 }
 
 impl GridRows {
@@ -98,20 +91,38 @@ impl GridRows {
         mut rows_at: impl FnMut(f64, &mut Rows) -> Result<(), ConstraintError>,
     ) -> Result<Self, ReferenceError> {
         let s = grid_points(s0, sf, n)?;
-        let part = Part::fill(&s, &mut rows_at)?;
-        Ok(Self::from_part(s, part))
-    }
-
-    /// The grid of `s` from the rows of its points.
-    fn from_part(s: Vec<f64>, grid: Part) -> Self {
-        Self {
+        let points = s.len();
+        let mut grid = Self {
             s,
-            mvc: grid.mvc,
-            start: grid.start,
-            a: grid.a,
-            b: grid.b,
-            g: grid.g,
+            mvc: Vec::with_capacity(points),
+            start: Vec::with_capacity(points + 1),
+            a: Vec::new(),
+            b: Vec::new(),
+            g: Vec::new(),
+        };
+        grid.start.push(0);
+        let mut rows = Rows::default();
+        for i in 0..points {
+            rows_at(grid.s[i], &mut rows)?;
+            // From the last point's upper end: the MVC changes little between grid points.
+            let range = match grid.mvc.last() {
+                Some(&v) if v > 0.0 && v < f64::INFINITY => rows.velocity_range_near(v * v),
+                _ => rows.velocity_range(),
+            };
+            grid.mvc.push(range.mvc());
+            let k = rows.count;
+            if i == 0 {
+                // Every point has about as many rows as the first.
+                for v in [&mut grid.a, &mut grid.b, &mut grid.g] {
+                    v.reserve(k * points);
+                }
+            }
+            grid.a.extend_from_slice(&rows.a[..k]);
+            grid.b.extend_from_slice(&rows.b[..k]);
+            grid.g.extend_from_slice(&rows.g[..k]);
+            grid.start.push(grid.a.len());
         }
+        Ok(grid)
     }
 
     /// The rows of grid point `i`.
@@ -200,9 +211,12 @@ impl GridRows {
         let mut violated = false;
         let mut row = |a: f64, b: f64, g: f64| {
             let r = g - b * x;
+            // The branches of `accel_bounds_of` (a row with `a` neither positive nor negative
+            // is one on `x` alone), the lower rows left out.
             if a > 0.0 {
                 hi = hi.min(r / a);
-            } else if a == 0.0 && r < 0.0 {
+            } else if a < 0.0 {
+            } else if r < 0.0 {
                 violated = true;
             }
         };
@@ -241,54 +255,6 @@ fn grid_points(s0: f64, sf: f64, n: usize) -> Result<Vec<f64>, ReferenceError> {
     Ok((0..=n)
         .map(|i| s0 + (sf - s0) * i as f64 / n as f64)
         .collect())
-}
-
-/// The rows and MVC of the grid's points, as they are computed.
-#[derive(Debug, Default)]
-struct Part {
-    a: Vec<f64>,
-    b: Vec<f64>,
-    g: Vec<f64>,
-    /// Rows of point `i` are `start[i]..start[i + 1]` of `a`, `b`, `g`.
-    start: Vec<usize>,
-    mvc: Vec<f64>,
-}
-
-impl Part {
-    /// The rows at `points`, in order; stops at the first point whose rows fail.
-    fn fill(
-        points: &[f64],
-        rows_at: &mut impl FnMut(f64, &mut Rows) -> Result<(), ConstraintError>,
-    ) -> Result<Self, ReferenceError> {
-        let mut part = Part {
-            start: Vec::with_capacity(points.len() + 1),
-            mvc: Vec::with_capacity(points.len()),
-            ..Part::default()
-        };
-        part.start.push(0);
-        let mut rows = Rows::default();
-        for (i, &s) in points.iter().enumerate() {
-            rows_at(s, &mut rows)?;
-            // From the last point's upper end: the MVC changes little between grid points.
-            let range = match part.mvc.last() {
-                Some(&v) if v > 0.0 && v < f64::INFINITY => rows.velocity_range_near(v * v),
-                _ => rows.velocity_range(),
-            };
-            part.mvc.push(range.mvc());
-            let k = rows.count;
-            if i == 0 {
-                // Every point has about as many rows as the first.
-                for v in [&mut part.a, &mut part.b, &mut part.g] {
-                    v.reserve(k * points.len());
-                }
-            }
-            part.a.extend_from_slice(&rows.a[..k]);
-            part.b.extend_from_slice(&rows.b[..k]);
-            part.g.extend_from_slice(&rows.g[..k]);
-            part.start.push(part.a.len());
-        }
-        Ok(part)
-    }
 }
 
 /// Time of a profile `x_i` on grid `s_i`: `sum 2 Delta / (sqrt(x_i) + sqrt(x_{i+1}))`.
