@@ -135,11 +135,31 @@ impl Link {
     }
 }
 
-/// Closes the session (best effort).
-pub fn close(link: Link) -> Result<()> {
-    link.session
-        .close()
-        .wait()
-        .map_err(|e| anyhow!("{e}"))
-        .context("closing the Zenoh session")
+/// How long a bridge waits for its session to close before it exits without: Zenoh's close
+/// waits for the peer, up to 10 s, and a peer that is gone without closing (a frozen host, a
+/// cable pulled: what the heartbeats noticed) would hold the bridge's exit, and with it the
+/// end of the launch, that long. A close to a live peer over loopback takes milliseconds.
+pub const CLOSE_WITHIN: Duration = Duration::from_millis(500);
+
+/// Closes the session (best effort), waiting at most `within` for it (on a thread of its own,
+/// left to the process's exit when it takes longer).
+pub fn close(link: Link, within: Duration) -> Result<()> {
+    let (done, closed) = std::sync::mpsc::channel();
+    let session = link.session;
+    std::thread::Builder::new()
+        .name("zenoh-close".into())
+        .spawn(move || {
+            let _ = done.send(session.close().wait());
+        })
+        .context("starting the thread that closes the Zenoh session")?;
+    match closed.recv_timeout(within) {
+        Ok(r) => r
+            .map_err(|e| anyhow!("{e}"))
+            .context("closing the Zenoh session"),
+        Err(_) => Err(anyhow!(
+            "closing the Zenoh session did not finish within {:.1} s (the other bridge is \
+             gone); exiting without",
+            within.as_secs_f64()
+        )),
+    }
 }

@@ -136,7 +136,7 @@ pub fn run(args: &BridgeArgs) -> Result<RoleEnd> {
         result
     });
     let describe = link.describe.clone();
-    let _ = link::close(link);
+    let _ = link::close(link, link::CLOSE_WITHIN);
     errln!(
         "bridge: forwarded {} states, {} commands, {} trial requests ({} unreachable), dropped {} malformed frames",
         shared.states.load(Ordering::Relaxed),
