@@ -3,7 +3,10 @@
 //! learning loop ([`learn`]) over them.
 //!
 //! # Per tick (the 1 kHz path)
-//! Wait for the next sample ([`ipc.controller_wake`](common::config::IpcConfig::controller_wake));
+//! Wait for the next sample ([`ipc.controller_wake`](common::config::IpcConfig::controller_wake);
+//! in realtime with `event`, asleep until shortly before the sample is due and spinning from
+//! there, [`ipc.controller_spin_ahead_us`](common::config::IpcConfig::controller_spin_ahead_us),
+//! with the due time from [`DuePredictor`]);
 //! [`ControllerCore::admit`] it (or skip it); drain the diagnostics published with it into
 //! [`ControllerCore::diagnostics`]; [`ControllerCore::step`]; send the command; push one
 //! [`Tick`] to the telemetry channel (and a [`Pose`](crate::telemetry::Pose) every
@@ -29,9 +32,9 @@ use crate::scene::robot_event;
 use crate::state::{LearningState, StateWriter};
 use crate::telemetry::{Event, Telemetry, Tick};
 use anyhow::{Context, Result, bail};
-use common::config::{ControlRole, WakeMode};
+use common::config::{Config, ControlRole, Mode, WakeMode};
 use common::errln;
-use common::ipc::{self, ControllerPorts, IpcError, IpcNode};
+use common::ipc::{self, ControllerPorts, IpcError, IpcNode, SpinWindow};
 use common::learning::{History, Learner, Plan, TrialEnd, TrialRecord};
 use common::messages::{ERR_UNREACHABLE, MAX_JOINTS, TrialKind, error_text};
 use common::model::Model;
@@ -113,6 +116,7 @@ pub fn run_session(
         telemetry,
         model: &exp.model,
         wake: exp.cfg.ipc.controller_wake,
+        due: spin_ahead(&exp.cfg).map(|(period, lead)| DuePredictor::new(period, lead)),
         peer_timeout: Duration::from_secs_f64(exp.cfg.ipc.peer_timeout_s),
         first_request: true,
         q0,
@@ -185,6 +189,70 @@ pub fn run_session(
     })
 }
 
+/// The spin-ahead of `cfg`'s realtime event wait: `(period, lead)`, or `None` in lockstep
+/// (no clock to anticipate: the next sample follows the command), with a spinning wait, or
+/// with `ipc.controller_spin_ahead_us = 0`.
+fn spin_ahead(cfg: &Config) -> Option<(Duration, Duration)> {
+    let lead = Duration::from_secs_f64(cfg.ipc.controller_spin_ahead_us * 1e-6);
+    (cfg.loop_.mode == Mode::Realtime
+        && cfg.ipc.controller_wake == WakeMode::Event
+        && !lead.is_zero())
+    .then(|| (Duration::from_secs_f64(1.0 / cfg.loop_.rate_hz), lead))
+}
+
+/// When the next sample of a realtime plant is due on this host's clock. The plant publishes
+/// the sample of plant time `t` at `origin + t` (absolute deadlines); each sample seen at
+/// `woke` bounds `origin` from above by `woke - t` (it cannot be seen before it is sent), so
+/// the estimate is the least of those bounds, the samples met at once by a spinning wait
+/// rather than the late ones. It creeps later by [`DuePredictor::CREEP`] a sample, so that
+/// it follows a plant whose clock runs slower than ours (a remote host's, through the
+/// bridges) and recovers from a sample that came early.
+struct DuePredictor {
+    period: Duration,
+    lead: Duration,
+    /// This host's instant of plant time 0 (the estimate), and the last sample's plant time.
+    origin: Option<(Instant, Duration)>,
+}
+
+impl DuePredictor {
+    /// 1 us a sample: 1000 ppm of drift at 1 kHz, far above a clock's.
+    const CREEP: Duration = Duration::from_micros(1);
+
+    fn new(period: Duration, lead: Duration) -> Self {
+        Self {
+            period,
+            lead,
+            origin: None,
+        }
+    }
+
+    /// Forgets the plant's clock (a new trial: the plant restarts its time).
+    fn reset(&mut self) {
+        self.origin = None;
+    }
+
+    /// A sample of plant time `plant_time` (s; from the peer: anything) seen at `woke`.
+    fn seen(&mut self, woke: Instant, plant_time: f64) {
+        let bound = Duration::try_from_secs_f64(plant_time)
+            .ok()
+            .and_then(|t| Some((woke.checked_sub(t)?, t)));
+        self.origin = match (self.origin, bound) {
+            (Some((origin, _)), Some((b, t))) => {
+                let crept = origin.checked_add(Self::CREEP).unwrap_or(origin);
+                Some((crept.min(b), t))
+            }
+            (_, bound) => bound,
+        };
+    }
+
+    /// The busy-poll window around the next sample (`None` before the first).
+    fn window(&self) -> Option<SpinWindow> {
+        let (origin, t) = self.origin?;
+        let due = origin.checked_add(t)?.checked_add(self.period)?;
+        SpinWindow::around(due, self.lead)
+    }
+}
+
 /// The per-tick machinery of the controller (on the thread that opened the ports).
 struct Session<'a> {
     ports: ControllerPorts,
@@ -193,6 +261,9 @@ struct Session<'a> {
     telemetry: &'a mut Telemetry,
     model: &'a Model,
     wake: WakeMode,
+    /// In realtime with event wake-up: when the next sample is due, to busy-poll around it
+    /// (`ipc.controller_spin_ahead_us`); `None`: the mode alone.
+    due: Option<DuePredictor>,
     peer_timeout: Duration,
     first_request: bool,
     q0: [f64; MAX_JOINTS],
@@ -296,9 +367,13 @@ impl Session<'_> {
     /// paths.
     fn ticks(&mut self, trial: u32) -> Result<Option<TrialEnd>> {
         let m = self.model.m();
+        if let Some(d) = &mut self.due {
+            d.reset();
+        }
         loop {
             let ports = &self.ports;
-            let state = match ports.wait_state(self.wake, self.peer_timeout) {
+            let window = self.due.as_ref().and_then(DuePredictor::window);
+            let state = match ports.wait_state_in(self.wake, self.peer_timeout, window) {
                 Ok(Some(state)) => state,
                 Ok(None) => return Ok(Some(TrialEnd::NoSample)),
                 Err(IpcError::Interrupted { .. }) => {
@@ -310,6 +385,9 @@ impl Session<'_> {
             let woke = Instant::now();
             if !self.core.admit(&state) {
                 continue; // another trial's, or already answered
+            }
+            if let Some(d) = &mut self.due {
+                d.seen(woke, state.plant_time);
             }
             self.meter.begin();
             while let Some(d) = self.meter.ipc(|| ports.try_receive_diagnostics())? {
@@ -392,5 +470,68 @@ impl Session<'_> {
                 points: points.to_vec(),
             });
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const PERIOD: Duration = Duration::from_millis(1);
+    const LEAD: Duration = Duration::from_micros(100);
+
+    fn us(n: u64) -> Duration {
+        Duration::from_micros(n)
+    }
+
+    #[test]
+    fn the_window_is_around_the_earliest_bound_of_the_plants_clock() {
+        let t0 = Instant::now() + Duration::from_secs(1);
+        let mut d = DuePredictor::new(PERIOD, LEAD);
+        assert_eq!(d.window(), None, "no window before the first sample");
+        // Plant time 0.010 s seen 30 us late (an event wake-up), the next two at once.
+        d.seen(t0 + us(10_030), 0.010);
+        let w = d.window().expect("a window");
+        assert_eq!((w.from, w.until), (t0 + us(10_930), t0 + us(11_130)));
+        d.seen(t0 + us(11_001), 0.011);
+        let w = d.window().expect("a window");
+        assert_eq!((w.from, w.until), (t0 + us(11_901), t0 + us(12_101)));
+        // A late sample does not move the estimate later than the creep.
+        d.seen(t0 + us(12_080), 0.012);
+        let w = d.window().expect("a window");
+        assert_eq!(w.from, t0 + us(12_902), "1 us of creep a sample");
+        // A plant clock that runs slower than ours (the bound moves 0.5 us a sample) is
+        // followed, not lost.
+        let mut late = 0.0;
+        for k in 13..2013u64 {
+            late += 0.5;
+            d.seen(
+                t0 + us(k * 1000 + 1) + Duration::from_secs_f64(late * 1e-6),
+                k as f64 * 1e-3,
+            );
+        }
+        let w = d.window().expect("a window");
+        let due = t0 + us(2013 * 1000 + 1) + Duration::from_secs_f64(late * 1e-6);
+        assert!(w.from < due && due < w.until, "{w:?} against {due:?}");
+        d.reset();
+        assert_eq!(d.window(), None, "a new trial starts without a window");
+    }
+
+    #[test]
+    fn a_plant_time_that_is_no_time_gives_no_window() {
+        let t0 = Instant::now() + Duration::from_secs(1);
+        for bad in [f64::NAN, -1.0, f64::INFINITY, 1e300] {
+            let mut d = DuePredictor::new(PERIOD, LEAD);
+            d.seen(t0, bad);
+            assert_eq!(d.window(), None, "{bad}");
+            // A good sample after it starts the estimate again; a bad one drops it.
+            d.seen(t0 + us(1000), 0.001);
+            assert!(d.window().is_some(), "{bad}");
+            d.seen(t0 + us(2000), bad);
+            assert_eq!(d.window(), None, "{bad}");
+        }
+        let mut d = DuePredictor::new(PERIOD, Duration::ZERO);
+        d.seen(t0, 0.001);
+        assert_eq!(d.window(), None, "a zero lead spins nowhere");
     }
 }

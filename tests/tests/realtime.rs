@@ -141,9 +141,10 @@ fn stalled_run(tag: &str, config_text: &str) -> Result<(PlantReport, u64), TestE
     let mut ports = ControllerPorts::open(&node, &instance)?;
     let mut core = ControllerCore::new(exp.trial_controller()?, exp.max_ticks);
     let (mut answered, mut stalls) = (0u64, 0u64);
-    // The longest wall-clock gap between two commands sent: this process is the controller,
-    // and a busy machine can deschedule it for longer than the watchdog's window, which is
-    // then a real watchdog stop (and no sign of a plant bug).
+    // The longest wall-clock gap between two commands sent (or from the last one sent to a
+    // watchdog's flag): this process is the controller, and a busy machine can deschedule it
+    // for longer than the watchdog's window, which is then a real watchdog stop (and no sign
+    // of a plant bug).
     let mut longest_gap = Duration::ZERO;
     let mut watchdog_seen = false;
     for trial in 1..=2 {
@@ -190,6 +191,12 @@ fn stalled_run(tag: &str, config_text: &str) -> Result<(PlantReport, u64), TestE
                     last_sent = Some(now);
                 }
                 Step::Flagged(TrialEnd::Watchdog) => {
+                    // The gap up to the flagged sample counts too: a controller descheduled
+                    // past the window sends nothing more, so no later command would show it
+                    // (CI once saw a trip with 8 ms as the longest gap between commands).
+                    if let Some(t) = last_sent {
+                        longest_gap = longest_gap.max(t.elapsed());
+                    }
                     watchdog_seen = true;
                     break;
                 }

@@ -179,6 +179,30 @@ mod tests {
         let err = Config::from_toml(&bad, "x.toml").expect_err("bad instance");
         assert!(err.to_string().contains("ipc.instance"), "{err}");
         assert!(valid_instance("tol-test_1.x") && !valid_instance("") && !valid_instance("a b"));
+        assert_eq!(cfg.ipc.controller_spin_ahead_us, 100.0);
+        for v in ["-1.0", "451.0", "nan"] {
+            let bad = DEFAULT_CONFIG.replace(
+                "controller_spin_ahead_us = 100.0",
+                &format!("controller_spin_ahead_us = {v}"),
+            );
+            assert_ne!(bad, DEFAULT_CONFIG);
+            let err = Config::from_toml(&bad, "x.toml").expect_err(v);
+            assert!(
+                err.to_string().contains("ipc.controller_spin_ahead_us"),
+                "{v}: {err}"
+            );
+        }
+        let off = DEFAULT_CONFIG.replace(
+            "controller_spin_ahead_us = 100.0",
+            "controller_spin_ahead_us = 0.0",
+        );
+        assert_eq!(
+            Config::from_toml(&off, "x.toml")
+                .expect("0 turns it off")
+                .ipc
+                .controller_spin_ahead_us,
+            0.0
+        );
     }
 
     #[test]

@@ -184,6 +184,10 @@ fn default_spin_us() -> f64 {
     100.0
 }
 
+fn default_spin_ahead_us() -> f64 {
+    100.0
+}
+
 /// Inter-process settings (`[ipc]`; the section and each key are optional).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -198,6 +202,13 @@ pub struct IpcConfig {
     pub plant_wake: WakeMode,
     /// How the controller waits for each state sample: `event` (default) or `spin`.
     pub controller_wake: WakeMode,
+    /// Realtime, `controller_wake = "event"`: the controller busy-polls from this long before
+    /// the next sample is due (the last one's arrival plus the period) to as long after it,
+    /// and blocks on its event the rest of the period, us (default 100: about a tenth of a
+    /// core at 1 kHz, for the latency of a spinning wait). 0: always block. A sample outside
+    /// the window still wakes the event. `[0, 0.45 / loop.rate_hz]`.
+    #[serde(default = "default_spin_ahead_us")]
+    pub controller_spin_ahead_us: f64,
     /// Longest wait for the peer, s (default 2): the controller's wait for a state sample
     /// and for a trial response, and the plant's watchdog in lockstep, where no wall clock
     /// runs and `loop.watchdog_ticks` cannot apply. `(0, 600]`.
@@ -213,6 +224,7 @@ impl Default for IpcConfig {
             instance: "tol".to_string(),
             plant_wake: WakeMode::Event,
             controller_wake: WakeMode::Event,
+            controller_spin_ahead_us: default_spin_ahead_us(),
             peer_timeout_s: 2.0,
             shutdown_timeout_s: 5.0,
         }

@@ -236,6 +236,14 @@ impl Config {
             valid_instance(&ipc.instance),
             "1..=64 characters from A-Z a-z 0-9 - _ .",
         )?;
+        check(
+            "ipc.controller_spin_ahead_us",
+            ipc.controller_spin_ahead_us,
+            ipc.controller_spin_ahead_us.is_finite()
+                && ipc.controller_spin_ahead_us >= 0.0
+                && ipc.controller_spin_ahead_us <= 0.45e6 / l.rate_hz,
+            "0 ..= 0.45 / loop.rate_hz, in us",
+        )?;
         for (key, v) in [
             ("ipc.peer_timeout_s", ipc.peer_timeout_s),
             ("ipc.shutdown_timeout_s", ipc.shutdown_timeout_s),

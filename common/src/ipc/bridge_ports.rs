@@ -27,7 +27,7 @@ use super::services::{
     controller_wake_service, diagnostics_service, plant_wake_service, port_error, state_service,
     trial_service,
 };
-use super::wait::{Poll, newest, notify, publish, wait_until};
+use super::wait::{Poll, SpinWindow, newest, notify, publish, wait_until};
 use crate::config::WakeMode;
 use crate::messages::{Diagnostics, StateSample, TorqueCommand, TrialRequest, TrialResponse};
 use core::time::Duration;
@@ -81,9 +81,20 @@ impl StateTap {
         mode: WakeMode,
         timeout: Duration,
     ) -> Result<Option<StateSample>, IpcError> {
+        self.wait_state_in(mode, timeout, None)
+    }
+
+    /// [`Self::wait_state`], busy-polling in `spin` whatever `mode` (see [`SpinWindow`]).
+    pub fn wait_state_in(
+        &self,
+        mode: WakeMode,
+        timeout: Duration,
+        spin: Option<SpinWindow>,
+    ) -> Result<Option<StateSample>, IpcError> {
         wait_until(
             mode,
             timeout,
+            spin,
             &self.wake_me,
             ServiceKind::ControllerWake,
             || {
@@ -269,12 +280,19 @@ impl CommandTap {
         mode: WakeMode,
         timeout: Duration,
     ) -> Result<Option<TorqueCommand>, IpcError> {
-        wait_until(mode, timeout, &self.wake_me, ServiceKind::PlantWake, || {
-            Ok(match newest(&self.command, ServiceKind::Command)? {
-                Some(c) => Poll::Ready(c),
-                None => Poll::Pending,
-            })
-        })
+        wait_until(
+            mode,
+            timeout,
+            None,
+            &self.wake_me,
+            ServiceKind::PlantWake,
+            || {
+                Ok(match newest(&self.command, ServiceKind::Command)? {
+                    Some(c) => Poll::Ready(c),
+                    None => Poll::Pending,
+                })
+            },
+        )
     }
 }
 
@@ -315,6 +333,7 @@ impl TrialServer {
         let got = wait_until(
             WakeMode::Event,
             timeout,
+            None,
             &self.wake_me,
             ServiceKind::PlantWake,
             || {

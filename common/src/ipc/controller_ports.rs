@@ -8,7 +8,7 @@ use super::services::{
     EVENT_TRIAL_REQUEST, IpcNode, MAX_WAIT_SLICE, controller_wake_service, plant_wake_service,
     port_error, trial_service,
 };
-use super::wait::{Poll, notify, wait_until};
+use super::wait::{Poll, SpinWindow, notify, wait_until};
 use crate::config::WakeMode;
 use crate::messages::{
     Diagnostics, StateSample, TorqueCommand, TrialKind, TrialRequest, TrialResponse,
@@ -119,6 +119,7 @@ impl TrialClient {
         let response = wait_until(
             WakeMode::Event,
             remaining,
+            None,
             &self.wake_me,
             ServiceKind::ControllerWake,
             || {
@@ -203,6 +204,17 @@ impl ControllerPorts {
         timeout: Duration,
     ) -> Result<Option<StateSample>, IpcError> {
         self.tap.wait_state(mode, timeout)
+    }
+
+    /// [`Self::wait_state`], busy-polling in `spin` whatever `mode`: the realtime controller
+    /// spins only around the time the next sample is due (see [`SpinWindow`]).
+    pub fn wait_state_in(
+        &self,
+        mode: WakeMode,
+        timeout: Duration,
+        spin: Option<SpinWindow>,
+    ) -> Result<Option<StateSample>, IpcError> {
+        self.tap.wait_state_in(mode, timeout, spin)
     }
 
     /// Publishes one command and wakes the plant. Per tick; no allocation. The command is

@@ -69,6 +69,12 @@
 //!   checked before blocking, and a notification sent after the check is still pending in
 //!   the listener.
 //!
+//! - A [`SpinWindow`] on top of either: busy-poll within it, sleep before it. The realtime
+//!   controller knows when the next sample is due (the plant's clock, estimated from the
+//!   samples) and spins only around then (`ipc.controller_spin_ahead_us`): a spinning wait's
+//!   latency for a few percent of a core, where an event wake-up across CPUs costs 30-50 us
+//!   at p50 on this VM.
+//!
 //! The sender always notifies after sending, so each side can choose independently.
 //!
 //! # Threads and allocation
@@ -137,6 +143,7 @@ pub use services::{
     command_service, controller_wake_service, diagnostics_service, observe_diagnostics_service,
     observe_state_service, plant_wake_service, service_name, state_service, trial_service,
 };
+pub use wait::SpinWindow;
 
 #[cfg(test)]
 mod tests {

@@ -121,16 +121,23 @@ impl PlantPorts {
     pub fn wait_command(&self, mode: WakeMode, timeout: Duration) -> Result<CommandWait, IpcError> {
         self.out.update_connections()?;
         let mut trial_pending = false;
-        let command = wait_until(mode, timeout, &self.wake_me, ServiceKind::PlantWake, || {
-            if let Some(command) = self.try_receive_command()? {
-                return Ok(Poll::Ready(command));
-            }
-            if self.trial_request_pending()? {
-                trial_pending = true;
-                return Ok(Poll::Stop);
-            }
-            Ok(Poll::Pending)
-        })?;
+        let command = wait_until(
+            mode,
+            timeout,
+            None,
+            &self.wake_me,
+            ServiceKind::PlantWake,
+            || {
+                if let Some(command) = self.try_receive_command()? {
+                    return Ok(Poll::Ready(command));
+                }
+                if self.trial_request_pending()? {
+                    trial_pending = true;
+                    return Ok(Poll::Stop);
+                }
+                Ok(Poll::Pending)
+            },
+        )?;
         Ok(match command {
             Some(command) => CommandWait::Command(command),
             None if trial_pending => CommandWait::TrialRequestPending,

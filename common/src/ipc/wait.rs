@@ -18,6 +18,38 @@ use std::time::Instant;
 /// Busy-poll iterations between two `sched_yield` calls of a spinning wait.
 const SPINS_PER_YIELD: u32 = 64;
 
+/// A stretch of wall time in which a wait busy-polls whatever its [`WakeMode`]: the
+/// controller in realtime knows when the next sample is due and spins only around then,
+/// sleeping before (`ipc.controller_spin_ahead_us`). Before the window the wait sleeps to it
+/// (a sample is not expected earlier, and one that is waits for the window); after it the
+/// mode applies (a late sample is met by the event).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SpinWindow {
+    /// Start of the busy-poll.
+    pub from: Instant,
+    /// End of the busy-poll (exclusive).
+    pub until: Instant,
+}
+
+impl SpinWindow {
+    /// The window from `lead` before `due` to `lead` after it (`None` if `lead` is zero, or
+    /// `due` is too close to the clock's origin to go back that far).
+    pub fn around(due: Instant, lead: Duration) -> Option<Self> {
+        if lead.is_zero() {
+            return None;
+        }
+        Some(Self {
+            from: due.checked_sub(lead)?,
+            until: due.checked_add(lead)?,
+        })
+    }
+
+    /// Whether `now` falls in the window.
+    fn contains(&self, now: Instant) -> bool {
+        self.from <= now && now < self.until
+    }
+}
+
 /// One check of a wait loop.
 pub(super) enum Poll<T> {
     /// Data arrived: return it.
@@ -28,11 +60,12 @@ pub(super) enum Poll<T> {
     Pending,
 }
 
-/// Waits until `poll` is not pending or `timeout` has passed (`None` on timeout or stop).
-/// Allocates nothing.
+/// Waits until `poll` is not pending or `timeout` has passed (`None` on timeout or stop),
+/// busy-polling in `spin` whatever the mode. Allocates nothing.
 pub(super) fn wait_until<T>(
     mode: WakeMode,
     timeout: Duration,
+    spin: Option<SpinWindow>,
     listener: &Listener<ipc::Service>,
     wake_service: ServiceKind,
     mut poll: impl FnMut() -> Result<Poll<T>, IpcError>,
@@ -46,54 +79,64 @@ pub(super) fn wait_until<T>(
             Poll::Stop => return Ok(None),
             Poll::Pending => {}
         }
+        let now = Instant::now();
         let remaining = match deadline {
-            Some(d) => d.saturating_duration_since(Instant::now()),
+            Some(d) => d.saturating_duration_since(now),
             None => MAX_WAIT_SLICE,
         };
         if remaining.is_zero() {
             return Ok(None);
         }
+        let spinning = mode == WakeMode::Spin || spin.is_some_and(|w| w.contains(now));
         // SIGINT / SIGTERM while waiting (the flag iceoryx2's handler sets; an atomic swap,
         // no syscall): a waiting process answers a stop within a slice, not after its timeout.
         // Reading clears the flag, so the caller latches `Interrupted`.
-        let check = match mode {
-            WakeMode::Event => true,
-            WakeMode::Spin => {
-                spins = spins.wrapping_add(1);
-                spins.is_multiple_of(4096)
-            }
+        let check = if spinning {
+            spins = spins.wrapping_add(1);
+            spins.is_multiple_of(4096)
+        } else {
+            true
         };
         if check && SignalHandler::termination_requested() {
             return Err(IpcError::Interrupted {
                 service: wake_service,
             });
         }
-        match mode {
-            WakeMode::Spin => {
-                // Spin, but hand the core over now and then: with both sides spinning on a
-                // two-core machine, a third runnable thread (a log forwarder, the telemetry)
-                // would otherwise preempt one spinner for a whole time slice while the other
-                // spins for nothing (stalls of 100 ms were measured).
-                if spins.is_multiple_of(SPINS_PER_YIELD) {
-                    std::thread::yield_now();
-                } else {
-                    core::hint::spin_loop();
-                }
+        if let Some(w) = spin
+            && now < w.from
+        {
+            // Sleep to the window: an event wait with a timeout oversleeps by up to
+            // milliseconds on this VM (it would end with the sample's notification, not at
+            // the window), a `nanosleep` by the timer slack (50 us). The sample is not due
+            // before the window: one that is early waits for it.
+            std::thread::sleep((w.from - now).min(remaining).min(MAX_WAIT_SLICE));
+            continue;
+        }
+        if spinning {
+            // Spin, but hand the core over now and then: with both sides spinning on a
+            // two-core machine, a third runnable thread (a log forwarder, the telemetry)
+            // would otherwise preempt one spinner for a whole time slice while the other
+            // spins for nothing (stalls of 100 ms were measured).
+            if spins.is_multiple_of(SPINS_PER_YIELD) {
+                std::thread::yield_now();
+            } else {
+                core::hint::spin_loop();
             }
-            WakeMode::Event => match listener.timed_wait(|_| {}, remaining.min(MAX_WAIT_SLICE)) {
-                Ok(_) => {}
-                Err(ListenerWaitError::InterruptSignal) => {
-                    return Err(IpcError::Interrupted {
-                        service: wake_service,
-                    });
-                }
-                Err(source) => {
-                    return Err(IpcError::Wait {
-                        service: wake_service,
-                        source,
-                    });
-                }
-            },
+            continue;
+        }
+        match listener.timed_wait(|_| {}, remaining.min(MAX_WAIT_SLICE)) {
+            Ok(_) => {}
+            Err(ListenerWaitError::InterruptSignal) => {
+                return Err(IpcError::Interrupted {
+                    service: wake_service,
+                });
+            }
+            Err(source) => {
+                return Err(IpcError::Wait {
+                    service: wake_service,
+                    source,
+                });
+            }
         }
     }
 }
