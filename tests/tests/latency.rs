@@ -7,7 +7,7 @@ use std::time::Duration;
 use system_tests::{Proc, TempDir, TestError, bin, read_json, serial};
 
 /// The measurements with a distribution, each a curve of the plot.
-const PLOTTED: [&str; 11] = [
+const PLOTTED: [&str; 12] = [
     "iceoryx2_poll",
     "iceoryx2_event",
     "udp",
@@ -18,17 +18,19 @@ const PLOTTED: [&str; 11] = [
     "realtime_period",
     "realtime_tick_to_command_rerun",
     "realtime_spin_tick_to_command",
+    "realtime_block_tick_to_command",
     "bridge_loopback",
 ];
 
 /// The per-tick compute of both processes in the lockstep and realtime runs (percentiles only).
-const COMPUTE: [&str; 6] = [
+const COMPUTE: [&str; 7] = [
     "lockstep_controller_compute",
     "lockstep_plant_tick",
     "realtime_controller_compute",
     "realtime_plant_tick",
     "realtime_spin_controller_compute",
     "realtime_spin_plant_tick",
+    "realtime_block_controller_compute",
 ];
 
 #[test]

@@ -121,7 +121,7 @@ fn run(cli: Cli) -> Result<()> {
             scenario: None,
         },
     )?;
-    // The three realtime runs differ in telemetry and the controller's wait only.
+    // The four realtime runs differ in telemetry and the controller's wait only.
     let realtime_spec = |tag, rerun| RunSpec {
         mode: "realtime",
         trials: realtime_trials,
@@ -139,6 +139,15 @@ fn run(cli: Cli) -> Result<()> {
         &exe,
         config.as_deref(),
         &realtime_spec("realtime-spin", false),
+    )?;
+    eprintln!(
+        "latency: launch --mode realtime ({realtime_trials} trials, telemetry off, the \
+         controller blocking on its event: ipc.controller_spin_ahead_us = 0)"
+    );
+    let realtime_block = runs::run_controller_blocking(
+        &exe,
+        config.as_deref(),
+        &realtime_spec("realtime-block", false),
     )?;
     eprintln!("latency: launch --mode realtime ({realtime_trials} trials, recording to a file)");
     let realtime_rerun = runs::run(
@@ -180,6 +189,8 @@ fn run(cli: Cli) -> Result<()> {
         realtime_spin_tick_to_command: realtime_spin.tick_to_command,
         realtime_spin_controller_compute: realtime_spin.controller_compute,
         realtime_spin_plant_tick: realtime_spin.plant_tick,
+        realtime_block_tick_to_command: realtime_block.tick_to_command,
+        realtime_block_controller_compute: realtime_block.controller_compute,
         realtime_tick_to_command_rerun: realtime_rerun.tick_to_command,
         bridge_loopback,
         ratios,

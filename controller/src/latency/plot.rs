@@ -8,7 +8,7 @@ use plotters::prelude::*;
 use std::path::Path;
 
 /// Curve colours, one per measurement in table order.
-const COLORS: [RGBColor; 10] = [
+const COLORS: [RGBColor; 12] = [
     RGBColor(31, 119, 180),
     RGBColor(174, 199, 232),
     RGBColor(214, 39, 40),
@@ -19,6 +19,8 @@ const COLORS: [RGBColor; 10] = [
     RGBColor(255, 127, 14),
     RGBColor(140, 86, 75),
     RGBColor(23, 190, 207),
+    RGBColor(188, 189, 34),
+    RGBColor(227, 119, 194),
 ];
 
 /// Writes the plot of `report` to `path` (SVG, 1200 x 700): the rows with a distribution

@@ -33,6 +33,13 @@ pub struct Report {
     /// The same run: the plant's simulation tick.
     #[serde(default)]
     pub realtime_spin_plant_tick: Measurement,
+    /// Realtime at 1 kHz, telemetry off, the controller blocking on its event for each
+    /// sample (`ipc.controller_spin_ahead_us = 0`): tick to command.
+    #[serde(default)]
+    pub realtime_block_tick_to_command: Measurement,
+    /// The same run: the controller's compute per tick.
+    #[serde(default)]
+    pub realtime_block_controller_compute: Measurement,
     /// Realtime at 1 kHz, recording to a file: tick to command.
     pub realtime_tick_to_command_rerun: Measurement,
     /// The lockstep run of `loop_lockstep_compute`: the controller's compute per tick (its
@@ -133,6 +140,14 @@ impl Report {
                 &self.realtime_spin_controller_compute,
             ),
             ("realtime_spin_plant_tick", &self.realtime_spin_plant_tick),
+            (
+                "realtime_block_tick_to_command",
+                &self.realtime_block_tick_to_command,
+            ),
+            (
+                "realtime_block_controller_compute",
+                &self.realtime_block_controller_compute,
+            ),
         ];
         if let Some(b) = &self.bridge_loopback {
             rows.push(("bridge_loopback", b));
@@ -157,6 +172,7 @@ impl Report {
         let rt = &self.realtime_tick_to_command;
         let rr = &self.realtime_tick_to_command_rerun;
         let rs = &self.realtime_spin_tick_to_command;
+        let rb = &self.realtime_block_tick_to_command;
         out += &format!(
             "\n| ratio | value | target |\n|---|---:|---|\n\
              | loop_lockstep / iceoryx2_event (p50) | {:.2} | <= 1.2 |\n\
@@ -172,13 +188,15 @@ impl Report {
         );
         out += &format!(
             "\nrealtime late commands: {} of {} ticks (telemetry off), {} of {} (on), {} of {} \
-             (off, the controller spinning)\n",
+             (off, the controller spinning), {} of {} (off, the controller blocking)\n",
             rt.late_commands.unwrap_or(0),
             rt.ticks.unwrap_or(0),
             rr.late_commands.unwrap_or(0),
             rr.ticks.unwrap_or(0),
             rs.late_commands.unwrap_or(0),
             rs.ticks.unwrap_or(0),
+            rb.late_commands.unwrap_or(0),
+            rb.ticks.unwrap_or(0),
         );
         if !self.lockstep_speed.is_empty() {
             out += &format!(

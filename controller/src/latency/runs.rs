@@ -271,10 +271,35 @@ pub fn run_controller_spinning(
     config: Option<&Path>,
     spec: &RunSpec<'_>,
 ) -> Result<LoopRun> {
+    run_changed(exe, config, spec, |c| {
+        c.ipc.controller_wake = WakeMode::Spin
+    })
+}
+
+/// [`run`] on the configuration in use with `ipc.controller_wake = "event"` and
+/// `ipc.controller_spin_ahead_us = 0`: the controller blocks on its event for each sample
+/// (a wake-up across CPUs), no busy-poll before it is due.
+pub fn run_controller_blocking(
+    exe: &Path,
+    config: Option<&Path>,
+    spec: &RunSpec<'_>,
+) -> Result<LoopRun> {
+    run_changed(exe, config, spec, |c| {
+        c.ipc.controller_wake = WakeMode::Event;
+        c.ipc.controller_spin_ahead_us = 0.0;
+    })
+}
+
+/// [`run`] on the configuration in use (`config`, else the built-in one) changed by
+/// `change`, written beside it for the run and removed afterwards.
+fn run_changed(
+    exe: &Path,
+    config: Option<&Path>,
+    spec: &RunSpec<'_>,
+    change: Variant,
+) -> Result<LoopRun> {
     let base = Config::load_or_builtin(config).context("the configuration to time")?;
-    let file = write_variant(&base, &variant_dir(config), spec.tag, |c| {
-        c.ipc.controller_wake = WakeMode::Spin;
-    })?;
+    let file = write_variant(&base, &variant_dir(config), spec.tag, change)?;
     let r = run(exe, Some(&file), spec);
     let _ = std::fs::remove_file(&file);
     r
