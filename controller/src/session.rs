@@ -215,8 +215,11 @@ struct DuePredictor {
 }
 
 impl DuePredictor {
-    /// 1 us a sample: 1000 ppm of drift at 1 kHz, far above a clock's.
-    const CREEP: Duration = Duration::from_micros(1);
+    /// 0.1 us a sample: 100 ppm of drift at 1 kHz, ten times a crystal's. Slow on purpose:
+    /// the estimate must not rise with a stretch of late samples (a busy bridge) so far that
+    /// the next sample on time comes before the window (it would wait for it); a phase that
+    /// really moved later (the plant skipped a deadline) is met by the event meanwhile.
+    const CREEP: Duration = Duration::from_nanos(100);
 
     fn new(period: Duration, lead: Duration) -> Self {
         Self {
@@ -499,19 +502,23 @@ mod tests {
         // A late sample does not move the estimate later than the creep.
         d.seen(t0 + us(12_080), 0.012);
         let w = d.window().expect("a window");
-        assert_eq!(w.from, t0 + us(12_902), "1 us of creep a sample");
-        // A plant clock that runs slower than ours (the bound moves 0.5 us a sample) is
-        // followed, not lost.
+        assert_eq!(
+            w.from,
+            t0 + us(12_901) + Duration::from_nanos(100),
+            "0.1 us of creep a sample"
+        );
+        // A plant clock that runs slower than ours (the bound moves 0.05 us a sample, 50 ppm)
+        // is followed, not lost.
         let mut late = 0.0;
-        for k in 13..2013u64 {
-            late += 0.5;
+        for k in 13..20013u64 {
+            late += 0.05;
             d.seen(
                 t0 + us(k * 1000 + 1) + Duration::from_secs_f64(late * 1e-6),
                 k as f64 * 1e-3,
             );
         }
         let w = d.window().expect("a window");
-        let due = t0 + us(2013 * 1000 + 1) + Duration::from_secs_f64(late * 1e-6);
+        let due = t0 + us(20013 * 1000 + 1) + Duration::from_secs_f64(late * 1e-6);
         assert!(w.from < due && due < w.until, "{w:?} against {due:?}");
         d.reset();
         assert_eq!(d.window(), None, "a new trial starts without a window");
