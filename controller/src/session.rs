@@ -212,6 +212,10 @@ struct DuePredictor {
     lead: Duration,
     /// This host's instant of plant time 0 (the estimate), and the last sample's plant time.
     origin: Option<(Instant, Duration)>,
+    /// The plant time between the last two samples, if it advanced: the next is expected
+    /// that much later, or a period if that is sooner (a plant faster than `loop.rate_hz`
+    /// is met at its own pace; a missed sample never pushes the window later).
+    step: Option<Duration>,
 }
 
 impl DuePredictor {
@@ -226,12 +230,14 @@ impl DuePredictor {
             period,
             lead,
             origin: None,
+            step: None,
         }
     }
 
     /// Forgets the plant's clock (a new trial: the plant restarts its time).
     fn reset(&mut self) {
         self.origin = None;
+        self.step = None;
     }
 
     /// A sample of plant time `plant_time` (s; from the peer: anything) seen at `woke`.
@@ -240,18 +246,25 @@ impl DuePredictor {
             .ok()
             .and_then(|t| Some((woke.checked_sub(t)?, t)));
         self.origin = match (self.origin, bound) {
-            (Some((origin, _)), Some((b, t))) => {
+            (Some((origin, last)), Some((b, t))) => {
+                if t > last {
+                    self.step = Some(t - last);
+                }
                 let crept = origin.checked_add(Self::CREEP).unwrap_or(origin);
                 Some((crept.min(b), t))
             }
-            (_, bound) => bound,
+            (_, bound) => {
+                self.step = None;
+                bound
+            }
         };
     }
 
     /// The busy-poll window around the next sample (`None` before the first).
     fn window(&self) -> Option<SpinWindow> {
         let (origin, t) = self.origin?;
-        let due = origin.checked_add(t)?.checked_add(self.period)?;
+        let step = self.step.map_or(self.period, |s| s.min(self.period));
+        let due = origin.checked_add(t)?.checked_add(step)?;
         SpinWindow::around(due, self.lead)
     }
 }
@@ -522,6 +535,34 @@ mod tests {
         assert!(w.from < due && due < w.until, "{w:?} against {due:?}");
         d.reset();
         assert_eq!(d.window(), None, "a new trial starts without a window");
+    }
+
+    #[test]
+    fn a_faster_plant_is_met_at_its_pace_and_a_missed_sample_does_not_delay_the_window() {
+        let t0 = Instant::now() + Duration::from_secs(1);
+        // A plant at 2 kHz against loop.rate_hz = 1000: samples every 0.5 ms.
+        let mut d = DuePredictor::new(PERIOD, LEAD);
+        d.seen(t0 + us(10_000), 0.010);
+        d.seen(t0 + us(10_500), 0.0105);
+        let w = d.window().expect("a window");
+        let due = t0 + us(11_000);
+        assert!(w.from < due && due < w.until, "{w:?} against {due:?}");
+        // At 1 kHz a sample missed (the next seen is two periods on): the window stays a
+        // period after the last one seen, never two.
+        let mut d = DuePredictor::new(PERIOD, LEAD);
+        d.seen(t0 + us(10_000), 0.010);
+        d.seen(t0 + us(12_000), 0.012);
+        let w = d.window().expect("a window");
+        assert_eq!((w.from, w.until), (t0 + us(12_900), t0 + us(13_100)));
+        // The same plant time twice (a fault's flagged repeat) keeps the step (the estimate
+        // creeps by its 0.1 us).
+        d.seen(t0 + us(12_010), 0.012);
+        let w = d.window().expect("a window");
+        let crept = Duration::from_nanos(100);
+        assert_eq!(
+            (w.from, w.until),
+            (t0 + us(12_900) + crept, t0 + us(13_100) + crept)
+        );
     }
 
     #[test]
