@@ -202,11 +202,11 @@ pub struct IpcConfig {
     pub plant_wake: WakeMode,
     /// How the controller waits for each state sample: `event` (default) or `spin`.
     pub controller_wake: WakeMode,
-    /// Realtime, `controller_wake = "event"`: the controller busy-polls from this long before
-    /// the next sample is due (the last one's arrival plus the period) to as long after it,
-    /// and blocks on its event the rest of the period, us (default 100: about a tenth of a
-    /// core at 1 kHz, for the latency of a spinning wait). 0: always block. A sample outside
-    /// the window still wakes the event. `[0, 0.45 / loop.rate_hz]`.
+    /// Realtime, `controller_wake = "event"`: the controller sleeps until this long before the
+    /// next sample is due (the plant's clock, learned from the samples) and busy-polls from
+    /// there to as long after it, us (default 100: a few percent of a core at 1 kHz, for most
+    /// of a spinning wait's latency). 0: block on the event for each sample. A sample after
+    /// the window is met by the event. `[0, 0.45 / loop.rate_hz]`.
     #[serde(default = "default_spin_ahead_us")]
     pub controller_spin_ahead_us: f64,
     /// Longest wait for the peer, s (default 2): the controller's wait for a state sample

@@ -289,9 +289,7 @@ impl DualArm {
         if cache.pose != Some(key) {
             cache.pose = None;
             cache.angles = None;
-            for a in 0..2 {
-                self.arm_state_into(a, x, f64::NAN, &mut cache.states[a])?;
-            }
+            self.arm_states_into(x, f64::NAN, &mut cache.states)?;
             cache.pose = Some(key);
         }
         Ok(&cache.states)

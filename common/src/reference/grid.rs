@@ -177,20 +177,17 @@ impl GridRows {
     /// Stage rows of interval `i` on `(u_i, x_i)`: rows at `s_i`, rows at `s_{i+1}` shifted
     /// by `x_{i+1} = x + 2 Delta u`, and `lo <= x + 2 Delta u <= hi` (the next set).
     pub fn stage(&self, i: usize, next: (f64, f64), out: &mut Rows) {
-        let (own, r) = (self.point(i), self.point(i + 1));
+        let r = self.point(i + 1);
         let delta = self.s[i + 1] - self.s[i];
-        // Written by index (the rows of two points and two more fit in a `Rows`), not pushed
-        // one by one: each push reads and writes the count.
-        let (n, m) = (own.len(), r.len());
+        // The shifted rows written by index (the rows of two points and two more fit in a
+        // `Rows`), not pushed one by one: each push reads and writes the count.
+        self.point_rows(i, out);
+        let (n, m) = (out.count, r.len());
         if n + m + 2 > crate::constraints::MAX_ROWS {
-            self.point_rows(i, out);
             for k in 0..m {
                 out.push(r.a[k] + 2.0 * delta * r.b[k], r.b[k], r.g[k]);
             }
         } else {
-            for k in 0..n {
-                (out.a[k], out.b[k], out.g[k]) = (own.a[k], own.b[k], own.g[k]);
-            }
             for k in 0..m {
                 let j = n + k;
                 (out.a[j], out.b[j], out.g[j]) = (r.a[k] + 2.0 * delta * r.b[k], r.b[k], r.g[k]);
