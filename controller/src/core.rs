@@ -173,6 +173,12 @@ impl ControllerCore {
         }
     }
 
+    /// Warms the caches for the next step ([`TrialController::warm`]); the commands are the
+    /// same bits with or without it.
+    pub fn warm(&mut self) {
+        self.ctrl.warm();
+    }
+
     /// The path deviation paired with the current sample (ground truth, for telemetry).
     pub fn deviation(&self) -> f64 {
         self.deviation

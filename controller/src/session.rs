@@ -389,6 +389,16 @@ impl Session<'_> {
         loop {
             let ports = &self.ports;
             let window = self.due.as_ref().and_then(DuePredictor::window);
+            if let Some(w) = window {
+                // Sleep to the window (at most a period after the last sample: see
+                // `DuePredictor::window`), then warm the caches for the step while the
+                // sample is on its way: a process that slept finds them cold.
+                let now = Instant::now();
+                if now < w.from {
+                    std::thread::sleep(w.from - now);
+                }
+                self.core.warm();
+            }
             let state = match ports.wait_state_in(self.wake, self.peer_timeout, window) {
                 Ok(Some(state)) => state,
                 Ok(None) => return Ok(Some(TrialEnd::NoSample)),

@@ -16,9 +16,15 @@
 //! trial service continuously: busy but yielding the core for the first 30 % of the period
 //! (when the answer normally arrives: its arrival is timed to the microsecond), then sleeping
 //! in slices of at most 100 us (`nanosleep`: an iceoryx2 event wait with a timeout oversleeps
-//! by milliseconds on this machine), and spinning for the last `loop.spin_us`. At the
-//! deadline it ticks with the newest command of the trial: fresh if it answers the last
-//! sample; otherwise the tick is counted late and an older command is applied as the newest
+//! by milliseconds on this machine), and spinning for the last `loop.spin_us`. The command
+//! answering the last sample (fresh) is applied as soon as it arrives: the tick is computed
+//! then, while the process is awake and its caches are warm, and its sample published at the
+//! deadline (the torque is held over the whole period either way: zero-order hold, the same
+//! states as ticking at the deadline). The first fresh command counts; a second answer to the
+//! same sample is timed and dropped, and a trial request that arrives after the tick was
+//! computed is served right after its sample went out (at most a period later). Without a
+//! fresh command the plant ticks at the deadline with the newest command of the trial: the
+//! tick is counted late and an older command is applied as the newest
 //! if it answers a sample at most [`bridge.max_late_ticks`](common::config::BridgeConfig::max_late_ticks)
 //! ticks old (across a network a command arrives a tick late at times; the plant uses it
 //! rather than nothing), while an older one is dropped (counted in `stale_commands`) and the
@@ -31,7 +37,9 @@
 //!   answering it (both modes; in realtime a late one is still measured);
 //! - tick period: between the publications of consecutive samples of a trial (realtime);
 //! - the tick's own time: [`PlantCore::tick`] (apply the command, integrate, measure; the
-//!   publish excluded), both modes, safe stops apart;
+//!   publish excluded), both modes, safe stops apart (in realtime mostly computed when the
+//!   fresh command arrives, so that the sample goes out at the deadline, not a tick's compute
+//!   after it);
 //! - heap allocations on the loop thread per tick, ours apart from iceoryx2's
 //!   ([`AllocMeter`]): every iceoryx2 call is wrapped, the rest is ours.
 //!
@@ -476,15 +484,33 @@ impl PlantLoop<'_> {
             let watch_until = self
                 .last_publish
                 .map_or(wake_at, |t| (t + self.watch).min(wake_at));
+            // Whether the tick due at `deadline` is computed already (a fresh command came).
+            let mut staged = false;
             loop {
                 let now = Instant::now();
                 if now >= deadline {
                     break;
                 }
                 if let Some(c) = self.meter.ipc(|| ports.try_receive_command())? {
-                    self.stash(&mut stash, c, now);
+                    if staged {
+                        // Answers a sample already answered (or older): the fresh command
+                        // is applied; this one is only timed.
+                        if c.trial == self.core.trial() {
+                            self.time_answer(&c, now);
+                        }
+                    } else {
+                        self.stash(&mut stash, c, now);
+                        if let Some((fresh, true)) = stash {
+                            // Computed now, while the process is awake and its caches warm;
+                            // published at the deadline.
+                            stash = None;
+                            self.timed_tick(Some(&fresh), true);
+                            staged = true;
+                        }
+                    }
                 }
-                if self.meter.ipc(|| ports.trial_request_pending())? {
+                // A trial request waits for the staged tick to go out (at most a period).
+                if !staged && self.meter.ipc(|| ports.trial_request_pending())? {
                     self.serve()?;
                     if !self.core.running() || self.shutdown || epoch != self.epoch {
                         continue 'outer;
@@ -492,15 +518,17 @@ impl PlantLoop<'_> {
                 }
                 if now >= wake_at {
                     std::hint::spin_loop();
-                } else if now < watch_until && !matches!(stash, Some((_, true))) {
+                } else if now < watch_until && !staged {
                     std::thread::yield_now();
                 } else {
                     std::thread::sleep(SLEEP_SLICE.min(wake_at - now));
                 }
             }
-            // The tick.
-            let held = stash.take();
-            self.timed_tick(held.as_ref().map(|(c, _)| c), held.is_some_and(|(_, f)| f));
+            // The tick: computed already, or now with the newest (late) command or none.
+            if !staged {
+                let held = stash.take();
+                self.timed_tick(held.as_ref().map(|(c, _)| c), held.is_some_and(|(_, f)| f));
+            }
             self.publish()?;
             self.report_safe_stop();
             if !self.core.running() {

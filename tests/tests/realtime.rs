@@ -1,16 +1,19 @@
 //! The realtime mode with the real binaries: a short run completes with its loop figures,
 //! late commands are counted (this test plays the controller and stalls it), and the plant
 //! refuses bad commands and brakes to rest when the commands stop (this test plays the
-//! controller itself, over `common::ipc`).
+//! controller itself, over `common::ipc`), and applies the first fresh answer to a sample,
+//! dropping a second one.
 //!
 //! Nothing here asserts a timing figure (they depend on the machine): only that the figures
 //! exist and that what was provoked was counted.
 
 use common::config::{Config, DEFAULT_CONFIG, Mode};
 use common::config::{ExperimentArgs, RunArgs};
-use common::ipc::{self, ControllerPorts, WakeMode};
+use common::ipc::{self, ControllerPorts, IpcNode, WakeMode};
 use common::learning::TrialEnd;
-use common::messages::{FLAG_REFUSED, FLAG_WATCHDOG, StateSample, TorqueCommand, TrialKind};
+use common::messages::{
+    FLAG_LATE, FLAG_REFUSED, FLAG_WATCHDOG, MAX_JOINTS, StateSample, TorqueCommand, TrialKind,
+};
 use common::reports::{PlantReport, Summary};
 use controller::core::{ControllerCore, Step};
 use controller::experiment::Experiment;
@@ -253,25 +256,15 @@ fn next_state(ports: &ControllerPorts, after: &StateSample) -> Result<StateSampl
 #[test]
 fn plant_refuses_bad_commands_and_brakes_to_rest_without_commands() -> Result<(), TestError> {
     let _serial = serial();
-    let dir = TempDir::new("watchdog")?;
-    let instance = unique("watchdog");
-    let plant = Proc::start(
-        &bin("plant")?,
-        &["--mode", "realtime", "--instance", &instance],
-        &dir.0,
-    )?;
-    let cfg = Config::from_toml(DEFAULT_CONFIG, "launch.toml")?;
-    let watchdog_ticks = cfg.loop_.watchdog_ticks;
-    let rate_hz = cfg.loop_.rate_hz;
-    let exp = Experiment::new(cfg, &ExperimentArgs::default(), &RunArgs::default())?;
-    let (q0, n) = exp.start_joints()?;
-    let node = ipc::make_node(&format!("tol-st-watchdog-{}", std::process::id()))?;
-    let mut ports = ControllerPorts::open(&node, &instance)?;
+    let mut rt = RealtimePlant::start("watchdog")?;
+    let watchdog_ticks = rt.cfg.loop_.watchdog_ticks;
+    let rate_hz = rt.cfg.loop_.rate_hz;
 
     // A reset off the path start is refused.
-    let mut off = q0;
+    let mut off = rt.q0;
     off[0] += 0.1;
-    let r = ports.request(
+    let n = rt.joints;
+    let r = rt.ports.request(
         TrialKind::Reset,
         1,
         &off[..n],
@@ -280,20 +273,8 @@ fn plant_refuses_bad_commands_and_brakes_to_rest_without_commands() -> Result<()
     )?;
     assert!(!r.is_accepted(), "{r:?}");
 
-    assert!(
-        ports
-            .request(TrialKind::Reset, 1, &q0[..n], &[0.0; 6][..n], WAIT)?
-            .is_accepted()
-    );
-    assert!(
-        ports
-            .request(TrialKind::Start, 1, &[], &[], WAIT)?
-            .is_accepted()
-    );
-    let first = ports
-        .wait_state(WakeMode::Spin, WAIT)?
-        .ok_or("no first state")?;
-    assert_eq!(first.trial, 1);
+    let first = rt.start_trial(1)?;
+    let ports = &rt.ports;
 
     // A NaN torque: refused and counted, the plant keeps ticking.
     let mut bad = TorqueCommand::new(1, 1, first.seq, first.plant_time, &[0.0; 6])?;
@@ -306,7 +287,7 @@ fn plant_refuses_bad_commands_and_brakes_to_rest_without_commands() -> Result<()
     let start = Instant::now();
     // Silence from here: late ticks, then the safe stop, then rest.
     while start.elapsed() < Duration::from_secs(10) {
-        state = next_state(&ports, &state)?;
+        state = next_state(ports, &state)?;
         refused_seen |= state.flags & FLAG_REFUSED != 0;
         if watchdog_at.is_none() && state.flags & FLAG_WATCHDOG != 0 {
             // Ticks since the trial started (its clock starts at 0 with the first tick): this
@@ -363,17 +344,141 @@ fn plant_refuses_bad_commands_and_brakes_to_rest_without_commands() -> Result<()
         state.seq - first.seq
     );
 
-    assert!(
-        ports
-            .request(TrialKind::Stop, 1, &[], &[], WAIT)?
-            .is_accepted()
-    );
-    assert!(
-        ports
-            .request(TrialKind::Shutdown, 0, &[], &[], WAIT)?
-            .is_accepted()
-    );
-    let out = plant.finish(TIMEOUT)?.check("plant")?;
-    assert!(out.stdout.contains("watchdog trips 1"), "{}", out.stdout);
+    let out = rt.stop_and_shut_down(1)?;
+    assert!(out.contains("watchdog trips 1"), "{out}");
     Ok(())
+}
+
+/// This test is the controller: it answers each sample twice, the second time 300 us after
+/// the first, with other torques. The plant applies the first fresh command it receives as
+/// soon as it arrives (it computes the tick then, and publishes the sample at the deadline),
+/// so a tick that was not late held the first answer, and the second answer to the same
+/// sample is dropped. (A plant descheduled for those 300 us finds both queued and takes the
+/// newer, latest-value: so most ticks, not all, must hold the first. Before the plant
+/// computed on arrival, the newest command before the deadline counted: none would.)
+#[test]
+fn the_first_fresh_command_is_applied_and_a_second_answer_dropped() -> Result<(), TestError> {
+    let _serial = serial();
+    let mut rt = RealtimePlant::start("first-fresh")?;
+    let mut state = rt.start_trial(1)?;
+    let ports = &rt.ports;
+    let m = state.applied_torques()?.len();
+    // Small torques (the arms sag a little in 40 ms), one value a sample, so that each
+    // sample's applied torques tell which command the tick held.
+    let (mut first_held, mut second_held, mut other) = (0u32, 0u32, 0u32);
+    let mut cmd_seq = 0;
+    for _ in 0..40 {
+        let a = 0.01 * (state.seq % 50) as f64;
+        let b = a + 0.5;
+        cmd_seq += 1;
+        let first = TorqueCommand::new(cmd_seq, 1, state.seq, state.plant_time, &[a; 6][..m])?;
+        cmd_seq += 1;
+        let second = TorqueCommand::new(cmd_seq, 1, state.seq, state.plant_time, &[b; 6][..m])?;
+        ports.send_command(&first)?;
+        let sent = Instant::now();
+        while sent.elapsed() < Duration::from_micros(300) {
+            std::hint::spin_loop();
+        }
+        ports.send_command(&second)?;
+        let next = next_state(ports, &state)?;
+        if next.seq == state.seq + 1 && next.flags & FLAG_LATE == 0 {
+            let applied = next.applied_torques()?;
+            if applied.iter().all(|t| *t == a) {
+                first_held += 1;
+            } else if applied.iter().all(|t| *t == b) {
+                second_held += 1;
+            } else {
+                return Err(format!(
+                    "sample {}: applied {applied:?}, the answers were {a} and {b}",
+                    next.seq
+                )
+                .into());
+            }
+        } else {
+            other += 1;
+        }
+        state = next;
+    }
+    println!(
+        "{first_held} ticks held the first answer, {second_held} the second; {other} late or \
+         skipped by this reader"
+    );
+    let checked = first_held + second_held;
+    assert!(checked >= 20, "too few ticks checked: {checked} of 40");
+    assert!(
+        first_held * 4 >= checked * 3,
+        "{second_held} of {checked} ticks held the second answer to their sample"
+    );
+    rt.stop_and_shut_down(1)?;
+    Ok(())
+}
+
+/// The real plant in realtime on an instance of its own, and this test as its controller.
+struct RealtimePlant {
+    plant: Proc,
+    ports: ControllerPorts,
+    cfg: Config,
+    q0: [f64; MAX_JOINTS],
+    joints: usize,
+    _node: IpcNode,
+    _dir: TempDir,
+}
+
+impl RealtimePlant {
+    /// Starts `plant --mode realtime` (default config) and opens the controller's ports.
+    fn start(tag: &str) -> Result<Self, TestError> {
+        let dir = TempDir::new(tag)?;
+        let instance = unique(tag);
+        let plant = Proc::start(
+            &bin("plant")?,
+            &["--mode", "realtime", "--instance", &instance],
+            &dir.0,
+        )?;
+        let cfg = Config::from_toml(DEFAULT_CONFIG, "launch.toml")?;
+        let exp = Experiment::new(cfg.clone(), &ExperimentArgs::default(), &RunArgs::default())?;
+        let (q0, joints) = exp.start_joints()?;
+        let node = ipc::make_node(&format!("tol-st-{tag}-{}", std::process::id()))?;
+        let ports = ControllerPorts::open(&node, &instance)?;
+        Ok(Self {
+            plant,
+            ports,
+            cfg,
+            q0,
+            joints,
+            _node: node,
+            _dir: dir,
+        })
+    }
+
+    /// Resets to the path start and starts `trial`; its first sample.
+    fn start_trial(&mut self, trial: u32) -> Result<StateSample, TestError> {
+        let n = self.joints;
+        let reset = self.ports.request(
+            TrialKind::Reset,
+            trial,
+            &self.q0[..n],
+            &[0.0; 6][..n],
+            Duration::from_secs(15),
+        )?;
+        assert!(reset.is_accepted(), "{reset:?}");
+        let start = self
+            .ports
+            .request(TrialKind::Start, trial, &[], &[], WAIT)?;
+        assert!(start.is_accepted(), "{start:?}");
+        let first = self
+            .ports
+            .wait_state(WakeMode::Spin, WAIT)?
+            .ok_or("no first state")?;
+        assert_eq!(first.trial, trial);
+        Ok(first)
+    }
+
+    /// Stops `trial`, shuts the plant down; its standard output.
+    fn stop_and_shut_down(mut self, trial: u32) -> Result<String, TestError> {
+        for (kind, t) in [(TrialKind::Stop, trial), (TrialKind::Shutdown, 0)] {
+            let r = self.ports.request(kind, t, &[], &[], WAIT)?;
+            assert!(r.is_accepted(), "{kind:?}: {r:?}");
+        }
+        Ok(self.plant.finish(TIMEOUT)?.check("plant")?.stdout)
+    }
 }

@@ -203,9 +203,10 @@ pub struct IpcConfig {
     /// How the controller waits for each state sample: `event` (default) or `spin`.
     pub controller_wake: WakeMode,
     /// Realtime, `controller_wake = "event"`: the controller sleeps until this long before the
-    /// next sample is due (the plant's clock, learned from the samples) and busy-polls from
-    /// there to as long after it, us (default 100: a few percent of a core at 1 kHz, for most
-    /// of a spinning wait's latency). 0: block on the event for each sample. A sample after
+    /// next sample is due (the plant's clock, learned from the samples), warms its caches for
+    /// the step (the constraint rows at the last estimate, about a microsecond) and busy-polls
+    /// from there to as long after the due time, us (default 100: a few percent of a core at
+    /// 1 kHz, for most of a spinning wait's latency). 0: block on the event for each sample. A sample after
     /// the window is met by the event. `[0, 0.45 / loop.rate_hz]`.
     #[serde(default = "default_spin_ahead_us")]
     pub controller_spin_ahead_us: f64,

@@ -363,6 +363,14 @@ impl TrialController {
     }
 
     /// Answer one state sample with a torque command. No allocation.
+    /// Brings the next step's data into the caches: the rows at the last estimate of `s`,
+    /// into the scratch rows that [`Self::step`] overwrites before it reads them (so the
+    /// commands are the same bits with or without it). For a realtime loop that slept until
+    /// just before a sample: called then, it saves the step the cache misses. No allocation.
+    pub fn warm(&mut self) {
+        let _ = self.cons.rows(self.s, &mut self.rows);
+    }
+
     pub fn step(&mut self, sample: &StateSample) -> Result<(TorqueCommand, TickInfo), SimError> {
         let q = sample
             .positions()
