@@ -173,12 +173,35 @@ pub struct ControllerReport {
     pub tick_us: Percentiles,
     /// Heap allocations of the control thread per tick.
     pub allocations: AllocReport,
+    /// Realtime with `ipc.controller_spin_ahead_us > 0`: how the samples were met.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub spin_window: Option<SpinWindowCounts>,
     /// Telemetry.
     pub telemetry: TelemetryReport,
     /// Real-time setup of the control thread.
     pub rt: RtStatus,
     /// How the controller ended.
     pub end: ControllerEnd,
+}
+
+/// Realtime, the controller sleeping until shortly before each sample is due
+/// (`ipc.controller_spin_ahead_us`): how many samples came while it busy-polled around the
+/// due time, and how many after (met by the event: a wake-up across CPUs, tens of us later).
+/// A trial's first sample has no due time yet and counts in neither.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct SpinWindowCounts {
+    /// Seen before the window's end (busy-polled; one that came early waited for its start).
+    pub in_window: u64,
+    /// Seen after the window (woken by the event).
+    pub by_event: u64,
+}
+
+impl SpinWindowCounts {
+    /// The share met in the window, percent (`None` without samples).
+    pub fn in_window_percent(&self) -> Option<f64> {
+        let n = self.in_window + self.by_event;
+        (n > 0).then(|| 100.0 * self.in_window as f64 / n as f64)
+    }
 }
 
 /// One value per process.
@@ -225,6 +248,9 @@ pub struct LoopSummary {
     /// The plant's tick (apply, integrate, measure; the publish excluded), us.
     #[serde(default)]
     pub plant_tick_us: Percentiles,
+    /// Realtime with the controller's spin-ahead: how its samples were met.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub controller_spin_window: Option<SpinWindowCounts>,
     /// Heap allocations per tick of both loops.
     pub allocations: PerProcess<AllocReport>,
     /// Real-time setup of both control threads.
@@ -325,6 +351,7 @@ impl Summary {
                 controller_compute_us: c.compute_us,
                 controller_tick_us: c.tick_us,
                 plant_tick_us: p.tick_us,
+                controller_spin_window: c.spin_window,
                 allocations: PerProcess {
                     plant: p.allocations,
                     controller: c.allocations,

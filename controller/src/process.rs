@@ -174,6 +174,7 @@ pub fn run(args: &ControllerArgs) -> Result<ControllerReport> {
         compute_us: session.compute.percentiles(),
         tick_us: session.tick.percentiles(),
         allocations: session.meter.report(),
+        spin_window: session.spin_window,
         telemetry: TelemetryReport {
             sink: sink.to_string(),
             rrd: rrd.clone(),

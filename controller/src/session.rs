@@ -38,6 +38,7 @@ use common::ipc::{self, ControllerPorts, IpcError, IpcNode, SpinWindow};
 use common::learning::{History, Learner, Plan, TrialEnd, TrialRecord};
 use common::messages::{ERR_UNREACHABLE, MAX_JOINTS, TrialKind, error_text};
 use common::model::Model;
+use common::reports::SpinWindowCounts;
 use common::runtime::{AllocMeter, LatencyHistogram, RtStatus, configure_thread};
 use std::time::{Duration, Instant};
 
@@ -60,6 +61,8 @@ pub struct SessionResult {
     pub tick: LatencyHistogram,
     /// Allocations per tick.
     pub meter: AllocMeter,
+    /// With the spin-ahead: how the samples were met.
+    pub spin_window: Option<SpinWindowCounts>,
     /// Real-time setup of the control thread.
     pub rt: RtStatus,
     /// A signal ended the session.
@@ -124,6 +127,7 @@ pub fn run_session(
         compute: LatencyHistogram::new(),
         tick: LatencyHistogram::new(),
         meter: AllocMeter::new(),
+        spin_window: SpinWindowCounts::default(),
         interrupted: false,
     };
     let optimal = exp.profile.time;
@@ -182,6 +186,7 @@ pub fn run_session(
     Ok(SessionResult {
         compute: session.compute,
         tick: session.tick,
+        spin_window: session.due.is_some().then_some(session.spin_window),
         meter: session.meter,
         rt,
         interrupted,
@@ -203,15 +208,23 @@ fn spin_ahead(cfg: &Config) -> Option<(Duration, Duration)> {
 /// When the next sample of a realtime plant is due on this host's clock. The plant publishes
 /// the sample of plant time `t` at `origin + t` (absolute deadlines); each sample seen at
 /// `woke` bounds `origin` from above by `woke - t` (it cannot be seen before it is sent), so
-/// the estimate is the least of those bounds, the samples met at once by a spinning wait
-/// rather than the late ones. It creeps later by [`DuePredictor::CREEP`] a sample, so that
-/// it follows a plant whose clock runs slower than ours (a remote host's, through the
-/// bridges) and recovers from a sample that came early.
+/// the estimate is the least of the bounds of the last [`DuePredictor::RECENT`] samples: the
+/// samples met at once by a spinning wait rather than the late ones. Only recent ones count,
+/// so that the estimate follows a plant whose phase moved later (a deadline it skipped when
+/// it was descheduled, or a clock slower than ours: a remote host's, through the bridges):
+/// the samples after such a shift come after the window and are met by the event, and once
+/// they are all the recent ones the window is around them again. A stretch of late samples
+/// as long moves the estimate later too; then a sample on time comes before the window, waits
+/// for its start, and brings the estimate back by the window's lead with each sample.
 struct DuePredictor {
     period: Duration,
     lead: Duration,
-    /// This host's instant of plant time 0 (the estimate), and the last sample's plant time.
-    origin: Option<(Instant, Duration)>,
+    /// The bounds `woke - t` of the last samples (`count` of them, the newest at
+    /// `next - 1`), and the last sample's plant time.
+    recent: [Instant; Self::RECENT],
+    count: usize,
+    next: usize,
+    last: Option<Duration>,
     /// The plant time between the last two samples, if it advanced: the next is expected
     /// that much later, or a period if that is sooner (a plant faster than `loop.rate_hz`
     /// is met at its own pace; a missed sample never pushes the window later).
@@ -219,24 +232,28 @@ struct DuePredictor {
 }
 
 impl DuePredictor {
-    /// 0.1 us a sample: 100 ppm of drift at 1 kHz, ten times a crystal's. Slow on purpose:
-    /// the estimate must not rise with a stretch of late samples (a busy bridge) so far that
-    /// the next sample on time comes before the window (it would wait for it); a phase that
-    /// really moved later (the plant skipped a deadline) is met by the event meanwhile.
-    const CREEP: Duration = Duration::from_nanos(100);
+    /// Samples whose bounds count: 32 ms at 1 kHz, so that a skipped deadline costs 32 samples
+    /// met by the event, not the rest of the trial.
+    const RECENT: usize = 32;
 
     fn new(period: Duration, lead: Duration) -> Self {
+        let now = Instant::now();
         Self {
             period,
             lead,
-            origin: None,
+            recent: [now; Self::RECENT],
+            count: 0,
+            next: 0,
+            last: None,
             step: None,
         }
     }
 
     /// Forgets the plant's clock (a new trial: the plant restarts its time).
     fn reset(&mut self) {
-        self.origin = None;
+        self.count = 0;
+        self.next = 0;
+        self.last = None;
         self.step = None;
     }
 
@@ -245,24 +262,25 @@ impl DuePredictor {
         let bound = Duration::try_from_secs_f64(plant_time)
             .ok()
             .and_then(|t| Some((woke.checked_sub(t)?, t)));
-        self.origin = match (self.origin, bound) {
-            (Some((origin, last)), Some((b, t))) => {
-                if t > last {
-                    self.step = Some(t - last);
-                }
-                let crept = origin.checked_add(Self::CREEP).unwrap_or(origin);
-                Some((crept.min(b), t))
-            }
-            (_, bound) => {
-                self.step = None;
-                bound
-            }
+        let Some((b, t)) = bound else {
+            self.reset();
+            return;
         };
+        match self.last {
+            Some(last) if t > last => self.step = Some(t - last),
+            Some(_) => {}
+            None => self.step = None,
+        }
+        self.last = Some(t);
+        self.recent[self.next] = b;
+        self.next = (self.next + 1) % Self::RECENT;
+        self.count = (self.count + 1).min(Self::RECENT);
     }
 
     /// The busy-poll window around the next sample (`None` before the first).
     fn window(&self) -> Option<SpinWindow> {
-        let (origin, t) = self.origin?;
+        let t = self.last?;
+        let origin = self.recent[..self.count].iter().min()?;
         let step = self.step.map_or(self.period, |s| s.min(self.period));
         let due = origin.checked_add(t)?.checked_add(step)?;
         SpinWindow::around(due, self.lead)
@@ -287,6 +305,7 @@ struct Session<'a> {
     compute: LatencyHistogram,
     tick: LatencyHistogram,
     meter: AllocMeter,
+    spin_window: SpinWindowCounts,
     interrupted: bool,
 }
 
@@ -412,6 +431,13 @@ impl Session<'_> {
             if !self.core.admit(&state) {
                 continue; // another trial's, or already answered
             }
+            if let Some(w) = window {
+                if woke < w.until {
+                    self.spin_window.in_window += 1;
+                } else {
+                    self.spin_window.by_event += 1;
+                }
+            }
             if let Some(d) = &mut self.due {
                 d.seen(woke, state.plant_time);
             }
@@ -522,14 +548,10 @@ mod tests {
         d.seen(t0 + us(11_001), 0.011);
         let w = d.window().expect("a window");
         assert_eq!((w.from, w.until), (t0 + us(11_901), t0 + us(12_101)));
-        // A late sample does not move the estimate later than the creep.
+        // A late sample does not move the estimate later.
         d.seen(t0 + us(12_080), 0.012);
         let w = d.window().expect("a window");
-        assert_eq!(
-            w.from,
-            t0 + us(12_901) + Duration::from_nanos(100),
-            "0.1 us of creep a sample"
-        );
+        assert_eq!(w.from, t0 + us(12_901));
         // A plant clock that runs slower than ours (the bound moves 0.05 us a sample, 50 ppm)
         // is followed, not lost.
         let mut late = 0.0;
@@ -564,15 +586,49 @@ mod tests {
         d.seen(t0 + us(12_000), 0.012);
         let w = d.window().expect("a window");
         assert_eq!((w.from, w.until), (t0 + us(12_900), t0 + us(13_100)));
-        // The same plant time twice (a fault's flagged repeat) keeps the step (the estimate
-        // creeps by its 0.1 us).
+        // The same plant time twice (a fault's flagged repeat) keeps the step and the window.
         d.seen(t0 + us(12_010), 0.012);
         let w = d.window().expect("a window");
-        let crept = Duration::from_nanos(100);
-        assert_eq!(
-            (w.from, w.until),
-            (t0 + us(12_900) + crept, t0 + us(13_100) + crept)
+        assert_eq!((w.from, w.until), (t0 + us(12_900), t0 + us(13_100)));
+    }
+
+    #[test]
+    fn a_plant_whose_phase_moved_later_is_met_in_the_window_again_after_the_recent_samples() {
+        let t0 = Instant::now() + Duration::from_secs(1);
+        let mut d = DuePredictor::new(PERIOD, LEAD);
+        for k in 0..100u64 {
+            d.seen(t0 + us(k * 1000 + 2), k as f64 * 1e-3);
+        }
+        // The plant skipped a deadline: from plant time 0.100 s on, each sample goes out a
+        // period later than before, and is met by the event 40 us after the window.
+        let mut met_in_window = None;
+        for k in 100..200u64 {
+            let sent = t0 + us(k * 1000 + 1000);
+            let w = d.window().expect("a window");
+            if w.from <= sent && sent < w.until {
+                met_in_window = Some(k);
+                break;
+            }
+            d.seen(sent + us(40), k as f64 * 1e-3);
+        }
+        let k = met_in_window.expect("never in the window again");
+        assert!(
+            k <= 100 + DuePredictor::RECENT as u64,
+            "in the window again after {} samples",
+            k - 100
         );
+        // A sample on time after a stretch of late ones comes before the window, is seen at
+        // its start, and brings the estimate back by the lead.
+        let mut d = DuePredictor::new(PERIOD, LEAD);
+        for k in 0..100u64 {
+            d.seen(t0 + us(k * 1000 + 300), k as f64 * 1e-3);
+        }
+        let w = d.window().expect("a window");
+        let on_time = t0 + us(100_000);
+        assert!(on_time < w.from, "{w:?}");
+        d.seen(w.from, 0.1);
+        let w2 = d.window().expect("a window");
+        assert_eq!(w2.from + LEAD, w.from + PERIOD, "back by the lead");
     }
 
     #[test]

@@ -58,6 +58,17 @@ pub fn summary_text(s: &Summary) -> String {
             per_tick(ca.lib, ca.ticks),
         );
     }
+    if let Some(w) = &lp.controller_spin_window
+        && let Some(pct) = w.in_window_percent()
+    {
+        out += &format!(
+            "  controller wait    {} of {} samples in the spin window ({pct:.1} %), {} by the \
+             event (ipc.controller_spin_ahead_us)\n",
+            w.in_window,
+            w.in_window + w.by_event,
+            w.by_event
+        );
+    }
     let cpu = |c: Option<usize>| c.map_or_else(|| "unpinned".to_string(), |c| format!("CPU {c}"));
     out += &format!(
         "  control threads    plant {}, controller {} (loop.cpus)\n",
