@@ -1,6 +1,7 @@
 //! One measurement: its percentiles (what the table and the JSON give) and its distribution
 //! (what the plot draws).
 
+use common::reports::SpinWindowCounts;
 use common::runtime::{LatencyHistogram, Percentiles};
 use serde::{Deserialize, Serialize};
 
@@ -25,6 +26,10 @@ pub struct Measurement {
     /// Realtime runs: ticks.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub ticks: Option<u64>,
+    /// Realtime runs with the controller's spin-ahead: the samples it met in its busy-poll
+    /// window and by the event.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub spin_window: Option<SpinWindowCounts>,
     /// `[us, fraction at or below]` (not in the JSON: the plot's data).
     #[serde(skip)]
     pub cdf: Vec<[f64; 2]>,
@@ -42,6 +47,7 @@ impl Measurement {
             samples: p.count,
             late_commands: None,
             ticks: None,
+            spin_window: None,
             cdf,
         }
     }

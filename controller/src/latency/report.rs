@@ -198,6 +198,17 @@ impl Report {
             rb.late_commands.unwrap_or(0),
             rb.ticks.unwrap_or(0),
         );
+        let share = |m: &Measurement| {
+            m.spin_window
+                .and_then(|w| w.in_window_percent())
+                .map_or_else(|| "-".to_string(), |p| format!("{p:.1} %"))
+        };
+        out += &format!(
+            "realtime samples the controller met in its spin window (the rest by the event): {} \
+             (telemetry off), {} (on)\n",
+            share(rt),
+            share(rr)
+        );
         if !self.lockstep_speed.is_empty() {
             out += &format!(
                 "\nlockstep speed: `launch --mode lockstep --scenario {} --trials {} \

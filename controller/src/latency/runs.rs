@@ -105,6 +105,7 @@ pub fn run(exe: &Path, config: Option<&Path>, spec: &RunSpec<'_>) -> Result<Loop
     );
     tick_to_command.late_commands = Some(report.counters.late_commands);
     tick_to_command.ticks = Some(report.counters.ticks);
+    tick_to_command.spin_window = controller.spin_window;
     let period = report.tick_period_us.map(|p| {
         let mut m =
             Measurement::from_percentiles(&p, report.tick_period_cdf.clone().unwrap_or_default());
