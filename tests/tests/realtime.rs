@@ -349,11 +349,14 @@ fn plant_refuses_bad_commands_and_brakes_to_rest_without_commands() -> Result<()
     Ok(())
 }
 
-/// This test is the controller: it answers each sample twice, the second time 300 us after
+/// How long after the first answer to a sample the test sends the second.
+const SECOND_AFTER: Duration = Duration::from_micros(400);
+
+/// This test is the controller: it answers each sample twice, the second time 400 us after
 /// the first, with other torques. The plant applies the first fresh command it receives as
 /// soon as it arrives (it computes the tick then, and publishes the sample at the deadline),
 /// so a tick that was not late held the first answer, and the second answer to the same
-/// sample is dropped. (A plant descheduled for those 300 us finds both queued and takes the
+/// sample is dropped. (A plant descheduled for those 400 us finds both queued and takes the
 /// newer, latest-value: so most ticks, not all, must hold the first. Before the plant
 /// computed on arrival, the newest command before the deadline counted: none would.)
 #[test]
@@ -375,10 +378,9 @@ fn the_first_fresh_command_is_applied_and_a_second_answer_dropped() -> Result<()
         cmd_seq += 1;
         let second = TorqueCommand::new(cmd_seq, 1, state.seq, state.plant_time, &[b; 6][..m])?;
         ports.send_command(&first)?;
-        let sent = Instant::now();
-        while sent.elapsed() < Duration::from_micros(300) {
-            std::hint::spin_loop();
-        }
+        // Asleep, not spinning: on two cores with other work on one (a build), a spinning
+        // test would keep the plant from running until the second answer was sent too.
+        std::thread::sleep(SECOND_AFTER);
         ports.send_command(&second)?;
         let next = next_state(ports, &state)?;
         if next.seq == state.seq + 1 && next.flags & FLAG_LATE == 0 {

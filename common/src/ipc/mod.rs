@@ -134,7 +134,8 @@ pub use controller_ports::{ControllerPorts, TrialClient};
 pub use error::IpcError;
 pub use kind::ServiceKind;
 pub use node::{
-    CONFIG_ENV, DeadNodeCleanup, cleanup_dead_nodes, ipc_config, make_node, termination_requested,
+    CONFIG_ENV, DeadNodeCleanup, cleanup_dead_nodes, cleanup_dead_nodes_in, ipc_config, make_node,
+    termination_requested,
 };
 pub use plant_ports::{CommandWait, PlantPorts};
 pub use services::{

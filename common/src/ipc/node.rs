@@ -95,8 +95,14 @@ pub struct DeadNodeCleanup {
 /// itself killed) is counted in `failed` and reported once per process on stderr, with where
 /// it lives; the caller goes on.
 pub fn cleanup_dead_nodes() -> Result<DeadNodeCleanup, IpcError> {
+    cleanup_dead_nodes_in(ipc_config()?)
+}
+
+/// [`cleanup_dead_nodes`] in the iceoryx2 domain of `config` (another root path or prefix
+/// than this process's: a private domain of a benchmark or a test, whose killed peers no later
+/// process of that domain would clean up).
+pub fn cleanup_dead_nodes_in(config: &Config) -> Result<DeadNodeCleanup, IpcError> {
     static REPORTED: Once = Once::new();
-    let config = ipc_config()?;
     let mut report = DeadNodeCleanup::default();
     let mut first_failure = None;
     IpcNode::list(config, |state| {

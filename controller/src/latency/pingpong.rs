@@ -365,12 +365,30 @@ impl<S: Datagram> Side for SocketSide<S> {
 /// A peer process, killed if it is still running when dropped.
 struct Peer(Option<Child>);
 
+/// How long a peer has to exit on SIGTERM before it is killed (a bridge closes its Zenoh
+/// session within 0.5 s).
+const PEER_EXIT: Duration = Duration::from_secs(2);
+
 impl Drop for Peer {
+    /// SIGTERM, then SIGKILL after [`PEER_EXIT`]: a peer that exits by itself removes its
+    /// iceoryx2 resources; a killed one leaves them for a dead-node cleanup.
     fn drop(&mut self) {
-        if let Some(mut c) = self.0.take() {
-            let _ = c.kill();
-            let _ = c.wait();
+        let Some(mut c) = self.0.take() else {
+            return;
+        };
+        if let Ok(pid) = libc::pid_t::try_from(c.id()) {
+            // SAFETY: a signal to our own child, not yet reaped (its pid is still ours).
+            unsafe { libc::kill(pid, libc::SIGTERM) };
+            let start = Instant::now();
+            while start.elapsed() < PEER_EXIT {
+                if matches!(c.try_wait(), Ok(Some(_)) | Err(_)) {
+                    return;
+                }
+                std::thread::sleep(Duration::from_millis(5));
+            }
         }
+        let _ = c.kill();
+        let _ = c.wait();
     }
 }
 
@@ -406,13 +424,19 @@ pub fn measure(
     let tag = format!("tol-latency-{}-{}", std::process::id(), transport.name());
     let node = ipc::make_node(&tag)?;
     let scratch = std::env::temp_dir().join(&tag);
-    // The two bridges of `BridgeLoopback` (killed on drop).
+    // The two bridges of `BridgeLoopback` (stopped on drop), and the iceoryx2 config of the
+    // controller side's private domain.
     let mut bridges: Vec<Peer> = Vec::new();
+    let mut private_domain = None;
     let (mut side, mut peer): (Box<dyn Side>, Peer) = match transport {
         Transport::BridgeLoopback => {
             let ports = PlantPorts::open(&node, &tag)?;
             let (env, bridge_peers) = start_bridges(exe, &tag, &scratch)?;
             bridges = bridge_peers;
+            private_domain = env
+                .iter()
+                .find(|(k, _)| *k == ipc::CONFIG_ENV)
+                .map(|(_, v)| v.clone());
             let peer = start_peer_env(exe, transport, &tag, &env)?;
             (
                 Box::new(PlantSide {
@@ -504,9 +528,33 @@ pub fn measure(
         peer.0 = Some(child);
     }
     drop(peer);
-    drop(bridges);
+    // The connecting side first: the listening one waits quietly for a new link, while the
+    // other would report the lost link as an error.
+    while let Some(bridge) = bridges.pop() {
+        drop(bridge);
+    }
+    if let Some(path) = private_domain {
+        // No later process uses that domain: what a killed peer left there goes now, before
+        // its root path (in `scratch`) is removed.
+        clean_private_domain(&path);
+    }
     let _ = std::fs::remove_dir_all(&scratch);
     result.with_context(|| format!("{} round trips", transport.name()))
+}
+
+/// Removes the stale resources of the dead nodes of the iceoryx2 domain configured in the
+/// file `path` (a failure is printed, never fatal: it only leaves files behind).
+fn clean_private_domain(path: &str) {
+    use iceoryx2::prelude::SemanticString as _;
+    let config = iceoryx2::prelude::FilePath::new(path.as_bytes())
+        .map_err(|e| format!("{e:?}"))
+        .and_then(|file| iceoryx2::config::Config::from_file(&file).map_err(|e| format!("{e:?}")));
+    let result = config
+        .map_err(anyhow::Error::msg)
+        .and_then(|config| ipc::cleanup_dead_nodes_in(&config).map_err(anyhow::Error::from));
+    if let Err(e) = result {
+        common::errln!("latency: cleaning up the bridges' iceoryx2 domain ({path}): {e:#}");
+    }
 }
 
 /// Environment variables of a child process.
@@ -514,21 +562,24 @@ type Env = Vec<(&'static str, String)>;
 
 /// Starts the two bridges of `instance` on a free loopback port: the plant's (listening) in
 /// this process's iceoryx2 domain, the controller's (connecting) in a domain of its own
-/// (an iceoryx2 config under `scratch` with its own root path and prefix). Returns the
-/// environment of that domain (for the peer) and the bridge processes.
+/// (an iceoryx2 config in `scratch` naming the root path and prefix of the benchmark's
+/// domain: one for every run, so that iceoryx2's files of the domain, which stay, are one
+/// set, and a run cleans up what a killed earlier one left; two runs at once use services of
+/// different names in it). Returns the environment of that domain (for the peer) and the
+/// bridge processes.
 fn start_bridges(exe: &Path, instance: &str, scratch: &Path) -> Result<(Env, Vec<Peer>)> {
     if cfg!(not(feature = "bridge")) {
         bail!("this build has no Zenoh bridge (the controller crate's `bridge` feature)");
     }
-    std::fs::create_dir_all(scratch.join("iox2"))
-        .with_context(|| format!("creating {}", scratch.display()))?;
+    let root = std::env::temp_dir().join("tol-latency-iceoryx2");
+    std::fs::create_dir_all(&root).with_context(|| format!("creating {}", root.display()))?;
+    std::fs::create_dir_all(scratch).with_context(|| format!("creating {}", scratch.display()))?;
     let config = scratch.join("iceoryx2.toml");
     std::fs::write(
         &config,
         format!(
-            "[global]\nroot-path = \"{}/\"\nprefix = \"tollat{}_\"\n",
-            scratch.join("iox2").display(),
-            std::process::id() % 100_000
+            "[global]\nroot-path = \"{}/\"\nprefix = \"tollat_\"\n",
+            root.display()
         ),
     )
     .with_context(|| format!("writing {}", config.display()))?;
