@@ -685,9 +685,15 @@ fn half_removed_dead_node_neither_breaks_nor_warns() -> TestResult {
     let nodes = root.join("nodes");
     std::fs::create_dir_all(&root)?;
     let config = root.join("iceoryx2.toml");
+    // A prefix of its own too: the half-removed node's shared memory can be found by no
+    // cleanup (that is the point), so the test removes it by its prefix at the end.
+    let prefix = format!("tolhalf{}_", std::process::id() % 100_000);
     std::fs::write(
         &config,
-        format!("[global]\nroot-path = \"{}/\"\n", root.display()),
+        format!(
+            "[global]\nroot-path = \"{}/\"\nprefix = \"{prefix}\"\n",
+            root.display()
+        ),
     )?;
     let spawn = |role: &str, env: &str, instance: &str| -> Result<Child, Box<dyn Error>> {
         Ok(Command::new(std::env::current_exe()?)
@@ -776,5 +782,23 @@ fn half_removed_dead_node_neither_breaks_nor_warns() -> TestResult {
         );
     }
     let _ = std::fs::remove_dir_all(&root);
+    remove_shm_with_prefix(&prefix);
     Ok(())
+}
+
+/// Removes `/dev/shm/<prefix>*`: a test's private iceoryx2 domain, once its processes are
+/// gone (never the default domain's `iox2_`).
+fn remove_shm_with_prefix(prefix: &str) {
+    if prefix.is_empty() || prefix.starts_with("iox2_") {
+        return;
+    }
+    for entry in std::fs::read_dir("/dev/shm")
+        .into_iter()
+        .flatten()
+        .flatten()
+    {
+        if entry.file_name().to_string_lossy().starts_with(prefix) {
+            let _ = std::fs::remove_file(entry.path());
+        }
+    }
 }

@@ -17,12 +17,12 @@ fn malformed_input_on_the_link_is_refused_and_the_bridge_runs_on() {
     let root = dir.join("iox2");
     std::fs::create_dir_all(&root).expect("temp dir");
     let iox2 = dir.join("iceoryx2.toml");
+    let prefix = format!("tolbl{}_", std::process::id() % 100_000);
     std::fs::write(
         &iox2,
         format!(
-            "[global]\nroot-path = \"{}/\"\nprefix = \"tolbl{}_\"\n",
-            root.display(),
-            std::process::id() % 100_000
+            "[global]\nroot-path = \"{}/\"\nprefix = \"{prefix}\"\n",
+            root.display()
         ),
     )
     .expect("iceoryx2 config");
@@ -119,4 +119,15 @@ fn malformed_input_on_the_link_is_refused_and_the_bridge_runs_on() {
         assert!(stderr.contains(needle), "`{needle}` not in:\n{stderr}");
     }
     let _ = std::fs::remove_dir_all(&dir);
+    // The domain's shared memory (its global management segment stays after its last
+    // node): the prefix is this test's only.
+    for entry in std::fs::read_dir("/dev/shm")
+        .into_iter()
+        .flatten()
+        .flatten()
+    {
+        if entry.file_name().to_string_lossy().starts_with(&prefix) {
+            let _ = std::fs::remove_file(entry.path());
+        }
+    }
 }

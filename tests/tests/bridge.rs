@@ -18,7 +18,9 @@ use common::learning::TrialEnd;
 use common::reports::Summary;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
-use system_tests::{Finished, Proc, TempDir, TestError, bin, in_process, serial, unique};
+use system_tests::{
+    Finished, Proc, TempDir, TestError, bin, in_process, remove_private_shm, serial, unique,
+};
 
 const TIMEOUT: Duration = Duration::from_secs(180);
 
@@ -27,6 +29,15 @@ struct Host {
     dir: TempDir,
     iox2: PathBuf,
     runtime: PathBuf,
+    /// The iceoryx2 prefix of the host's domain (its shared memory goes with the host).
+    prefix: String,
+}
+
+impl Drop for Host {
+    /// After the host's processes (started after it, so dropped before it).
+    fn drop(&mut self) {
+        remove_private_shm(&self.prefix);
+    }
 }
 
 impl Host {
@@ -47,7 +58,12 @@ impl Host {
                 root.display()
             ),
         )?;
-        Ok(Self { dir, iox2, runtime })
+        Ok(Self {
+            dir,
+            iox2,
+            runtime,
+            prefix,
+        })
     }
 
     fn start(&self, args: &[&str]) -> Result<Proc, TestError> {
