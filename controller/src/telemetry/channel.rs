@@ -77,18 +77,33 @@ impl Telemetry {
 
     #[cfg(feature = "viewer")]
     fn start_impl(sink: &Sink, options: &TelemetryOptions) -> Result<Self, TelemetryError> {
-        let (rec, rrd_path) = super::viewer::open(sink, options)?;
         let (tx, rx) = std::sync::mpsc::sync_channel(options.capacity.max(1));
         let (done_tx, done) = std::sync::mpsc::channel::<()>();
+        let (opened_tx, opened) = std::sync::mpsc::channel();
+        let (sink, opts) = (sink.clone(), options.clone());
         let handle = std::thread::Builder::new()
             .name("telemetry".to_owned())
             .spawn(move || {
                 let _done = done_tx;
-                super::viewer::Logger::new(rec).run(rx);
+                // Before rerun starts anything: its threads (and a spawned viewer) inherit
+                // this thread's nice value.
+                lower_priority();
+                match super::viewer::open(&sink, &opts) {
+                    Ok((rec, rrd_path)) => {
+                        let _ = opened_tx.send(Ok(rrd_path));
+                        super::viewer::Logger::new(rec).run(rx);
+                    }
+                    Err(e) => {
+                        let _ = opened_tx.send(Err(e));
+                    }
+                }
             })
             .map_err(|err| TelemetryError::Thread {
                 reason: err.to_string(),
             })?;
+        let rrd_path = opened.recv().map_err(|_| TelemetryError::Thread {
+            reason: "the logging thread ended before opening the sink".to_owned(),
+        })??;
         Ok(Self {
             tx: Some(tx),
             pending: VecDeque::new(),
@@ -220,5 +235,27 @@ impl Telemetry {
         let mut telemetry = Self::off();
         telemetry.tx = Some(tx);
         (telemetry, rx)
+    }
+}
+
+/// The nice value of the logging thread, and so of rerun's threads and of a viewer it
+/// spawns: the lowest priority, so that a control thread that wakes takes its CPU at once
+/// (at equal priority it may wait out the other's time slice, milliseconds: on two cores
+/// with a recording on, the realtime loop missed deadlines by that much).
+#[cfg(feature = "viewer")]
+const TELEMETRY_NICE: libc::c_int = 19;
+
+/// Lowers the calling thread's priority to [`TELEMETRY_NICE`] (Linux: the nice value is per
+/// thread, and threads and processes started from it inherit it). A refusal changes nothing
+/// but the priority, so it is ignored.
+#[cfg(feature = "viewer")]
+fn lower_priority() {
+    #[cfg(target_os = "linux")]
+    {
+        // SAFETY: gettid and setpriority on the calling thread only, plain integers.
+        unsafe {
+            let tid = libc::gettid();
+            let _ = libc::setpriority(libc::PRIO_PROCESS, tid as libc::id_t, TELEMETRY_NICE);
+        }
     }
 }

@@ -9,6 +9,12 @@
 //! never blocks. Rare events (a trial's end, the MVC curve, the torque limits, ...) may carry
 //! `Vec`s: they are sent between trials, not in the control cycle.
 //!
+//! The logging thread opens the sink itself, at nice 19 (Linux), so that rerun's threads
+//! and a viewer it spawns run at the lowest priority too: a control thread that wakes takes
+//! the CPU from them at once, instead of waiting out a time slice (milliseconds) at equal
+//! priority; under load the recording lags (and drops per-tick events, counted) rather than
+//! the robot's loop.
+//!
 //! This module is self-contained on purpose: plain `f64` slices and arrays, no type from
 //! `common` (only its `MAX_JOINTS`, the actuator count a message carries), so that the
 //! controller wires it in wherever it likes.
