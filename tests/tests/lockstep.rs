@@ -106,6 +106,10 @@ fn paper_line_over_ipc_matches_the_in_process_runner() -> Result<(), TestError> 
     assert_eq!(lp.late_commands, 0, "lockstep never has late commands");
     assert!(lp.tick_period_us.is_none(), "no tick period in lockstep");
     assert!(raw["loop"].get("tick_period_us").is_none());
+    assert!(
+        raw["loop"].get("controller_spin_window").is_none(),
+        "no spin window in lockstep (no plant clock to anticipate)"
+    );
     // Every tick's simulation is timed (no safe stop in this run), and the controller's
     // compute is a prefix of its tick (the command built, then sent).
     assert_eq!(lp.plant_tick_us.count, lp.ticks, "{:?}", lp.plant_tick_us);

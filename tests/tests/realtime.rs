@@ -59,6 +59,18 @@ fn short_realtime_run_reports_its_loop() -> Result<(), TestError> {
             "{name}: {q:?}"
         );
     }
+    // The default config sleeps, then spins around each sample's due time: every sample of
+    // a trial but its first (no due time yet) is counted, in the window or by the event.
+    let w = lp
+        .controller_spin_window
+        .ok_or("no spin-window counts in realtime with the default spin-ahead")?;
+    let counted = w.in_window + w.by_event;
+    let answered = lp.controller_compute_us.count;
+    assert!(
+        counted + 2 >= answered && counted <= answered + 2,
+        "{w:?} for {answered} answered samples in 2 trials"
+    );
+    assert!(w.in_window > 0, "{w:?}");
     assert_eq!(lp.allocations.plant.ours, 0, "{:?}", lp.allocations);
     assert_eq!(lp.allocations.controller.ours, 0, "{:?}", lp.allocations);
     println!("{}", out.stdout);
