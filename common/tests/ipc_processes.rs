@@ -782,23 +782,6 @@ fn half_removed_dead_node_neither_breaks_nor_warns() -> TestResult {
         );
     }
     let _ = std::fs::remove_dir_all(&root);
-    remove_shm_with_prefix(&prefix);
+    ipc::remove_private_domain_shm(&prefix);
     Ok(())
-}
-
-/// Removes `/dev/shm/<prefix>*`: a test's private iceoryx2 domain, once its processes are
-/// gone (never the default domain's `iox2_`).
-fn remove_shm_with_prefix(prefix: &str) {
-    if prefix.is_empty() || prefix.starts_with("iox2_") {
-        return;
-    }
-    for entry in std::fs::read_dir("/dev/shm")
-        .into_iter()
-        .flatten()
-        .flatten()
-    {
-        if entry.file_name().to_string_lossy().starts_with(prefix) {
-            let _ = std::fs::remove_file(entry.path());
-        }
-    }
 }

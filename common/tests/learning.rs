@@ -575,3 +575,44 @@ fn prefilled_plan_rows_give_the_same_trials() {
         assert_eq!(lazy, filled, "{scenario}");
     }
 }
+
+/// `TrialController::warm` (the realtime controller calls it before each sample) changes no
+/// command: two controllers answer the same samples of a whole trial, one warmed before each
+/// step (a warm at the last `s`, then the step at the new one), and their torques agree to
+/// the bit. On both paper paths, the circle with its contacts with the MVC.
+#[test]
+fn warming_the_controller_changes_no_command() {
+    for scenario in ["paper-line", "paper-circle"] {
+        let (cfg, model, _, path) = setup(scenario);
+        let law = PaperLaw::new(cfg.paper_params(Some(scenario)), path.s0(), path.sf())
+            .expect("paper law");
+        let plan = Plan::Sequence(law.sequence().expect("sequence"));
+        let (mut plant, _) = plant_sim(&cfg, scenario).expect("plant");
+        let mut cold = TrialController::new(model.clone(), path.clone()).expect("controller");
+        let mut warm = TrialController::new(model, path.clone()).expect("controller");
+        plant.reset_on_path(&path, path.s0(), 1).expect("reset");
+        cold.begin_plan(1, &plan);
+        warm.begin_plan(1, &plan);
+        let mut ticks = 0;
+        loop {
+            let sample = plant.sample().expect("sample");
+            let (c, info) = cold.step(&sample).expect("step");
+            warm.warm();
+            let (w, _) = warm.step(&sample).expect("warmed step");
+            let bits = |t: &[f64]| t.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+            assert_eq!(
+                bits(c.torques().expect("torques")),
+                bits(w.torques().expect("torques")),
+                "{scenario}, tick {ticks}"
+            );
+            ticks += 1;
+            if info.done || ticks > 2000 {
+                break;
+            }
+            plant.apply(&c).expect("apply");
+            plant.tick().expect("tick");
+        }
+        assert!(ticks > 100, "{scenario}: {ticks} ticks");
+        println!("{scenario}: {ticks} commands the same bits, warmed or not");
+    }
+}

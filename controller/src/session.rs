@@ -412,10 +412,7 @@ impl Session<'_> {
                 // Sleep to the window (at most a period after the last sample: see
                 // `DuePredictor::window`), then warm the caches for the step while the
                 // sample is on its way: a process that slept finds them cold.
-                let now = Instant::now();
-                if now < w.from {
-                    std::thread::sleep(w.from - now);
-                }
+                w.sleep_to_start();
                 self.core.warm();
             }
             let state = match ports.wait_state_in(self.wake, self.peer_timeout, window) {

@@ -121,13 +121,5 @@ fn malformed_input_on_the_link_is_refused_and_the_bridge_runs_on() {
     let _ = std::fs::remove_dir_all(&dir);
     // The domain's shared memory (its global management segment stays after its last
     // node): the prefix is this test's only.
-    for entry in std::fs::read_dir("/dev/shm")
-        .into_iter()
-        .flatten()
-        .flatten()
-    {
-        if entry.file_name().to_string_lossy().starts_with(&prefix) {
-            let _ = std::fs::remove_file(entry.path());
-        }
-    }
+    common::ipc::remove_private_domain_shm(&prefix);
 }

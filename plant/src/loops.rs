@@ -457,7 +457,9 @@ impl PlantLoop<'_> {
     fn run_realtime(&mut self) -> Result<()> {
         let mut deadline = Instant::now();
         let mut epoch = self.epoch;
-        let mut stash: Option<(TorqueCommand, bool)> = None;
+        // The newest late command of the trial (answering an older sample), for a tick
+        // without a fresh one.
+        let mut late: Option<TorqueCommand> = None;
         let mut polls = 0u32;
         'outer: while !self.shutdown && !self.interrupted {
             if !self.core.running() {
@@ -476,7 +478,7 @@ impl PlantLoop<'_> {
                 self.trip = None;
                 self.rest_reported = false;
                 deadline = self.last_publish.unwrap_or_else(Instant::now) + self.period;
-                stash = None;
+                late = None;
             }
             // Until the deadline: watch for the answer (yielding), sleep in slices, spin.
             let ports = self.ports;
@@ -498,15 +500,11 @@ impl PlantLoop<'_> {
                         if c.trial == self.core.trial() {
                             self.time_answer(&c, now);
                         }
-                    } else {
-                        self.stash(&mut stash, c, now);
-                        if let Some((fresh, true)) = stash {
-                            // Computed now, while the process is awake and its caches warm;
-                            // published at the deadline.
-                            stash = None;
-                            self.timed_tick(Some(&fresh), true);
-                            staged = true;
-                        }
+                    } else if let Some(fresh) = self.sort_command(&mut late, c, now) {
+                        // Computed now, while the process is awake and its caches warm;
+                        // published at the deadline.
+                        self.timed_tick(Some(&fresh), true);
+                        staged = true;
                     }
                 }
                 // A trial request waits for the staged tick to go out (at most a period).
@@ -526,8 +524,8 @@ impl PlantLoop<'_> {
             }
             // The tick: computed already, or now with the newest (late) command or none.
             if !staged {
-                let held = stash.take();
-                self.timed_tick(held.as_ref().map(|(c, _)| c), held.is_some_and(|(_, f)| f));
+                let held = late.take();
+                self.timed_tick(held.as_ref(), false);
             }
             self.publish()?;
             self.report_safe_stop();
@@ -560,23 +558,30 @@ impl PlantLoop<'_> {
         self.ticks.record(start.elapsed());
     }
 
-    /// Keeps the newest command of the running trial for the coming tick (a fresh one, i.e.
-    /// answering the last sample, is not displaced by an older one).
-    fn stash(&mut self, slot: &mut Option<(TorqueCommand, bool)>, c: TorqueCommand, at: Instant) {
+    /// Sorts a command that arrived before the deadline: one of the running trial answering
+    /// the last sample (fresh) is returned, to be applied now; one answering an older sample
+    /// within `max_late_ticks` becomes the newest `late` command; others are dropped (a
+    /// later one answering no sample published, or an older one: counted stale).
+    fn sort_command(
+        &mut self,
+        late: &mut Option<TorqueCommand>,
+        c: TorqueCommand,
+        at: Instant,
+    ) -> Option<TorqueCommand> {
         if c.trial != self.core.trial() {
-            return;
+            return None;
         }
         self.time_answer(&c, at);
         let seq = self.core.sample().seq;
-        let fresh = c.state_seq == seq;
         if c.state_seq > seq || seq - c.state_seq > self.max_late_ticks {
             // Answers no sample published (a peer's bug) or one too old: dropped, counted.
             self.core.count_stale();
-            return;
+            return None;
         }
-        let keep_fresh = matches!(slot, Some((_, true))) && !fresh;
-        if !keep_fresh {
-            *slot = Some((c, fresh));
+        if c.state_seq == seq {
+            return Some(c);
         }
+        *late = Some(c);
+        None
     }
 }

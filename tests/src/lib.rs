@@ -81,24 +81,6 @@ impl Drop for TempDir {
     }
 }
 
-/// Removes the shared memory of a private iceoryx2 domain whose `prefix` only this test
-/// process uses (`/dev/shm/<prefix>*`: the domain's global management segment stays after
-/// its last node, and a killed process's ports too), once every process of the domain is
-/// gone. The default domain's files are never touched this way (its prefix is not unique).
-pub fn remove_private_shm(prefix: &str) {
-    if prefix.is_empty() || prefix.starts_with("iox2_") {
-        return;
-    }
-    let Ok(entries) = std::fs::read_dir("/dev/shm") else {
-        return;
-    };
-    for entry in entries.flatten() {
-        if entry.file_name().to_string_lossy().starts_with(prefix) {
-            let _ = std::fs::remove_file(entry.path());
-        }
-    }
-}
-
 /// What a finished process left.
 #[derive(Debug)]
 pub struct Finished {

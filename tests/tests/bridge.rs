@@ -18,9 +18,7 @@ use common::learning::TrialEnd;
 use common::reports::Summary;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
-use system_tests::{
-    Finished, Proc, TempDir, TestError, bin, in_process, remove_private_shm, serial, unique,
-};
+use system_tests::{Finished, Proc, TempDir, TestError, bin, in_process, serial, unique};
 
 const TIMEOUT: Duration = Duration::from_secs(180);
 
@@ -36,7 +34,7 @@ struct Host {
 impl Drop for Host {
     /// After the host's processes (started after it, so dropped before it).
     fn drop(&mut self) {
-        remove_private_shm(&self.prefix);
+        common::ipc::remove_private_domain_shm(&self.prefix);
     }
 }
 

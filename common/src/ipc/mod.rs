@@ -69,7 +69,7 @@
 //!   checked before blocking, and a notification sent after the check is still pending in
 //!   the listener.
 //!
-//! - A [`SpinWindow`] on top of either: busy-poll within it, sleep before it. The realtime
+//! - A [`SpinWindow`] on top of either: busy-poll within it (the caller sleeps to its start). The realtime
 //!   controller knows when the next sample is due (the plant's clock, estimated from the
 //!   samples) and spins only around then (`ipc.controller_spin_ahead_us`): a spinning wait's
 //!   latency for a few percent of a core, where an event wake-up across CPUs costs 30-50 us
@@ -103,7 +103,8 @@
 //! `$IOX2_LOG_LEVEL` or, by default, warn: warnings and errors stay visible, only iceoryx2's
 //! info chatter is hidden. New nodes remove the stale resources of dead
 //! nodes on creation (iceoryx2's default); [`cleanup_dead_nodes`] does it on demand. Never
-//! delete iceoryx2's files in `/dev/shm` by hand.
+//! delete iceoryx2's files in `/dev/shm` by hand (a test's private domain is removed with
+//! [`remove_private_domain_shm`] once its processes are gone).
 //!
 //! Signals: opening ports leaves the signal dispositions alone (checked in
 //! `/proc/PID/status`), but the first `Node::wait` (and so [`termination_requested`])
@@ -135,7 +136,7 @@ pub use error::IpcError;
 pub use kind::ServiceKind;
 pub use node::{
     CONFIG_ENV, DeadNodeCleanup, cleanup_dead_nodes, cleanup_dead_nodes_in, ipc_config, make_node,
-    termination_requested,
+    remove_private_domain_shm, termination_requested,
 };
 pub use plant_ports::{CommandWait, PlantPorts};
 pub use services::{

@@ -143,3 +143,52 @@ pub fn cleanup_dead_nodes_in(config: &Config) -> Result<DeadNodeCleanup, IpcErro
 pub fn termination_requested(node: &IpcNode) -> bool {
     node.wait(Duration::ZERO).is_err()
 }
+
+/// Removes the shared memory of a private iceoryx2 domain (`/dev/shm/<prefix>*`) and returns
+/// how many files went: for a test's or a benchmark's domain, with a prefix no other process
+/// uses, once all of its processes are gone (the domain's global management segment stays
+/// after its last node, and what a node left that no cleanup can find). Refuses the default
+/// domain's prefix (`iox2_`) and an empty one: those are shared.
+pub fn remove_private_domain_shm(prefix: &str) -> usize {
+    if prefix.is_empty() || prefix.starts_with("iox2_") {
+        return 0;
+    }
+    let Ok(entries) = std::fs::read_dir("/dev/shm") else {
+        return 0;
+    };
+    entries
+        .flatten()
+        .filter(|e| e.file_name().to_string_lossy().starts_with(prefix))
+        .filter(|e| std::fs::remove_file(e.path()).is_ok())
+        .count()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::remove_private_domain_shm;
+
+    #[test]
+    fn a_private_domain_s_shared_memory_goes_and_a_shared_prefix_is_refused() {
+        let prefix = format!("toltestshm{}_", std::process::id());
+        let files: Vec<_> = ["a.data", "b.dynamic"]
+            .iter()
+            .map(|f| std::path::PathBuf::from(format!("/dev/shm/{prefix}{f}")))
+            .collect();
+        for f in &files {
+            std::fs::write(f, b"x").expect("a file in /dev/shm");
+        }
+        let other =
+            std::path::PathBuf::from(format!("/dev/shm/toltestkept{}_c", std::process::id()));
+        std::fs::write(&other, b"x").expect("a file in /dev/shm");
+        assert_eq!(remove_private_domain_shm("iox2_"), 0);
+        assert_eq!(remove_private_domain_shm(""), 0);
+        assert!(
+            files.iter().all(|f| f.exists()),
+            "a refused prefix removed nothing"
+        );
+        assert_eq!(remove_private_domain_shm(&prefix), 2);
+        assert!(files.iter().all(|f| !f.exists()));
+        assert!(other.exists(), "another prefix is left alone");
+        let _ = std::fs::remove_file(&other);
+    }
+}

@@ -19,10 +19,10 @@ use std::time::Instant;
 const SPINS_PER_YIELD: u32 = 64;
 
 /// A stretch of wall time in which a wait busy-polls whatever its [`WakeMode`]: the
-/// controller in realtime knows when the next sample is due and spins only around then,
-/// sleeping before (`ipc.controller_spin_ahead_us`). Before the window the wait sleeps to it
-/// (a sample is not expected earlier, and one that is waits for the window); after it the
-/// mode applies (a late sample is met by the event).
+/// controller in realtime knows when the next sample is due and spins only around then
+/// (`ipc.controller_spin_ahead_us`), after sleeping to the window's start
+/// ([`SpinWindow::sleep_to_start`]). Outside the window the mode applies (a late sample is
+/// met by the event).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct SpinWindow {
     /// Start of the busy-poll.
@@ -42,6 +42,17 @@ impl SpinWindow {
             from: due.checked_sub(lead)?,
             until: due.checked_add(lead)?,
         })
+    }
+
+    /// Sleeps until the window starts (at once inside or after it). A `nanosleep`, which
+    /// oversleeps by the timer slack: an event wait with a timeout oversleeps by up to
+    /// milliseconds on this VM (it ends with the next notification, not at its timeout). A
+    /// sample that comes before the window waits for it.
+    pub fn sleep_to_start(&self) {
+        let now = Instant::now();
+        if now < self.from {
+            std::thread::sleep(self.from - now);
+        }
     }
 
     /// Whether `now` falls in the window.
@@ -101,16 +112,6 @@ pub(super) fn wait_until<T>(
             return Err(IpcError::Interrupted {
                 service: wake_service,
             });
-        }
-        if let Some(w) = spin
-            && now < w.from
-        {
-            // Sleep to the window: an event wait with a timeout oversleeps by up to
-            // milliseconds on this VM (it would end with the sample's notification, not at
-            // the window), a `nanosleep` by the timer slack (50 us). The sample is not due
-            // before the window: one that is early waits for it.
-            std::thread::sleep((w.from - now).min(remaining).min(MAX_WAIT_SLICE));
-            continue;
         }
         if spinning {
             // Spin, but hand the core over now and then: with both sides spinning on a

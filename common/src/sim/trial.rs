@@ -362,7 +362,6 @@ impl TrialController {
         }
     }
 
-    /// Answer one state sample with a torque command. No allocation.
     /// Brings the next step's data into the caches: the rows at the last estimate of `s`,
     /// into the scratch rows that [`Self::step`] overwrites before it reads them (so the
     /// commands are the same bits with or without it). For a realtime loop that slept until
@@ -371,6 +370,7 @@ impl TrialController {
         let _ = self.cons.rows(self.s, &mut self.rows);
     }
 
+    /// Answer one state sample with a torque command. No allocation.
     pub fn step(&mut self, sample: &StateSample) -> Result<(TorqueCommand, TickInfo), SimError> {
         let q = sample
             .positions()
