@@ -13,6 +13,10 @@
 //! - `controller_tick_clarabel` / `controller_tick_active_set`: `TrialController::step` on one
 //!   state sample (estimate, phase, rows, target, tracking feedback, torque) with each
 //!   allocation (`Allocation::Clarabel` / the default `Allocation::ActiveSet`);
+//! - `accel_bounds`: the `sddot` bounds of that point's rows at a speed (per step of a plan,
+//!   per tick of the law);
+//! - `trial_plan`: `TrialController::begin_plan` of the paper's law on the line, its rows
+//!   cached (every trial after the first integrates its 6000 steps);
 //! - `plant_tick`: the plant's tick from that state (`PlantSim::apply`, `tick` with its RK4
 //!   substeps, `sample`, `diagnostics`).
 //!
@@ -130,6 +134,11 @@ fn kernels(c: &mut Criterion) {
     // The bang-bang case: the largest sddot at the MVC's speed there (on a zonotope facet).
     let x = rows.velocity_range().x_hi.min(1e4) * 0.95;
     let u = rows.accel_bounds(x).hi;
+    // Per step of a trial's nominal plan and per tick of the law: the sddot bounds of one
+    // point's rows at `x`.
+    group.bench_function("accel_bounds", |b| {
+        b.iter(|| black_box(rows.accel_bounds(black_box(x)).hi))
+    });
     let w = cons.required_force(u, x);
     let at = *cons.coeffs();
     group.bench_function("torque_allocation_clarabel", |b| {
@@ -154,6 +163,23 @@ fn kernels(c: &mut Criterion) {
     });
     group.bench_function("controller_tick_active_set", |b| {
         b.iter(|| black_box(ctrl.step(black_box(&sample)).expect("step").0.tau[0]))
+    });
+
+    // A trial's nominal plan (its 6000 steps) once its rows are cached: every trial's after
+    // the first.
+    let mut planner = TrialController::new(model.clone(), path.clone()).expect("trial controller");
+    let plan = Plan::Sequence(
+        PaperLaw::new(cfg.paper_params(Some("paper-line")), path.s0(), path.sf())
+            .expect("paper law")
+            .sequence()
+            .expect("sequence"),
+    );
+    planner.begin_plan(1, &plan);
+    group.bench_function("trial_plan", |b| {
+        b.iter(|| {
+            planner.begin_plan(2, black_box(&plan));
+            black_box(planner.nominal(path.s0()))
+        })
     });
 
     let (cmd, _) = ctrl.step(&sample).expect("step");
