@@ -345,13 +345,21 @@ pub const NEWTON_STEPS: usize = 32;
 /// empty with the other rows' bounds swapped, `lo = hi_other > hi = lo_other`, so that
 /// `min(lo, hi)` is the hardest braking they admit (infinite bounds when they admit none).
 pub fn accel_bounds_of(a: &[f64], b: &[f64], g: &[f64], x: f64) -> AccelBounds {
-    // A division a row is faster here than finding the tightest rows by products and
-    // dividing once (45 against 55 ns on the dual arm's 30 rows): the loop runs at the
-    // division's throughput, and the products' comparisons are data-dependent branches.
-    let mut lo = f64::NEG_INFINITY;
-    let mut hi = f64::INFINITY;
-    let mut violated = false;
-    for ((&a, &b), &g) in a.iter().zip(b).zip(g) {
+    let n = a.len().min(b.len()).min(g.len());
+    let (a, b, g) = (&a[..n], &b[..n], &g[..n]);
+    // Two rows at a time (x86-64's SSE2, present on every such CPU): the divisions and the
+    // selections as vector instructions, not a division and a branch per row. Each lane
+    // keeps the least upper and the greatest lower bound of its rows; a minimum (maximum)
+    // does not depend on the order of its terms, so the lanes' together are the rows' one
+    // by one: the same bits as the scalar loop (`tests::accel_bounds_of_scalar`, kept as
+    // the reference), which the rows left over (and other CPUs) run.
+    // SAFETY: SSE2, the one target feature `lanes::accel_bounds` needs, is part of x86-64
+    // (every x86-64 CPU has it; Rust's x86-64 targets enable it).
+    #[cfg(target_arch = "x86_64")]
+    let (mut lo, mut hi, mut violated, done) = unsafe { lanes::accel_bounds(a, b, g, x) };
+    #[cfg(not(target_arch = "x86_64"))]
+    let (mut lo, mut hi, mut violated, done) = (f64::NEG_INFINITY, f64::INFINITY, false, 0);
+    for ((&a, &b), &g) in a[done..].iter().zip(&b[done..]).zip(&g[done..]) {
         let r = g - b * x;
         if a > 0.0 {
             hi = hi.min(r / a);
@@ -379,6 +387,59 @@ pub fn accel_bounds_of(a: &[f64], b: &[f64], g: &[f64], x: f64) -> AccelBounds {
     AccelBounds { lo, hi }
 }
 
+/// [`accel_bounds_of`]'s rows two at a time, with SSE2 (part of x86-64: always there).
+#[cfg(target_arch = "x86_64")]
+mod lanes {
+    use core::arch::x86_64::{
+        __m128d, _mm_and_pd, _mm_andnot_pd, _mm_cmpgt_pd, _mm_cmplt_pd, _mm_div_pd,
+        _mm_movemask_pd, _mm_mul_pd, _mm_or_pd, _mm_set_pd, _mm_set1_pd, _mm_setzero_pd,
+        _mm_storeu_pd, _mm_sub_pd,
+    };
+
+    /// `where_ ? new : old`, lane by lane.
+    #[target_feature(enable = "sse2")]
+    fn select(where_: __m128d, new: __m128d, old: __m128d) -> __m128d {
+        _mm_or_pd(_mm_and_pd(where_, new), _mm_andnot_pd(where_, old))
+    }
+
+    /// The lower and upper bounds and the violation of the rows `..done` (an even count),
+    /// and `done`.
+    #[target_feature(enable = "sse2")]
+    pub(super) fn accel_bounds(a: &[f64], b: &[f64], g: &[f64], x: f64) -> (f64, f64, bool, usize) {
+        let pairs = a.len() / 2;
+        let xs = _mm_set1_pd(x);
+        let zero = _mm_setzero_pd();
+        let mut lo = _mm_set1_pd(f64::NEG_INFINITY);
+        let mut hi = _mm_set1_pd(f64::INFINITY);
+        let mut violated = 0;
+        for k in 0..pairs {
+            let i = 2 * k;
+            let av = _mm_set_pd(a[i + 1], a[i]);
+            let r = _mm_sub_pd(
+                _mm_set_pd(g[i + 1], g[i]),
+                _mm_mul_pd(_mm_set_pd(b[i + 1], b[i]), xs),
+            );
+            let q = _mm_div_pd(r, av);
+            let up = _mm_cmpgt_pd(av, zero);
+            let down = _mm_cmplt_pd(av, zero);
+            // `min(hi, q)` where the row bounds from above: `q < hi` is false for a NaN `q`,
+            // which leaves `hi` (as `f64::min` does).
+            hi = select(_mm_and_pd(up, _mm_cmplt_pd(q, hi)), q, hi);
+            lo = select(_mm_and_pd(down, _mm_cmpgt_pd(q, lo)), q, lo);
+            let flat = _mm_andnot_pd(_mm_or_pd(up, down), _mm_cmplt_pd(r, zero));
+            violated |= _mm_movemask_pd(flat);
+        }
+        let (mut l, mut h) = ([0.0; 2], [0.0; 2]);
+        // SAFETY: each pointer is to a local array of two f64, what `_mm_storeu_pd` writes
+        // (unaligned stores are allowed).
+        unsafe {
+            _mm_storeu_pd(l.as_mut_ptr(), lo);
+            _mm_storeu_pd(h.as_mut_ptr(), hi);
+        }
+        (l[0].max(l[1]), h[0].min(h[1]), violated != 0, 2 * pairs)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -396,6 +457,40 @@ mod tests {
         fn range(&mut self, lo: f64, hi: f64) -> f64 {
             lo + (hi - lo) * self.next()
         }
+    }
+
+    /// The scalar loop [`accel_bounds_of`] replaced (one row at a time, a branch per row):
+    /// the reference its lanes are held to.
+    fn accel_bounds_of_scalar(a: &[f64], b: &[f64], g: &[f64], x: f64) -> AccelBounds {
+        let mut lo = f64::NEG_INFINITY;
+        let mut hi = f64::INFINITY;
+        let mut violated = false;
+        for ((&a, &b), &g) in a.iter().zip(b).zip(g) {
+            let r = g - b * x;
+            if a > 0.0 {
+                hi = hi.min(r / a);
+            } else if a < 0.0 {
+                lo = lo.max(r / a);
+            } else if r < 0.0 {
+                violated = true;
+            }
+        }
+        if violated {
+            return if lo < hi && lo.is_finite() && hi.is_finite() {
+                AccelBounds { lo: hi, hi: lo }
+            } else if lo.is_finite() && hi.is_finite() {
+                AccelBounds {
+                    lo,
+                    hi: hi.min(lo.next_down()),
+                }
+            } else {
+                AccelBounds {
+                    lo: f64::INFINITY,
+                    hi: f64::NEG_INFINITY,
+                }
+            };
+        }
+        AccelBounds { lo, hi }
     }
 
     /// Rows like a torque box's: pairs `c u + d x + e <= tau_max`, `-(c u + d x + e) <=
@@ -420,6 +515,48 @@ mod tests {
             rows.push(0.0, -1.0, -r.range(0.0, 1.0));
         }
         rows
+    }
+
+    /// The lanes give the scalar loop's bits, over 20,000 random row sets of every length
+    /// (the lanes' remainder too), each at speeds below, inside and beyond its range, with
+    /// rows on `x` alone (violated or not) and empty intervals among them.
+    #[test]
+    fn accel_bounds_lanes_are_the_scalar_loop() {
+        let mut r = Lcg(11);
+        let (mut empty, mut violated) = (0, 0);
+        let cases = 20_000;
+        for case in 0..cases {
+            let mut rows = random_rows(&mut r);
+            // Every length from 1 up: cut the set short (keeping its rows on `x` alone).
+            let keep = 1 + case % rows.count;
+            rows.count = keep;
+            if r.next() < 0.1 {
+                rows.push(0.0, r.range(-1.0, 1.0), r.range(-1.0, 1.0));
+            }
+            let n = rows.count;
+            let scale = r.range(0.0, 4.0);
+            for x in [0.0, scale * 0.01, scale, scale * 10.0, 1e6 * scale] {
+                let lanes = accel_bounds_of(&rows.a[..n], &rows.b[..n], &rows.g[..n], x);
+                let scalar = accel_bounds_of_scalar(&rows.a[..n], &rows.b[..n], &rows.g[..n], x);
+                assert_eq!(
+                    (lanes.lo.to_bits(), lanes.hi.to_bits()),
+                    (scalar.lo.to_bits(), scalar.hi.to_bits()),
+                    "x {x}: lanes {lanes:?}, scalar {scalar:?}: {rows:?}"
+                );
+                empty += usize::from(lanes.lo > lanes.hi);
+                violated += usize::from(
+                    (0..n).any(|k| rows.a[k] == 0.0 && rows.g[k] - rows.b[k] * x < 0.0),
+                );
+            }
+        }
+        eprintln!(
+            "accel bounds: {cases} row sets at 5 speeds each, {empty} empty intervals, \
+             {violated} with a row on x alone violated: the same bits"
+        );
+        assert!(
+            empty > 1000 && violated > 1000,
+            "{empty} empty, {violated} violated"
+        );
     }
 
     /// Newton's result is the pairwise scan's, over 20,000 random row sets: the same
