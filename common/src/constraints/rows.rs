@@ -352,7 +352,8 @@ pub fn accel_bounds_of(a: &[f64], b: &[f64], g: &[f64], x: f64) -> AccelBounds {
     // keeps the least upper and the greatest lower bound of its rows; a minimum (maximum)
     // does not depend on the order of its terms, so the lanes' together are the rows' one
     // by one: the same bits as the scalar loop (`tests::accel_bounds_of_scalar`, kept as
-    // the reference), which the rows left over (and other CPUs) run.
+    // the reference; only a tie between +0 and -0 could keep the other zero), which the
+    // rows left over (and other CPUs) run.
     // SAFETY: SSE2, the one target feature `lanes::accel_bounds` needs, is part of x86-64
     // (every x86-64 CPU has it; Rust's x86-64 targets enable it).
     #[cfg(target_arch = "x86_64")]
