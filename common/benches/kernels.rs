@@ -16,7 +16,8 @@
 //! - `accel_bounds`: the `sddot` bounds of that point's rows at a speed (per step of a plan,
 //!   per tick of the law);
 //! - `trial_plan`: `TrialController::begin_plan` of the paper's law on the line, its rows
-//!   cached (every trial after the first integrates its 6000 steps);
+//!   cached (every trial after the first integrates its 6000 steps), the plans of a learning
+//!   run in their order (each after its predecessor, as in a run);
 //! - `plant_tick`: the plant's tick from that state (`PlantSim::apply`, `tick` with its RK4
 //!   substeps, `sample`, `diagnostics`).
 //!
@@ -24,11 +25,11 @@
 
 use common::config::{Config, DEFAULT_CONFIG};
 use common::constraints::{Constraints, Rows, TorqueAllocator, TorqueQp};
-use common::learning::{PaperLaw, Plan};
+use common::learning::{Learner, PaperLaw, Plan};
 use common::messages::StateSample;
 use common::model::PathCoeffs;
 use common::path::PathPoint;
-use common::sim::{Allocation, PlantSim, TrialController, plant_sim, run_trial};
+use common::sim::{Allocation, PlantSim, TrialController, plant_sim, run_trial, run_trial_end};
 use criterion::{Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
 use std::time::Duration;
@@ -86,6 +87,33 @@ fn setup(cfg: &Config, allocation: Allocation) -> Midway {
         gd,
         s,
     }
+}
+
+/// The plans of the trials of a learning run of the paper line (the paper's law, the
+/// in-process runner, until the law converges or 30 trials).
+fn learning_run_plans(cfg: &Config) -> Vec<Plan> {
+    let path = cfg.path("paper-line").expect("path");
+    let model = cfg.model("paper-line", false).expect("model");
+    let mut learner = Learner::Paper(
+        PaperLaw::new(cfg.paper_params(Some("paper-line")), path.s0(), path.sf())
+            .expect("paper law"),
+    );
+    let (mut plant, _) = plant_sim(cfg, "paper-line").expect("plant");
+    let mut ctrl = TrialController::new(model, path.clone()).expect("trial controller");
+    let mut plans = Vec::new();
+    for k in 1..=30 {
+        let plan = learner.plan().expect("plan");
+        let (outcome, end) =
+            run_trial_end(&mut plant, &mut ctrl, &path, k, &plan, 2000, |_, _| {}).expect("trial");
+        plans.push(plan);
+        if end.learnable() {
+            learner.update(&outcome);
+        }
+        if learner.converged() {
+            break;
+        }
+    }
+    plans
 }
 
 fn kernels(c: &mut Criterion) {
@@ -166,18 +194,16 @@ fn kernels(c: &mut Criterion) {
     });
 
     // A trial's nominal plan (its 6000 steps) once its rows are cached: every trial's after
-    // the first.
+    // the first. The plans of a learning run of the paper line (the paper's law, in process),
+    // in their order: each follows its predecessor (the last the first), as in a run.
+    let plans = learning_run_plans(&cfg);
     let mut planner = TrialController::new(model.clone(), path.clone()).expect("trial controller");
-    let plan = Plan::Sequence(
-        PaperLaw::new(cfg.paper_params(Some("paper-line")), path.s0(), path.sf())
-            .expect("paper law")
-            .sequence()
-            .expect("sequence"),
-    );
-    planner.begin_plan(1, &plan);
+    planner.begin_plan(1, &plans[plans.len() - 1]);
+    let mut turn = 0;
     group.bench_function("trial_plan", |b| {
         b.iter(|| {
-            planner.begin_plan(2, black_box(&plan));
+            turn = (turn + 1) % plans.len();
+            planner.begin_plan(2, black_box(&plans[turn]));
             black_box(planner.nominal(path.s0()))
         })
     });

@@ -8,6 +8,9 @@ use crate::path::Path;
 /// Steps of the nominal phase-plane plan over `[s0, sf + L/2]`.
 pub const NOMINAL_STEPS: usize = 6000;
 
+/// The bits of no `x` a plan asks bounds at (a NaN's: the plans ask at `x.max(0.0)`).
+const NO_X: u64 = u64::MAX;
+
 /// The nominal phase-plane curve of a sequence on the controller's model: `x(s) = sdot^2` on a
 /// uniform grid, from rest at `s0` until it stops, with each phase's `sddot` bound at the
 /// nominal state and the switches placed exactly (steps are split at switch points).
@@ -39,6 +42,14 @@ struct RowCache {
     /// The rows failed at this point (the path out of the model's reach): the plans stop
     /// short of it with the same error each time.
     failed: Option<(usize, ConstraintError)>,
+    /// The last bounds computed at each point, with the bits of the `x` they were computed
+    /// at: a plan that reaches a point at the same `x` as the last one (every step before
+    /// the first switch the learner moved) takes them instead of dividing its rows again.
+    /// A bound is a function of the point's rows and `x` alone, so these are the same bits.
+    last: Vec<(u64, AccelBounds)>,
+    /// Bounds taken from `last` (the tests count them).
+    #[cfg(test)]
+    reused: usize,
 }
 
 impl RowCache {
@@ -79,19 +90,30 @@ impl RowCache {
                     v.reserve(n * (NOMINAL_STEPS + 1));
                 }
                 self.start.reserve(NOMINAL_STEPS + 1);
+                self.last.reserve(NOMINAL_STEPS + 1);
             }
             self.a.extend_from_slice(&rows.a[..n]);
             self.b.extend_from_slice(&rows.b[..n]);
             self.g.extend_from_slice(&rows.g[..n]);
             self.start.push(self.a.len());
         }
+        if let Some(&(bits, b)) = self.last.get(k)
+            && bits == x.to_bits()
+        {
+            #[cfg(test)]
+            {
+                self.reused += 1;
+            }
+            return Ok(b);
+        }
         let r = self.start[k]..self.start[k + 1];
-        Ok(accel_bounds_of(
-            &self.a[r.clone()],
-            &self.b[r.clone()],
-            &self.g[r],
-            x,
-        ))
+        let b = accel_bounds_of(&self.a[r.clone()], &self.b[r.clone()], &self.g[r], x);
+        if self.last.len() <= k {
+            // No `x` has these bits (a NaN's): every point's first bounds are computed.
+            self.last.resize(k + 1, (NO_X, b));
+        }
+        self.last[k] = (x.to_bits(), b);
+        Ok(b)
     }
 }
 
@@ -229,5 +251,64 @@ impl Nominal {
             self.len = k + 2;
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::{Config, DEFAULT_CONFIG};
+    use crate::learning::Phase;
+
+    /// A plan is the same bits whether a point's bounds come from the last plan or are
+    /// computed: sequences in a learning run's manner (a switch moved, one kept, the same
+    /// sequence again, one with a speed end) on the paper's line and circle, each planned by
+    /// one long-lived `Nominal` and by a copy of it without the last plans' bounds.
+    #[test]
+    fn the_last_plans_bounds_change_no_plan() {
+        let cfg = Config::from_toml(DEFAULT_CONFIG, "launch.toml").expect("built-in config");
+        for scenario in ["paper-line", "paper-circle"] {
+            let model = cfg.model(scenario, false).expect("model");
+            let path = cfg.path(scenario).expect("path");
+            let mut cons = Constraints::new(model, path.clone()).expect("constraints");
+            let mut rows = Rows::default();
+            let (s0, l) = (path.s0(), path.sf() - path.s0());
+            let at = |f: f64| s0 + f * l;
+            let mut with_speed = Sequence::new(&[
+                (Phase::Accel, at(0.3)),
+                (Phase::Decel, at(0.5)),
+                (Phase::Accel, at(0.7)),
+                (Phase::Decel, f64::INFINITY),
+            ])
+            .expect("sequence");
+            with_speed.set_speed_end(1, 2.0).expect("speed end");
+            let mut seqs = vec![];
+            for (a, b) in [(0.1, 0.9), (0.1, 0.8), (0.12, 0.8), (0.12, 0.8), (0.4, 0.6)] {
+                seqs.push(Sequence::single(at(a), at(b)).expect("sequence"));
+            }
+            seqs.push(with_speed);
+            seqs.push(with_speed);
+            seqs.push(seqs[0]);
+            let mut kept = Nominal::new(&path);
+            for (i, seq) in seqs.iter().enumerate() {
+                let mut fresh = kept.clone();
+                fresh.cache.last.clear();
+                fresh.cache.reused = 0;
+                kept.plan(&mut cons, &mut rows, seq).expect("plan");
+                fresh.plan(&mut cons, &mut rows, seq).expect("plan");
+                assert_eq!(fresh.cache.reused, 0);
+                assert_eq!(kept.len, fresh.len, "{scenario}, sequence {i}");
+                assert_eq!(kept.s_stop.to_bits(), fresh.s_stop.to_bits());
+                let n = kept.len;
+                let bits = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&kept.x[..n]), bits(&fresh.x[..n]), "{scenario}, {i}");
+            }
+            // The same sequence twice reuses every point: the memo is what was compared.
+            assert!(
+                kept.cache.reused > 2 * kept.len,
+                "{scenario}: {} bounds reused",
+                kept.cache.reused
+            );
+        }
     }
 }
