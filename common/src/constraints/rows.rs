@@ -347,19 +347,38 @@ pub const NEWTON_STEPS: usize = 32;
 pub fn accel_bounds_of(a: &[f64], b: &[f64], g: &[f64], x: f64) -> AccelBounds {
     let n = a.len().min(b.len()).min(g.len());
     let (a, b, g) = (&a[..n], &b[..n], &g[..n]);
-    // Two rows at a time (x86-64's SSE2, present on every such CPU): the divisions and the
-    // selections as vector instructions, not a division and a branch per row. Each lane
+    // Four rows at a time where the CPU has AVX, two with SSE2 (every x86-64 CPU has it):
+    // the divisions and the selections as vector instructions, not a division and a branch
+    // per row. Each lane
     // keeps the least upper and the greatest lower bound of its rows; a minimum (maximum)
     // does not depend on the order of its terms, so the lanes' together are the rows' one
     // by one: the same bits as the scalar loop (`tests::accel_bounds_of_scalar`, kept as
     // the reference; only a tie between +0 and -0 could keep the other zero), which the
     // rows left over (and other CPUs) run.
-    // SAFETY: SSE2, the one target feature `lanes::accel_bounds` needs, is part of x86-64
-    // (every x86-64 CPU has it; Rust's x86-64 targets enable it).
     #[cfg(target_arch = "x86_64")]
-    let (mut lo, mut hi, mut violated, done) = unsafe { lanes::accel_bounds(a, b, g, x) };
+    let head = if std::arch::is_x86_feature_detected!("avx") {
+        // SAFETY: the CPU has AVX (just detected), the one feature `lanes::quads` needs.
+        unsafe { lanes::quads(a, b, g, x) }
+    } else {
+        // SAFETY: SSE2, the one feature `lanes::pairs` needs, is part of x86-64 (every
+        // x86-64 CPU has it; Rust's x86-64 targets enable it).
+        unsafe { lanes::pairs(a, b, g, x) }
+    };
     #[cfg(not(target_arch = "x86_64"))]
-    let (mut lo, mut hi, mut violated, done) = (f64::NEG_INFINITY, f64::INFINITY, false, 0);
+    let head = (f64::NEG_INFINITY, f64::INFINITY, false, 0);
+    bounds_after(head, a, b, g, x)
+}
+
+/// The bounds of the rows after the first `done` (one by one), joined to those rows' lower
+/// bound, upper bound and violation (`head`).
+fn bounds_after(
+    head: (f64, f64, bool, usize),
+    a: &[f64],
+    b: &[f64],
+    g: &[f64],
+    x: f64,
+) -> AccelBounds {
+    let (mut lo, mut hi, mut violated, done) = head;
     for ((&a, &b), &g) in a[done..].iter().zip(&b[done..]).zip(&g[done..]) {
         let r = g - b * x;
         if a > 0.0 {
@@ -388,14 +407,58 @@ pub fn accel_bounds_of(a: &[f64], b: &[f64], g: &[f64], x: f64) -> AccelBounds {
     AccelBounds { lo, hi }
 }
 
-/// [`accel_bounds_of`]'s rows two at a time, with SSE2 (part of x86-64: always there).
+/// [`accel_bounds_of`]'s rows four at a time with AVX ([`quads`]), two at a time with SSE2
+/// (part of x86-64: always there; [`pairs`]).
 #[cfg(target_arch = "x86_64")]
 mod lanes {
     use core::arch::x86_64::{
-        __m128d, _mm_and_pd, _mm_andnot_pd, _mm_cmpgt_pd, _mm_cmplt_pd, _mm_div_pd,
-        _mm_movemask_pd, _mm_mul_pd, _mm_or_pd, _mm_set_pd, _mm_set1_pd, _mm_setzero_pd,
-        _mm_storeu_pd, _mm_sub_pd,
+        __m128d, _CMP_GT_OQ, _CMP_LT_OQ, _mm_and_pd, _mm_andnot_pd, _mm_cmpgt_pd, _mm_cmplt_pd,
+        _mm_div_pd, _mm_movemask_pd, _mm_mul_pd, _mm_or_pd, _mm_set_pd, _mm_set1_pd,
+        _mm_setzero_pd, _mm_storeu_pd, _mm_sub_pd, _mm256_and_pd, _mm256_andnot_pd,
+        _mm256_blendv_pd, _mm256_cmp_pd, _mm256_div_pd, _mm256_movemask_pd, _mm256_mul_pd,
+        _mm256_or_pd, _mm256_set_pd, _mm256_set1_pd, _mm256_setzero_pd, _mm256_storeu_pd,
+        _mm256_sub_pd,
     };
+
+    /// The lower and upper bounds and the violation of the rows `..done` (a multiple of
+    /// four), and `done`: [`pairs`] with four lanes.
+    #[target_feature(enable = "avx")]
+    pub(super) fn quads(a: &[f64], b: &[f64], g: &[f64], x: f64) -> (f64, f64, bool, usize) {
+        let quads = a.len() / 4;
+        let xs = _mm256_set1_pd(x);
+        let zero = _mm256_setzero_pd();
+        let mut lo = _mm256_set1_pd(f64::NEG_INFINITY);
+        let mut hi = _mm256_set1_pd(f64::INFINITY);
+        let mut violated = 0;
+        for k in 0..quads {
+            let i = 4 * k;
+            let av = _mm256_set_pd(a[i + 3], a[i + 2], a[i + 1], a[i]);
+            let bv = _mm256_set_pd(b[i + 3], b[i + 2], b[i + 1], b[i]);
+            let gv = _mm256_set_pd(g[i + 3], g[i + 2], g[i + 1], g[i]);
+            let r = _mm256_sub_pd(gv, _mm256_mul_pd(bv, xs));
+            let q = _mm256_div_pd(r, av);
+            let up = _mm256_cmp_pd::<_CMP_GT_OQ>(av, zero);
+            let down = _mm256_cmp_pd::<_CMP_LT_OQ>(av, zero);
+            // As in `pairs`: ordered comparisons, false for a NaN `q`.
+            let tighter_hi = _mm256_and_pd(up, _mm256_cmp_pd::<_CMP_LT_OQ>(q, hi));
+            hi = _mm256_blendv_pd(hi, q, tighter_hi);
+            let tighter_lo = _mm256_and_pd(down, _mm256_cmp_pd::<_CMP_GT_OQ>(q, lo));
+            lo = _mm256_blendv_pd(lo, q, tighter_lo);
+            let flat =
+                _mm256_andnot_pd(_mm256_or_pd(up, down), _mm256_cmp_pd::<_CMP_LT_OQ>(r, zero));
+            violated |= _mm256_movemask_pd(flat);
+        }
+        let (mut l, mut h) = ([0.0; 4], [0.0; 4]);
+        // SAFETY: each pointer is to a local array of four f64, what `_mm256_storeu_pd`
+        // writes (unaligned stores are allowed).
+        unsafe {
+            _mm256_storeu_pd(l.as_mut_ptr(), lo);
+            _mm256_storeu_pd(h.as_mut_ptr(), hi);
+        }
+        let lo = l.into_iter().fold(f64::NEG_INFINITY, f64::max);
+        let hi = h.into_iter().fold(f64::INFINITY, f64::min);
+        (lo, hi, violated != 0, 4 * quads)
+    }
 
     /// `where_ ? new : old`, lane by lane.
     #[target_feature(enable = "sse2")]
@@ -406,7 +469,7 @@ mod lanes {
     /// The lower and upper bounds and the violation of the rows `..done` (an even count),
     /// and `done`.
     #[target_feature(enable = "sse2")]
-    pub(super) fn accel_bounds(a: &[f64], b: &[f64], g: &[f64], x: f64) -> (f64, f64, bool, usize) {
+    pub(super) fn pairs(a: &[f64], b: &[f64], g: &[f64], x: f64) -> (f64, f64, bool, usize) {
         let pairs = a.len() / 2;
         let xs = _mm_set1_pd(x);
         let zero = _mm_setzero_pd();
@@ -518,7 +581,7 @@ mod tests {
         rows
     }
 
-    /// The lanes give the scalar loop's bits, over 20,000 random row sets of every length
+    /// The lanes (four and two) give the scalar loop's bits, over 20,000 random row sets of every length
     /// (the lanes' remainder too), each at speeds below, inside and beyond its range, with
     /// rows on `x` alone (violated or not) and empty intervals among them.
     #[test]
@@ -544,6 +607,18 @@ mod tests {
                     (scalar.lo.to_bits(), scalar.hi.to_bits()),
                     "x {x}: lanes {lanes:?}, scalar {scalar:?}: {rows:?}"
                 );
+                // The two-lane path too, where the four-lane one ran above.
+                #[cfg(target_arch = "x86_64")]
+                {
+                    let (a, b, g) = (&rows.a[..n], &rows.b[..n], &rows.g[..n]);
+                    // SAFETY: SSE2 is part of x86-64.
+                    let pairs = bounds_after(unsafe { lanes::pairs(a, b, g, x) }, a, b, g, x);
+                    assert_eq!(
+                        (pairs.lo.to_bits(), pairs.hi.to_bits()),
+                        (scalar.lo.to_bits(), scalar.hi.to_bits()),
+                        "x {x}: pairs {pairs:?}, scalar {scalar:?}: {rows:?}"
+                    );
+                }
                 empty += usize::from(lanes.lo > lanes.hi);
                 violated += usize::from(
                     (0..n).any(|k| rows.a[k] == 0.0 && rows.g[k] - rows.b[k] * x < 0.0),
