@@ -193,6 +193,10 @@ fn child_plant_echo() -> TestResult {
 fn run_echo(instance: &str, mode: WakeMode) -> TestResult {
     let node = ipc::make_node(&format!("ipc-test-echo-{}", std::process::id()))?;
     let ports = PlantPorts::open(&node, instance)?;
+    // As the plant does before its loop: installs iceoryx2's signal handler, whose first use
+    // allocates. Left to the waits, a spinning wait polls it only every 4096 spins, and its
+    // first poll could fall in a counted tick (a wait made long by a busy machine).
+    let _ = ipc::termination_requested(&node);
     let give_up = Instant::now() + CHILD_LIFETIME;
     let mut state = StateSample::default();
     let (mut running, mut shutdown, mut publish_now, mut reset_done) = (false, false, false, false);
