@@ -349,12 +349,12 @@ pub fn accel_bounds_of(a: &[f64], b: &[f64], g: &[f64], x: f64) -> AccelBounds {
     let (a, b, g) = (&a[..n], &b[..n], &g[..n]);
     // Four rows at a time where the CPU has AVX, two with SSE2 (every x86-64 CPU has it):
     // the divisions and the selections as vector instructions, not a division and a branch
-    // per row. Each lane
-    // keeps the least upper and the greatest lower bound of its rows; a minimum (maximum)
-    // does not depend on the order of its terms, so the lanes' together are the rows' one
-    // by one: the same bits as the scalar loop (`tests::accel_bounds_of_scalar`, kept as
-    // the reference; only a tie between +0 and -0 could keep the other zero), which the
-    // rows left over (and other CPUs) run.
+    // per row (the compiler does not vectorize the scalar loop: it has a `divsd` a row).
+    // Each lane keeps the least upper and the greatest lower bound of its rows; a minimum
+    // (maximum) does not depend on the order of its terms, so the lanes' together are the
+    // rows' one by one: the same bits as the scalar loop (`tests::accel_bounds_of_scalar`,
+    // kept as the reference; only a tie between +0 and -0 could keep the other zero), which
+    // the rows left over (and other CPUs) run.
     #[cfg(target_arch = "x86_64")]
     let head = if std::arch::is_x86_feature_detected!("avx") {
         // SAFETY: the CPU has AVX (just detected), the one feature `lanes::quads` needs.
