@@ -71,6 +71,14 @@ fn short_realtime_run_reports_its_loop() -> Result<(), TestError> {
         "{w:?} for {answered} answered samples in 2 trials"
     );
     assert!(w.in_window > 0, "{w:?}");
+    // `loop.cpus = "auto"` with the controller's event wake-up: both control threads on one
+    // CPU, the last of the test's affinity mask.
+    if cfg!(target_os = "linux") {
+        let (plant_cpu, controller_cpu) = (lp.rt.plant.cpu, lp.rt.controller.cpu);
+        assert!(plant_cpu.is_some(), "plant not pinned: {:?}", lp.rt.plant);
+        assert_eq!(plant_cpu, controller_cpu, "{:?}", lp.rt);
+        assert_eq!(plant_cpu, common::runtime::last_allowed_cpu());
+    }
     assert_eq!(lp.allocations.plant.ours, 0, "{:?}", lp.allocations);
     assert_eq!(lp.allocations.controller.ours, 0, "{:?}", lp.allocations);
     println!("{}", out.stdout);

@@ -126,10 +126,14 @@ mod tests {
     }
 
     #[test]
-    fn auto_cpus_share_one_cpu_only_in_lockstep_with_both_sides_blocking() {
+    fn auto_cpus_share_one_cpu_unless_a_side_spins() {
         let event = IpcConfig::default();
         let spin = IpcConfig {
             plant_wake: WakeMode::Spin,
+            ..IpcConfig::default()
+        };
+        let controller_spins = IpcConfig {
+            controller_wake: WakeMode::Spin,
             ..IpcConfig::default()
         };
         let auto = CpuPlacement::Auto;
@@ -137,7 +141,18 @@ mod tests {
             assert_eq!(auto.cpu_of(role, Mode::Lockstep, &event, Some(5)), Some(5));
             assert_eq!(auto.cpu_of(role, Mode::Lockstep, &event, None), None);
             assert_eq!(auto.cpu_of(role, Mode::Lockstep, &spin, Some(5)), None);
-            assert_eq!(auto.cpu_of(role, Mode::Realtime, &event, Some(5)), None);
+            assert_eq!(
+                auto.cpu_of(role, Mode::Lockstep, &controller_spins, Some(5)),
+                None
+            );
+            // Realtime: the plant's wake-up is lockstep's only; a spinning controller is not.
+            assert_eq!(auto.cpu_of(role, Mode::Realtime, &event, Some(5)), Some(5));
+            assert_eq!(auto.cpu_of(role, Mode::Realtime, &spin, Some(5)), Some(5));
+            assert_eq!(auto.cpu_of(role, Mode::Realtime, &event, None), None);
+            assert_eq!(
+                auto.cpu_of(role, Mode::Realtime, &controller_spins, Some(5)),
+                None
+            );
             assert_eq!(
                 CpuPlacement::None.cpu_of(role, Mode::Lockstep, &event, Some(5)),
                 None

@@ -70,13 +70,19 @@ pub struct LoopConfig {
 
 /// Where the plant's and the controller's control threads run (`loop.cpus`).
 ///
-/// - `auto` (the default): in lockstep with both wake-ups `event`, both control threads on
-///   one CPU, the last one the process may run on (its affinity mask, inherited from the
-///   shell: `taskset -c K launch ...` puts a run on CPU `K`, so parallel sweeps can each have
-///   their own). Lockstep strictly alternates the two processes, so they lose no parallelism,
-///   and each wake-up is a context switch on the same CPU instead of a cross-CPU wake-up (an
-///   inter-processor interrupt, and on a VM the wake-up of an idle virtual CPU). Elsewhere
-///   (realtime, or a side that spins) nothing is pinned: a spinning side needs its own core.
+/// - `auto` (the default): both control threads on one CPU, the last one the process may
+///   run on (its affinity mask, inherited from the shell: `taskset -c K launch ...` puts a
+///   run on CPU `K`, so parallel sweeps can each have their own), in lockstep with both
+///   wake-ups `event` and in realtime with the controller's wake-up `event`. Lockstep
+///   strictly alternates the two processes, so they lose no parallelism, and each wake-up is
+///   a context switch on the same CPU instead of a cross-CPU wake-up (an inter-processor
+///   interrupt, and on a VM the wake-up of an idle virtual CPU). In realtime the two take
+///   turns too (the plant's tick, then the controller's answer, within a period), and the
+///   other CPUs are left to everything else (the telemetry and its viewer, the launcher,
+///   the host): on the 2-CPU VM of `BENCHMARKS.md` (stop 24) the tick-to-command p99 fell
+///   from 46-750 to 43-62 us and the late commands from 4-122 to 0-3 a run (6
+///   alternations), with the recording on from 737-3512 to 75-136 us. Elsewhere (a side that
+///   spins all the time) nothing is pinned: a spinning side needs its own core.
 /// - `none`: nothing is pinned.
 /// - `[plant_cpu, controller_cpu]`: each control thread on the CPU named, in every mode (the
 ///   real-time setup of a machine with isolated cores).
@@ -171,11 +177,17 @@ impl CpuPlacement {
                 ControlRole::Plant => plant,
                 ControlRole::Controller => controller,
             }),
-            Self::Auto => (mode == Mode::Lockstep
-                && ipc.plant_wake == WakeMode::Event
-                && ipc.controller_wake == WakeMode::Event)
-                .then_some(last_allowed)
-                .flatten(),
+            Self::Auto => {
+                let one_cpu = match mode {
+                    Mode::Lockstep => {
+                        ipc.plant_wake == WakeMode::Event && ipc.controller_wake == WakeMode::Event
+                    }
+                    // The plant keeps its own schedule (`loop.spin_us`); only a controller
+                    // that spins all the time needs a core of its own.
+                    Mode::Realtime => ipc.controller_wake == WakeMode::Event,
+                };
+                one_cpu.then_some(last_allowed).flatten()
+            }
         }
     }
 }
