@@ -14,7 +14,7 @@ use crate::state::LearningState;
 use crate::telemetry::{Sink, Telemetry, TelemetryOptions};
 use anyhow::{Context, Result};
 use clap::Parser;
-use common::config::{ExperimentArgs, RunArgs};
+use common::config::{ControlRole, ExperimentArgs, RunArgs};
 use common::learning::{History, format_table};
 use common::reports::{ControllerEnd, ControllerReport, TelemetryReport};
 use common::runtime::{InstanceLock, RoleEnd, check_writable, role_main, write_json};
@@ -111,6 +111,19 @@ pub fn run(args: &ControllerArgs) -> Result<ControllerReport> {
             mode.name()
         )),
         fallback_rrd: exp.fallback_rrd(resumed_trials),
+        // The control threads' CPUs (this process's and the plant's, as each pins itself):
+        // the telemetry keeps off them.
+        avoid_cpus: [ControlRole::Plant, ControlRole::Controller]
+            .into_iter()
+            .filter_map(|role| {
+                exp.cfg.loop_.cpus.cpu_of(
+                    role,
+                    mode,
+                    &exp.cfg.ipc,
+                    common::runtime::last_allowed_cpu(),
+                )
+            })
+            .collect(),
         ..TelemetryOptions::default()
     };
     // Everything this run writes is checked before the robot moves.

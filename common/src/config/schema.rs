@@ -87,8 +87,10 @@ pub struct LoopConfig {
 /// - `[plant_cpu, controller_cpu]`: each control thread on the CPU named, in every mode (the
 ///   real-time setup of a machine with isolated cores).
 ///
-/// Helper threads (the controller's telemetry, iceoryx2's) are not pinned. A CPU the process
-/// may not run on is a warning, and the thread runs unpinned.
+/// The controller's telemetry (and rerun's threads, and a viewer it spawns) keeps off the
+/// control threads' CPUs where another is left; other helper threads (iceoryx2's, the state
+/// writer) are not pinned. A CPU the process may not run on is a warning, and the thread
+/// runs unpinned.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(try_from = "CpuPlacementRepr", into = "CpuPlacementRepr")]
 pub enum CpuPlacement {

@@ -50,6 +50,38 @@ pub fn last_allowed_cpu() -> Option<usize> {
     None
 }
 
+/// Takes `cpus` out of the calling thread's affinity mask, if it keeps at least one CPU
+/// (threads it starts afterwards inherit the mask): a helper thread kept off the control
+/// threads' CPUs. Returns whether the mask changed (`false` off Linux, when the mask cannot
+/// be read or set, or when nothing would be left).
+pub fn avoid_cpus(cpus: &[usize]) -> bool {
+    #[cfg(target_os = "linux")]
+    {
+        // SAFETY: a zeroed cpu_set_t is a valid empty set; sched_getaffinity and
+        // sched_setaffinity read or write size_of::<cpu_set_t>() bytes of it; pid 0 is the
+        // calling thread; CPU_ISSET / CPU_CLR / CPU_COUNT take indices below CPU_SETSIZE.
+        unsafe {
+            let mut set: libc::cpu_set_t = std::mem::zeroed();
+            if libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set) != 0 {
+                return false;
+            }
+            let mut changed = false;
+            for &c in cpus.iter().filter(|&&c| c < libc::CPU_SETSIZE as usize) {
+                changed |= libc::CPU_ISSET(c, &set);
+                libc::CPU_CLR(c, &mut set);
+            }
+            changed
+                && libc::CPU_COUNT(&set) > 0
+                && libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) == 0
+        }
+    }
+    #[cfg(not(target_os = "linux"))]
+    {
+        let _ = cpus;
+        false
+    }
+}
+
 /// Configures the calling thread; see the module docs. `cpu`: pin it there (the caller's
 /// choice, [`crate::config::CpuPlacement::cpu_of`]).
 pub fn configure_thread(priority: u32, cpu: Option<usize>) -> RtStatus {
@@ -127,4 +159,51 @@ pub fn configure_thread(priority: u32, cpu: Option<usize>) -> RtStatus {
             .push("real-time scheduling is only set up on Linux".to_string());
     }
     status
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The CPUs of the calling thread's affinity mask (Linux).
+    #[cfg(target_os = "linux")]
+    fn allowed() -> Vec<usize> {
+        // SAFETY: as in `last_allowed_cpu`.
+        unsafe {
+            let mut set: libc::cpu_set_t = std::mem::zeroed();
+            assert_eq!(
+                libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set),
+                0
+            );
+            (0..libc::CPU_SETSIZE as usize)
+                .filter(|&c| libc::CPU_ISSET(c, &set))
+                .collect()
+        }
+    }
+
+    /// A thread keeps off the CPUs named while another is left, and is not left without one.
+    /// On threads of its own (the mask is per thread): the test harness's are untouched.
+    #[cfg(target_os = "linux")]
+    #[test]
+    fn avoid_cpus_keeps_off_the_named_cpus_but_never_all() {
+        std::thread::spawn(|| {
+            let before = allowed();
+            // All of them: refused, nothing changes.
+            assert!(!avoid_cpus(&before));
+            assert_eq!(allowed(), before);
+            // A CPU outside the mask (or the set): nothing to change.
+            assert!(!avoid_cpus(&[libc::CPU_SETSIZE as usize + 3]));
+            if before.len() >= 2 {
+                let last = *before.last().expect("a CPU");
+                assert!(avoid_cpus(&[last]));
+                let after = allowed();
+                assert_eq!(after, before[..before.len() - 1]);
+                // A thread started now inherits the mask.
+                let child = std::thread::spawn(allowed).join().expect("child");
+                assert_eq!(child, after);
+            }
+        })
+        .join()
+        .expect("the test's thread");
+    }
 }

@@ -86,8 +86,9 @@ impl Telemetry {
             .spawn(move || {
                 let _done = done_tx;
                 // Before rerun starts anything: its threads (and a spawned viewer) inherit
-                // this thread's nice value.
+                // this thread's nice value and CPUs.
                 lower_priority();
+                let _ = common::runtime::avoid_cpus(&opts.avoid_cpus);
                 match super::viewer::open(&sink, &opts) {
                     Ok((rec, rrd_path)) => {
                         let _ = opened_tx.send(Ok(rrd_path));

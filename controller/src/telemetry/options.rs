@@ -23,6 +23,9 @@ pub struct TelemetryOptions {
     pub spawn_timeout: Duration,
     /// How long [`Telemetry::close`] waits for the logging thread to finish.
     pub close_timeout: Duration,
+    /// CPUs the logging thread (and rerun's threads and a viewer it starts) keeps off: the
+    /// control threads' (when they are pinned and another CPU is left).
+    pub avoid_cpus: Vec<usize>,
 }
 
 impl Default for TelemetryOptions {
@@ -34,6 +37,7 @@ impl Default for TelemetryOptions {
             capacity: DEFAULT_CAPACITY,
             spawn_timeout: Duration::from_secs(5),
             close_timeout: Duration::from_secs(20),
+            avoid_cpus: Vec::new(),
         }
     }
 }
