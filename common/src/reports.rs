@@ -186,7 +186,7 @@ pub struct ControllerReport {
 
 /// Realtime, the controller sleeping until shortly before each sample is due
 /// (`ipc.controller_spin_ahead_us`): how many samples came while it busy-polled around the
-/// due time, and how many after (met by the event: a wake-up across CPUs, tens of us later).
+/// due time, and how many after (met by the event: a wake-up, tens of us later).
 /// A trial's first sample has no due time yet and counts in neither.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct SpinWindowCounts {

@@ -113,17 +113,13 @@ pub fn run(args: &ControllerArgs) -> Result<ControllerReport> {
         fallback_rrd: exp.fallback_rrd(resumed_trials),
         // The control threads' CPUs (this process's and the plant's, as each pins itself):
         // the telemetry keeps off them.
-        avoid_cpus: [ControlRole::Plant, ControlRole::Controller]
-            .into_iter()
-            .filter_map(|role| {
-                exp.cfg.loop_.cpus.cpu_of(
-                    role,
-                    mode,
-                    &exp.cfg.ipc,
-                    common::runtime::last_allowed_cpu(),
-                )
-            })
-            .collect(),
+        avoid_cpus: {
+            let last = common::runtime::last_allowed_cpu();
+            [ControlRole::Plant, ControlRole::Controller]
+                .into_iter()
+                .filter_map(|role| exp.cfg.loop_.cpus.cpu_of(role, mode, &exp.cfg.ipc, last))
+                .collect()
+        },
         ..TelemetryOptions::default()
     };
     // Everything this run writes is checked before the robot moves.

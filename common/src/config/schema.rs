@@ -80,8 +80,8 @@ pub struct LoopConfig {
 ///   turns too (the plant's tick, then the controller's answer, within a period), and the
 ///   other CPUs are left to everything else (the telemetry and its viewer, the launcher,
 ///   the host): on the 2-CPU VM of `BENCHMARKS.md` (stop 24) the tick-to-command p99 fell
-///   from 46-750 to 43-62 us and the late commands from 4-122 to 0-3 a run (6
-///   alternations), with the recording on from 737-3512 to 75-136 us. Elsewhere (a side that
+///   from 46-751 to 36-62 us and the late commands from 2-122 to 0-3 a run (10
+///   alternations), with the recording on from 737-3512 to 75-136 us (4). Elsewhere (a side that
 ///   spins all the time) nothing is pinned: a spinning side needs its own core.
 /// - `none`: nothing is pinned.
 /// - `[plant_cpu, controller_cpu]`: each control thread on the CPU named, in every mode (the

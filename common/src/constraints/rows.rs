@@ -365,12 +365,18 @@ pub fn accel_bounds_of(a: &[f64], b: &[f64], g: &[f64], x: f64) -> AccelBounds {
         unsafe { lanes::pairs(a, b, g, x) }
     };
     #[cfg(not(target_arch = "x86_64"))]
-    let head = (f64::NEG_INFINITY, f64::INFINITY, false, 0);
+    let head = NO_ROWS;
     bounds_after(head, a, b, g, x)
 }
 
+/// The lower bound, upper bound and violation of no rows, and their count: the start of
+/// [`bounds_after`] that takes every row one by one (on x86-64 only the tests' reference
+/// starts there).
+#[cfg(any(test, not(target_arch = "x86_64")))]
+const NO_ROWS: (f64, f64, bool, usize) = (f64::NEG_INFINITY, f64::INFINITY, false, 0);
+
 /// The bounds of the rows after the first `done` (one by one), joined to those rows' lower
-/// bound, upper bound and violation (`head`).
+/// bound, upper bound and violation (`head`). From [`NO_ROWS`], the scalar loop.
 fn bounds_after(
     head: (f64, f64, bool, usize),
     a: &[f64],
@@ -523,38 +529,10 @@ mod tests {
         }
     }
 
-    /// The scalar loop [`accel_bounds_of`] replaced (one row at a time, a branch per row):
-    /// the reference its lanes are held to.
+    /// The scalar loop (every row one by one, a branch per row): what `accel_bounds_of` was
+    /// before its lanes, the reference they are held to.
     fn accel_bounds_of_scalar(a: &[f64], b: &[f64], g: &[f64], x: f64) -> AccelBounds {
-        let mut lo = f64::NEG_INFINITY;
-        let mut hi = f64::INFINITY;
-        let mut violated = false;
-        for ((&a, &b), &g) in a.iter().zip(b).zip(g) {
-            let r = g - b * x;
-            if a > 0.0 {
-                hi = hi.min(r / a);
-            } else if a < 0.0 {
-                lo = lo.max(r / a);
-            } else if r < 0.0 {
-                violated = true;
-            }
-        }
-        if violated {
-            return if lo < hi && lo.is_finite() && hi.is_finite() {
-                AccelBounds { lo: hi, hi: lo }
-            } else if lo.is_finite() && hi.is_finite() {
-                AccelBounds {
-                    lo,
-                    hi: hi.min(lo.next_down()),
-                }
-            } else {
-                AccelBounds {
-                    lo: f64::INFINITY,
-                    hi: f64::NEG_INFINITY,
-                }
-            };
-        }
-        AccelBounds { lo, hi }
+        bounds_after(NO_ROWS, a, b, g, x)
     }
 
     /// Rows like a torque box's: pairs `c u + d x + e <= tau_max`, `-(c u + d x + e) <=
@@ -581,9 +559,9 @@ mod tests {
         rows
     }
 
-    /// The lanes (four and two) give the scalar loop's bits, over 20,000 random row sets of every length
-    /// (the lanes' remainder too), each at speeds below, inside and beyond its range, with
-    /// rows on `x` alone (violated or not) and empty intervals among them.
+    /// The lanes (four and two) give the scalar loop's bits, over 20,000 random row sets of
+    /// every length (the lanes' remainder too), each at speeds below, inside and beyond its
+    /// range, with rows on `x` alone (violated or not) and empty intervals among them.
     #[test]
     fn accel_bounds_lanes_are_the_scalar_loop() {
         let mut r = Lcg(11);

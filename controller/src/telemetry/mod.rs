@@ -14,14 +14,16 @@
 //! the CPU from them at once, instead of waiting out a time slice (milliseconds) at equal
 //! priority; under load the recording lags (and drops per-tick events, counted) rather than
 //! the robot's loop. It also takes the control threads' CPUs out of its affinity mask
-//! (`TelemetryOptions::avoid_cpus`, where another CPU is left), which those threads and a
-//! viewer inherit: with `loop.cpus = "auto"` the control loop has its CPU to itself. Paper
-//! line, realtime, recording on, 5 alternations in a quiet stretch: late commands 0-5 a run
-//! against 4-9, tick to command p99 41-64 against 41-108 us (`BENCHMARKS.md`, stop 24).
+//! (`TelemetryOptions::avoid_cpus`, where another CPU is left), which rerun's threads and a
+//! viewer inherit: with `loop.cpus = "auto"` the recording stays off the control loop's
+//! CPU. Paper line, realtime, recording on, 5 alternations in a quiet stretch: late commands
+//! 0-5 a run against 4-9, tick to command p99 41-64 against 41-108 us (`BENCHMARKS.md`,
+//! stop 24).
 //!
 //! This module is self-contained on purpose: plain `f64` slices and arrays, no type from
-//! `common` (only its `MAX_JOINTS`, the actuator count a message carries), so that the
-//! controller wires it in wherever it likes.
+//! `common` (only its `MAX_JOINTS`, the actuator count a message carries, and
+//! `runtime::avoid_cpus` for the logging thread's CPUs), so that the controller wires it in
+//! wherever it likes.
 //!
 //! Files, bottom up: [`sink`] (where telemetry goes), [`event`] (what the control thread
 //! pushes), [`options`] (how to start, and the errors), [`channel`] ([`Telemetry`]: the
