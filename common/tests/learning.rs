@@ -537,20 +537,32 @@ fn the_seeded_learners_memo_gives_the_plans_it_would_solve() {
     assert!(contacts > 0, "the circle's trials back off after a contact");
 }
 
-/// A trial controller whose plan rows were computed before the first trial
-/// (`prefill_plan_rows`, what a sweep does once per model and path) gives the same trials,
-/// bit for bit, as one that computes them as the first plan reaches them: the paper's law on
-/// the line and on the circle.
+/// However a trial controller's plan rows are computed, it gives the same trials, bit for
+/// bit, as one that computes them as the first plan reaches them: before the first trial
+/// (`prefill_plan_rows`, what a sweep does once per model and path), and on another thread as
+/// a job handed over (`plan_rows_job`, `set_plan_rows`, what the controller process does while
+/// it opens its ports). The paper's law on the line and on the circle.
 #[test]
-fn prefilled_plan_rows_give_the_same_trials() {
+fn plan_rows_computed_any_way_give_the_same_trials() {
     for scenario in ["paper-line", "paper-circle"] {
         let (cfg, model, _, path) = setup(scenario);
         let max_ticks = (cfg.loop_.max_trial_s * cfg.loop_.rate_hz).ceil() as u64;
-        let run = |prefill: bool| -> Vec<TrialOutcome> {
+        let run = |way: &str| -> Vec<TrialOutcome> {
             let (mut plant, _) = plant_sim(&cfg, scenario).expect("plant");
             let mut ctrl = TrialController::new(model.clone(), path.clone()).expect("controller");
-            if prefill {
-                ctrl.prefill_plan_rows();
+            match way {
+                "lazy" => {}
+                "prefill" => ctrl.prefill_plan_rows(),
+                "job" => {
+                    let job = ctrl.plan_rows_job();
+                    let rows = std::thread::spawn(move || job.run())
+                        .join()
+                        .expect("the job's thread");
+                    assert_eq!(ctrl.set_plan_rows(rows.clone()), Ok(true));
+                    // Taken once: a controller with rows keeps its own.
+                    assert_eq!(ctrl.set_plan_rows(rows), Ok(false));
+                }
+                _ => unreachable!("{way}"),
             }
             let params = cfg.paper_params(Some(scenario));
             let mut law = PaperLaw::new(params, path.s0(), path.sf()).expect("law");
@@ -570,10 +582,30 @@ fn prefilled_plan_rows_give_the_same_trials() {
             }
             out
         };
-        let (lazy, filled) = (run(false), run(true));
+        let lazy = run("lazy");
         assert!(lazy.len() >= 5, "{scenario}: {} trials", lazy.len());
-        assert_eq!(lazy, filled, "{scenario}");
+        for way in ["prefill", "job"] {
+            assert_eq!(lazy, run(way), "{scenario}, plan rows {way}");
+        }
     }
+}
+
+/// Plan rows are refused by a controller of another path (or model): they would plan the
+/// wrong robot.
+#[test]
+fn plan_rows_of_another_path_are_refused() {
+    let (_, model, _, line) = setup("paper-line");
+    let (_, _, _, circle) = setup("paper-circle");
+    let of_line = TrialController::new(model.clone(), line)
+        .expect("controller")
+        .plan_rows_job()
+        .run();
+    let mut on_circle = TrialController::new(model, circle).expect("controller");
+    let err = on_circle.set_plan_rows(of_line).expect_err("refused");
+    assert!(
+        err.to_string().contains("another model, path or grid"),
+        "{err}"
+    );
 }
 
 /// `TrialController::warm` (the realtime controller calls it before each sample) changes no

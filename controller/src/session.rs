@@ -90,6 +90,16 @@ pub fn run_session(
     state_path: &std::path::Path,
     telemetry: &mut Telemetry,
 ) -> Result<SessionResult> {
+    // The plan rows (6001 points, 5-10 ms of computing on the dual arm) on a thread of their
+    // own while this one opens the node and the ports (mostly file syncs): the first trial's
+    // plan takes them instead of computing them as it goes, with the plant waiting. Spawned
+    // before this thread pins itself, so it may run on any CPU of the process.
+    let mut ctrl = exp.trial_controller()?;
+    let rows_job = ctrl.plan_rows_job();
+    let plan_rows = std::thread::Builder::new()
+        .name("plan-rows".to_string())
+        .spawn(move || rows_job.run())
+        .ok();
     let node = ipc::make_node(&format!("tol-controller-{}", std::process::id()))?;
     let ports = ControllerPorts::open(&node, instance)
         .with_context(|| format!("opening the controller's ports on instance `{instance}`"))?;
@@ -111,11 +121,22 @@ pub fn run_session(
     for w in &rt.warnings {
         errln!("controller: warning: {w}");
     }
+    // Where the rows' thread could not be started or failed, the plans compute them as they
+    // reach them.
+    match plan_rows.map(|t| t.join()) {
+        Some(Ok(rows)) => {
+            ctrl.set_plan_rows(rows)?;
+        }
+        Some(Err(_)) => errln!(
+            "controller: warning: the plan rows' thread failed; the first plan computes them"
+        ),
+        None => {}
+    }
     let (q0, joints) = exp.start_joints()?;
     let mut session = Session {
         ports,
         node: &node,
-        core: ControllerCore::new(exp.trial_controller()?, exp.max_ticks),
+        core: ControllerCore::new(ctrl, exp.max_ticks),
         telemetry,
         model: &exp.model,
         wake: exp.cfg.ipc.controller_wake,

@@ -18,7 +18,7 @@ pub mod runner;
 pub mod trial;
 
 pub use error::SimError;
-pub use nominal::NOMINAL_STEPS;
+pub use nominal::{NOMINAL_STEPS, PlanRows, PlanRowsJob};
 pub use plant::{NoiseRng, PlantConfig, PlantSim, plant_sim};
 pub use projector::PathProjector;
 pub use runner::{run_trial, run_trial_end};

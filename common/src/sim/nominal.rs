@@ -3,6 +3,7 @@
 use super::error::SimError;
 use crate::constraints::{AccelBounds, ConstraintError, Constraints, Rows, accel_bounds_of};
 use crate::learning::{Sequence, phase_target};
+use crate::model::Model;
 use crate::path::Path;
 
 /// Steps of the nominal phase-plane plan over `[s0, sf + L/2]`.
@@ -28,6 +29,44 @@ pub(super) struct Nominal {
     /// same grid, and the rows depend only on the model, the path and the limits, which are
     /// fixed for a controller's life.
     cache: RowCache,
+}
+
+/// The plan rows of a controller's grid computed apart from it, e.g. on another thread
+/// while a process starts ([`crate::sim::TrialController::plan_rows_job`]), to be handed to
+/// it before its first plan ([`crate::sim::TrialController::set_plan_rows`]).
+#[derive(Debug, Clone)]
+pub struct PlanRows {
+    /// The model and path they are the rows of, and the grid (`s0`, `h`) as bits.
+    model: Model,
+    path: Path,
+    grid: (u64, u64),
+    cache: RowCache,
+}
+
+/// The computation of a [`PlanRows`]: owns what it needs, so it can run on any thread.
+#[derive(Debug, Clone)]
+pub struct PlanRowsJob {
+    cons: Constraints,
+    s0: f64,
+    h: f64,
+}
+
+impl PlanRowsJob {
+    /// Computes the rows, on the calling thread.
+    pub fn run(mut self) -> PlanRows {
+        let (s0, h) = (self.s0, self.h);
+        let mut cache = RowCache::default();
+        // A failure is kept in the cache: the plans stop short of it as they would have.
+        let _ = cache.fill_to(&mut self.cons, &mut Rows::default(), NOMINAL_STEPS, |i| {
+            s0 + i as f64 * h
+        });
+        PlanRows {
+            model: self.cons.model().clone(),
+            path: self.cons.path().clone(),
+            grid: (s0.to_bits(), h.to_bits()),
+            cache,
+        }
+    }
 }
 
 /// Constraint rows at the grid points `s0 + k h`, filled in order as the plans reach them
@@ -58,6 +97,56 @@ impl RowCache {
         self.start.len().saturating_sub(1)
     }
 
+    /// Appends the rows at `s` (the next point), reserving room for `points` points at the
+    /// first: every point has about as many rows as the first, so nothing regrows (each
+    /// regrowth would copy the rows so far, megabytes on the dual arm's 6001 points).
+    fn push_point(
+        &mut self,
+        cons: &mut Constraints,
+        rows: &mut Rows,
+        s: f64,
+        points: usize,
+    ) -> Result<(), ConstraintError> {
+        cons.rows(s, rows)?;
+        let n = rows.count;
+        if self.start.is_empty() {
+            for v in [&mut self.a, &mut self.b, &mut self.g] {
+                v.reserve(n * points);
+            }
+            self.start.reserve(points + 1);
+            self.start.push(0);
+        }
+        self.a.extend_from_slice(&rows.a[..n]);
+        self.b.extend_from_slice(&rows.b[..n]);
+        self.g.extend_from_slice(&rows.g[..n]);
+        self.start.push(self.a.len());
+        Ok(())
+    }
+
+    /// Computes the rows of the points up to `k` not yet cached, in order, up to the first
+    /// that fails (kept in `failed`: later calls past it get the same error).
+    fn fill_to(
+        &mut self,
+        cons: &mut Constraints,
+        rows: &mut Rows,
+        k: usize,
+        s_of: impl Fn(usize) -> f64,
+    ) -> Result<(), ConstraintError> {
+        if let Some((at, e)) = &self.failed
+            && k >= *at
+        {
+            return Err(e.clone());
+        }
+        while self.len() <= k {
+            let i = self.len();
+            if let Err(e) = self.push_point(cons, rows, s_of(i), NOMINAL_STEPS + 1) {
+                self.failed = Some((i, e.clone()));
+                return Err(e);
+            }
+        }
+        Ok(())
+    }
+
     /// `sddot` bounds at grid point `k` (`s` is that point) and `x`, computing the rows of
     /// the points up to `k` not yet cached.
     fn accel_bounds(
@@ -68,35 +157,7 @@ impl RowCache {
         s_of: impl Fn(usize) -> f64,
         x: f64,
     ) -> Result<AccelBounds, ConstraintError> {
-        if let Some((at, e)) = &self.failed
-            && k >= *at
-        {
-            return Err(e.clone());
-        }
-        if self.start.is_empty() {
-            self.start.push(0);
-        }
-        while self.len() <= k {
-            let i = self.len();
-            if let Err(e) = cons.rows(s_of(i), rows) {
-                self.failed = Some((i, e.clone()));
-                return Err(e);
-            }
-            let n = rows.count;
-            if i == 0 {
-                // Every point has about as many rows as the first: no regrowth (each would
-                // copy the rows so far, megabytes on the dual arm's 6001 points).
-                for v in [&mut self.a, &mut self.b, &mut self.g] {
-                    v.reserve(n * (NOMINAL_STEPS + 1));
-                }
-                self.start.reserve(NOMINAL_STEPS + 1);
-                self.last.reserve(NOMINAL_STEPS + 1);
-            }
-            self.a.extend_from_slice(&rows.a[..n]);
-            self.b.extend_from_slice(&rows.b[..n]);
-            self.g.extend_from_slice(&rows.g[..n]);
-            self.start.push(self.a.len());
-        }
+        self.fill_to(cons, rows, k, s_of)?;
         if let Some(&(bits, b)) = self.last.get(k)
             && bits == x.to_bits()
         {
@@ -109,6 +170,9 @@ impl RowCache {
         let r = self.start[k]..self.start[k + 1];
         let b = accel_bounds_of(&self.a[r.clone()], &self.b[r.clone()], &self.g[r], x);
         if self.last.len() <= k {
+            if self.last.capacity() == 0 {
+                self.last.reserve(NOMINAL_STEPS + 1);
+            }
             // No `x` has these bits (a NaN's): every point's first bounds are computed.
             self.last.resize(k + 1, (NO_X, b));
         }
@@ -130,6 +194,37 @@ impl Nominal {
         }
     }
 
+    /// The computation of this grid's rows for `cons`, to run anywhere.
+    pub(super) fn rows_job(&self, cons: &Constraints) -> PlanRowsJob {
+        PlanRowsJob {
+            cons: cons.clone(),
+            s0: self.s0,
+            h: self.h,
+        }
+    }
+
+    /// Takes rows computed apart (by [`Nominal::rows_job`]) where none are computed yet:
+    /// `Ok(true)` if taken, `Ok(false)` if this grid had rows already (they are the same).
+    pub(super) fn take_rows(
+        &mut self,
+        cons: &Constraints,
+        rows: PlanRows,
+    ) -> Result<bool, SimError> {
+        if rows.grid != (self.s0.to_bits(), self.h.to_bits())
+            || rows.model != *cons.model()
+            || rows.path != *cons.path()
+        {
+            return Err(SimError::Message(
+                "plan rows of another model, path or grid than this controller's".to_string(),
+            ));
+        }
+        if !self.cache.start.is_empty() || self.cache.failed.is_some() {
+            return Ok(false);
+        }
+        self.cache = rows.cache;
+        Ok(true)
+    }
+
     /// Computes the constraint rows of every grid point now (they are otherwise computed as
     /// the first plans reach them): the same rows, so the same plans. Where the rows fail, the
     /// failure is kept, as it would be then.
@@ -137,7 +232,7 @@ impl Nominal {
         let (s0, h) = (self.s0, self.h);
         let _ = self
             .cache
-            .accel_bounds(cons, rows, NOMINAL_STEPS, |i| s0 + i as f64 * h, 0.0);
+            .fill_to(cons, rows, NOMINAL_STEPS, |i| s0 + i as f64 * h);
     }
 
     /// `(x, u)` of the plan at `s`: `x` linear between grid points, `u = dx/ds / 2`.
@@ -259,6 +354,66 @@ mod tests {
     use super::*;
     use crate::config::{Config, DEFAULT_CONFIG};
     use crate::learning::Phase;
+
+    /// The rows computed at once by a [`PlanRowsJob`] on another thread are the rows the
+    /// plans compute as they reach the points, bit for bit, with the same first failure: the paper's line and circle, and a line that leaves the arms' reach
+    /// part way along the grid.
+    #[test]
+    fn rows_computed_apart_are_the_rows_the_plans_compute() {
+        use crate::path::{Line, Shape};
+        let cfg = Config::from_toml(DEFAULT_CONFIG, "launch.toml").expect("built-in config");
+        let model = cfg.model("paper-line", false).expect("model");
+        let away = Path::new(
+            Shape::Line(Line {
+                start: vec![0.0, 1.02, 0.0],
+                end: vec![0.0, 1.05, 0.0],
+            }),
+            0.0,
+            1.0,
+        )
+        .expect("path");
+        let paths = [
+            ("paper-line", cfg.path("paper-line").expect("path")),
+            ("paper-circle", cfg.path("paper-circle").expect("path")),
+            ("out of reach", away),
+        ];
+        let bits = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+        for (name, path) in paths {
+            let mut cons = Constraints::new(model.clone(), path.clone()).expect("constraints");
+            let nominal = Nominal::new(&path);
+            let (s0, h) = (nominal.s0, nominal.h);
+            let s_of = move |i: usize| s0 + i as f64 * h;
+            // As the plans fill it: point by point, up to the last.
+            let mut in_order = RowCache::default();
+            let mut rows = Rows::default();
+            for k in 0..=NOMINAL_STEPS {
+                if in_order
+                    .accel_bounds(&mut cons, &mut rows, k, s_of, 0.0)
+                    .is_err()
+                {
+                    break;
+                }
+            }
+            if name == "out of reach" {
+                let at = in_order.failed.as_ref().map(|f| f.0).expect("a failure");
+                assert!(
+                    at > NOMINAL_STEPS / 2 && at < NOMINAL_STEPS,
+                    "fails at {at}"
+                );
+            } else {
+                assert!(in_order.failed.is_none() && in_order.len() == NOMINAL_STEPS + 1);
+            }
+            let job = std::thread::spawn(move || nominal.rows_job(&cons).run())
+                .join()
+                .expect("the job's thread");
+            let apart = job.cache;
+            assert_eq!(apart.start, in_order.start, "{name}");
+            assert_eq!(bits(&apart.a), bits(&in_order.a), "{name}");
+            assert_eq!(bits(&apart.b), bits(&in_order.b), "{name}");
+            assert_eq!(bits(&apart.g), bits(&in_order.g), "{name}");
+            assert_eq!(apart.failed, in_order.failed, "{name}");
+        }
+    }
 
     /// A plan is the same bits whether a point's bounds come from the last plan or are
     /// computed: sequences in a learning run's manner (a switch moved, one kept, the same

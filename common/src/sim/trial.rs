@@ -19,7 +19,7 @@
 //! torques never depend on the trials before it (a rerun or a resumed run reproduces it).
 
 use super::error::SimError;
-use super::nominal::Nominal;
+use super::nominal::{Nominal, PlanRows, PlanRowsJob};
 use super::observer::StateObserver;
 use super::projector::PathProjector;
 use crate::config::MAX_DELAY_TICKS;
@@ -328,12 +328,26 @@ impl TrialController {
         }
     }
 
-    /// Computes the constraint rows of the nominal plans' grid now (6001 points, about 5 ms on
+    /// Computes the constraint rows of the nominal plans' grid now (6001 points, 5-10 ms on
     /// the dual arm), not as the first trial's plan reaches them. The plans are the same
     /// either way. For sweeps: a controller filled once and cloned for each run of the same
     /// model and path saves each run its first trial's rows.
     pub fn prefill_plan_rows(&mut self) {
         self.nominal.prefill(&mut self.cons, &mut self.rows);
+    }
+
+    /// The computation of this controller's plan rows, to run on another thread (e.g. while
+    /// a process opens its ports) and hand back with [`TrialController::set_plan_rows`].
+    pub fn plan_rows_job(&self) -> PlanRowsJob {
+        self.nominal.rows_job(&self.cons)
+    }
+
+    /// Takes plan rows computed by [`TrialController::plan_rows_job`] (of this controller or
+    /// one of the same model and path): `Ok(true)` if taken, `Ok(false)` if this controller
+    /// had computed rows already (the same ones); an error if they are another model's or
+    /// path's.
+    pub fn set_plan_rows(&mut self, rows: PlanRows) -> Result<bool, SimError> {
+        self.nominal.take_rows(&self.cons, rows)
     }
 
     /// Start trial `trial` with a [`Plan`]: a sequence (integrated on the model) or a ready

@@ -151,41 +151,25 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
     }
     let remote = args.bridge.is_some();
     // Check everything the children will check, before starting them: every scenario of the
-    // file in depth (on a second thread, about 7 ms, beside the experiment's build and its
-    // reference solve) and the experiment.
+    // file in depth (on a second thread, 7-10 ms, beside the experiment's build and its
+    // reference solve, the instance's locks and the launcher's iceoryx2 node, which leave
+    // nothing behind if the check fails) and the experiment.
     let whole = cfg.clone();
-    let (checked, exp) = std::thread::scope(|s| {
+    let (checked, prepared) = std::thread::scope(|s| {
         let checked = s.spawn(|| whole.validate());
-        let exp = Experiment::new(cfg, &args.experiment, &args.run);
-        (checked.join(), exp)
+        let prepared = prepare(cfg, args, remote);
+        (checked.join(), prepared)
     });
     match checked {
         Ok(r) => r.context("loading the configuration")?,
         Err(_) => bail!("checking the configuration: the checking thread panicked"),
     }
-    let exp = exp?;
-    exp.cfg
-        .viewer
-        .sink
-        .parse::<crate::telemetry::Sink>()
-        .with_context(|| format!("telemetry sink `{}`", exp.cfg.viewer.sink))?;
+    let (exp, _launch_lock, node) = prepared?;
     let instance = exp.cfg.ipc.instance.clone();
     let mode = exp.cfg.loop_.mode;
     let out_dir = PathBuf::from(&exp.cfg.output.dir);
     std::fs::create_dir_all(&out_dir)
         .with_context(|| format!("creating the output directory {}", out_dir.display()))?;
-    // One launch per instance: the lock is held until this process ends (however it ends), so
-    // two launches started together cannot both pass; the plant's and the controller's locks
-    // must be free too (a plant or controller started by hand on this instance).
-    let _launch_lock = InstanceLock::acquire(&instance, "launch")?;
-    let roles: &[&str] = if remote {
-        &["controller", "bridge-controller"]
-    } else {
-        &["plant", "controller"]
-    };
-    for role in roles {
-        InstanceLock::check_free(&instance, role)?;
-    }
     // Everything the run will write is checked now: a run must not end in an error that was
     // known before it started (the controller checks its own outputs again before the robot
     // moves).
@@ -216,7 +200,6 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
     for p in [&plant_report, &controller_report] {
         let _ = std::fs::remove_file(p);
     }
-    let node = launcher_node(&instance)?;
 
     let common_args = experiment_args(&args.experiment, &exp.scenario, mode, &instance);
     let mut plant_args = common_args.clone();
@@ -395,6 +378,37 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
         );
     }
     Ok(status)
+}
+
+/// The experiment, the launch's lock of its instance and the launcher's node: what comes
+/// before the children start and leaves nothing behind (the lock goes with this process, the
+/// node when dropped).
+fn prepare(
+    cfg: Config,
+    args: &LaunchArgs,
+    remote: bool,
+) -> Result<(Experiment, InstanceLock, ipc::IpcNode)> {
+    let exp = Experiment::new(cfg, &args.experiment, &args.run)?;
+    exp.cfg
+        .viewer
+        .sink
+        .parse::<crate::telemetry::Sink>()
+        .with_context(|| format!("telemetry sink `{}`", exp.cfg.viewer.sink))?;
+    let instance = &exp.cfg.ipc.instance;
+    // One launch per instance: the lock is held until this process ends (however it ends), so
+    // two launches started together cannot both pass; the plant's and the controller's locks
+    // must be free too (a plant or controller started by hand on this instance).
+    let lock = InstanceLock::acquire(instance, "launch")?;
+    let roles: &[&str] = if remote {
+        &["controller", "bridge-controller"]
+    } else {
+        &["plant", "controller"]
+    };
+    for role in roles {
+        InstanceLock::check_free(instance, role)?;
+    }
+    let node = launcher_node(instance)?;
+    Ok((exp, lock, node))
 }
 
 /// The launcher's iceoryx2 node, with iceoryx2's SIGINT/SIGTERM handler installed (polled
