@@ -827,10 +827,6 @@ fn a_service_created_with_other_qos_is_named_with_the_cause() -> Result<(), Test
     let dir = TempDir::new("qos")?;
     let instance = unique("qos");
     let config = common::ipc::ipc_config()?;
-    // Dead nodes of an earlier test (killed processes) are cleaned up with our variant first:
-    // a node of iceoryx2's default variant would remove their records but not their
-    // semaphore events' shared memory (`common::ipc::variant`).
-    common::ipc::cleanup_dead_nodes()?;
     let node = NodeBuilder::new().config(config).create::<ipc::Service>()?;
     let name = ServiceName::new(&format!("{instance}/tol/state"))?;
     let _foreign = node

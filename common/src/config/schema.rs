@@ -79,7 +79,7 @@ pub struct LoopConfig {
 ///   36-62 us and the late commands from 2-122 to 0-3 a run (10 alternations), with the
 ///   recording on from 737-3512 to 75-136 us (4); with the futex wake-ups of stop 25,
 ///   unpinned gives a lower p50 (about 12 against 19 us) but 5-12 late commands a run
-///   against 0-6, at 1.58 against 1.15 s of CPU (5 alternations, medians). In lockstep nothing is
+///   against 0-6, at 1.55 against 1.15 s of CPU (5 alternations). In lockstep nothing is
 ///   pinned: the two processes alternate strictly, and with the futex wake-up a cross-CPU
 ///   wake is as cheap as a switch on one CPU (a launch of the paper circle's 30 trials took
 ///   0.207-0.228 s unpinned against 0.258-0.276 on one CPU, medians of 10 alternations; with

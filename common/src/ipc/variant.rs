@@ -19,11 +19,7 @@
 //! are the same as `ipc::Service`'s: an observer on iceoryx2's default variant (the Python
 //! client of `tests/clients/observe_state.py`) reads `observe/state` as before. A semaphore
 //! has no file descriptor, so these listeners cannot be attached to an iceoryx2 `WaitSet`
-//! (nothing here uses one: the waits are timed waits, see [`super::wait`]). And the stale
-//! resources of a killed process are removed by the next node of this variant
-//! ([`super::make_node`] cleans up dead nodes): a node of the default variant cleaning them
-//! up first removes their records but leaves each of their listeners' semaphore (a 167-byte
-//! file in `/dev/shm`) behind.
+//! (nothing here uses one: the waits are timed waits, see [`super::wait`]).
 
 use core::fmt::Debug;
 use iceoryx2::service::internal::ServiceInternal;
