@@ -125,9 +125,14 @@ fn paper_line_over_ipc_matches_the_in_process_runner() -> Result<(), TestError> 
         "{pids:?}"
     );
 
-    // `loop.cpus = "auto"` in lockstep: neither control thread pinned.
+    // `loop.cpus = "auto"` with event wake-ups on both sides: both control threads on one
+    // CPU, the same one, the last of the test's affinity mask.
     let (plant_cpu, controller_cpu) = (lp.rt.plant.cpu, lp.rt.controller.cpu);
-    assert_eq!((plant_cpu, controller_cpu), (None, None), "{:?}", lp.rt);
+    if cfg!(target_os = "linux") {
+        assert!(plant_cpu.is_some(), "plant not pinned: {:?}", lp.rt.plant);
+        assert_eq!(plant_cpu, controller_cpu, "{:?}", lp.rt);
+        assert_eq!(plant_cpu, common::runtime::last_allowed_cpu());
+    }
 
     // Our per-tick code allocates nothing. iceoryx2's send does (one block per sample, now
     // and then a few more: printed, not asserted: it is not our code). The dual arm's torque

@@ -126,7 +126,7 @@ mod tests {
     }
 
     #[test]
-    fn auto_cpus_share_one_cpu_in_realtime_unless_the_controller_spins() {
+    fn auto_cpus_share_one_cpu_unless_a_side_spins() {
         let event = IpcConfig::default();
         let spin = IpcConfig {
             plant_wake: WakeMode::Spin,
@@ -138,10 +138,13 @@ mod tests {
         };
         let auto = CpuPlacement::Auto;
         for role in [ControlRole::Plant, ControlRole::Controller] {
-            // Lockstep: nothing pinned, whatever the wake-ups.
-            for ipc in [&event, &spin, &controller_spins] {
-                assert_eq!(auto.cpu_of(role, Mode::Lockstep, ipc, Some(5)), None);
-            }
+            assert_eq!(auto.cpu_of(role, Mode::Lockstep, &event, Some(5)), Some(5));
+            assert_eq!(auto.cpu_of(role, Mode::Lockstep, &event, None), None);
+            assert_eq!(auto.cpu_of(role, Mode::Lockstep, &spin, Some(5)), None);
+            assert_eq!(
+                auto.cpu_of(role, Mode::Lockstep, &controller_spins, Some(5)),
+                None
+            );
             // Realtime: the plant's wake-up is lockstep's only; a spinning controller is not.
             assert_eq!(auto.cpu_of(role, Mode::Realtime, &event, Some(5)), Some(5));
             assert_eq!(auto.cpu_of(role, Mode::Realtime, &spin, Some(5)), Some(5));

@@ -70,22 +70,19 @@ pub struct LoopConfig {
 
 /// Where the plant's and the controller's control threads run (`loop.cpus`).
 ///
-/// - `auto` (the default): in realtime with the controller's wake-up `event`, both control
-///   threads on one CPU, the last one the process may run on (its affinity mask, inherited
-///   from the shell: `taskset -c K launch ...` puts a run on CPU `K`). The two take turns
-///   within a period (the plant's tick, then the controller's answer), and the other CPUs
-///   are left to everything else (the telemetry and its viewer, the launcher, the host): on
-///   the 2-CPU VM of `BENCHMARKS.md` (stop 24) the tick-to-command p99 fell from 46-751 to
-///   36-62 us and the late commands from 2-122 to 0-3 a run (10 alternations), with the
-///   recording on from 737-3512 to 75-136 us (4); with the futex wake-ups of stop 25,
-///   unpinned gives a lower p50 (about 12 against 19 us) but 5-12 late commands a run
-///   against 0-6, at 1.55 against 1.15 s of CPU (5 alternations). In lockstep nothing is
-///   pinned: the two processes alternate strictly, and with the futex wake-up a cross-CPU
-///   wake is as cheap as a switch on one CPU (a launch of the paper circle's 30 trials took
-///   0.207-0.228 s unpinned against 0.258-0.276 on one CPU, medians of 10 alternations; with
-///   stop 24's socket wake-up one CPU was the faster). Nor where the controller spins all
-///   the time: a spinning side needs its own core. A run can still be put on one CPU with
-///   `taskset -c K`, e.g. one run per CPU in a parallel sweep.
+/// - `auto` (the default): both control threads on one CPU, the last one the process may
+///   run on (its affinity mask, inherited from the shell: `taskset -c K launch ...` puts a
+///   run on CPU `K`, so parallel sweeps can each have their own), in lockstep with both
+///   wake-ups `event` and in realtime with the controller's wake-up `event`. Lockstep
+///   strictly alternates the two processes, so they lose no parallelism, and each wake-up is
+///   a context switch on the same CPU instead of a cross-CPU wake-up (an inter-processor
+///   interrupt, and on a VM the wake-up of an idle virtual CPU). In realtime the two take
+///   turns too (the plant's tick, then the controller's answer, within a period), and the
+///   other CPUs are left to everything else (the telemetry and its viewer, the launcher,
+///   the host): on the 2-CPU VM of `BENCHMARKS.md` (stop 24) the tick-to-command p99 fell
+///   from 46-751 to 36-62 us and the late commands from 2-122 to 0-3 a run (10
+///   alternations), with the recording on from 737-3512 to 75-136 us (4). Elsewhere (a side that
+///   spins all the time) nothing is pinned: a spinning side needs its own core.
 /// - `none`: nothing is pinned.
 /// - `[plant_cpu, controller_cpu]`: each control thread on the CPU named, in every mode (the
 ///   real-time setup of a machine with isolated cores).
@@ -184,9 +181,9 @@ impl CpuPlacement {
             }),
             Self::Auto => {
                 let one_cpu = match mode {
-                    // Strict alternation: no gain from one CPU with futex wake-ups (see
-                    // the type's docs).
-                    Mode::Lockstep => false,
+                    Mode::Lockstep => {
+                        ipc.plant_wake == WakeMode::Event && ipc.controller_wake == WakeMode::Event
+                    }
                     // The plant keeps its own schedule (`loop.spin_us`); only a controller
                     // that spins all the time needs a core of its own.
                     Mode::Realtime => ipc.controller_wake == WakeMode::Event,

@@ -140,9 +140,8 @@ fn read_report<T: serde::de::DeserializeOwned>(
 /// One way of running lockstep, timed ([`lockstep_speed`]).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SpeedRow {
-    /// `event` (both wake-ups, `loop.cpus` auto: unpinned), `event_one_cpu` (both control
-    /// threads on the last CPU of this process's mask), `spin` (both sides busy-poll, on two
-    /// cores).
+    /// `event` (both wake-ups, `loop.cpus` auto: one shared CPU), `event_unpinned`
+    /// (`loop.cpus = "none"`), `spin` (both sides busy-poll, on two cores).
     pub wait: String,
     /// Runs timed.
     pub runs: usize,
@@ -168,7 +167,7 @@ pub const SPEED_TRIALS: u32 = 30;
 type Variant = fn(&mut Config);
 
 /// Times `runs` lockstep runs of [`SPEED_SCENARIO`] for each wait (`event` with the
-/// configuration's `loop.cpus`, the same on one CPU, and `spin`), alternating between
+/// configuration's `loop.cpus`, the same with `"none"`, and `spin`), alternating between
 /// them so that the machine's load falls on each alike. The variants are the configuration
 /// in use (`config`, else the built-in one) with only those keys changed, written beside it
 /// (relative file names in it keep their meaning) and removed afterwards.
@@ -180,14 +179,10 @@ pub fn lockstep_speed(exe: &Path, config: Option<&Path>, runs: usize) -> Result<
             c.ipc.plant_wake = WakeMode::Event;
             c.ipc.controller_wake = WakeMode::Event;
         }),
-        ("event_one_cpu", |c| {
+        ("event_unpinned", |c| {
             c.ipc.plant_wake = WakeMode::Event;
             c.ipc.controller_wake = WakeMode::Event;
-            let cpu = common::runtime::last_allowed_cpu().unwrap_or(0);
-            c.loop_.cpus = CpuPlacement::Fixed {
-                plant: cpu,
-                controller: cpu,
-            };
+            c.loop_.cpus = CpuPlacement::None;
         }),
         ("spin", |c| {
             c.ipc.plant_wake = WakeMode::Spin;
