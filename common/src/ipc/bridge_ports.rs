@@ -27,7 +27,6 @@ use super::services::{
     controller_wake_service, diagnostics_service, plant_wake_service, port_error, state_service,
     trial_service,
 };
-use super::variant::IpcService;
 use super::wait::{Poll, SpinWindow, newest, notify, publish, wait_until};
 use crate::config::WakeMode;
 use crate::messages::{Diagnostics, StateSample, TorqueCommand, TrialRequest, TrialResponse};
@@ -38,13 +37,14 @@ use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::server::Server;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::prelude::ipc;
 
 /// Plant host: the controller's subscriptions, for a bridge (state and diagnostics in).
 #[derive(Debug)]
 pub struct StateTap {
-    state: Subscriber<IpcService, StateSample, ()>,
-    diagnostics: Subscriber<IpcService, Diagnostics, ()>,
-    wake_me: Listener<IpcService>,
+    state: Subscriber<ipc::Service, StateSample, ()>,
+    diagnostics: Subscriber<ipc::Service, Diagnostics, ()>,
+    wake_me: Listener<ipc::Service>,
 }
 
 impl StateTap {
@@ -121,8 +121,8 @@ impl StateTap {
 /// Plant host: the controller's command publisher, for a bridge (commands out).
 #[derive(Debug)]
 pub struct CommandInjector {
-    command: Publisher<IpcService, TorqueCommand, ()>,
-    wake_plant: Notifier<IpcService>,
+    command: Publisher<ipc::Service, TorqueCommand, ()>,
+    wake_plant: Notifier<ipc::Service>,
 }
 
 impl CommandInjector {
@@ -157,9 +157,9 @@ impl CommandInjector {
 /// samples as on the plant's.
 #[derive(Debug)]
 pub struct StateInjector {
-    state: Publisher<IpcService, StateSample, ()>,
-    diagnostics: Publisher<IpcService, Diagnostics, ()>,
-    wake_controller: Notifier<IpcService>,
+    state: Publisher<ipc::Service, StateSample, ()>,
+    diagnostics: Publisher<ipc::Service, Diagnostics, ()>,
+    wake_controller: Notifier<ipc::Service>,
     observe: Option<Observe>,
     observe_error: Option<IpcError>,
 }
@@ -256,8 +256,8 @@ impl StateInjector {
 /// Controller host: the plant's command subscriber, for a bridge (commands out).
 #[derive(Debug)]
 pub struct CommandTap {
-    command: Subscriber<IpcService, TorqueCommand, ()>,
-    wake_me: Listener<IpcService>,
+    command: Subscriber<ipc::Service, TorqueCommand, ()>,
+    wake_me: Listener<ipc::Service>,
 }
 
 impl CommandTap {
@@ -299,9 +299,9 @@ impl CommandTap {
 /// Controller host: the plant's trial server, for a bridge.
 #[derive(Debug)]
 pub struct TrialServer {
-    trial: Server<IpcService, TrialRequest, (), TrialResponse, ()>,
-    wake_me: Listener<IpcService>,
-    wake_controller: Notifier<IpcService>,
+    trial: Server<ipc::Service, TrialRequest, (), TrialResponse, ()>,
+    wake_me: Listener<ipc::Service>,
+    wake_controller: Notifier<ipc::Service>,
 }
 
 impl TrialServer {

@@ -8,7 +8,6 @@ use super::services::{
     EVENT_TRIAL_REQUEST, IpcNode, MAX_WAIT_SLICE, controller_wake_service, plant_wake_service,
     port_error, trial_service,
 };
-use super::variant::IpcService;
 use super::wait::{Poll, SpinWindow, notify, wait_until};
 use crate::config::WakeMode;
 use crate::messages::{
@@ -18,6 +17,7 @@ use core::time::Duration;
 use iceoryx2::port::client::Client;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
+use iceoryx2::prelude::ipc;
 use std::time::Instant;
 
 /// A client of the trial-control service. Part of [`ControllerPorts`]; open one on its own
@@ -25,11 +25,11 @@ use std::time::Instant;
 /// `!Send`: keep it on the thread that opened it.
 #[derive(Debug)]
 pub struct TrialClient {
-    client: Client<IpcService, TrialRequest, (), TrialResponse, ()>,
+    client: Client<ipc::Service, TrialRequest, (), TrialResponse, ()>,
     /// Wakes the plant (`wake/plant`) after a request.
-    wake_plant: Notifier<IpcService>,
+    wake_plant: Notifier<ipc::Service>,
     /// Woken by the plant (`wake/controller`) after a response.
-    wake_me: Listener<IpcService>,
+    wake_me: Listener<ipc::Service>,
     next_id: u64,
 }
 

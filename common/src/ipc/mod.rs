@@ -62,11 +62,10 @@
 //! - [`WakeMode::Spin`]: busy-poll the subscriber until data or timeout. Lowest latency
 //!   (a few microseconds), burns one core per waiting process; on the two-core target use it
 //!   for one side at most, or when the machine is otherwise idle.
-//! - [`WakeMode::Event`]: block on the wake-up event listener (a POSIX semaphore, i.e. a
-//!   futex, in the event's shared memory: [`IpcService`], our variant of iceoryx2's
-//!   `ipc::Service`, whose default event is a Unix datagram socket) and re-check the
-//!   subscriber on every wake-up. Costs a context switch per wake-up (a few microseconds more
-//!   per round trip than spinning) but no CPU while idle. The default. Correct against lost wake-ups: data is always
+//! - [`WakeMode::Event`]: block on the wake-up event listener (a Unix datagram socket inside
+//!   iceoryx2) and re-check the subscriber on every wake-up. Costs a context switch per
+//!   wake-up (a few microseconds more per round trip than spinning) but no CPU while idle.
+//!   The default. Correct against lost wake-ups: data is always
 //!   checked before blocking, and a notification sent after the check is still pending in
 //!   the listener.
 //!
@@ -79,10 +78,9 @@
 //! The sender always notifies after sending, so each side can choose independently.
 //!
 //! # Threads and allocation
-//! All ports are built on [`IpcService`] (iceoryx2's `ipc::Service` with the semaphore
-//! event), whose ports use `Rc` internally: they are `!Send` and must stay on the thread that
-//! opened them (the compiler enforces it). Open the port bundle on the control thread. A
-//! variant on `ipc_threadsafe::Service`'s policy would be needed if that ever has to change.
+//! All ports are built on `ipc::Service`, whose ports use `Rc` internally: they are `!Send`
+//! and must stay on the thread that opened them (the compiler enforces it). Open the port
+//! bundle on the control thread. Use `ipc_threadsafe::Service` if that ever has to change.
 //!
 //! Per-tick heap use, measured by a counting global allocator in `tests/ipc_processes.rs`:
 //! receiving ([`PlantPorts::try_receive_command`], [`ControllerPorts::try_receive_state`]),
@@ -129,7 +127,6 @@ pub mod kind;
 pub mod node;
 pub mod plant_ports;
 pub mod services;
-pub mod variant;
 pub mod wait;
 
 pub use crate::config::WakeMode;
@@ -148,7 +145,6 @@ pub use services::{
     command_service, controller_wake_service, diagnostics_service, observe_diagnostics_service,
     observe_state_service, plant_wake_service, service_name, state_service, trial_service,
 };
-pub use variant::IpcService;
 pub use wait::SpinWindow;
 
 #[cfg(test)]

@@ -3,12 +3,12 @@
 
 use super::error::IpcError;
 use super::services::IpcNode;
-use super::variant::IpcService;
 use core::time::Duration;
 use iceoryx2::config::Config;
 use iceoryx2::node::{NodeBuilder, NodeState, NodeView};
 use iceoryx2::prelude::{
-    CallbackProgression, FilePath, LogLevel, NodeName, SemanticString, set_log_level_from_env_or,
+    CallbackProgression, FilePath, LogLevel, NodeName, SemanticString, ipc,
+    set_log_level_from_env_or,
 };
 use std::sync::{Once, OnceLock};
 
@@ -72,7 +72,7 @@ pub fn make_node(name: &str) -> Result<IpcNode, IpcError> {
     NodeBuilder::new()
         .name(&node_name)
         .config(config)
-        .create::<IpcService>()
+        .create::<ipc::Service>()
         .map_err(|e| IpcError::Node {
             name: name.to_owned(),
             detail: e.to_string(),

@@ -8,7 +8,6 @@ use super::services::{
     IpcNode, command_service, observe_diagnostics_service, observe_state_service,
     plant_wake_service, port_error, trial_service,
 };
-use super::variant::IpcService;
 use super::wait::{Poll, newest, wait_until};
 use crate::config::WakeMode;
 use crate::messages::{Diagnostics, StateSample, TorqueCommand, TrialRequest, TrialResponse};
@@ -17,6 +16,7 @@ use iceoryx2::port::listener::Listener;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::server::Server;
 use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::ipc;
 
 /// What [`PlantPorts::wait_command`] ended with.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -41,17 +41,17 @@ pub struct PlantPorts {
     /// State and diagnostics out (also on `tol/observe/*`), waking the controller
     /// (`wake/controller`).
     out: StateInjector,
-    command: Subscriber<IpcService, TorqueCommand, ()>,
-    trial: Server<IpcService, TrialRequest, (), TrialResponse, ()>,
+    command: Subscriber<ipc::Service, TorqueCommand, ()>,
+    trial: Server<ipc::Service, TrialRequest, (), TrialResponse, ()>,
     /// Woken by the controller (`wake/plant`).
-    wake_me: Listener<IpcService>,
+    wake_me: Listener<ipc::Service>,
 }
 
 /// The plant's publishers on the observe services.
 #[derive(Debug)]
 pub(super) struct Observe {
-    pub(super) state: Publisher<IpcService, StateSample, ()>,
-    pub(super) diagnostics: Publisher<IpcService, Diagnostics, ()>,
+    pub(super) state: Publisher<ipc::Service, StateSample, ()>,
+    pub(super) diagnostics: Publisher<ipc::Service, Diagnostics, ()>,
 }
 
 impl Observe {

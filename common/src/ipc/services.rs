@@ -3,32 +3,31 @@
 
 use super::error::IpcError;
 use super::kind::ServiceKind;
-use super::variant::IpcService;
 use crate::messages::{Diagnostics, StateSample, TorqueCommand, TrialRequest, TrialResponse};
 use core::fmt;
 use core::time::Duration;
 use iceoryx2::node::Node;
-use iceoryx2::prelude::{EventId, ServiceName};
+use iceoryx2::prelude::{EventId, ServiceName, ipc};
 use iceoryx2::service::port_factory::{event, publish_subscribe, request_response};
 
 /// The iceoryx2 node type every port here is built on (single-threaded IPC service).
-pub type IpcNode = Node<IpcService>;
+pub type IpcNode = Node<ipc::Service>;
 
 /// Port factory of the state service.
-pub type StateService = publish_subscribe::PortFactory<IpcService, StateSample, ()>;
+pub type StateService = publish_subscribe::PortFactory<ipc::Service, StateSample, ()>;
 
 /// Port factory of the command service.
-pub type CommandService = publish_subscribe::PortFactory<IpcService, TorqueCommand, ()>;
+pub type CommandService = publish_subscribe::PortFactory<ipc::Service, TorqueCommand, ()>;
 
 /// Port factory of the diagnostics service.
-pub type DiagnosticsService = publish_subscribe::PortFactory<IpcService, Diagnostics, ()>;
+pub type DiagnosticsService = publish_subscribe::PortFactory<ipc::Service, Diagnostics, ()>;
 
 /// Port factory of the trial-control service.
 pub type TrialService =
-    request_response::PortFactory<IpcService, TrialRequest, (), TrialResponse, ()>;
+    request_response::PortFactory<ipc::Service, TrialRequest, (), TrialResponse, ()>;
 
 /// Port factory of a wake-up event service.
-pub type WakeService = event::PortFactory<IpcService>;
+pub type WakeService = event::PortFactory<ipc::Service>;
 
 /// Event id on `wake/controller`: a state sample was published.
 pub const EVENT_STATE: EventId = EventId::new(1);
@@ -192,7 +191,7 @@ fn pubsub<T>(
     node: &IpcNode,
     name: &ServiceName,
     qos: &PubSubQos,
-) -> Result<publish_subscribe::PortFactory<IpcService, T, ()>, IpcError>
+) -> Result<publish_subscribe::PortFactory<ipc::Service, T, ()>, IpcError>
 where
     T: fmt::Debug + iceoryx2::prelude::ZeroCopySend + 'static,
 {

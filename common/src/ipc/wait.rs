@@ -4,7 +4,6 @@
 use super::error::IpcError;
 use super::kind::ServiceKind;
 use super::services::MAX_WAIT_SLICE;
-use super::variant::IpcService;
 use crate::config::WakeMode;
 use core::fmt;
 use core::time::Duration;
@@ -12,7 +11,7 @@ use iceoryx2::port::listener::{Listener, ListenerWaitError};
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
-use iceoryx2::prelude::EventId;
+use iceoryx2::prelude::{EventId, ipc};
 use iceoryx2_bb_posix::signal::SignalHandler;
 use std::time::Instant;
 
@@ -78,7 +77,7 @@ pub(super) fn wait_until<T>(
     mode: WakeMode,
     timeout: Duration,
     spin: Option<SpinWindow>,
-    listener: &Listener<IpcService>,
+    listener: &Listener<ipc::Service>,
     wake_service: ServiceKind,
     mut poll: impl FnMut() -> Result<Poll<T>, IpcError>,
 ) -> Result<Option<T>, IpcError> {
@@ -145,7 +144,7 @@ pub(super) fn wait_until<T>(
 
 /// Receives every queued sample and returns a copy of the last (newest) one.
 pub(super) fn newest<T>(
-    subscriber: &Subscriber<IpcService, T, ()>,
+    subscriber: &Subscriber<ipc::Service, T, ()>,
     service: ServiceKind,
 ) -> Result<Option<T>, IpcError>
 where
@@ -163,7 +162,7 @@ where
 
 /// Sends a copy of `value` through a loaned shared-memory sample (no heap allocation).
 pub(super) fn publish<T>(
-    publisher: &Publisher<IpcService, T, ()>,
+    publisher: &Publisher<ipc::Service, T, ()>,
     service: ServiceKind,
     value: T,
 ) -> Result<(), IpcError>
@@ -181,7 +180,7 @@ where
 }
 
 pub(super) fn notify(
-    notifier: &Notifier<IpcService>,
+    notifier: &Notifier<ipc::Service>,
     service: ServiceKind,
     id: EventId,
 ) -> Result<(), IpcError> {

@@ -16,7 +16,7 @@ use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
-use iceoryx2::prelude::ServiceName;
+use iceoryx2::prelude::{ServiceName, ipc as iox};
 use std::net::UdpSocket;
 use std::os::unix::net::UnixDatagram;
 use std::path::{Path, PathBuf};
@@ -113,10 +113,10 @@ struct RawSide<
     Out: std::fmt::Debug + iceoryx2::prelude::ZeroCopySend + 'static,
     In: std::fmt::Debug + iceoryx2::prelude::ZeroCopySend + 'static,
 > {
-    publisher: Publisher<ipc::IpcService, Out, ()>,
-    subscriber: Subscriber<ipc::IpcService, In, ()>,
-    notifier: Option<Notifier<ipc::IpcService>>,
-    listener: Option<Listener<ipc::IpcService>>,
+    publisher: Publisher<iox::Service, Out, ()>,
+    subscriber: Subscriber<iox::Service, In, ()>,
+    notifier: Option<Notifier<iox::Service>>,
+    listener: Option<Listener<iox::Service>>,
     make: fn(u64) -> Out,
     seq_of: fn(&In) -> u64,
 }
