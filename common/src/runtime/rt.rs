@@ -28,23 +28,31 @@ pub struct RtStatus {
     pub warnings: Vec<String>,
 }
 
+/// The calling thread's affinity mask, `None` if it cannot be read.
+#[cfg(target_os = "linux")]
+fn thread_mask() -> Option<libc::cpu_set_t> {
+    // SAFETY: a zeroed cpu_set_t is a valid empty set; sched_getaffinity writes at most
+    // size_of::<cpu_set_t>() bytes into it; pid 0 is the calling thread.
+    unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        (libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set) == 0)
+            .then_some(set)
+    }
+}
+
+/// The CPUs of `set`, in order.
+#[cfg(target_os = "linux")]
+fn cpus_of(set: &libc::cpu_set_t) -> impl DoubleEndedIterator<Item = usize> + '_ {
+    // SAFETY: CPU_ISSET reads the set for an index below CPU_SETSIZE.
+    (0..libc::CPU_SETSIZE as usize).filter(move |&c| unsafe { libc::CPU_ISSET(c, set) })
+}
+
 /// The last CPU the calling thread may run on (its affinity mask), `None` if the mask
 /// cannot be read (or off Linux).
 pub fn last_allowed_cpu() -> Option<usize> {
     #[cfg(target_os = "linux")]
     {
-        // SAFETY: a zeroed cpu_set_t is a valid empty set; sched_getaffinity writes at most
-        // size_of::<cpu_set_t>() bytes into it; pid 0 is the calling thread.
-        let mut set: libc::cpu_set_t = unsafe { std::mem::zeroed() };
-        let r =
-            unsafe { libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set) };
-        if r != 0 {
-            return None;
-        }
-        // SAFETY: CPU_ISSET reads the set for an index below CPU_SETSIZE.
-        (0..libc::CPU_SETSIZE as usize)
-            .rev()
-            .find(|&c| unsafe { libc::CPU_ISSET(c, &set) })
+        cpus_of(&thread_mask()?).next_back()
     }
     #[cfg(not(target_os = "linux"))]
     None
@@ -57,15 +65,14 @@ pub fn last_allowed_cpu() -> Option<usize> {
 pub fn avoid_cpus(cpus: &[usize]) -> bool {
     #[cfg(target_os = "linux")]
     {
-        // SAFETY: a zeroed cpu_set_t is a valid empty set; sched_getaffinity and
-        // sched_setaffinity read or write size_of::<cpu_set_t>() bytes of it; pid 0 is the
-        // calling thread; CPU_ISSET / CPU_CLR / CPU_COUNT take indices below CPU_SETSIZE.
+        let Some(mut set) = thread_mask() else {
+            return false;
+        };
+        let mut changed = false;
+        // SAFETY: CPU_ISSET / CPU_CLR / CPU_COUNT take indices below CPU_SETSIZE;
+        // sched_setaffinity reads size_of::<cpu_set_t>() bytes of the set; pid 0 is the
+        // calling thread.
         unsafe {
-            let mut set: libc::cpu_set_t = std::mem::zeroed();
-            if libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set) != 0 {
-                return false;
-            }
-            let mut changed = false;
             for &c in cpus.iter().filter(|&&c| c < libc::CPU_SETSIZE as usize) {
                 changed |= libc::CPU_ISSET(c, &set);
                 libc::CPU_CLR(c, &mut set);
@@ -168,17 +175,7 @@ mod tests {
     /// The CPUs of the calling thread's affinity mask (Linux).
     #[cfg(target_os = "linux")]
     fn allowed() -> Vec<usize> {
-        // SAFETY: as in `last_allowed_cpu`.
-        unsafe {
-            let mut set: libc::cpu_set_t = std::mem::zeroed();
-            assert_eq!(
-                libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set),
-                0
-            );
-            (0..libc::CPU_SETSIZE as usize)
-                .filter(|&c| libc::CPU_ISSET(c, &set))
-                .collect()
-        }
+        cpus_of(&thread_mask().expect("the affinity mask")).collect()
     }
 
     /// A thread keeps off the CPUs named while another is left, and is not left without one.

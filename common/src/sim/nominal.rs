@@ -36,10 +36,13 @@ pub(super) struct Nominal {
 /// it before its first plan ([`crate::sim::TrialController::set_plan_rows`]).
 #[derive(Debug, Clone)]
 pub struct PlanRows {
-    /// The model and path they are the rows of, and the grid (`s0`, `h`) as bits.
+    /// The model they are the rows of.
     model: Model,
+    /// The path.
     path: Path,
+    /// The grid's `s0` and `h`, as bits.
     grid: (u64, u64),
+    /// The rows (and a failure, where the path leaves the model's reach).
     cache: RowCache,
 }
 
@@ -356,8 +359,9 @@ mod tests {
     use crate::learning::Phase;
 
     /// The rows computed at once by a [`PlanRowsJob`] on another thread are the rows the
-    /// plans compute as they reach the points, bit for bit, with the same first failure: the paper's line and circle, and a line that leaves the arms' reach
-    /// part way along the grid.
+    /// plans compute as they reach the points, bit for bit, with the same first failure:
+    /// the paper's line and circle, and a line that leaves the arms' reach part way along
+    /// the grid.
     #[test]
     fn rows_computed_apart_are_the_rows_the_plans_compute() {
         use crate::path::{Line, Shape};
