@@ -70,6 +70,9 @@ pub fn run(args: &ControllerArgs) -> Result<ControllerReport> {
     let exp = Experiment::new(cfg, &args.experiment, &args.run)?;
     // This process is the instance's controller (a second one is refused here, by name).
     let _lock = InstanceLock::acquire(&exp.cfg.ipc.instance, "controller")?;
+    // The launcher's doorbell, if it started this controller (see `common::ipc::doorbell`).
+    let doorbell =
+        common::ipc::doorbell::install_inherited().context("the controller's wake-ups")?;
     let state_path = args.state.clone().unwrap_or_else(|| exp.state_path());
     let (mut learner, mut history) = if args.run.resume {
         let state = LearningState::load(&state_path, &exp)?;
@@ -81,12 +84,17 @@ pub fn run(args: &ControllerArgs) -> Result<ControllerReport> {
     let instance = exp.cfg.ipc.instance.clone();
     let mode = exp.cfg.loop_.mode;
     outln!(
-        "controller: scenario {}, learner {}, {}, instance {instance}, pid {}; reference optimum {:.6} s",
+        "controller: scenario {}, learner {}, {}, instance {instance}, pid {}; reference optimum {:.6} s; wake-ups: {}",
         exp.scenario,
         exp.learner.name(),
         mode.name(),
         std::process::id(),
-        exp.profile.time
+        exp.profile.time,
+        if doorbell {
+            "the launcher's doorbell"
+        } else {
+            "iceoryx2 event"
+        }
     );
     if resumed_trials > 0 {
         outln!(

@@ -71,6 +71,8 @@ pub fn run(args: &PlantArgs) -> Result<PlantReport> {
     if let Some(path) = &args.report {
         check_writable(path).with_context(|| format!("--report {}", path.display()))?;
     }
+    // The launcher's doorbell, if it started this plant (see `common::ipc::doorbell`).
+    let doorbell = ipc::doorbell::install_inherited().context("the plant's wake-ups")?;
     let node = ipc::make_node(&format!("tol-plant-{}", std::process::id()))?;
     let ports = PlantPorts::open(&node, &instance)
         .with_context(|| format!("opening the plant's ports on instance `{instance}`"))?;
@@ -94,11 +96,16 @@ pub fn run(args: &PlantArgs) -> Result<PlantReport> {
         errln!("plant: warning: {w}");
     }
     outln!(
-        "plant: scenario {scenario}, {} at {} Hz ({} substeps), instance {instance}, pid {}",
+        "plant: scenario {scenario}, {} at {} Hz ({} substeps), instance {instance}, pid {}; wake-ups: {}",
         mode.name(),
         cfg.loop_.rate_hz,
         cfg.loop_.substeps,
-        std::process::id()
+        std::process::id(),
+        if doorbell {
+            "the launcher's doorbell"
+        } else {
+            "iceoryx2 event"
+        }
     );
     let figures = PlantLoop::new(core, &ports, &node, &cfg)
         .run(mode)

@@ -161,6 +161,64 @@ fn seeded_learner_over_ipc_matches_the_in_process_runner() -> Result<(), TestErr
     Ok(())
 }
 
+/// The launch's doorbell (`ipc.doorbell`, on by default: `common::ipc::doorbell`) changes how
+/// the two processes sleep, not what they compute: with it off (iceoryx2's event alone) the
+/// trials are the same bits, and each process says which wake-up it used.
+#[test]
+fn the_doorbell_changes_how_the_processes_sleep_not_what_they_learn() -> Result<(), TestError> {
+    let _serial = serial();
+    let dir = TempDir::new("doorbell")?;
+    let off = dir.join("no-doorbell.toml");
+    let text = common::config::DEFAULT_CONFIG.replace("doorbell = true ", "doorbell = false");
+    assert_ne!(
+        text,
+        common::config::DEFAULT_CONFIG,
+        "launch.toml sets ipc.doorbell"
+    );
+    std::fs::write(&off, text)?;
+    let off = off.to_str().ok_or("utf8")?.to_string();
+    let summary = dir.join("summary.json");
+    let summary_arg = summary.to_str().ok_or("utf8")?.to_string();
+    let mut runs = Vec::new();
+    for (config, says) in [
+        (None, "wake-ups: the launcher's doorbell"),
+        (Some(off.as_str()), "wake-ups: iceoryx2 event"),
+    ] {
+        let instance = unique("doorbell");
+        let mut args = vec![
+            "--mode",
+            "lockstep",
+            "--rerun",
+            "off",
+            "--scenario",
+            "paper-line",
+            "--instance",
+            &instance,
+            "--summary",
+            &summary_arg,
+        ];
+        if let Some(c) = config {
+            args.extend(["--config", c]);
+        }
+        let out = launch(&args, &dir.0, TIMEOUT)?.check("launch")?;
+        for who in ["[plant] plant: scenario", "controller: scenario"] {
+            let line = out
+                .stdout
+                .lines()
+                .find(|l| l.starts_with(who))
+                .ok_or_else(|| format!("no `{who}` line in:\n{}", out.stdout))?;
+            assert!(line.ends_with(says), "{config:?}: {line}");
+        }
+        runs.push(outcomes(&Summary::read(&summary)?));
+    }
+    assert_same(&runs[1], &runs[0]);
+    assert_same(
+        &runs[0],
+        &in_process("paper-line", LearnerKind::Paper, None)?,
+    );
+    Ok(())
+}
+
 /// The circle touches the MVC: contacts, the split, the multi-switch sequences.
 #[test]
 fn paper_circle_over_ipc_matches_the_in_process_runner() -> Result<(), TestError> {

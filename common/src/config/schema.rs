@@ -231,6 +231,17 @@ pub struct IpcConfig {
     /// `launch`: how long a process may take to exit after `REQ_SHUTDOWN` (plant) or its own
     /// end (controller) before it is killed, s (default 5). `(0, 600]`.
     pub shutdown_timeout_s: f64,
+    /// `launch`: the blocking waits of the plant and the controller it starts sleep on a
+    /// futex doorbell it shares with them (`common::ipc::doorbell`: one system call a wait
+    /// and one a wake-up, where iceoryx2's event socket costs about eight), woken by every
+    /// notification as iceoryx2's listeners are (default true). false: iceoryx2's event
+    /// alone. A plant or controller started on its own always uses iceoryx2's event.
+    #[serde(default = "default_doorbell")]
+    pub doorbell: bool,
+}
+
+fn default_doorbell() -> bool {
+    true
 }
 
 impl Default for IpcConfig {
@@ -242,6 +253,7 @@ impl Default for IpcConfig {
             controller_spin_ahead_us: default_spin_ahead_us(),
             peer_timeout_s: 2.0,
             shutdown_timeout_s: 5.0,
+            doorbell: true,
         }
     }
 }

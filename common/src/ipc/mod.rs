@@ -67,7 +67,10 @@
 //!   wake-up (a few microseconds more per round trip than spinning) but no CPU while idle.
 //!   The default. Correct against lost wake-ups: data is always
 //!   checked before blocking, and a notification sent after the check is still pending in
-//!   the listener.
+//!   the listener. In a process that holds its launch's [`doorbell`] (the plant and the
+//!   controller a launcher starts), the same wait sleeps on the doorbell's futex word of
+//!   the wake-up service instead (one system call a wait and one a notification, against
+//!   about eight for the socket), woken by the same notifications.
 //!
 //! - A [`SpinWindow`] on top of either: busy-poll within it (the caller sleeps to its
 //!   start). The realtime controller knows when the next sample is due (the plant's clock,
@@ -116,12 +119,13 @@
 //!
 //! Files, bottom up: [`kind`] (the services by kind), [`error`], [`services`] (names, QoS,
 //! one opener per service), [`node`]
-//! (config, node, dead-node cleanup, signals), [`wait`] (waiting, newest sample, publish,
-//! notify), [`plant_ports`] and [`controller_ports`] (the two sides' bundles), [`bridge_ports`]
+//! (config, node, dead-node cleanup, signals), [`doorbell`] (a launch's futex words for the
+//! wake-ups), [`wait`] (waiting, newest sample, publish, notify), [`plant_ports`] and [`controller_ports`] (the two sides' bundles), [`bridge_ports`]
 //! (the small bundles a bridge to another host uses in place of the absent peer).
 
 pub mod bridge_ports;
 pub mod controller_ports;
+pub mod doorbell;
 pub mod error;
 pub mod kind;
 pub mod node;
@@ -132,6 +136,7 @@ pub mod wait;
 pub use crate::config::WakeMode;
 pub use bridge_ports::{CommandInjector, CommandTap, StateInjector, StateTap, TrialServer};
 pub use controller_ports::{ControllerPorts, TrialClient};
+pub use doorbell::{DOORBELL_ENV, Doorbell, DoorbellError};
 pub use error::IpcError;
 pub use kind::ServiceKind;
 pub use node::{

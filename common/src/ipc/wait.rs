@@ -1,6 +1,9 @@
 //! The per-tick mechanics every port uses: waiting in either [`WakeMode`], taking the newest
-//! sample, publishing a copy, notifying the peer. Allocation-free.
+//! sample, publishing a copy, notifying the peer. Allocation-free. With this process's
+//! [`doorbell`](super::doorbell) installed, a notification also rings its word and a blocking
+//! wait sleeps on the word instead of iceoryx2's listener.
 
+use super::doorbell;
 use super::error::IpcError;
 use super::kind::ServiceKind;
 use super::services::MAX_WAIT_SLICE;
@@ -83,8 +86,11 @@ pub(super) fn wait_until<T>(
 ) -> Result<Option<T>, IpcError> {
     // `None`: a timeout too large to represent, i.e. wait forever.
     let deadline = Instant::now().checked_add(timeout);
+    let bell = doorbell::installed();
     let mut spins = 0u32;
     loop {
+        // Read before the check for data: a ring after it ends the sleep below at once.
+        let seen = bell.and_then(|b| b.seq(wake_service));
         match poll()? {
             Poll::Ready(value) => return Ok(Some(value)),
             Poll::Stop => return Ok(None),
@@ -123,6 +129,10 @@ pub(super) fn wait_until<T>(
             } else {
                 core::hint::spin_loop();
             }
+            continue;
+        }
+        if let (Some(bell), Some(seen)) = (bell, seen) {
+            bell.wait(wake_service, seen, remaining);
             continue;
         }
         match listener.timed_wait(|_| {}, remaining.min(MAX_WAIT_SLICE)) {
@@ -179,6 +189,8 @@ where
     Ok(())
 }
 
+/// Notifies `service`'s listeners (iceoryx2) with `id`, then rings its doorbell word if
+/// this process holds a doorbell.
 pub(super) fn notify(
     notifier: &Notifier<ipc::Service>,
     service: ServiceKind,
@@ -186,6 +198,9 @@ pub(super) fn notify(
 ) -> Result<(), IpcError> {
     notifier
         .notify_with_custom_event_id(id)
-        .map(|_| ())
-        .map_err(|source| IpcError::Notify { service, source })
+        .map_err(|source| IpcError::Notify { service, source })?;
+    if let Some(bell) = doorbell::installed() {
+        bell.ring(service);
+    }
+    Ok(())
 }

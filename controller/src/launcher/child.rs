@@ -4,7 +4,9 @@
 use super::POLL;
 use anyhow::{Context, Result};
 use common::errln;
+use common::ipc::DOORBELL_ENV;
 use std::io::{BufRead, BufReader, Read, Write};
+use std::os::fd::RawFd;
 use std::path::PathBuf;
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::thread::JoinHandle;
@@ -19,11 +21,15 @@ pub(super) struct ChildProc {
 }
 
 impl ChildProc {
+    /// Starts `program args...`; with `doorbell`, the child inherits that descriptor (the
+    /// launch's doorbell, `common::ipc::doorbell`) and finds its number in
+    /// `$TOL_DOORBELL_FD`; without, the variable is removed from its environment.
     pub(super) fn spawn(
         name: &str,
         program: &(PathBuf, Vec<String>),
         args: &[String],
         raw_stdout: bool,
+        doorbell: Option<RawFd>,
     ) -> Result<Self> {
         let mut cmd = Command::new(&program.0);
         cmd.args(&program.1)
@@ -31,14 +37,24 @@ impl ChildProc {
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped());
+        match doorbell {
+            Some(fd) => cmd.env(DOORBELL_ENV, fd.to_string()),
+            None => cmd.env_remove(DOORBELL_ENV),
+        };
         #[cfg(target_os = "linux")]
         {
             use std::os::unix::process::CommandExt as _;
             // SAFETY: the closure runs in the forked child before exec and only makes the
-            // async-signal-safe prctl system call.
+            // async-signal-safe prctl and fcntl system calls (the latter clears close-on-exec
+            // of the doorbell's descriptor, open in the parent, so that the child inherits it).
             unsafe {
-                cmd.pre_exec(|| {
+                cmd.pre_exec(move || {
                     libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM, 0, 0, 0);
+                    if let Some(fd) = doorbell
+                        && libc::fcntl(fd, libc::F_SETFD, 0) != 0
+                    {
+                        return Err(std::io::Error::last_os_error());
+                    }
                     Ok(())
                 });
             }

@@ -122,6 +122,25 @@ impl Programs {
     }
 }
 
+/// This process's doorbell, made and installed on first use (its own waits, the shutdown
+/// client's, then sleep on it too), and the descriptor its children inherit. `None` (with a
+/// warning: the processes then wake through iceoryx2's event, as without it) if the system
+/// refuses one, or if this process holds one it inherited (it has no descriptor to pass on).
+fn launch_doorbell() -> Option<std::os::fd::RawFd> {
+    if ipc::doorbell::installed().is_none() {
+        match ipc::Doorbell::create() {
+            Ok(bell) => {
+                let _ = ipc::doorbell::install(bell);
+            }
+            Err(e) => {
+                errln!("launch: warning: {e}; the processes wake through iceoryx2's event");
+                return None;
+            }
+        }
+    }
+    ipc::doorbell::installed().and_then(ipc::Doorbell::fd)
+}
+
 /// How a launch ended (the caller maps it to the exit status: 0, 1, 130).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Status {
@@ -237,6 +256,12 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
         controller_args.push("--all-trials".to_string());
     }
 
+    // The launch's doorbell (`ipc.doorbell`): only when both processes are ours and local.
+    let doorbell = if !remote && exp.cfg.ipc.doorbell {
+        launch_doorbell()
+    } else {
+        None
+    };
     let mut plant = if remote {
         outln!(
             "launch: scenario {}, learner {}, {}, instance {instance}: starting the controller \
@@ -245,7 +270,7 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
             exp.learner.name(),
             mode.name()
         );
-        ChildProc::spawn("bridge", &programs.bridge, &bridge_args, false)?
+        ChildProc::spawn("bridge", &programs.bridge, &bridge_args, false, None)?
     } else {
         outln!(
             "launch: scenario {}, learner {}, {}, instance {instance}: starting the plant and the controller",
@@ -253,10 +278,15 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
             exp.learner.name(),
             mode.name()
         );
-        ChildProc::spawn("plant", &programs.plant, &plant_args, false)?
+        ChildProc::spawn("plant", &programs.plant, &plant_args, false, doorbell)?
     };
-    let mut controller =
-        ChildProc::spawn("controller", &programs.controller, &controller_args, true)?;
+    let mut controller = ChildProc::spawn(
+        "controller",
+        &programs.controller,
+        &controller_args,
+        true,
+        doorbell,
+    )?;
     let grace = Duration::from_secs_f64(exp.cfg.ipc.shutdown_timeout_s);
     // The client of the plant's shutdown, opened while the children start (opening a port
     // costs a few ms of file syncs; at the end it would delay the plant's exit by as much).

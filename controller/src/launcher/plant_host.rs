@@ -79,8 +79,8 @@ pub fn run_plant_host(args: &LaunchArgs, programs: &Programs) -> Result<Status> 
          connect=tcp/THIS_HOST:PORT`",
         mode.name()
     );
-    let mut plant = ChildProc::spawn("plant", &programs.plant, &plant_args, false)?;
-    let mut bridge = ChildProc::spawn("bridge", &programs.bridge, &bridge_args, false)?;
+    let mut plant = ChildProc::spawn("plant", &programs.plant, &plant_args, false, None)?;
+    let mut bridge = ChildProc::spawn("bridge", &programs.bridge, &bridge_args, false, None)?;
     let mut bridge_started = Instant::now();
     let mut quick_exits = 0u32;
     let grace = Duration::from_secs_f64(cfg.ipc.shutdown_timeout_s);
@@ -124,7 +124,7 @@ pub fn run_plant_host(args: &LaunchArgs, programs: &Programs) -> Result<Status> 
             );
             bridge.join_output(Duration::from_millis(200));
             std::thread::sleep(BRIDGE_RESTART_DELAY);
-            bridge = ChildProc::spawn("bridge", &programs.bridge, &bridge_args, false)?;
+            bridge = ChildProc::spawn("bridge", &programs.bridge, &bridge_args, false, None)?;
             bridge_started = Instant::now();
             continue;
         }
