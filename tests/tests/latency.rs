@@ -87,7 +87,7 @@ fn latency_benchmark_runs_and_reports_every_measurement() -> Result<(), TestErro
     // is deterministic).
     let speed = v["lockstep_speed"].as_array().ok_or("lockstep_speed")?;
     let waits: Vec<&str> = speed.iter().filter_map(|r| r["wait"].as_str()).collect();
-    assert_eq!(waits, ["event", "event_unpinned", "spin"]);
+    assert_eq!(waits, ["event", "event_iceoryx2", "event_unpinned", "spin"]);
     let robot = speed[0]["robot_s"].as_f64().ok_or("robot_s")?;
     for r in speed {
         assert!(r["runs"].as_u64().is_some_and(|n| n > 0), "{r}");

@@ -140,8 +140,10 @@ fn read_report<T: serde::de::DeserializeOwned>(
 /// One way of running lockstep, timed ([`lockstep_speed`]).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SpeedRow {
-    /// `event` (both wake-ups, `loop.cpus` auto: one shared CPU), `event_unpinned`
-    /// (`loop.cpus = "none"`), `spin` (both sides busy-poll, on two cores).
+    /// `event` (both wake-ups, `loop.cpus` auto: one shared CPU; the launcher's doorbell as
+    /// configured, by default on), `event_iceoryx2` (the same with `ipc.doorbell = false`:
+    /// iceoryx2's event socket), `event_unpinned` (`loop.cpus = "none"`), `spin` (both sides
+    /// busy-poll, on two cores).
     pub wait: String,
     /// Runs timed.
     pub runs: usize,
@@ -167,17 +169,23 @@ pub const SPEED_TRIALS: u32 = 30;
 type Variant = fn(&mut Config);
 
 /// Times `runs` lockstep runs of [`SPEED_SCENARIO`] for each wait (`event` with the
-/// configuration's `loop.cpus`, the same with `"none"`, and `spin`), alternating between
+/// configuration's `loop.cpus`, the same without the doorbell, the same with `"none"`, and
+/// `spin`), alternating between
 /// them so that the machine's load falls on each alike. The variants are the configuration
 /// in use (`config`, else the built-in one) with only those keys changed, written beside it
 /// (relative file names in it keep their meaning) and removed afterwards.
 pub fn lockstep_speed(exe: &Path, config: Option<&Path>, runs: usize) -> Result<Vec<SpeedRow>> {
     let base = Config::load_or_builtin(config).context("the configuration to time")?;
     let dir = variant_dir(config);
-    let variants: [(&str, Variant); 3] = [
+    let variants: [(&str, Variant); 4] = [
         ("event", |c| {
             c.ipc.plant_wake = WakeMode::Event;
             c.ipc.controller_wake = WakeMode::Event;
+        }),
+        ("event_iceoryx2", |c| {
+            c.ipc.plant_wake = WakeMode::Event;
+            c.ipc.controller_wake = WakeMode::Event;
+            c.ipc.doorbell = false;
         }),
         ("event_unpinned", |c| {
             c.ipc.plant_wake = WakeMode::Event;
