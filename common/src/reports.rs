@@ -98,6 +98,9 @@ pub struct PlantReport {
     pub allocations: AllocReport,
     /// Real-time setup of the loop thread.
     pub rt: RtStatus,
+    /// How it waited for commands.
+    #[serde(default)]
+    pub wake: WakeReport,
     /// Stopped mid-trial (shutdown or signal): how it braked to rest before exiting.
     #[serde(default)]
     pub braked_on_exit: Option<BrakeReport>,
@@ -180,6 +183,9 @@ pub struct ControllerReport {
     pub telemetry: TelemetryReport,
     /// Real-time setup of the control thread.
     pub rt: RtStatus,
+    /// How it waited for state samples.
+    #[serde(default)]
+    pub wake: WakeReport,
     /// How the controller ended.
     pub end: ControllerEnd,
 }
@@ -205,12 +211,22 @@ impl SpinWindowCounts {
 }
 
 /// One value per process.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct PerProcess<T> {
     /// The plant's.
     pub plant: T,
     /// The controller's.
     pub controller: T,
+}
+
+/// How a process waited for its peer: the configured wait and whether it held the launch's
+/// doorbell (`common::ipc::doorbell`: a blocking wait sleeps on its futex word).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct WakeReport {
+    /// `ipc.plant_wake` / `ipc.controller_wake` (the realtime plant keeps its own schedule).
+    pub wait: crate::config::WakeMode,
+    /// It held the launcher's doorbell (a process started on its own never does).
+    pub doorbell: bool,
 }
 
 /// The loop figures of a run (the plant's clock, the controller's compute).
@@ -255,6 +271,9 @@ pub struct LoopSummary {
     pub allocations: PerProcess<AllocReport>,
     /// Real-time setup of both control threads.
     pub rt: PerProcess<RtStatus>,
+    /// How each waited for the other.
+    #[serde(default)]
+    pub wake: PerProcess<WakeReport>,
 }
 
 /// The processes of a run.
@@ -359,6 +378,10 @@ impl Summary {
                 rt: PerProcess {
                     plant: p.rt.clone(),
                     controller: c.rt.clone(),
+                },
+                wake: PerProcess {
+                    plant: p.wake,
+                    controller: c.wake,
                 },
             },
             telemetry: c.telemetry.clone(),

@@ -16,7 +16,7 @@ use anyhow::{Context, Result};
 use clap::Parser;
 use common::config::{ControlRole, ExperimentArgs, RunArgs};
 use common::learning::{History, format_table};
-use common::reports::{ControllerEnd, ControllerReport, TelemetryReport};
+use common::reports::{ControllerEnd, ControllerReport, TelemetryReport, WakeReport};
 use common::runtime::{InstanceLock, RoleEnd, check_writable, role_main, write_json};
 use common::{errln, out, outln};
 use std::ffi::OsString;
@@ -198,6 +198,10 @@ pub fn run(args: &ControllerArgs) -> Result<ControllerReport> {
             dropped,
         },
         rt: session.rt,
+        wake: WakeReport {
+            wait: exp.cfg.ipc.controller_wake,
+            doorbell,
+        },
         end: if session.interrupted {
             ControllerEnd::Interrupted
         } else if session.faulted {

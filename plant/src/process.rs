@@ -13,7 +13,7 @@ use anyhow::{Context, Result, bail};
 use clap::Parser;
 use common::config::{ControlRole, ExperimentArgs};
 use common::ipc::{self, PlantPorts};
-use common::reports::{PlantEnd, PlantReport};
+use common::reports::{PlantEnd, PlantReport, WakeReport};
 use common::runtime::{
     InstanceLock, RoleEnd, check_writable, configure_thread, role_main, write_json,
 };
@@ -125,6 +125,10 @@ pub fn run(args: &PlantArgs) -> Result<PlantReport> {
         tick_period_cdf: figures.tick_period_cdf,
         allocations: figures.allocations,
         rt,
+        wake: WakeReport {
+            wait: cfg.ipc.plant_wake,
+            doorbell,
+        },
         braked_on_exit: figures.braked,
         end: if figures.shutdown {
             PlantEnd::Shutdown

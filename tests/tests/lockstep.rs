@@ -180,9 +180,9 @@ fn the_doorbell_changes_how_the_processes_sleep_not_what_they_learn() -> Result<
     let summary = dir.join("summary.json");
     let summary_arg = summary.to_str().ok_or("utf8")?.to_string();
     let mut runs = Vec::new();
-    for (config, says) in [
-        (None, "wake-ups: the launcher's doorbell"),
-        (Some(off.as_str()), "wake-ups: iceoryx2 event"),
+    for (config, says, doorbell) in [
+        (None, "wake-ups: the launcher's doorbell", true),
+        (Some(off.as_str()), "wake-ups: iceoryx2 event", false),
     ] {
         let instance = unique("doorbell");
         let mut args = vec![
@@ -209,7 +209,24 @@ fn the_doorbell_changes_how_the_processes_sleep_not_what_they_learn() -> Result<
                 .ok_or_else(|| format!("no `{who}` line in:\n{}", out.stdout))?;
             assert!(line.ends_with(says), "{config:?}: {line}");
         }
-        runs.push(outcomes(&Summary::read(&summary)?));
+        let read = Summary::read(&summary)?;
+        // The summary says it too, and the printed figures.
+        let wake = &read.loop_.wake;
+        assert_eq!(
+            (wake.plant.doorbell, wake.controller.doorbell),
+            (doorbell, doorbell)
+        );
+        let figures = out
+            .stdout
+            .lines()
+            .find(|l| l.trim_start().starts_with("wake-ups "))
+            .ok_or_else(|| format!("no wake-ups figure in:\n{}", out.stdout))?;
+        assert_eq!(
+            figures.contains("(the launcher's doorbell)"),
+            doorbell,
+            "{figures}"
+        );
+        runs.push(outcomes(&read));
     }
     assert_same(&runs[1], &runs[0]);
     assert_same(

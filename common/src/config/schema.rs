@@ -325,6 +325,16 @@ pub enum WakeMode {
     Event,
 }
 
+impl WakeMode {
+    /// The name the config uses.
+    pub fn name(self) -> &'static str {
+        match self {
+            WakeMode::Spin => "spin",
+            WakeMode::Event => "event",
+        }
+    }
+}
+
 /// Where runs write their files (`[output]`; optional).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]

@@ -26,7 +26,12 @@
 //!   iceoryx2's notifier coalesces notifications to an undrained listener (one `sendto`,
 //!   then atomics).
 //! - A wait sleeps at most [`BELL_SLICE`] at a time, so a stop request (SIGINT / SIGTERM)
-//!   is noticed within it even if no notification comes.
+//!   is noticed within it even if no notification comes. The same bound holds for a peer
+//!   outside the launch that notifies through iceoryx2 alone (say a second controller
+//!   started by hand against a launch's plant, which the launcher does not do): a process
+//!   with the doorbell hears it at the end of the slice, 20 ms late, not at once.
+//! - The reports say which wake-up each process used (`loop.wake` in the summary, the
+//!   `wake-ups` line of the figures, and each process's start line).
 //! - `ipc.doorbell = false` turns it off (the launcher then creates none).
 //!
 //! Unsafe code: the mapping (`mmap` of a descriptor checked to be a doorbell: its size and a

@@ -75,5 +75,25 @@ pub fn summary_text(s: &Summary) -> String {
         cpu(lp.rt.plant.cpu),
         cpu(lp.rt.controller.cpu)
     );
+    let wake = |w: &common::reports::WakeReport| {
+        format!(
+            "{}{}",
+            w.wait.name(),
+            if w.doorbell {
+                " (the launcher's doorbell)"
+            } else {
+                ""
+            }
+        )
+    };
+    out += &format!(
+        "  wake-ups           plant {}, controller {} (ipc.*_wake, ipc.doorbell)\n",
+        if lp.tick_period_us.is_some() {
+            "on its own clock".to_string()
+        } else {
+            wake(&lp.wake.plant)
+        },
+        wake(&lp.wake.controller)
+    );
     out
 }
