@@ -55,6 +55,29 @@ mod tests {
         assert_eq!(cfg.default_scenario, "paper-line");
     }
 
+    /// The scenarios are checked on several threads; the error is still the first failing
+    /// scenario's in the file's sorted order, whichever thread finds which first.
+    #[test]
+    fn the_first_unfollowable_scenario_is_named_whatever_the_threads() {
+        // Straight up from the line's start: the left wrist leaves its reach at s ~ 0.04.
+        let bad = |name: &str| {
+            format!(
+                "\n[scenarios.{name}]\nrobot = {{ kind = \"paper-dual-arm\" }}\npath = {{ kind = \
+                 \"line\", start = [0.0, 1.02, 0.0], end = [0.0, 2.0, 0.0] }}\n"
+            )
+        };
+        let text = format!("{DEFAULT_CONFIG}{}{}", bad("zz-late"), bad("b-early"));
+        for _ in 0..5 {
+            let err = Config::from_toml(&text, "x.toml").expect_err("unfollowable");
+            let msg = err.to_string();
+            assert!(msg.contains("scenarios.b-early.path"), "{msg}");
+            assert!(msg.contains("cannot reach"), "{msg}");
+        }
+        let one = format!("{DEFAULT_CONFIG}{}", bad("zz-late"));
+        let err = Config::from_toml(&one, "x.toml").expect_err("unfollowable");
+        assert!(err.to_string().contains("scenarios.zz-late.path"), "{err}");
+    }
+
     #[test]
     fn unknown_key_is_named() {
         let bad = DEFAULT_CONFIG.replace("rate_hz", "rate_hzz");

@@ -168,13 +168,47 @@ impl super::schema::BridgeConfig {
 }
 
 impl Config {
-    /// Checks every range (called by every loader).
+    /// Checks every range (called by every loader), and builds and follows every scenario.
+    /// The scenarios are checked on up to [`std::thread::available_parallelism`] threads
+    /// (each takes the next unchecked one), since a task-space path's inverse kinematics
+    /// alone takes several milliseconds; the error is the first scenario's in the file's
+    /// (sorted) order, as one thread would find it.
     pub fn validate(&self) -> Result<(), ConfigError> {
         self.validate_values()?;
-        for name in self.scenarios.keys() {
-            self.follow_scenario(name)?;
+        let names: Vec<&String> = self.scenarios.keys().collect();
+        let workers = std::thread::available_parallelism()
+            .map_or(1, |n| n.get())
+            .min(names.len());
+        if workers <= 1 {
+            return names.iter().try_for_each(|name| self.follow_scenario(name));
         }
-        Ok(())
+        let next = std::sync::atomic::AtomicUsize::new(0);
+        let work = || {
+            let mut done = Vec::new();
+            loop {
+                let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                let Some(name) = names.get(i) else {
+                    return done;
+                };
+                done.push((i, self.follow_scenario(name)));
+            }
+        };
+        let mut results: Vec<(usize, Result<(), ConfigError>)> = std::thread::scope(|s| {
+            // This thread works too; a helper that cannot be started leaves it all to this one.
+            let helpers: Vec<_> = (1..workers)
+                .filter_map(|_| std::thread::Builder::new().spawn_scoped(s, work).ok())
+                .collect();
+            let mut all = work();
+            for h in helpers {
+                match h.join() {
+                    Ok(done) => all.extend(done),
+                    Err(panic) => std::panic::resume_unwind(panic),
+                }
+            }
+            all
+        });
+        results.sort_by_key(|(i, _)| *i);
+        results.into_iter().try_for_each(|(_, r)| r)
     }
 
     /// [`Config::validate`] with the costly checks (the model built, the path followed) only
