@@ -33,6 +33,9 @@ const COMPUTE: [&str; 7] = [
     "realtime_block_controller_compute",
 ];
 
+/// Round trips with percentiles only (not plotted).
+const UNPLOTTED: [&str; 2] = ["loop_lockstep_spin", "loop_lockstep_doorbell"];
+
 #[test]
 fn latency_benchmark_runs_and_reports_every_measurement() -> Result<(), TestError> {
     let _serial = serial();
@@ -55,7 +58,7 @@ fn latency_benchmark_runs_and_reports_every_measurement() -> Result<(), TestErro
     .check("latency")?;
     println!("{}", out.stdout);
     let v = read_json(&json)?;
-    for key in PLOTTED.iter().chain(&COMPUTE) {
+    for key in PLOTTED.iter().chain(&COMPUTE).chain(&UNPLOTTED) {
         let m = &v[key];
         let samples = m["samples"].as_u64().ok_or(format!("{key}.samples"))?;
         assert!(samples > 100, "{key}: {samples} samples");

@@ -107,6 +107,8 @@ fn run(cli: Cli) -> Result<()> {
     } else {
         None
     };
+    // Last of the round trips: it installs a doorbell in this process.
+    let loop_lockstep_doorbell = round_trip(Transport::ProtocolDoorbell)?;
     // The paper's line lasts about 0.17 s a trial plus a few ms between trials.
     let realtime_trials = (cli.seconds * 5).max(1);
     eprintln!("latency: launch --mode lockstep (30 trials, real compute)");
@@ -179,6 +181,7 @@ fn run(cli: Cli) -> Result<()> {
         uds,
         loop_lockstep,
         loop_lockstep_spin,
+        loop_lockstep_doorbell,
         loop_lockstep_compute: lockstep.tick_to_command,
         lockstep_controller_compute: lockstep.controller_compute,
         lockstep_plant_tick: lockstep.plant_tick,

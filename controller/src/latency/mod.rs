@@ -8,6 +8,7 @@
 //! | `udp`, `uds` | the same payloads over a UDP loopback socket and a Unix datagram socket (blocking receive) | likewise |
 //! | `loop_lockstep` | the project's protocol without compute: this process plays the plant ([`PlantPorts`]: publish, wait for the command), the peer the controller ([`ControllerPorts`]: wait for the sample, send a command), event wake-up both ways as in lockstep | the plant side, publish to command |
 //! | `loop_lockstep_spin` | the same with both sides spinning (`ipc.*_wake = "spin"`) | likewise |
+//! | `loop_lockstep_doorbell` | the same with event wake-up through a futex doorbell this process creates and the peer inherits, as a launch's plant and controller wait (`common::ipc::doorbell`) | likewise |
 //! | `loop_lockstep_compute` | the real loop: `launch --mode lockstep` on the paper's line, real plant and controller processes, the dual arm's compute | the plant's tick-to-command |
 //! | `realtime_tick_to_command`, `realtime_period` | `launch` in realtime at 1 kHz for `--seconds`, telemetry off, the configuration's wait (by default the controller sleeps to shortly before each sample is due and spins from there: `ipc.controller_spin_ahead_us`) | the plant's tick-to-command and tick period |
 //! | `realtime_tick_to_command_rerun` | the same with the rerun telemetry recording to a file | likewise |

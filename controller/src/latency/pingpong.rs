@@ -47,6 +47,10 @@ pub enum Transport {
     Protocol,
     /// The project's ports, both sides spinning.
     ProtocolSpin,
+    /// The project's ports, event wake-up through a doorbell this process creates and
+    /// passes to the peer as the launcher does (`common::ipc::doorbell`). Installs the
+    /// doorbell in this process: measure it after the other in-process transports.
+    ProtocolDoorbell,
     /// The project's ports through two Zenoh bridges on the loopback: this side the plant's
     /// ports and `bridge --side plant` (listening) in this process's iceoryx2 domain, the
     /// peer the controller's ports and `bridge --side controller` (connecting) in a domain of
@@ -64,6 +68,7 @@ impl Transport {
             Self::Uds => "uds",
             Self::Protocol => "protocol",
             Self::ProtocolSpin => "protocol-spin",
+            Self::ProtocolDoorbell => "protocol-doorbell",
             Self::BridgeLoopback => "bridge-loopback",
         }
     }
@@ -413,6 +418,37 @@ fn start_peer_env(
     Ok(Peer(Some(child)))
 }
 
+/// [`start_peer`], the peer inheriting the doorbell's descriptor `fd` (its number in
+/// `$TOL_DOORBELL_FD`), as the launcher's children do.
+fn start_peer_inheriting(
+    exe: &Path,
+    transport: Transport,
+    endpoint: &str,
+    fd: i32,
+) -> Result<Peer> {
+    use std::os::unix::process::CommandExt as _;
+    let mut cmd = Command::new(exe);
+    cmd.args(["peer", transport.name(), endpoint])
+        .env(ipc::DOORBELL_ENV, fd.to_string())
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::inherit());
+    // SAFETY: the closure runs in the forked child before exec and only makes the
+    // async-signal-safe fcntl call that clears close-on-exec of the doorbell's descriptor.
+    unsafe {
+        cmd.pre_exec(move || {
+            if libc::fcntl(fd, libc::F_SETFD, 0) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            Ok(())
+        });
+    }
+    let child = cmd
+        .spawn()
+        .with_context(|| format!("starting the {} peer", transport.name()))?;
+    Ok(Peer(Some(child)))
+}
+
 /// Runs `warmup + count` round trips over `transport` with a peer started from `exe` (this
 /// binary) and returns the last `count` round trips' times.
 pub fn measure(
@@ -469,6 +505,24 @@ pub fn measure(
             (
                 Box::new(PlantSide { ports, wake }),
                 start_peer(exe, transport, &tag)?,
+            )
+        }
+        Transport::ProtocolDoorbell => {
+            if ipc::doorbell::installed().is_none() {
+                let bell = ipc::Doorbell::create()?;
+                let _ = ipc::doorbell::install(bell);
+            }
+            let fd = ipc::doorbell::installed()
+                .and_then(ipc::Doorbell::fd)
+                .context("this process holds a doorbell it cannot pass on")?;
+            let ports = PlantPorts::open(&node, &tag)?;
+            let peer = start_peer_inheriting(exe, transport, &tag, fd)?;
+            (
+                Box::new(PlantSide {
+                    ports,
+                    wake: WakeMode::Event,
+                }),
+                peer,
             )
         }
         Transport::Udp => {
@@ -653,6 +707,15 @@ pub fn peer(transport: Transport, endpoint: &str) -> Result<()> {
             pong,
             |s: &StateSample| s.seq,
         )?),
+        Transport::ProtocolDoorbell => {
+            if !ipc::doorbell::install_inherited()? {
+                bail!("peer protocol-doorbell: no doorbell inherited");
+            }
+            Box::new(ControllerSide {
+                ports: ControllerPorts::open(&node, endpoint)?,
+                wake: WakeMode::Event,
+            })
+        }
         Transport::Protocol | Transport::ProtocolSpin | Transport::BridgeLoopback => {
             Box::new(ControllerSide {
                 ports: ControllerPorts::open(&node, endpoint)?,

@@ -18,6 +18,10 @@ pub struct Report {
     pub loop_lockstep: Measurement,
     /// Our protocol without compute, both sides spinning.
     pub loop_lockstep_spin: Measurement,
+    /// Our protocol without compute, event wake-up through the launch's futex doorbell (as a
+    /// launch's plant and controller wait).
+    #[serde(default)]
+    pub loop_lockstep_doorbell: Measurement,
     /// The real lockstep loop with the dual arm's compute.
     pub loop_lockstep_compute: Measurement,
     /// Realtime at 1 kHz, telemetry off: tick to command.
@@ -114,6 +118,7 @@ impl Report {
             ("uds", &self.uds),
             ("loop_lockstep", &self.loop_lockstep),
             ("loop_lockstep_spin", &self.loop_lockstep_spin),
+            ("loop_lockstep_doorbell", &self.loop_lockstep_doorbell),
             ("loop_lockstep_compute", &self.loop_lockstep_compute),
             ("realtime_tick_to_command", &self.realtime_tick_to_command),
             ("realtime_period", &self.realtime_period),
