@@ -3,8 +3,9 @@
 //!
 //! iceoryx2's event (a Unix datagram socket in 0.10) costs a blocking wait seven system
 //! calls (`fcntl` toggles, `setsockopt` for the timeout, `recvfrom` to drain) and the
-//! notifier one `sendto`: 20-27 us a round trip between two processes on one CPU of this VM,
-//! where a bare futex round trip takes 9-12 us. In lockstep every tick is such a round trip.
+//! notifier one `sendto`: 19-24 us a round trip between two processes on one CPU of this VM,
+//! where a bare futex round trip takes 7-9 us (a scratch program, `BENCHMARKS.md` stop 26).
+//! In lockstep every tick is such a round trip.
 //! So the processes of one launch ring a futex as well: [`notify`](super::wait) bumps the
 //! service's word after iceoryx2's notification and wakes the word's waiters (one `futex`
 //! call, only when someone waits), and a blocking wait of a process that holds the doorbell
@@ -15,7 +16,9 @@
 //!   registers as a waiter, and sleeps only while the word still holds what it read (the
 //!   kernel compares atomically); a notifier bumps the word after sending and then reads the
 //!   waiter count (both sequentially consistent), so either the waiter sees the new value or
-//!   the notifier sees the waiter.
+//!   the notifier sees the waiter. A process killed while it sleeps leaves the waiter count
+//!   one too high: later rings make a `futex` call that wakes nobody (about a microsecond),
+//!   nothing worse.
 //! - Who holds it: the launcher creates it (an anonymous `memfd`, one page) only when it
 //!   starts both the plant and the controller on this host, and passes its descriptor to
 //!   them (inherited, its number in [`DOORBELL_ENV`]); each maps it and closes the
