@@ -79,9 +79,17 @@ pub fn check_path_kinematics(
     for i in 0..=samples {
         let s = grid(i);
         path.eval(s, &mut p);
-        model.path_coeffs_at(&p, s, &mut coeffs)?;
-        if let Model::Arm3d { arm, .. } = model {
+        // A 3D arm: one inverse kinematics for the coefficients, the joint limits and the
+        // margin (a pure function of the point: the same bits as three).
+        let arm3d = if let Model::Arm3d { arm, space } = model {
             let gp = model.gen_on_path(&p, s)?;
+            model.arm3d_coeffs_of(&gp, s, &mut coeffs)?;
+            Some((arm, space, gp))
+        } else {
+            model.path_coeffs_at(&p, s, &mut coeffs)?;
+            None
+        };
+        if let Some((arm, _, gp)) = &arm3d {
             for (k, j) in arm.joints().iter().enumerate() {
                 let q = gp.g[k];
                 if !(j.limits.lower..=j.limits.upper).contains(&q) {
@@ -95,11 +103,12 @@ pub fn check_path_kinematics(
                 }
             }
         }
-        margins = [
-            margins[1],
-            margins[2],
-            singularity_margin(model, path, s).unwrap_or(f64::INFINITY),
-        ];
+        let margin = match &arm3d {
+            Some((arm, Arm3dSpace::Tool(tool), gp)) => inverse_condition(arm, &gp.g, tool.dim()),
+            Some((_, Arm3dSpace::Joint, _)) => f64::INFINITY,
+            None => singularity_margin(model, path, s).unwrap_or(f64::INFINITY),
+        };
+        margins = [margins[1], margins[2], margin];
         if matches!(model, Model::Arm3d { .. }) && margins[2] < SINGULAR_SIN_Q2 {
             return Err(KinematicsError::ToolSingular {
                 s,

@@ -332,21 +332,9 @@ impl Model {
         out.m = self.m();
         match self {
             Model::DualArm(d) => d.path_coeffs(&p.x[..3], &p.dx[..3], &p.ddx[..3], s, out),
-            Model::Arm3d { arm, .. } => {
+            Model::Arm3d { .. } => {
                 let gp = self.gen_on_path(p, s)?;
-                let mut ws = Arm3dWorkspace::default();
-                arm.path_coeffs(
-                    &mut ws, &gp.g, &gp.dg, &gp.ddg, &mut out.c, &mut out.d, &mut out.e,
-                );
-                for (k, v) in [&out.c, &out.d, &out.e].iter().enumerate() {
-                    if !v[..arm.n()].iter().all(|x| x.is_finite()) {
-                        return Err(KinematicsError::NotFinite {
-                            what: ["c(s)", "d(s)", "e(s)"][k],
-                            s,
-                        });
-                    }
-                }
-                self.input_matrix(&gp.g, s, &mut out.b)
+                self.arm3d_coeffs_of(&gp, s, out)
             }
             Model::Serial { .. } => {
                 let gp = self.gen_on_path(p, s)?;
@@ -357,6 +345,35 @@ impl Model {
                 self.input_matrix(&gp.g, s, &mut out.b)
             }
         }
+    }
+
+    /// A 3D arm's `c, d, e, B` from its joint path at `s` (`gp`, from [`Model::gen_on_path`]):
+    /// [`Model::path_coeffs_at`] after its inverse kinematics, for a caller that needs `gp`
+    /// too (the path check). A no-op for the other models (`out` untouched).
+    pub(crate) fn arm3d_coeffs_of(
+        &self,
+        gp: &GenPoint,
+        s: f64,
+        out: &mut PathCoeffs,
+    ) -> Result<(), KinematicsError> {
+        let Model::Arm3d { arm, .. } = self else {
+            return Ok(());
+        };
+        out.n = self.n();
+        out.m = self.m();
+        let mut ws = Arm3dWorkspace::default();
+        arm.path_coeffs(
+            &mut ws, &gp.g, &gp.dg, &gp.ddg, &mut out.c, &mut out.d, &mut out.e,
+        );
+        for (k, v) in [&out.c, &out.d, &out.e].iter().enumerate() {
+            if !v[..arm.n()].iter().all(|x| x.is_finite()) {
+                return Err(KinematicsError::NotFinite {
+                    what: ["c(s)", "d(s)", "e(s)"][k],
+                    s,
+                });
+            }
+        }
+        self.input_matrix(&gp.g, s, &mut out.b)
     }
 
     /// Forward dynamics: `gdd` from `g`, `gd` and the actuator torques.
