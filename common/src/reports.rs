@@ -229,6 +229,18 @@ pub struct WakeReport {
     pub doorbell: bool,
 }
 
+impl WakeReport {
+    /// What a blocking wait sleeps on: `the launcher's doorbell` or `iceoryx2 event` (the
+    /// processes' start lines and the printed figures).
+    pub fn via(&self) -> &'static str {
+        if self.doorbell {
+            "the launcher's doorbell"
+        } else {
+            "iceoryx2 event"
+        }
+    }
+}
+
 /// The loop figures of a run (the plant's clock, the controller's compute).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct LoopSummary {

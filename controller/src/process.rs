@@ -71,8 +71,11 @@ pub fn run(args: &ControllerArgs) -> Result<ControllerReport> {
     // This process is the instance's controller (a second one is refused here, by name).
     let _lock = InstanceLock::acquire(&exp.cfg.ipc.instance, "controller")?;
     // The launcher's doorbell, if it started this controller (see `common::ipc::doorbell`).
-    let doorbell =
-        common::ipc::doorbell::install_inherited().context("the controller's wake-ups")?;
+    let wake = WakeReport {
+        wait: exp.cfg.ipc.controller_wake,
+        doorbell: common::ipc::doorbell::install_inherited()
+            .context("the controller's wake-ups")?,
+    };
     let state_path = args.state.clone().unwrap_or_else(|| exp.state_path());
     let (mut learner, mut history) = if args.run.resume {
         let state = LearningState::load(&state_path, &exp)?;
@@ -90,11 +93,7 @@ pub fn run(args: &ControllerArgs) -> Result<ControllerReport> {
         mode.name(),
         std::process::id(),
         exp.profile.time,
-        if doorbell {
-            "the launcher's doorbell"
-        } else {
-            "iceoryx2 event"
-        }
+        wake.via()
     );
     if resumed_trials > 0 {
         outln!(
@@ -198,10 +197,7 @@ pub fn run(args: &ControllerArgs) -> Result<ControllerReport> {
             dropped,
         },
         rt: session.rt,
-        wake: WakeReport {
-            wait: exp.cfg.ipc.controller_wake,
-            doorbell,
-        },
+        wake,
         end: if session.interrupted {
             ControllerEnd::Interrupted
         } else if session.faulted {

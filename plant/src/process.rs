@@ -72,7 +72,10 @@ pub fn run(args: &PlantArgs) -> Result<PlantReport> {
         check_writable(path).with_context(|| format!("--report {}", path.display()))?;
     }
     // The launcher's doorbell, if it started this plant (see `common::ipc::doorbell`).
-    let doorbell = ipc::doorbell::install_inherited().context("the plant's wake-ups")?;
+    let wake = WakeReport {
+        wait: cfg.ipc.plant_wake,
+        doorbell: ipc::doorbell::install_inherited().context("the plant's wake-ups")?,
+    };
     let node = ipc::make_node(&format!("tol-plant-{}", std::process::id()))?;
     let ports = PlantPorts::open(&node, &instance)
         .with_context(|| format!("opening the plant's ports on instance `{instance}`"))?;
@@ -101,11 +104,7 @@ pub fn run(args: &PlantArgs) -> Result<PlantReport> {
         cfg.loop_.rate_hz,
         cfg.loop_.substeps,
         std::process::id(),
-        if doorbell {
-            "the launcher's doorbell"
-        } else {
-            "iceoryx2 event"
-        }
+        wake.via()
     );
     let figures = PlantLoop::new(core, &ports, &node, &cfg)
         .run(mode)
@@ -125,10 +124,7 @@ pub fn run(args: &PlantArgs) -> Result<PlantReport> {
         tick_period_cdf: figures.tick_period_cdf,
         allocations: figures.allocations,
         rt,
-        wake: WakeReport {
-            wait: cfg.ipc.plant_wake,
-            doorbell,
-        },
+        wake,
         braked_on_exit: figures.braked,
         end: if figures.shutdown {
             PlantEnd::Shutdown

@@ -331,6 +331,17 @@ pub fn run_lockstep_as(
     learner: &str,
     extra: &[&str],
 ) -> Result<(common::reports::Summary, serde_json::Value), TestError> {
+    run_lockstep_output(dir, instance, scenario, learner, extra).map(|(s, v, _)| (s, v))
+}
+
+/// [`run_lockstep_as`], with the launch's standard output too.
+pub fn run_lockstep_output(
+    dir: &TempDir,
+    instance: &str,
+    scenario: &str,
+    learner: &str,
+    extra: &[&str],
+) -> Result<(common::reports::Summary, serde_json::Value, String), TestError> {
     let summary = dir.join("summary.json");
     let summary_arg = summary.to_str().ok_or("utf8")?.to_string();
     let mut args = vec![
@@ -358,5 +369,6 @@ pub fn run_lockstep_as(
     Ok((
         common::reports::Summary::read(&summary)?,
         read_json(&summary)?,
+        out.stdout,
     ))
 }

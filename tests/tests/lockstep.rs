@@ -13,7 +13,7 @@ use common::reports::{ControllerReport, PlantEnd, PlantReport, Summary};
 use std::time::Duration;
 use system_tests::{
     Standalone, TempDir, TestError, in_process, in_process_with, launch, read_json,
-    run_lockstep_as, serial, unique,
+    run_lockstep_as, run_lockstep_output, serial, unique,
 };
 
 /// Generous bound for one lockstep launch (they take about a second).
@@ -177,50 +177,34 @@ fn the_doorbell_changes_how_the_processes_sleep_not_what_they_learn() -> Result<
     );
     std::fs::write(&off, text)?;
     let off = off.to_str().ok_or("utf8")?.to_string();
-    let summary = dir.join("summary.json");
-    let summary_arg = summary.to_str().ok_or("utf8")?.to_string();
     let mut runs = Vec::new();
     for (config, says, doorbell) in [
-        (None, "wake-ups: the launcher's doorbell", true),
-        (Some(off.as_str()), "wake-ups: iceoryx2 event", false),
+        (&[][..], "wake-ups: the launcher's doorbell", true),
+        (
+            &["--config", off.as_str()][..],
+            "wake-ups: iceoryx2 event",
+            false,
+        ),
     ] {
-        let instance = unique("doorbell");
-        let mut args = vec![
-            "--mode",
-            "lockstep",
-            "--rerun",
-            "off",
-            "--scenario",
-            "paper-line",
-            "--instance",
-            &instance,
-            "--summary",
-            &summary_arg,
-        ];
-        if let Some(c) = config {
-            args.extend(["--config", c]);
-        }
-        let out = launch(&args, &dir.0, TIMEOUT)?.check("launch")?;
+        let (read, _, stdout) =
+            run_lockstep_output(&dir, &unique("doorbell"), "paper-line", "paper", config)?;
         for who in ["[plant] plant: scenario", "controller: scenario"] {
-            let line = out
-                .stdout
+            let line = stdout
                 .lines()
                 .find(|l| l.starts_with(who))
-                .ok_or_else(|| format!("no `{who}` line in:\n{}", out.stdout))?;
+                .ok_or_else(|| format!("no `{who}` line in:\n{stdout}"))?;
             assert!(line.ends_with(says), "{config:?}: {line}");
         }
-        let read = Summary::read(&summary)?;
         // The summary says it too, and the printed figures.
         let wake = &read.loop_.wake;
         assert_eq!(
             (wake.plant.doorbell, wake.controller.doorbell),
             (doorbell, doorbell)
         );
-        let figures = out
-            .stdout
+        let figures = stdout
             .lines()
             .find(|l| l.trim_start().starts_with("wake-ups "))
-            .ok_or_else(|| format!("no wake-ups figure in:\n{}", out.stdout))?;
+            .ok_or_else(|| format!("no wake-ups figure in:\n{stdout}"))?;
         assert_eq!(
             figures.contains("(the launcher's doorbell)"),
             doorbell,

@@ -329,6 +329,35 @@ pub fn install_inherited() -> Result<bool, DoorbellError> {
     Ok(installed().is_some())
 }
 
+/// This process's doorbell, created and installed if it has none (a launcher, or a benchmark
+/// playing one), and the descriptor to pass on to children ([`pass_to`]); `Ok(None)` if the
+/// installed one was inherited (it has no descriptor to pass on).
+pub fn install_new() -> Result<Option<RawFd>, DoorbellError> {
+    if installed().is_none() {
+        // Another thread installing one first leaves that one in place: either is fine.
+        let _ = install(Doorbell::create()?);
+    }
+    Ok(installed().and_then(Doorbell::fd))
+}
+
+/// Makes the child `cmd` will start inherit the doorbell descriptor `fd` (created
+/// close-on-exec: cleared in the child before `exec`) and find its number in
+/// [`DOORBELL_ENV`].
+pub fn pass_to(cmd: &mut std::process::Command, fd: RawFd) {
+    use std::os::unix::process::CommandExt as _;
+    cmd.env(DOORBELL_ENV, fd.to_string());
+    // SAFETY: the closure runs in the forked child before exec and only makes the
+    // async-signal-safe fcntl call that clears close-on-exec of the descriptor.
+    unsafe {
+        cmd.pre_exec(move || {
+            if libc::fcntl(fd, libc::F_SETFD, 0) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            Ok(())
+        });
+    }
+}
+
 /// This process's doorbell, if one was installed.
 #[inline]
 pub fn installed() -> Option<&'static Doorbell> {

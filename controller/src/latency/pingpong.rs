@@ -398,50 +398,26 @@ impl Drop for Peer {
 }
 
 fn start_peer(exe: &Path, transport: Transport, endpoint: &str) -> Result<Peer> {
-    start_peer_env(exe, transport, endpoint, &[])
+    start_peer_env(exe, transport, endpoint, &[], None)
 }
 
+/// [`start_peer`] with `env` set and, with `doorbell`, that descriptor inherited as the
+/// launcher's children inherit theirs.
 fn start_peer_env(
     exe: &Path,
     transport: Transport,
     endpoint: &str,
     env: &[(&str, String)],
+    doorbell: Option<i32>,
 ) -> Result<Peer> {
-    let child = Command::new(exe)
-        .args(["peer", transport.name(), endpoint])
+    let mut cmd = Command::new(exe);
+    cmd.args(["peer", transport.name(), endpoint])
         .envs(env.iter().map(|(k, v)| (*k, v.as_str())))
         .stdin(Stdio::null())
         .stdout(Stdio::null())
-        .stderr(Stdio::inherit())
-        .spawn()
-        .with_context(|| format!("starting the {} peer", transport.name()))?;
-    Ok(Peer(Some(child)))
-}
-
-/// [`start_peer`], the peer inheriting the doorbell's descriptor `fd` (its number in
-/// `$TOL_DOORBELL_FD`), as the launcher's children do.
-fn start_peer_inheriting(
-    exe: &Path,
-    transport: Transport,
-    endpoint: &str,
-    fd: i32,
-) -> Result<Peer> {
-    use std::os::unix::process::CommandExt as _;
-    let mut cmd = Command::new(exe);
-    cmd.args(["peer", transport.name(), endpoint])
-        .env(ipc::DOORBELL_ENV, fd.to_string())
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
         .stderr(Stdio::inherit());
-    // SAFETY: the closure runs in the forked child before exec and only makes the
-    // async-signal-safe fcntl call that clears close-on-exec of the doorbell's descriptor.
-    unsafe {
-        cmd.pre_exec(move || {
-            if libc::fcntl(fd, libc::F_SETFD, 0) != 0 {
-                return Err(std::io::Error::last_os_error());
-            }
-            Ok(())
-        });
+    if let Some(fd) = doorbell {
+        ipc::doorbell::pass_to(&mut cmd, fd);
     }
     let child = cmd
         .spawn()
@@ -473,7 +449,7 @@ pub fn measure(
                 .iter()
                 .find(|(k, _)| *k == ipc::CONFIG_ENV)
                 .map(|(_, v)| v.clone());
-            let peer = start_peer_env(exe, transport, &tag, &env)?;
+            let peer = start_peer_env(exe, transport, &tag, &env, None)?;
             (
                 Box::new(PlantSide {
                     ports,
@@ -508,15 +484,10 @@ pub fn measure(
             )
         }
         Transport::ProtocolDoorbell => {
-            if ipc::doorbell::installed().is_none() {
-                let bell = ipc::Doorbell::create()?;
-                let _ = ipc::doorbell::install(bell);
-            }
-            let fd = ipc::doorbell::installed()
-                .and_then(ipc::Doorbell::fd)
+            let fd = ipc::doorbell::install_new()?
                 .context("this process holds a doorbell it cannot pass on")?;
             let ports = PlantPorts::open(&node, &tag)?;
-            let peer = start_peer_inheriting(exe, transport, &tag, fd)?;
+            let peer = start_peer_env(exe, transport, &tag, &[], Some(fd))?;
             (
                 Box::new(PlantSide {
                     ports,

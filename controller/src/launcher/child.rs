@@ -38,23 +38,19 @@ impl ChildProc {
             .stdout(Stdio::piped())
             .stderr(Stdio::piped());
         match doorbell {
-            Some(fd) => cmd.env(DOORBELL_ENV, fd.to_string()),
-            None => cmd.env_remove(DOORBELL_ENV),
-        };
+            Some(fd) => common::ipc::doorbell::pass_to(&mut cmd, fd),
+            None => {
+                cmd.env_remove(DOORBELL_ENV);
+            }
+        }
         #[cfg(target_os = "linux")]
         {
             use std::os::unix::process::CommandExt as _;
             // SAFETY: the closure runs in the forked child before exec and only makes the
-            // async-signal-safe prctl and fcntl system calls (the latter clears close-on-exec
-            // of the doorbell's descriptor, open in the parent, so that the child inherits it).
+            // async-signal-safe prctl system call.
             unsafe {
-                cmd.pre_exec(move || {
+                cmd.pre_exec(|| {
                     libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM, 0, 0, 0);
-                    if let Some(fd) = doorbell
-                        && libc::fcntl(fd, libc::F_SETFD, 0) != 0
-                    {
-                        return Err(std::io::Error::last_os_error());
-                    }
                     Ok(())
                 });
             }

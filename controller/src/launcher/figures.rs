@@ -75,16 +75,9 @@ pub fn summary_text(s: &Summary) -> String {
         cpu(lp.rt.plant.cpu),
         cpu(lp.rt.controller.cpu)
     );
-    let wake = |w: &common::reports::WakeReport| {
-        format!(
-            "{}{}",
-            w.wait.name(),
-            if w.doorbell {
-                " (the launcher's doorbell)"
-            } else {
-                ""
-            }
-        )
+    let wake = |w: &common::reports::WakeReport| match w.wait {
+        common::config::WakeMode::Spin => "spin".to_string(),
+        common::config::WakeMode::Event => format!("event ({})", w.via()),
     };
     out += &format!(
         "  wake-ups           plant {}, controller {} (ipc.*_wake, ipc.doorbell)\n",

@@ -127,18 +127,10 @@ impl Programs {
 /// warning: the processes then wake through iceoryx2's event, as without it) if the system
 /// refuses one, or if this process holds one it inherited (it has no descriptor to pass on).
 fn launch_doorbell() -> Option<std::os::fd::RawFd> {
-    if ipc::doorbell::installed().is_none() {
-        match ipc::Doorbell::create() {
-            Ok(bell) => {
-                let _ = ipc::doorbell::install(bell);
-            }
-            Err(e) => {
-                errln!("launch: warning: {e}; the processes wake through iceoryx2's event");
-                return None;
-            }
-        }
-    }
-    ipc::doorbell::installed().and_then(ipc::Doorbell::fd)
+    ipc::doorbell::install_new().unwrap_or_else(|e| {
+        errln!("launch: warning: {e}; the processes wake through iceoryx2's event");
+        None
+    })
 }
 
 /// How a launch ended (the caller maps it to the exit status: 0, 1, 130).
