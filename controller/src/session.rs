@@ -189,6 +189,9 @@ pub fn run_session(
             Ok(Flow::Continue)
         },
     )?;
+    // The loop is over: the rest (the plant's shutdown, the last state, the ports' teardown)
+    // may run on any CPU, beside the plant's own end.
+    common::runtime::release_thread();
     let interrupted = session.interrupted;
     if options.shutdown_plant && !interrupted {
         match session

@@ -106,9 +106,10 @@ pub fn run(args: &PlantArgs) -> Result<PlantReport> {
         std::process::id(),
         wake.via()
     );
-    let figures = PlantLoop::new(core, &ports, &node, &cfg)
-        .run(mode)
-        .context("plant loop")?;
+    let figures = PlantLoop::new(core, &ports, &node, &cfg).run(mode);
+    // The loop is over: the report and the ports' teardown may run on any CPU.
+    common::runtime::release_thread();
+    let figures = figures.context("plant loop")?;
     let report = PlantReport {
         pid: std::process::id(),
         scenario,

@@ -23,10 +23,12 @@
 //! services instead, where the plant publishes every sample again (latest value, up to
 //! [`OBSERVE_SUBSCRIBERS`] subscribers): whatever observers do, they cannot take the
 //! controller's place, and a slow observer never slows the loop. Observers must *open* the
-//! services (the plant creates them), never create them; a service created first by another
-//! program with other QoS is refused by ours with an error naming the service and the cause,
-//! and an observe service the plant cannot open costs the observers only (the plant says so
-//! once and runs). `tests/clients/observe_state.py` is such a client.
+//! services (the launcher creates them before it starts the plant and the controller,
+//! [`InstanceServices`]; a plant started on its own creates them), never create them; a
+//! service created first by another program with other QoS is refused by ours with an error
+//! naming the service and the cause (by the launcher before it starts anything), and an
+//! observe service the plant cannot open costs the observers only (the plant says so once
+//! and runs). `tests/clients/observe_state.py` is such a client.
 //!
 //! Each service is opened-or-created by exactly one function in [`services`] ([`state_service`],
 //! [`command_service`], ...), used by both sides: when a service already exists iceoryx2
@@ -146,9 +148,10 @@ pub use node::{
 pub use plant_ports::{CommandWait, PlantPorts};
 pub use services::{
     CommandService, DiagnosticsService, EVENT_COMMAND, EVENT_STATE, EVENT_TRIAL_REQUEST,
-    EVENT_TRIAL_RESPONSE, IpcNode, OBSERVE_SUBSCRIBERS, StateService, TrialService, WakeService,
-    command_service, controller_wake_service, diagnostics_service, observe_diagnostics_service,
-    observe_state_service, plant_wake_service, service_name, state_service, trial_service,
+    EVENT_TRIAL_RESPONSE, InstanceServices, IpcNode, OBSERVE_SUBSCRIBERS, StateService,
+    TrialService, WakeService, command_service, controller_wake_service, diagnostics_service,
+    observe_diagnostics_service, observe_state_service, plant_wake_service, service_name,
+    state_service, trial_service,
 };
 pub use wait::SpinWindow;
 

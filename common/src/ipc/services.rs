@@ -299,3 +299,46 @@ pub fn controller_wake_service(node: &IpcNode, instance: &str) -> Result<WakeSer
 pub fn plant_wake_service(node: &IpcNode, instance: &str) -> Result<WakeService, IpcError> {
     wake(node, &service_name(instance, ServiceKind::PlantWake)?)
 }
+
+/// Every service of an instance, opened (or created) through the functions above and held:
+/// while a value lives the services exist, so processes started after it only open them.
+/// The launcher holds one for its children (`controller::launcher`): two processes that
+/// start together otherwise race to create the same service, and iceoryx2 makes the one that
+/// finds it half-created sleep 25 ms before it looks again (its `IO_TICK_TIME`), a tenth of a
+/// lockstep launch. The `tol/observe/*` services are held if they can be opened (the plant
+/// reports when they cannot: they cost the observers only, see the module docs of
+/// [`crate::ipc`]).
+pub struct InstanceServices {
+    _state: StateService,
+    _command: CommandService,
+    _diagnostics: DiagnosticsService,
+    _trial: TrialService,
+    _wake_controller: WakeService,
+    _wake_plant: WakeService,
+    _observe: Option<(StateService, DiagnosticsService)>,
+}
+
+impl fmt::Debug for InstanceServices {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("InstanceServices")
+            .field("observe", &self._observe.is_some())
+            .finish_non_exhaustive()
+    }
+}
+
+impl InstanceServices {
+    /// Opens (or creates) every service of `instance` on `node`.
+    pub fn open(node: &IpcNode, instance: &str) -> Result<Self, IpcError> {
+        Ok(Self {
+            _state: state_service(node, instance)?,
+            _command: command_service(node, instance)?,
+            _diagnostics: diagnostics_service(node, instance)?,
+            _trial: trial_service(node, instance)?,
+            _wake_controller: controller_wake_service(node, instance)?,
+            _wake_plant: plant_wake_service(node, instance)?,
+            _observe: observe_state_service(node, instance)
+                .and_then(|s| Ok((s, observe_diagnostics_service(node, instance)?)))
+                .ok(),
+        })
+    }
+}

@@ -13,5 +13,5 @@ pub mod stats;
 pub use alloc::{AllocMeter, AllocReport, CountingAlloc, is_installed, thread_allocations};
 pub use lock::InstanceLock;
 pub use process::{RoleEnd, check_writable, hangup_as_termination, role_main, write_json};
-pub use rt::{RtStatus, avoid_cpus, configure_thread, last_allowed_cpu};
+pub use rt::{RtStatus, avoid_cpus, configure_thread, last_allowed_cpu, release_thread};
 pub use stats::{LatencyHistogram, Percentiles};

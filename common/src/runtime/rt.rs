@@ -12,7 +12,10 @@
 //!   refused, they are reported and the run goes on with normal scheduling.
 //!
 //! Call it on the control thread after every helper thread has been started: threads inherit
-//! the policy of the thread that creates them.
+//! the policy of the thread that creates them. When the loop is over, [`release_thread`]
+//! gives the thread its CPUs back, so that what is left of a process (its reports, the
+//! teardown of its ports) runs on any CPU: in a launch both control threads share one CPU,
+//! and two processes ending at once would otherwise end one after the other on it.
 
 /// What [`configure_thread`] achieved.
 #[derive(Debug, Clone, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
@@ -89,6 +92,30 @@ pub fn avoid_cpus(cpus: &[usize]) -> bool {
     }
 }
 
+#[cfg(target_os = "linux")]
+thread_local! {
+    /// The calling thread's affinity mask before [`configure_thread`] pinned it.
+    static MASK_BEFORE_PIN: std::cell::Cell<Option<libc::cpu_set_t>> =
+        const { std::cell::Cell::new(None) };
+}
+
+/// Gives a thread pinned by [`configure_thread`] the affinity mask it had before, once its
+/// loop is over (see the module docs). Returns whether the mask changed (`false` when the
+/// thread was not pinned, the mask cannot be set, or off Linux).
+pub fn release_thread() -> bool {
+    #[cfg(target_os = "linux")]
+    {
+        let Some(set) = MASK_BEFORE_PIN.with(std::cell::Cell::take) else {
+            return false;
+        };
+        // SAFETY: sched_setaffinity reads size_of::<cpu_set_t>() bytes of a mask that
+        // sched_getaffinity filled; pid 0 is the calling thread.
+        unsafe { libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) == 0 }
+    }
+    #[cfg(not(target_os = "linux"))]
+    false
+}
+
 /// Configures the calling thread; see the module docs. `cpu`: pin it there (the caller's
 /// choice, [`crate::config::CpuPlacement::cpu_of`]).
 pub fn configure_thread(priority: u32, cpu: Option<usize>) -> RtStatus {
@@ -96,6 +123,7 @@ pub fn configure_thread(priority: u32, cpu: Option<usize>) -> RtStatus {
     #[cfg(target_os = "linux")]
     {
         if let Some(c) = cpu {
+            let before = thread_mask();
             if c < libc::CPU_SETSIZE as usize {
                 // SAFETY: a zeroed cpu_set_t is a valid empty set, `c` is below CPU_SETSIZE,
                 // and sched_setaffinity reads size_of::<cpu_set_t>() bytes; pid 0 is the
@@ -107,6 +135,7 @@ pub fn configure_thread(priority: u32, cpu: Option<usize>) -> RtStatus {
                 };
                 if r == 0 {
                     status.cpu = Some(c);
+                    MASK_BEFORE_PIN.with(|m| m.set(before));
                 } else {
                     status.warnings.push(format!(
                         "CPU {c}: {} (running unpinned)",
@@ -199,6 +228,27 @@ mod tests {
                 let child = std::thread::spawn(allowed).join().expect("child");
                 assert_eq!(child, after);
             }
+        })
+        .join()
+        .expect("the test's thread");
+    }
+
+    /// A pinned thread gets its mask back from `release_thread`, once; an unpinned one has
+    /// nothing to give back. On a thread of its own, as above.
+    #[cfg(target_os = "linux")]
+    #[test]
+    fn release_thread_gives_a_pinned_thread_its_cpus_back() {
+        std::thread::spawn(|| {
+            let before = allowed();
+            assert!(!release_thread(), "not pinned yet: nothing to release");
+            let last = *before.last().expect("a CPU");
+            let status = configure_thread(0, Some(last));
+            assert_eq!(status.cpu, Some(last), "{:?}", status.warnings);
+            assert_eq!(allowed(), vec![last]);
+            assert!(release_thread());
+            assert_eq!(allowed(), before);
+            assert!(!release_thread(), "released already");
+            assert_eq!(allowed(), before);
         })
         .join()
         .expect("the test's thread");

@@ -106,22 +106,30 @@ impl ChildProc {
     /// Waits up to `timeout` for it to exit, then kills it. Returns whether it had to be
     /// killed.
     pub(super) fn wait_or_kill(&mut self, timeout: Duration) -> Result<bool> {
+        if !self.wait_for(timeout)? {
+            errln!(
+                "launch: the {} (pid {}) did not exit within {:.1} s; killing it",
+                self.name,
+                self.pid(),
+                timeout.as_secs_f64()
+            );
+            let _ = self.child.kill();
+            self.status = Some(self.child.wait()?);
+            return Ok(true);
+        }
+        Ok(false)
+    }
+
+    /// Waits up to `timeout` for it to exit; whether it did.
+    pub(super) fn wait_for(&mut self, timeout: Duration) -> Result<bool> {
         let start = Instant::now();
         while !self.exited()? {
             if start.elapsed() >= timeout {
-                errln!(
-                    "launch: the {} (pid {}) did not exit within {:.1} s; killing it",
-                    self.name,
-                    self.pid(),
-                    timeout.as_secs_f64()
-                );
-                let _ = self.child.kill();
-                self.status = Some(self.child.wait()?);
-                return Ok(true);
+                return Ok(false);
             }
             std::thread::sleep(POLL);
         }
-        Ok(false)
+        Ok(true)
     }
 
     /// Waits (at most `timeout`) for the output forwarders to see the end of the child's

@@ -4,7 +4,10 @@
 //!
 //! Life cycle:
 //! 1. The configuration and the overrides are checked here first, so a typo fails before
-//!    anything starts.
+//!    anything starts. Beside the checks, a thread of the launcher creates the instance's
+//!    iceoryx2 services and holds them until the children have ended (`hold`), so that the
+//!    children only open them (two processes creating the same service at once cost one of
+//!    them a 25 ms sleep in iceoryx2).
 //! 2. Plant, then controller, are spawned with the same `--config`, `--scenario`, `--mode`
 //!    and `--instance` (the controller also gets `--learner`, `--trials`, `--rerun`,
 //!    `--resume`, `--all-trials`), each with `--report FILE` in `output.dir`. They exchange
@@ -13,9 +16,17 @@
 //!    children stop too.
 //! 3. Their stdout and stderr are forwarded line by line: the controller's stdout (the
 //!    table) as is, everything else prefixed with `[plant]` / `[controller]`.
-//! 4. When the controller has exited, the plant gets `REQ_SHUTDOWN` (over iceoryx2) and
-//!    `ipc.shutdown_timeout_s` to exit, then it is killed. If the plant exits first, or the
-//!    launcher gets SIGINT / SIGTERM, the children get SIGTERM, the same time, then SIGKILL.
+//! 4. The controller of a local launch gets `--shutdown-plant`: it sends the plant
+//!    `REQ_SHUTDOWN` (over iceoryx2) as soon as its learning is over, so the two processes
+//!    end side by side (each control thread gives its CPU pin back when its loop is over: the
+//!    ends of the two, a few ms each of ports torn down and reports written, run on both
+//!    CPUs). A plant that exits so, with its report saying it was shut down, before the
+//!    controller has exited, is the normal end: the controller gets `ipc.shutdown_timeout_s`
+//!    to follow. When the controller has exited and the plant has not (a bridged launch, or
+//!    a controller that ended without shutting it down), the plant gets `REQ_SHUTDOWN` from
+//!    the launcher and the same time to exit, then it is killed. If the plant exits first
+//!    for another reason, or the launcher gets SIGINT / SIGTERM, the children get SIGTERM,
+//!    the same time, then SIGKILL.
 //! 5. The summary (printed, and written with `--summary PATH`) holds the controller's trials
 //!    and times and the plant's loop figures. Exit status 0 only if both processes exited 0
 //!    and both reports were read; 130 when interrupted (both processes still stop cleanly and
@@ -34,6 +45,7 @@
 
 mod child;
 mod figures;
+mod hold;
 mod plant_host;
 
 use crate::experiment::Experiment;
@@ -42,7 +54,7 @@ use child::ChildProc;
 use common::config::{BridgeSpec, Config, ExperimentArgs, Mode, RunArgs};
 use common::ipc::{self, TrialClient};
 use common::messages::TrialKind;
-use common::reports::{ControllerReport, PlantReport, Processes, Summary};
+use common::reports::{ControllerReport, PlantEnd, PlantReport, Processes, Summary};
 use common::runtime::write_json;
 use common::runtime::{InstanceLock, check_writable};
 use common::{errln, out, outln};
@@ -166,6 +178,14 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
     // reference solve, the instance's locks and the launcher's iceoryx2 node, which leave
     // nothing behind if the check fails) and the experiment.
     let whole = cfg.clone();
+    // The instance's services, created on a thread of their own beside the checks and held
+    // until the children have ended (see `hold`).
+    let instance = args
+        .experiment
+        .instance
+        .clone()
+        .unwrap_or_else(|| cfg.ipc.instance.clone());
+    let mut services = hold::ServiceHold::start(&instance)?;
     let (checked, prepared) = std::thread::scope(|s| {
         let checked = s.spawn(|| whole.validate());
         let prepared = prepare(cfg, args, remote);
@@ -176,6 +196,7 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
         Err(_) => bail!("checking the configuration: the checking thread panicked"),
     }
     let (exp, _launch_lock, node) = prepared?;
+    services.ready()?;
     let instance = exp.cfg.ipc.instance.clone();
     let mode = exp.cfg.loop_.mode;
     let out_dir = PathBuf::from(&exp.cfg.output.dir);
@@ -247,6 +268,11 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
     if args.run.all_trials {
         controller_args.push("--all-trials".to_string());
     }
+    // A local plant is shut down by the controller at its end (step 4 of the module docs);
+    // a remote one through the bridges, by the launcher.
+    if !remote {
+        controller_args.push("--shutdown-plant".to_string());
+    }
 
     // The launch's doorbell (`ipc.doorbell`): only when both processes are ours and local.
     let doorbell = if !remote && exp.cfg.ipc.doorbell {
@@ -280,10 +306,17 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
         doorbell,
     )?;
     let grace = Duration::from_secs_f64(exp.cfg.ipc.shutdown_timeout_s);
-    // The client of the plant's shutdown, opened while the children start (opening a port
-    // costs a few ms of file syncs; at the end it would delay the plant's exit by as much).
-    // If it cannot be opened now, it is opened at the end.
-    let mut shutdown_client = TrialClient::open(&node, &instance).ok();
+    // The client of a bridged plant's shutdown, opened while the children start (opening a
+    // port costs a few ms of file syncs; at the end it would delay the plant's exit by as
+    // much). If it cannot be opened now, it is opened at the end. A local plant is shut down
+    // by its controller: the launcher opens one at the end only if it has to (a controller
+    // that ended without), and has one port less to open beside the children's start and to
+    // tear down at its end.
+    let mut shutdown_client = if remote {
+        TrialClient::open(&node, &instance).ok()
+    } else {
+        None
+    };
 
     let mut interrupted = false;
     let mut plant_first = false;
@@ -303,6 +336,11 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
         }
         if plant.exited()? {
             interrupted = ipc::termination_requested(&node);
+            if !remote && !interrupted && shut_down_on_request(&plant_report) {
+                // The controller's REQ_SHUTDOWN at its end: it follows.
+                controller.wait_or_kill(grace)?;
+                break;
+            }
             plant_first = !interrupted;
             if plant_first && remote {
                 errln!(
@@ -322,8 +360,13 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
         }
         std::thread::sleep(POLL);
     }
+    // The children hold the services now as long as they need them: the holder lets go, and
+    // its thread drops them beside the plant's end (joined when `services` is dropped).
+    services.release();
     let mut plant_killed = false;
-    if !plant.exited()? {
+    // A local controller that ended well has shut the plant down: it is on its way out.
+    let on_its_way = !remote && !interrupted && controller.success() && plant.wait_for(grace)?;
+    if !on_its_way && !plant.exited()? {
         let shut_down =
             !interrupted && shutdown_plant(&node, &instance, shutdown_client.take(), grace);
         if remote && !shut_down {
@@ -456,6 +499,15 @@ fn plant_serving(node: &ipc::IpcNode, instance: &str) -> Result<bool> {
     let _ = ipc::cleanup_dead_nodes();
     let service = ipc::trial_service(node, instance)?;
     Ok(service.dynamic_config().number_of_servers() > 0)
+}
+
+/// Whether the plant's report at `path` says it ended on a `REQ_SHUTDOWN` (read quietly: a
+/// missing or unreadable report is `false`, and is named when the reports are read).
+fn shut_down_on_request(path: &Path) -> bool {
+    std::fs::read_to_string(path)
+        .ok()
+        .and_then(|text| serde_json::from_str::<PlantReport>(&text).ok())
+        .is_some_and(|r| r.end == PlantEnd::Shutdown)
 }
 
 /// `REQ_SHUTDOWN` to the plant of `instance` through `client` (opened now if `None`; best
