@@ -855,6 +855,42 @@ fn a_service_created_with_other_qos_is_named_with_the_cause() -> Result<(), Test
     Ok(())
 }
 
+/// Case 11: an instance whose trial service is already served (a plant that holds no lock of
+/// ours, e.g. a user's own) is refused before anything starts, by name.
+#[test]
+fn an_instance_served_by_another_plant_is_refused_by_name() -> Result<(), TestError> {
+    let _serial = serial();
+    let dir = TempDir::new("served")?;
+    let instance = unique("served");
+    let node = common::ipc::make_node("tol-test-foreign-plant")?;
+    let trial = common::ipc::trial_service(&node, &instance)?;
+    let _server = trial.server_builder().create()?;
+    let f = launch(
+        &[
+            "--mode",
+            "lockstep",
+            "--trials",
+            "1",
+            "--rerun",
+            "off",
+            "--instance",
+            &instance,
+        ],
+        &dir.0,
+        TIMEOUT,
+    )?;
+    assert_eq!(code(&f), Some(1), "{f:?}");
+    assert!(
+        f.stderr.contains(&format!(
+            "a plant is already running on instance `{instance}`"
+        )),
+        "{}",
+        f.stderr
+    );
+    assert!(!f.stdout.contains("starting the plant"), "{}", f.stdout);
+    Ok(())
+}
+
 /// Case 11: a second controller on an instance is refused by name.
 #[test]
 fn a_second_controller_is_refused_by_name() -> Result<(), TestError> {

@@ -312,7 +312,7 @@ pub struct InstanceServices {
     _state: StateService,
     _command: CommandService,
     _diagnostics: DiagnosticsService,
-    _trial: TrialService,
+    trial: TrialService,
     _wake_controller: WakeService,
     _wake_plant: WakeService,
     _observe: Option<(StateService, DiagnosticsService)>,
@@ -333,12 +333,17 @@ impl InstanceServices {
             _state: state_service(node, instance)?,
             _command: command_service(node, instance)?,
             _diagnostics: diagnostics_service(node, instance)?,
-            _trial: trial_service(node, instance)?,
+            trial: trial_service(node, instance)?,
             _wake_controller: controller_wake_service(node, instance)?,
             _wake_plant: plant_wake_service(node, instance)?,
             _observe: observe_state_service(node, instance)
                 .and_then(|s| Ok((s, observe_diagnostics_service(node, instance)?)))
                 .ok(),
         })
+    }
+
+    /// The trial service (whether a plant serves it, for one).
+    pub fn trial(&self) -> &TrialService {
+        &self.trial
     }
 }

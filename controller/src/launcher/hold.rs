@@ -18,7 +18,7 @@ use std::thread::JoinHandle;
 /// A thread holding the services of one instance (see the module docs).
 pub(super) struct ServiceHold {
     instance: String,
-    ready: Option<mpsc::Receiver<Result<(), String>>>,
+    ready: Option<mpsc::Receiver<Result<bool, String>>>,
     release: Option<mpsc::Sender<()>>,
     thread: Option<JoinHandle<()>>,
 }
@@ -35,6 +35,8 @@ impl ServiceHold {
             .name("service-hold".to_string())
             .spawn(move || {
                 let held = ipc::make_node(&name).and_then(|node| {
+                    // A dead plant's server must not count as serving.
+                    let _ = ipc::cleanup_dead_nodes();
                     let services = InstanceServices::open(&node, &inst)?;
                     Ok((services, node))
                 });
@@ -45,7 +47,7 @@ impl ServiceHold {
                         return;
                     }
                 };
-                let _ = ready_tx.send(Ok(()));
+                let _ = ready_tx.send(Ok(super::plant_serving(services.trial())));
                 // Until released (or the launcher is gone): a closed channel ends the wait.
                 let _ = release_rx.recv();
                 drop(services);
@@ -60,10 +62,11 @@ impl ServiceHold {
         })
     }
 
-    /// Waits until the services exist; the error names the instance and what failed.
-    pub(super) fn ready(&mut self) -> Result<()> {
+    /// Waits until the services exist; whether a plant served the instance already when
+    /// they were opened. The error names the instance and what failed.
+    pub(super) fn ready(&mut self) -> Result<bool> {
         let Some(ready) = self.ready.take() else {
-            return Ok(());
+            return Ok(false);
         };
         let outcome = ready
             .recv()
@@ -98,7 +101,7 @@ mod tests {
     fn the_services_exist_while_held_and_are_gone_after() {
         let instance = format!("hold-test-{}", std::process::id());
         let mut hold = ServiceHold::start(&instance).expect("thread");
-        hold.ready().expect("the services");
+        assert!(!hold.ready().expect("the services"), "no plant serves");
         let node =
             ipc::make_node(&format!("hold-test-probe-{}", std::process::id())).expect("node");
         {

@@ -196,7 +196,9 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
         Err(_) => bail!("checking the configuration: the checking thread panicked"),
     }
     let (exp, _launch_lock, node) = prepared?;
-    services.ready()?;
+    if services.ready()? {
+        bail!(already_served(&instance));
+    }
     let instance = exp.cfg.ipc.instance.clone();
     let mode = exp.cfg.loop_.mode;
     let out_dir = PathBuf::from(&exp.cfg.output.dir);
@@ -472,7 +474,9 @@ fn prepare(
     for role in roles {
         InstanceLock::check_free(instance, role)?;
     }
-    let node = launcher_node(instance)?;
+    // Whether a plant serves the instance already is asked of the services' holder, which
+    // opens the trial service anyway (`run`).
+    let node = signal_node()?;
     Ok((exp, lock, node))
 }
 
@@ -480,25 +484,37 @@ fn prepare(
 /// by the caller) and a closed terminal (SIGHUP) taken as SIGTERM; refuses an instance whose
 /// plant is already serving.
 fn launcher_node(instance: &str) -> Result<ipc::IpcNode> {
-    let node = ipc::make_node(&format!("tol-launch-{}", std::process::id()))?;
-    let _ = ipc::termination_requested(&node);
-    common::runtime::hangup_as_termination();
-    if plant_serving(&node, instance)? {
-        bail!(
-            "a plant is already running on instance `{instance}` (another launch?); \
-             choose another with --instance NAME"
-        );
+    let node = signal_node()?;
+    let _ = ipc::cleanup_dead_nodes();
+    let service = ipc::trial_service(&node, instance)?;
+    if plant_serving(&service) {
+        bail!(already_served(instance));
     }
     Ok(node)
 }
 
-/// Whether a plant already serves the trial service of `instance` (checked before starting
-/// ours: its controller would otherwise talk to the other run's plant).
-fn plant_serving(node: &ipc::IpcNode, instance: &str) -> Result<bool> {
+/// The launcher's iceoryx2 node and its signal handlers (see [`launcher_node`]), unchecked.
+fn signal_node() -> Result<ipc::IpcNode> {
+    let node = ipc::make_node(&format!("tol-launch-{}", std::process::id()))?;
+    let _ = ipc::termination_requested(&node);
+    common::runtime::hangup_as_termination();
+    Ok(node)
+}
+
+/// The refusal of an instance whose plant is already serving.
+fn already_served(instance: &str) -> String {
+    format!(
+        "a plant is already running on instance `{instance}` (another launch?); \
+         choose another with --instance NAME"
+    )
+}
+
+/// Whether a plant already serves the trial service `service` (checked before starting
+/// ours: its controller would otherwise talk to the other run's plant). Dead nodes are
+/// cleaned up before the service is opened, so that a dead plant's server is not counted.
+fn plant_serving(service: &ipc::TrialService) -> bool {
     use iceoryx2::service::port_factory::PortFactory as _;
-    let _ = ipc::cleanup_dead_nodes();
-    let service = ipc::trial_service(node, instance)?;
-    Ok(service.dynamic_config().number_of_servers() > 0)
+    service.dynamic_config().number_of_servers() > 0
 }
 
 /// Whether the plant's report at `path` says it ended on a `REQ_SHUTDOWN` (read quietly: a
