@@ -818,6 +818,24 @@ fn the_python_observer_prints_the_live_state() -> Result<(), TestError> {
     Ok(())
 }
 
+/// A lockstep launch of one trial on `instance`, telemetry off (the foreign-service cases).
+fn launch_one_trial(instance: &str, dir: &Path) -> Result<Finished, TestError> {
+    launch(
+        &[
+            "--mode",
+            "lockstep",
+            "--trials",
+            "1",
+            "--rerun",
+            "off",
+            "--instance",
+            instance,
+        ],
+        dir,
+        TIMEOUT,
+    )
+}
+
 /// Case 11: a service created first by another program with iceoryx2's default QoS is named,
 /// with the cause, instead of a misleading hint.
 #[test]
@@ -833,20 +851,7 @@ fn a_service_created_with_other_qos_is_named_with_the_cause() -> Result<(), Test
         .service_builder(&name)
         .publish_subscribe::<common::messages::StateSample>()
         .create()?;
-    let f = launch(
-        &[
-            "--mode",
-            "lockstep",
-            "--trials",
-            "1",
-            "--rerun",
-            "off",
-            "--instance",
-            &instance,
-        ],
-        &dir.0,
-        TIMEOUT,
-    )?;
+    let f = launch_one_trial(&instance, &dir.0)?;
     assert_eq!(code(&f), Some(1), "{f:?}");
     let all = format!("{}{}", f.stdout, f.stderr);
     assert!(all.contains(&format!("{instance}/tol/state")), "{all}");
@@ -865,20 +870,7 @@ fn an_instance_served_by_another_plant_is_refused_by_name() -> Result<(), TestEr
     let node = common::ipc::make_node("tol-test-foreign-plant")?;
     let trial = common::ipc::trial_service(&node, &instance)?;
     let _server = trial.server_builder().create()?;
-    let f = launch(
-        &[
-            "--mode",
-            "lockstep",
-            "--trials",
-            "1",
-            "--rerun",
-            "off",
-            "--instance",
-            &instance,
-        ],
-        &dir.0,
-        TIMEOUT,
-    )?;
+    let f = launch_one_trial(&instance, &dir.0)?;
     assert_eq!(code(&f), Some(1), "{f:?}");
     assert!(
         f.stderr.contains(&format!(
