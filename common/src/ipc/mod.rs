@@ -23,12 +23,11 @@
 //! services instead, where the plant publishes every sample again (latest value, up to
 //! [`OBSERVE_SUBSCRIBERS`] subscribers): whatever observers do, they cannot take the
 //! controller's place, and a slow observer never slows the loop. Observers must *open* the
-//! services (the launcher creates them before it starts the plant and the controller,
-//! [`InstanceServices`]; a plant started on its own creates them), never create them; a
-//! service created first by another program with other QoS is refused by ours with an error
-//! naming the service and the cause (by the launcher before it starts anything), and an
-//! observe service the plant cannot open costs the observers only (the plant says so once
-//! and runs). `tests/clients/observe_state.py` is such a client.
+//! services (the plant creates them; in a launch the loop's own are created by the launcher
+//! first, [`InstanceServices`]), never create them; a service created first by another
+//! program with other QoS is refused by ours with an error naming the service and the cause
+//! (for the loop's own, by the launcher before it starts anything), and an observe service
+//! the plant cannot open costs the observers only (the plant says so once and runs). `tests/clients/observe_state.py` is such a client.
 //!
 //! Each service is opened-or-created by exactly one function in [`services`] ([`state_service`],
 //! [`command_service`], ...), used by both sides: when a service already exists iceoryx2

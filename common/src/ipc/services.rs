@@ -300,14 +300,14 @@ pub fn plant_wake_service(node: &IpcNode, instance: &str) -> Result<WakeService,
     wake(node, &service_name(instance, ServiceKind::PlantWake)?)
 }
 
-/// Every service of an instance, opened (or created) through the functions above and held:
-/// while a value lives the services exist, so processes started after it only open them.
-/// The launcher holds one for its children (`controller::launcher`): two processes that
+/// The services of an instance that both the plant and the controller open (state,
+/// command, diagnostics, trial, both wake-ups), opened (or created) through the functions
+/// above and held: while a value lives they exist, so processes started after it only open
+/// them. The launcher holds one for its children (`controller::launcher`): two processes that
 /// start together otherwise race to create the same service, and iceoryx2 makes the one that
-/// finds it half-created sleep 25 ms before it looks again (its `IO_TICK_TIME`), a tenth of a
-/// lockstep launch. The `tol/observe/*` services are held if they can be opened (the plant
-/// reports when they cannot: they cost the observers only, see the module docs of
-/// [`crate::ipc`]).
+/// finds it half-created sleep 25 ms before it looks again (its `IO_TICK_TIME`), a sixth of a
+/// lockstep launch. The `tol/observe/*` services are left to the plant, their one creator
+/// among the two (each service held costs the holder about 1.5 ms here).
 pub struct InstanceServices {
     _state: StateService,
     _command: CommandService,
@@ -315,19 +315,16 @@ pub struct InstanceServices {
     trial: TrialService,
     _wake_controller: WakeService,
     _wake_plant: WakeService,
-    _observe: Option<(StateService, DiagnosticsService)>,
 }
 
 impl fmt::Debug for InstanceServices {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.debug_struct("InstanceServices")
-            .field("observe", &self._observe.is_some())
-            .finish_non_exhaustive()
+        f.debug_struct("InstanceServices").finish_non_exhaustive()
     }
 }
 
 impl InstanceServices {
-    /// Opens (or creates) every service of `instance` on `node`.
+    /// Opens (or creates) the services of `instance` that both sides open, on `node`.
     pub fn open(node: &IpcNode, instance: &str) -> Result<Self, IpcError> {
         Ok(Self {
             _state: state_service(node, instance)?,
@@ -336,9 +333,6 @@ impl InstanceServices {
             trial: trial_service(node, instance)?,
             _wake_controller: controller_wake_service(node, instance)?,
             _wake_plant: plant_wake_service(node, instance)?,
-            _observe: observe_state_service(node, instance)
-                .and_then(|s| Ok((s, observe_diagnostics_service(node, instance)?)))
-                .ok(),
         })
     }
 

@@ -1,14 +1,16 @@
-//! The instance's services, created by the launcher before its children start and held by a
-//! thread of its own until they have ended ([`common::ipc::InstanceServices`]).
+//! The services both children open, created by the launcher before its children start and
+//! held by a thread of its own until they have ended ([`common::ipc::InstanceServices`]).
 //!
 //! Why: the plant and the controller open the same services at the same time when they
 //! start, and the first to find a service half-created by the other sleeps 25 ms before it
-//! looks again (iceoryx2's `IO_TICK_TIME`). Measured on this VM over 8 lockstep launches of
-//! the paper circle, that made the first tick come 41-74 ms after the launcher started (a
-//! 25-30 ms jump in half of them). With every service already there, the children only open
-//! them. The creation runs on this thread (with its own node: iceoryx2's ports are not
-//! `Send`) beside the launcher's checks and the experiment's build, so the children are
-//! spawned about as early as before.
+//! looks again (iceoryx2's `IO_TICK_TIME`). On this VM that made the first tick of a lockstep
+//! launch of the paper circle come 41-74 ms after the launcher started in a busy stretch (a
+//! 25-30 ms jump in half of 8 launches), 37-59 ms in a quiet one (10 launches). With the
+//! services already there, the children only open them: 35-44 ms in the same quiet stretch.
+//! The creation runs on this thread (with its own node: iceoryx2's ports are not `Send`)
+//! beside the launcher's checks and the experiment's build; the children are spawned about
+//! 3 ms later than without it (median 18 against 15 ms), which the children's shorter
+//! start-up more than makes up.
 
 use anyhow::{Context, Result, anyhow};
 use common::ipc::{self, InstanceServices};

@@ -4,10 +4,10 @@
 //!
 //! Life cycle:
 //! 1. The configuration and the overrides are checked here first, so a typo fails before
-//!    anything starts. Beside the checks, a thread of the launcher creates the instance's
-//!    iceoryx2 services and holds them until the children have ended (`hold`), so that the
-//!    children only open them (two processes creating the same service at once cost one of
-//!    them a 25 ms sleep in iceoryx2).
+//!    anything starts. Beside the checks, a thread of the launcher creates the iceoryx2
+//!    services both children open and holds them until the children have ended (`hold`),
+//!    so that the children only open them (two processes creating the same service at once
+//!    cost one of them a 25 ms sleep in iceoryx2).
 //! 2. Plant, then controller, are spawned with the same `--config`, `--scenario`, `--mode`
 //!    and `--instance` (the controller also gets `--learner`, `--trials`, `--rerun`,
 //!    `--resume`, `--all-trials`), each with `--report FILE` in `output.dir`. They exchange
