@@ -290,6 +290,14 @@ pub fn trial_service(node: &IpcNode, instance: &str) -> Result<TrialService, Ipc
         .map_err(|e| open_error(&name, e))
 }
 
+/// Whether a server (a plant) serves the trial service `service` now. Clean up dead nodes
+/// before opening it ([`super::cleanup_dead_nodes`]), so that a dead plant's server is not
+/// counted.
+pub fn trial_served(service: &TrialService) -> bool {
+    use iceoryx2::service::port_factory::PortFactory as _;
+    service.dynamic_config().number_of_servers() > 0
+}
+
 /// Opens or creates `{instance}/tol/wake/controller` (the plant wakes the controller).
 pub fn controller_wake_service(node: &IpcNode, instance: &str) -> Result<WakeService, IpcError> {
     wake(node, &service_name(instance, ServiceKind::ControllerWake)?)
@@ -336,8 +344,8 @@ impl InstanceServices {
         })
     }
 
-    /// The trial service (whether a plant serves it, for one).
-    pub fn trial(&self) -> &TrialService {
-        &self.trial
+    /// Whether a plant serves the instance's trial service now ([`trial_served`]).
+    pub fn plant_serving(&self) -> bool {
+        trial_served(&self.trial)
     }
 }

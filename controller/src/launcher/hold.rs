@@ -49,7 +49,7 @@ impl ServiceHold {
                         return;
                     }
                 };
-                let _ = ready_tx.send(Ok(super::plant_serving(services.trial())));
+                let _ = ready_tx.send(Ok(services.plant_serving()));
                 // Until released (or the launcher is gone): a closed channel ends the wait.
                 let _ = release_rx.recv();
                 drop(services);

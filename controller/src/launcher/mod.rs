@@ -487,7 +487,7 @@ fn launcher_node(instance: &str) -> Result<ipc::IpcNode> {
     let node = signal_node()?;
     let _ = ipc::cleanup_dead_nodes();
     let service = ipc::trial_service(&node, instance)?;
-    if plant_serving(&service) {
+    if ipc::trial_served(&service) {
         bail!(already_served(instance));
     }
     Ok(node)
@@ -507,14 +507,6 @@ fn already_served(instance: &str) -> String {
         "a plant is already running on instance `{instance}` (another launch?); \
          choose another with --instance NAME"
     )
-}
-
-/// Whether a plant already serves the trial service `service` (checked before starting
-/// ours: its controller would otherwise talk to the other run's plant). Dead nodes are
-/// cleaned up before the service is opened, so that a dead plant's server is not counted.
-fn plant_serving(service: &ipc::TrialService) -> bool {
-    use iceoryx2::service::port_factory::PortFactory as _;
-    service.dynamic_config().number_of_servers() > 0
 }
 
 /// Whether the plant's report at `path` says it ended on a `REQ_SHUTDOWN` (read quietly: a
