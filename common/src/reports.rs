@@ -229,14 +229,16 @@ pub struct WakeReport {
     pub doorbell: bool,
 }
 
-impl WakeReport {
-    /// What a blocking wait sleeps on: `the launcher's doorbell` or `iceoryx2 event` (the
-    /// processes' start lines and the printed figures).
-    pub fn via(&self) -> &'static str {
-        if self.doorbell {
-            "the launcher's doorbell"
-        } else {
-            "iceoryx2 event"
+/// `spin`, or `event (the launcher's doorbell)` / `event (iceoryx2 event)`: what the
+/// processes' start lines and the printed figures say.
+impl std::fmt::Display for WakeReport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match (self.wait, self.doorbell) {
+            (crate::config::WakeMode::Spin, _) => f.write_str("spin"),
+            (crate::config::WakeMode::Event, true) => {
+                f.write_str("event (the launcher's doorbell)")
+            }
+            (crate::config::WakeMode::Event, false) => f.write_str("event (iceoryx2 event)"),
         }
     }
 }

@@ -93,7 +93,7 @@ pub fn run(args: &ControllerArgs) -> Result<ControllerReport> {
         mode.name(),
         std::process::id(),
         exp.profile.time,
-        wake.via()
+        wake
     );
     if resumed_trials > 0 {
         outln!(

@@ -57,10 +57,7 @@ pub fn run(args: &PlantArgs) -> Result<PlantReport> {
     let scenario = exp.scenario_in(&cfg);
     cfg.scenario(&scenario)?;
     let mode = exp.mode.unwrap_or(cfg.loop_.mode);
-    let instance = exp
-        .instance
-        .clone()
-        .unwrap_or_else(|| cfg.ipc.instance.clone());
+    let instance = exp.instance_in(&cfg);
     let (sim, path) = plant_sim(&cfg, &scenario)
         .with_context(|| format!("the plant of scenario `{scenario}`"))?;
     let core = PlantCore::new(sim, path, cfg.loop_.watchdog_ticks)
@@ -104,7 +101,7 @@ pub fn run(args: &PlantArgs) -> Result<PlantReport> {
         cfg.loop_.rate_hz,
         cfg.loop_.substeps,
         std::process::id(),
-        wake.via()
+        wake
     );
     let figures = PlantLoop::new(core, &ports, &node, &cfg).run(mode);
     // The loop is over: the report and the ports' teardown may run on any CPU.

@@ -179,10 +179,10 @@ fn the_doorbell_changes_how_the_processes_sleep_not_what_they_learn() -> Result<
     let off = off.to_str().ok_or("utf8")?.to_string();
     let mut runs = Vec::new();
     for (config, says, doorbell) in [
-        (&[][..], "wake-ups: the launcher's doorbell", true),
+        (&[][..], "wake-ups: event (the launcher's doorbell)", true),
         (
             &["--config", off.as_str()][..],
-            "wake-ups: iceoryx2 event",
+            "wake-ups: event (iceoryx2 event)",
             false,
         ),
     ] {

@@ -60,6 +60,14 @@ impl ExperimentArgs {
         )
     }
 
+    /// The instance these arguments name in `cfg` (`--instance`, else `ipc.instance`: what
+    /// [`Config::apply`] sets).
+    pub fn instance_in(&self, cfg: &Config) -> String {
+        self.instance
+            .clone()
+            .unwrap_or_else(|| cfg.ipc.instance.clone())
+    }
+
     /// The scenario these arguments name in `cfg`.
     pub fn scenario_in(&self, cfg: &Config) -> String {
         self.scenario

@@ -27,7 +27,8 @@
 //! first, [`InstanceServices`]), never create them; a service created first by another
 //! program with other QoS is refused by ours with an error naming the service and the cause
 //! (for the loop's own, by the launcher before it starts anything), and an observe service
-//! the plant cannot open costs the observers only (the plant says so once and runs). `tests/clients/observe_state.py` is such a client.
+//! the plant cannot open costs the observers only (the plant says so once and runs).
+//! `tests/clients/observe_state.py` is such a client.
 //!
 //! Each service is opened-or-created by exactly one function in [`services`] ([`state_service`],
 //! [`command_service`], ...), used by both sides: when a service already exists iceoryx2
@@ -121,8 +122,9 @@
 //! Files, bottom up: [`kind`] (the services by kind), [`error`], [`services`] (names, QoS,
 //! one opener per service), [`node`]
 //! (config, node, dead-node cleanup, signals), [`doorbell`] (a launch's futex words for the
-//! wake-ups), [`wait`] (waiting, newest sample, publish, notify), [`plant_ports`] and [`controller_ports`] (the two sides' bundles), [`bridge_ports`]
-//! (the small bundles a bridge to another host uses in place of the absent peer).
+//! wake-ups), [`wait`] (waiting, newest sample, publish, notify), [`plant_ports`] and
+//! [`controller_ports`] (the two sides' bundles), [`bridge_ports`] (the small bundles a
+//! bridge to another host uses in place of the absent peer).
 
 pub mod bridge_ports;
 pub mod controller_ports;

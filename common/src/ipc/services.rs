@@ -313,7 +313,7 @@ pub fn plant_wake_service(node: &IpcNode, instance: &str) -> Result<WakeService,
 /// above and held: while a value lives they exist, so processes started after it only open
 /// them. The launcher holds one for its children (`controller::launcher`): two processes that
 /// start together otherwise race to create the same service, and iceoryx2 makes the one that
-/// finds it half-created sleep 25 ms before it looks again (its `IO_TICK_TIME`), a sixth of a
+/// finds it half-created sleep 25 ms before it looks again (its `IO_TICK_TIME`), about a seventh of a
 /// lockstep launch. The `tol/observe/*` services are left to the plant, their one creator
 /// among the two (each service held costs the holder about 1.5 ms here).
 pub struct InstanceServices {

@@ -75,18 +75,14 @@ pub fn summary_text(s: &Summary) -> String {
         cpu(lp.rt.plant.cpu),
         cpu(lp.rt.controller.cpu)
     );
-    let wake = |w: &common::reports::WakeReport| match w.wait {
-        common::config::WakeMode::Spin => "spin".to_string(),
-        common::config::WakeMode::Event => format!("event ({})", w.via()),
-    };
     out += &format!(
         "  wake-ups           plant {}, controller {} (ipc.*_wake, ipc.doorbell)\n",
         if lp.tick_period_us.is_some() {
             "on its own clock".to_string()
         } else {
-            wake(&lp.wake.plant)
+            lp.wake.plant.to_string()
         },
-        wake(&lp.wake.controller)
+        lp.wake.controller
     );
     out
 }

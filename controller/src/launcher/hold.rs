@@ -10,7 +10,7 @@
 //! The creation runs on this thread (with its own node: iceoryx2's ports are not `Send`)
 //! beside the launcher's checks and the experiment's build; the children are spawned about
 //! 3 ms later than without it (median 18 against 15 ms), which the children's shorter
-//! start-up more than makes up.
+//! start-up makes up: the same median first tick (40.3 ms), without the tail.
 
 use anyhow::{Context, Result, anyhow};
 use common::ipc::{self, InstanceServices};

@@ -180,11 +180,7 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
     let whole = cfg.clone();
     // The instance's services, created on a thread of their own beside the checks and held
     // until the children have ended (see `hold`).
-    let instance = args
-        .experiment
-        .instance
-        .clone()
-        .unwrap_or_else(|| cfg.ipc.instance.clone());
+    let instance = args.experiment.instance_in(&cfg);
     let mut services = hold::ServiceHold::start(&instance)?;
     let (checked, prepared) = std::thread::scope(|s| {
         let checked = s.spawn(|| whole.validate());
@@ -199,7 +195,6 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
     if services.ready()? {
         bail!(already_served(&instance));
     }
-    let instance = exp.cfg.ipc.instance.clone();
     let mode = exp.cfg.loop_.mode;
     let out_dir = PathBuf::from(&exp.cfg.output.dir);
     std::fs::create_dir_all(&out_dir)
