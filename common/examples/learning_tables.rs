@@ -8,13 +8,15 @@
 //! whose first trial computes the controller's plan rows as its plan reaches them (as the
 //! processes do). For the paper's law also a sweep's run: the rows computed once per model and
 //! path beforehand (`TrialController::prefill_plan_rows`), the same trials (checked). The
-//! seeded learner's plans are ready profiles and need no plan rows.
+//! seeded learner's plans are ready profiles and need no plan rows; its first is the
+//! reference optimum solved for the gaps before the clock starts (`remember_reference`, as the
+//! controller process hands it the one it solves at its start).
 use common::config::{Config, DEFAULT_CONFIG};
 use common::constraints::Constraints;
 use common::learning::{
     Learner, PaperLaw, SeededLearner, TableRow, TrialEnd, TrialRecord, format_table,
 };
-use common::reference::{GridRows, Reachability};
+use common::reference::{GridRows, Profile, Reachability};
 use common::sim::{TrialController, run_trial_end};
 
 /// The trials of one run.
@@ -30,13 +32,9 @@ fn run(cfg: &Config, scenario: &str, seeded: bool) -> Result<(), Box<dyn std::er
     let model = cfg.model(scenario, false)?;
     let plant_model = cfg.model(scenario, true)?;
     let path = cfg.path(scenario)?;
-    let opt = |m: &common::model::Model| -> Result<f64, Box<dyn std::error::Error>> {
+    let opt = |m: &common::model::Model| -> Result<Profile, Box<dyn std::error::Error>> {
         let mut c = Constraints::new(m.clone(), path.clone())?;
-        Ok(
-            Reachability::new(GridRows::new(&mut c, cfg.reference.grid)?)
-                .solve()?
-                .time,
-        )
+        Ok(Reachability::new(GridRows::new(&mut c, cfg.reference.grid)?).solve()?)
     };
     // The plant's own optimum: its model's (the mismatch applied) plus the command delay,
     // during which it holds the robot at rest.
@@ -44,7 +42,8 @@ fn run(cfg: &Config, scenario: &str, seeded: bool) -> Result<(), Box<dyn std::er
         .scenario(scenario)?
         .plant_noise
         .delay_s(cfg.loop_.rate_hz);
-    let (model_opt, plant_opt) = (opt(&model)?, opt(&plant_model)? + delay);
+    let reference = opt(&model)?;
+    let (model_opt, plant_opt) = (reference.time, opt(&plant_model)?.time + delay);
     let new_ctrl = || -> Result<TrialController, Box<dyn std::error::Error>> {
         let mut ctrl = TrialController::new(model.clone(), path.clone())?;
         ctrl.set_tick(1.0 / cfg.loop_.rate_hz);
@@ -55,12 +54,16 @@ fn run(cfg: &Config, scenario: &str, seeded: bool) -> Result<(), Box<dyn std::er
     let beta = cfg.paper_params(Some(scenario)).beta;
     let new_learner = || -> Result<Learner, Box<dyn std::error::Error>> {
         Ok(if seeded {
-            Learner::Seeded(SeededLearner::new(
+            let mut learner = SeededLearner::new(
                 Constraints::new(model.clone(), path.clone())?,
                 cfg.reference.grid,
                 beta,
                 cfg.learning.contact_backoff,
-            )?)
+            )?;
+            // As the controller process: the first plan is the reference optimum solved for
+            // the gaps above, not solved again.
+            learner.remember_reference(&reference)?;
+            Learner::Seeded(learner)
         } else {
             Learner::Paper(PaperLaw::new(
                 cfg.paper_params(Some(scenario)),

@@ -537,6 +537,62 @@ fn the_seeded_learners_memo_gives_the_plans_it_would_solve() {
     assert!(contacts > 0, "the circle's trials back off after a contact");
 }
 
+/// The reference optimum the controller solves for the gaps, handed to the seeded learner
+/// (`remember_reference`), is its first plan bit for bit: the same plan as a learner that
+/// solves it itself, on the line and on the circle (the circle's second plan, after a
+/// contact, is solved and equal too). A profile on another grid is refused by name.
+#[test]
+fn the_reference_optimum_is_the_seeded_learners_first_plan() {
+    for scenario in ["paper-line", "paper-circle"] {
+        let (cfg, model, _, path) = setup(scenario);
+        let cons = || Constraints::new(model.clone(), path.clone()).expect("constraints");
+        let beta = cfg.paper_params(Some(scenario)).beta;
+        let new = || {
+            SeededLearner::new(
+                cons(),
+                cfg.reference.grid,
+                beta,
+                cfg.learning.contact_backoff,
+            )
+            .expect("seed")
+        };
+        let reference =
+            Reachability::new(GridRows::new(&mut cons(), cfg.reference.grid).expect("rows"))
+                .solve()
+                .expect("reference");
+        let (mut given, mut solving) = (new(), new());
+        given.remember_reference(&reference).expect("on the grid");
+        let plan = given.plan().expect("plan");
+        assert_eq!(plan, solving.plan().expect("solved plan"), "{scenario}");
+        let (mut plant, _) = plant_sim(&cfg, scenario).expect("plant");
+        let mut ctrl = TrialController::new(model.clone(), path.clone()).expect("controller");
+        let max_ticks = (cfg.loop_.max_trial_s * cfg.loop_.rate_hz).ceil() as u64;
+        let (o, _) = run_trial_end(&mut plant, &mut ctrl, &path, 1, &plan, max_ticks, |_, _| {})
+            .expect("trial");
+        given.update(&o);
+        solving.update(&o);
+        assert_eq!(
+            given.plan().expect("second plan"),
+            solving.plan().expect("second solved plan"),
+            "{scenario}"
+        );
+
+        let coarse = Reachability::new(
+            GridRows::new(&mut cons(), cfg.reference.grid / 2).expect("coarse rows"),
+        )
+        .solve()
+        .expect("coarse reference");
+        let err = new()
+            .remember_reference(&coarse)
+            .expect_err("another grid")
+            .to_string();
+        assert!(
+            err.contains("reference profile") && err.contains("points"),
+            "{err}"
+        );
+    }
+}
+
 /// However a trial controller's plan rows are computed, it gives the same trials, bit for
 /// bit, as one that computes them as the first plan reaches them: before the first trial
 /// (`prefill_plan_rows`, what a sweep does once per model and path), and on another thread as

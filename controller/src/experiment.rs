@@ -101,12 +101,17 @@ impl Experiment {
                 self.path.s0(),
                 self.path.sf(),
             )?),
-            LearnerKind::Seeded => Learner::Seeded(SeededLearner::new(
-                self.constraints()?,
-                self.cfg.reference.grid,
-                self.beta,
-                self.cfg.learning.contact_backoff,
-            )?),
+            LearnerKind::Seeded => {
+                let mut learner = SeededLearner::new(
+                    self.constraints()?,
+                    self.cfg.reference.grid,
+                    self.beta,
+                    self.cfg.learning.contact_backoff,
+                )?;
+                // Its first plan is the reference optimum solved above: not solved again.
+                learner.remember_reference(&self.profile)?;
+                Learner::Seeded(learner)
+            }
         })
     }
 

@@ -167,6 +167,38 @@ impl SeededLearner {
         })
     }
 
+    /// Takes the reference optimum of this learner's model and path on its grid (the
+    /// controller solves it anyway, for the gaps): the plan at the path's end within the whole
+    /// torque box is that very profile (the same rows on the same points, the same solve), so
+    /// the first trial's plan is not solved a second time. A profile on other grid points is
+    /// refused by name; one of another model or path cannot be told apart here, so the caller
+    /// passes the one of the learner's own `Constraints` (the tests compare the two plans).
+    pub fn remember_reference(&mut self, reference: &Profile) -> Result<(), LawError> {
+        let n = self.grid;
+        let on_grid = reference.s.len() == n + 1
+            && reference.s.first() == Some(&self.s0)
+            && reference.s.last() == Some(&self.sf);
+        if !on_grid {
+            return Err(LawError::Seed(format!(
+                "the reference profile runs over {} points of [{:?}, {:?}], not the {} of [{}, {}] this learner plans on",
+                reference.s.len(),
+                reference.s.first(),
+                reference.s.last(),
+                n + 1,
+                self.s0,
+                self.sf
+            )));
+        }
+        let key = (self.sf.to_bits(), 1.0_f64.to_bits(), None);
+        let memo = self.memo.get_mut();
+        memo.retain(|(k, _)| *k != key);
+        if memo.len() == MEMO {
+            memo.remove(0);
+        }
+        memo.push((key, reference.clone()));
+        Ok(())
+    }
+
     /// Re-attach the model after loading a persisted state.
     pub fn attach(&mut self, cons: Constraints) {
         self.cons = Some(cons);
