@@ -410,6 +410,31 @@ impl PlantSim {
 
     /// Ground truth: pose, its rate, closest path point and distance from the path.
     pub fn diagnostics(&mut self) -> Result<Diagnostics, SimError> {
+        let (x, xd) = self.project()?;
+        let d = self.model.path_dim();
+        let mut diag = Diagnostics::new(self.seq, self.trial, self.time, &x[..d], &xd[..d])
+            .map_err(|e| SimError::Message(e.to_string()))?;
+        diag.path_s = self.path_s;
+        diag.path_deviation = self.deviation;
+        diag.energy = self
+            .model
+            .energy_cached(&self.g, &self.gd, &mut self.ws)
+            .unwrap_or(f64::NAN);
+        Ok(diag)
+    }
+
+    /// The distance from the path, as [`PlantSim::diagnostics`] measures it (the same
+    /// projection, the same bits, and it moves the projection's guess the same way), without
+    /// the rest of the diagnostics (the energy, the message): what the in-process runner
+    /// hands the controller each tick.
+    pub fn path_deviation(&mut self) -> Result<f64, SimError> {
+        self.project()?;
+        Ok(self.deviation)
+    }
+
+    /// The true pose and its rate in path coordinates from the joints, projected onto the path
+    /// (from the last projection's `s`): sets the closest `s` and the distance.
+    fn project(&mut self) -> Result<([f64; MAX_DOF], [f64; MAX_DOF]), SimError> {
         let mut q = [0.0; MAX_JOINTS];
         let mut qd = [0.0; MAX_JOINTS];
         let t = self.time;
@@ -426,15 +451,7 @@ impl PlantSim {
         let (s, _, dev) = self.projector.project(&x[..d], &xd[..d], self.path_s);
         self.path_s = s;
         self.deviation = dev;
-        let mut diag = Diagnostics::new(self.seq, self.trial, self.time, &x[..d], &xd[..d])
-            .map_err(|e| SimError::Message(e.to_string()))?;
-        diag.path_s = s;
-        diag.path_deviation = dev;
-        diag.energy = self
-            .model
-            .energy_cached(&self.g, &self.gd, &mut self.ws)
-            .unwrap_or(f64::NAN);
-        Ok(diag)
+        Ok((x, xd))
     }
 
     /// Puts the robot at generalized state `(g, gd)` (first `n` entries each), keeping the

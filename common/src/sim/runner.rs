@@ -58,8 +58,7 @@ fn run_inner(
     ctrl.begin_plan(trial, plan);
     for tick in 0..max_ticks {
         let sample = plant.sample()?;
-        let diag = plant.diagnostics()?;
-        ctrl.observe_deviation(diag.path_deviation);
+        ctrl.observe_deviation(plant.path_deviation()?);
         let (cmd, info) = match ctrl.step(&sample) {
             Ok(answer) => answer,
             Err(_) if !strict && tick > 0 => {
