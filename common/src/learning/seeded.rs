@@ -113,6 +113,16 @@ type ProfileKey = (u64, u64, Option<(u64, u64)>);
 /// Profiles the memo keeps (the next plan's and the current one's).
 const MEMO: usize = 2;
 
+/// Puts `profile` in the memo under `key` (in place of one under the same key), dropping the
+/// oldest beyond [`MEMO`].
+fn keep(memo: &mut Vec<(ProfileKey, Profile)>, key: ProfileKey, profile: Profile) {
+    memo.retain(|(k, _)| *k != key);
+    if memo.len() == MEMO {
+        memo.remove(0);
+    }
+    memo.push((key, profile));
+}
+
 impl PartialEq for SeededLearner {
     fn eq(&self, other: &Self) -> bool {
         self.state == other.state
@@ -174,28 +184,21 @@ impl SeededLearner {
     /// refused by name; one of another model or path cannot be told apart here, so the caller
     /// passes the one of the learner's own `Constraints` (the tests compare the two plans).
     pub fn remember_reference(&mut self, reference: &Profile) -> Result<(), LawError> {
-        let n = self.grid;
-        let on_grid = reference.s.len() == n + 1
-            && reference.s.first() == Some(&self.s0)
-            && reference.s.last() == Some(&self.sf);
-        if !on_grid {
+        let points = reference.s.len();
+        let (first, last) = (
+            reference.s.first().copied().unwrap_or(f64::NAN),
+            reference.s.last().copied().unwrap_or(f64::NAN),
+        );
+        if points != self.grid + 1 || first != self.s0 || last != self.sf {
             return Err(LawError::Seed(format!(
-                "the reference profile runs over {} points of [{:?}, {:?}], not the {} of [{}, {}] this learner plans on",
-                reference.s.len(),
-                reference.s.first(),
-                reference.s.last(),
-                n + 1,
+                "the reference profile runs over {points} points of [{first}, {last}], not the {} of [{}, {}] this learner plans on",
+                self.grid + 1,
                 self.s0,
                 self.sf
             )));
         }
-        let key = (self.sf.to_bits(), 1.0_f64.to_bits(), None);
-        let memo = self.memo.get_mut();
-        memo.retain(|(k, _)| *k != key);
-        if memo.len() == MEMO {
-            memo.remove(0);
-        }
-        memo.push((key, reference.clone()));
+        let key = self.memo_key(self.sf, 1.0);
+        keep(self.memo.get_mut(), key, reference.clone());
         Ok(())
     }
 
@@ -217,23 +220,25 @@ impl SeededLearner {
 
     /// The model's optimum to `target` within `limit_scale` of the torque box.
     fn profile(&self, target: f64, limit_scale: f64) -> Result<Profile, LawError> {
-        let key = (
+        let key = self.memo_key(target, limit_scale);
+        if let Some((_, p)) = self.memo.borrow().iter().find(|(k, _)| *k == key) {
+            return Ok(p.clone());
+        }
+        let profile = self.solve_profile(target, limit_scale)?;
+        keep(&mut self.memo.borrow_mut(), key, profile.clone());
+        Ok(profile)
+    }
+
+    /// The memo's key of the profile to `target` within `limit_scale` of the torque box, with
+    /// the current back-off window.
+    fn memo_key(&self, target: f64, limit_scale: f64) -> ProfileKey {
+        (
             target.to_bits(),
             limit_scale.to_bits(),
             self.state
                 .backoff_window
                 .map(|(lo, hi)| (lo.to_bits(), hi.to_bits())),
-        );
-        if let Some((_, p)) = self.memo.borrow().iter().find(|(k, _)| *k == key) {
-            return Ok(p.clone());
-        }
-        let profile = self.solve_profile(target, limit_scale)?;
-        let mut memo = self.memo.borrow_mut();
-        if memo.len() == MEMO {
-            memo.remove(0);
-        }
-        memo.push((key, profile.clone()));
-        Ok(profile)
+        )
     }
 
     /// [`Self::profile`], solved.
