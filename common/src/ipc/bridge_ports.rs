@@ -21,7 +21,7 @@
 
 use super::error::IpcError;
 use super::kind::ServiceKind;
-use super::plant_ports::Observe;
+use super::observe::Observe;
 use super::services::{
     EVENT_COMMAND, EVENT_STATE, EVENT_TRIAL_RESPONSE, IpcNode, command_service,
     controller_wake_service, diagnostics_service, plant_wake_service, port_error, state_service,

@@ -132,6 +132,7 @@ pub mod doorbell;
 pub mod error;
 pub mod kind;
 pub mod node;
+pub mod observe;
 pub mod plant_ports;
 pub mod services;
 pub mod wait;
@@ -157,32 +158,4 @@ pub use services::{
 pub use wait::SpinWindow;
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::config::WakeMode;
-
-    #[test]
-    fn service_names_carry_the_instance() {
-        let name = service_name("inst-1", ServiceKind::State).map(|n| n.to_string());
-        assert_eq!(name.ok().as_deref(), Some("inst-1/tol/state"));
-        assert!(matches!(
-            service_name("", ServiceKind::Command),
-            Err(IpcError::InvalidName { .. })
-        ));
-        let long = "x".repeat(300);
-        assert!(matches!(
-            service_name(&long, ServiceKind::Trial),
-            Err(IpcError::InvalidName { .. })
-        ));
-    }
-
-    #[test]
-    fn wake_mode_parses_from_config_text() {
-        #[derive(serde::Deserialize)]
-        struct Cfg {
-            mode: WakeMode,
-        }
-        let cfg: Result<Cfg, _> = toml::from_str("mode = \"spin\"");
-        assert_eq!(cfg.map(|c| c.mode).ok(), Some(WakeMode::Spin));
-    }
-}
+mod tests;

@@ -4,17 +4,13 @@
 use super::bridge_ports::StateInjector;
 use super::error::IpcError;
 use super::kind::ServiceKind;
-use super::services::{
-    IpcNode, command_service, observe_diagnostics_service, observe_state_service,
-    plant_wake_service, port_error, trial_service,
-};
+use super::services::{IpcNode, command_service, plant_wake_service, port_error, trial_service};
 use super::wait::{Poll, newest, wait_until};
 use crate::config::WakeMode;
 use crate::messages::{Diagnostics, StateSample, TorqueCommand, TrialRequest, TrialResponse};
 use core::time::Duration;
 use iceoryx2::active_request::ActiveRequest;
 use iceoryx2::port::listener::Listener;
-use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::server::Server;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::ipc;
@@ -64,29 +60,6 @@ impl PendingRequest {
             service: ServiceKind::Trial,
             source,
         })
-    }
-}
-
-/// The plant's publishers on the observe services.
-#[derive(Debug)]
-pub(super) struct Observe {
-    pub(super) state: Publisher<ipc::Service, StateSample, ()>,
-    pub(super) diagnostics: Publisher<ipc::Service, Diagnostics, ()>,
-}
-
-impl Observe {
-    pub(super) fn open(node: &IpcNode, instance: &str) -> Result<Self, IpcError> {
-        let state = observe_state_service(node, instance)?
-            .publisher_builder()
-            .max_loaned_samples(1)
-            .create()
-            .map_err(|e| port_error(instance, ServiceKind::ObserveState, "publisher", e))?;
-        let diagnostics = observe_diagnostics_service(node, instance)?
-            .publisher_builder()
-            .max_loaned_samples(1)
-            .create()
-            .map_err(|e| port_error(instance, ServiceKind::ObserveDiagnostics, "publisher", e))?;
-        Ok(Self { state, diagnostics })
     }
 }
 

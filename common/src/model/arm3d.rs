@@ -456,5 +456,4 @@ impl Arm3d {
 }
 
 #[cfg(test)]
-#[path = "arm3d_tests.rs"]
 mod tests;

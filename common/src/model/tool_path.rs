@@ -538,5 +538,4 @@ pub fn inverse_condition(arm: &Arm3d, q: &[f64], dim: usize) -> f64 {
 }
 
 #[cfg(test)]
-#[path = "tool_path_tests.rs"]
 mod tests;

@@ -33,7 +33,6 @@ use super::coeffs::MAX_DOF;
 use super::spatial::{Mat3, Pose, SpatialInertia, Vec3};
 use std::collections::{HashMap, HashSet};
 
-#[path = "urdf_error.rs"]
 mod error;
 pub use error::UrdfLoadError;
 
@@ -483,5 +482,4 @@ pub fn parse_chain_str(xml: &str, tip: Option<&str>) -> Result<ChainSpec> {
 }
 
 #[cfg(test)]
-#[path = "urdf_tests.rs"]
 mod tests;

@@ -1,7 +1,6 @@
 //! A child process of the launcher (the plant, the controller, a bridge) and the threads that
 //! forward its output, line by line with a prefix.
 
-use super::POLL;
 use anyhow::{Context, Result};
 use common::errln;
 use common::ipc::DOORBELL_ENV;
@@ -11,6 +10,9 @@ use std::path::PathBuf;
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
+
+/// How often the launcher looks at its children.
+pub(super) const POLL: Duration = Duration::from_millis(2);
 
 /// One child process and its output forwarders.
 pub(super) struct ChildProc {

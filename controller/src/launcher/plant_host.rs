@@ -1,7 +1,7 @@
 //! `launch --plant-host`: the plant and this host's bridge to the controller's host.
 
-use super::child::ChildProc;
-use super::{LaunchArgs, POLL, Programs, Status, bridge_args, experiment_args, launcher_node};
+use super::args::{LaunchArgs, Programs, Status, bridge_args, experiment_args, launcher_node};
+use super::child::{ChildProc, POLL};
 use anyhow::{Context, Result};
 use common::config::BridgeMode;
 use common::ipc;

@@ -5,7 +5,7 @@
 use super::*;
 use crate::path::{Line, Shape};
 
-const UR5E: &str = include_str!("../../../assets/urdf/ur5e.urdf");
+const UR5E: &str = include_str!("../../../../assets/urdf/ur5e.urdf");
 
 fn ur5e() -> Arm3d {
     Arm3d::from_urdf_str(UR5E, Some("tool0")).expect("ur5e.urdf loads")

@@ -8,8 +8,8 @@ use crate::model::serial::SerialArm;
 use nalgebra::{DMatrix, Rotation3, Vector3};
 use proptest::prelude::*;
 
-const PLANAR: &str = include_str!("../../../assets/urdf/planar3.urdf");
-const UR5E: &str = include_str!("../../../assets/urdf/ur5e.urdf");
+const PLANAR: &str = include_str!("../../../../assets/urdf/planar3.urdf");
+const UR5E: &str = include_str!("../../../../assets/urdf/ur5e.urdf");
 
 fn planar() -> Arm3d {
     Arm3d::from_urdf_str(PLANAR, None).expect("planar3.urdf loads")

@@ -1,0 +1,477 @@
+//! The launch itself: checks, spawns the plant and the controller, supervises them, and
+//! writes the summary (see the module docs of [`super`] for the life cycle).
+
+use super::args::{
+    LaunchArgs, Programs, Status, already_served, bridge_args, experiment_args, signal_node,
+};
+use super::child::{ChildProc, POLL};
+use super::figures::summary_text;
+use super::hold;
+use super::plant_host::run_plant_host;
+use crate::experiment::Experiment;
+use anyhow::{Context, Result, bail};
+use common::config::Config;
+use common::ipc::{self, TrialClient};
+use common::messages::TrialKind;
+use common::reports::{ControllerEnd, ControllerReport, PlantEnd, PlantReport, Processes, Summary};
+use common::runtime::write_json;
+use common::runtime::{InstanceLock, check_writable};
+use common::{errln, out, outln};
+use std::ffi::OsString;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+/// Runs a process role when `args[1]` names one (`plant`, `controller`): `PROGRAM plant rest...`
+/// is the plant process with the arguments `rest...`, so a binary that launches the experiment
+/// can re-execute itself in both roles ([`Programs::this_executable`]). `None`: not a role.
+/// This is the one place of the controller crate that runs the plant's code.
+pub fn dispatch_role(args: &[OsString], program: &str) -> Option<std::process::ExitCode> {
+    let role = args.get(1).and_then(|a| a.to_str())?;
+    let role_args = |name: &str| -> Vec<OsString> {
+        std::iter::once(OsString::from(format!("{program} {name}")))
+            .chain(args.iter().skip(2).cloned())
+            .collect()
+    };
+    match role {
+        "plant" => Some(plant::process::main_with(role_args("plant"))),
+        "controller" => Some(crate::process::main_with(role_args("controller"))),
+        #[cfg(feature = "bridge")]
+        "bridge" => Some(crate::bridge::main_with(role_args("bridge"))),
+        #[cfg(not(feature = "bridge"))]
+        "bridge" => {
+            common::errln!(
+                "{program} bridge: this build has no Zenoh bridge (build the controller crate \
+                 with its `bridge` feature, on by default)"
+            );
+            Some(std::process::ExitCode::FAILURE)
+        }
+        _ => None,
+    }
+}
+
+/// The controller's (and the launch's) exit status when the experiment learned no motion.
+const NOT_LEARNED: i32 = common::runtime::EXIT_NOT_LEARNED as i32;
+
+/// The descriptors each process of a launch may hold at once (the launcher about 30, the
+/// plant and the controller about 70, a bridge more), with room to spare.
+const OPEN_FILES: u64 = 256;
+
+/// How long the launcher waits for a bridge that is exiting before it sends the remote plant's
+/// shutdown through it.
+const BRIDGE_EXIT: Duration = Duration::from_millis(200);
+
+/// This process's doorbell, made and installed on first use (its own waits, the shutdown
+/// client's, then sleep on it too), and the descriptor its children inherit. `None` (with a
+/// warning: the processes then wake through iceoryx2's event, as without it) if the system
+/// refuses one, or if this process holds one it inherited (it has no descriptor to pass on).
+fn launch_doorbell() -> Option<std::os::fd::RawFd> {
+    ipc::doorbell::install_new().unwrap_or_else(|e| {
+        errln!("launch: warning: {e}; the processes wake through iceoryx2's event");
+        None
+    })
+}
+
+/// Runs the experiment in two processes (with `--bridge`: the controller and the bridge to
+/// the plant's host; with `--plant-host`: [`run_plant_host`]).
+pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
+    // Checked (and raised where the hard limit allows) before anything starts: the children
+    // inherit the limit, and each needs as many.
+    common::runtime::ensure_open_files(OPEN_FILES, "launch")?;
+    if args.plant_host {
+        return run_plant_host(args, programs);
+    }
+    // The run's own scenario first; the whole file below, beside the experiment's build.
+    let mut cfg = args
+        .experiment
+        .load_own()
+        .context("loading the configuration")?;
+    if let Some(spec) = &args.bridge {
+        cfg.apply_bridge(spec);
+        cfg.validate_for(args.experiment.scenario.as_deref())
+            .context("the configuration with --bridge")?;
+        // The bridge's credentials file, read and checked before anything starts.
+        #[cfg(feature = "bridge")]
+        crate::bridge::auth::of_config(&cfg)?;
+    }
+    let remote = args.bridge.is_some();
+    // Check everything the children will check, before starting them: every scenario of the
+    // file in depth (on a second thread, 7-10 ms, beside the experiment's build and its
+    // reference solve, the instance's locks and the launcher's iceoryx2 node, which leave
+    // nothing behind if the check fails) and the experiment.
+    let whole = cfg.clone();
+    // The instance's services, created on a thread of their own beside the checks and held
+    // until the children have ended (see `hold`).
+    let instance = args.experiment.instance_in(&cfg);
+    let mut services = hold::ServiceHold::start(&instance)?;
+    let (checked, prepared) = std::thread::scope(|s| {
+        let checked = s.spawn(|| whole.validate());
+        let prepared = prepare(cfg, args, remote);
+        (checked.join(), prepared)
+    });
+    match checked {
+        Ok(r) => r.context("loading the configuration")?,
+        Err(_) => bail!("checking the configuration: the checking thread panicked"),
+    }
+    let (exp, _launch_lock, node) = prepared?;
+    if services.ready()? {
+        bail!(already_served(&instance));
+    }
+    let mode = exp.cfg.loop_.mode;
+    let out_dir = PathBuf::from(&exp.cfg.output.dir);
+    std::fs::create_dir_all(&out_dir)
+        .with_context(|| format!("creating the output directory {}", out_dir.display()))?;
+    // Everything the run will write is checked now: a run must not end in an error that was
+    // known before it started (the controller checks its own outputs again before the robot
+    // moves).
+    let resumed_trials = if args.run.resume {
+        if !exp.state_path().exists() {
+            bail!(
+                "--resume: no learning state at {} (run without --resume first)",
+                exp.state_path().display()
+            );
+        }
+        crate::state::check_resumable(&exp)?
+    } else {
+        0
+    };
+    let mut outputs = vec![
+        ("the learning state", exp.state_path()),
+        ("the fallback recording", exp.fallback_rrd(resumed_trials)),
+    ];
+    outputs.extend(args.summary.clone().map(|p| ("--summary", p)));
+    if let Ok(crate::telemetry::Sink::Save(path)) = exp.cfg.viewer.sink.parse() {
+        outputs.push(("--rerun save=", path));
+    }
+    for (what, path) in &outputs {
+        check_writable(path).with_context(|| format!("{what} {}", path.display()))?;
+    }
+    let plant_report = out_dir.join(format!("{instance}-plant.report.json"));
+    let controller_report = out_dir.join(format!("{instance}-controller.report.json"));
+    for p in [&plant_report, &controller_report] {
+        let _ = std::fs::remove_file(p);
+    }
+
+    let common_args = experiment_args(&args.experiment, &exp.scenario, mode, &instance);
+    let mut plant_args = common_args.clone();
+    plant_args.extend(["--report".to_string(), plant_report.display().to_string()]);
+    let bridge_cfg = &exp.cfg.bridge;
+    let link = format!(
+        "{} {}",
+        bridge_cfg.mode.name(),
+        bridge_cfg.endpoints.join(",")
+    );
+    let bridge_args = bridge_args(
+        &args.experiment,
+        &exp.cfg,
+        "controller",
+        &[
+            "--plant-report".to_string(),
+            plant_report.display().to_string(),
+        ],
+    );
+    let mut controller_args = common_args;
+    controller_args.extend([
+        "--learner".to_string(),
+        exp.learner.name().to_string(),
+        "--trials".to_string(),
+        exp.trials.to_string(),
+        "--rerun".to_string(),
+        exp.cfg.viewer.sink.clone(),
+        "--report".to_string(),
+        controller_report.display().to_string(),
+    ]);
+    if args.run.resume {
+        controller_args.push("--resume".to_string());
+    }
+    if args.run.all_trials {
+        controller_args.push("--all-trials".to_string());
+    }
+    // A local plant is shut down by the controller at its end (step 4 of the module docs);
+    // a remote one through the bridges, by the launcher.
+    if !remote {
+        controller_args.push("--shutdown-plant".to_string());
+    }
+
+    // The launch's doorbell (`ipc.doorbell`): only when both processes are ours and local.
+    let doorbell = if !remote && exp.cfg.ipc.doorbell {
+        launch_doorbell()
+    } else {
+        None
+    };
+    let mut plant = if remote {
+        outln!(
+            "launch: scenario {}, learner {}, {}, instance {instance}: starting the controller \
+             and the bridge to the plant's host (link {link})",
+            exp.scenario,
+            exp.learner.name(),
+            mode.name()
+        );
+        ChildProc::spawn("bridge", &programs.bridge, &bridge_args, false, None)?
+    } else {
+        outln!(
+            "launch: scenario {}, learner {}, {}, instance {instance}: starting the plant and the controller",
+            exp.scenario,
+            exp.learner.name(),
+            mode.name()
+        );
+        ChildProc::spawn("plant", &programs.plant, &plant_args, false, doorbell)?
+    };
+    let mut controller = ChildProc::spawn(
+        "controller",
+        &programs.controller,
+        &controller_args,
+        true,
+        doorbell,
+    )?;
+    let grace = Duration::from_secs_f64(exp.cfg.ipc.shutdown_timeout_s);
+    // The client of a bridged plant's shutdown, opened while the children start (opening a
+    // port costs a few ms of file syncs; at the end it would delay the plant's exit by as
+    // much). If it cannot be opened now, it is opened at the end. A local plant is shut down
+    // by its controller: the launcher opens one at the end only if it has to (a controller
+    // that ended without), and has one port less to open beside the children's start and to
+    // tear down at its end.
+    let mut shutdown_client = if remote {
+        TrialClient::open(&node, &instance).ok()
+    } else {
+        None
+    };
+
+    let mut interrupted = false;
+    let mut plant_first = false;
+    loop {
+        // The flag first: a terminal's SIGINT reaches the children too, and a plant that
+        // exits on it is part of the interruption, not a failure.
+        if ipc::termination_requested(&node) {
+            interrupted = true;
+            errln!("launch: interrupted; stopping both processes");
+            controller.terminate();
+            plant.terminate();
+            controller.wait_or_kill(grace)?;
+            break;
+        }
+        if controller.exited()? {
+            break;
+        }
+        if plant.exited()? {
+            interrupted = ipc::termination_requested(&node);
+            if !remote && !interrupted && shut_down_on_request(&plant_report) {
+                // The controller's REQ_SHUTDOWN at its end: it follows.
+                controller.wait_or_kill(grace)?;
+                break;
+            }
+            plant_first = !interrupted;
+            if plant_first && remote {
+                errln!(
+                    "launch: the bridge to the plant's host (link {link}) exited ({}) before \
+                     the controller: the link to the plant is down; stopping the controller",
+                    plant.describe()
+                );
+            } else if plant_first {
+                errln!(
+                    "launch: the plant exited ({}) before the controller; stopping the controller",
+                    plant.describe()
+                );
+            }
+            controller.terminate();
+            controller.wait_or_kill(grace)?;
+            break;
+        }
+        std::thread::sleep(POLL);
+    }
+    // The children hold the services now as long as they need them: the holder lets go, and
+    // its thread drops them beside the plant's end (joined when `services` is dropped).
+    services.release();
+    let mut plant_killed = false;
+    // A local controller that ran to its end has shut the plant down: it is on its way out.
+    let controller_ran = controller.success() || controller.exited_with(NOT_LEARNED);
+    let on_its_way = !remote && !interrupted && controller_ran && plant.wait_for(grace)?;
+    // A bridge that is on its way out (it failed, and the controller with it) takes no
+    // request: the remote plant's shutdown is not sent through it.
+    let bridge_leaving = remote && !controller_ran && plant.wait_for(BRIDGE_EXIT)?;
+    if !on_its_way && !bridge_leaving && !plant.exited()? {
+        let shut_down =
+            !interrupted && shutdown_plant(&node, &instance, shutdown_client.take(), grace);
+        if remote && !shut_down {
+            // The bridge ends by itself only after the plant's shutdown.
+            plant.terminate();
+        }
+        plant_killed = plant.wait_or_kill(grace)?;
+    }
+    controller.join_output(grace);
+    plant.join_output(grace);
+
+    let plant_rep: Option<PlantReport> = read_report(&plant_report, "plant");
+    let controller_rep: Option<ControllerReport> = read_report(&controller_report, "controller");
+    let plant_pid = match (&plant_rep, remote) {
+        (Some(p), true) => p.pid,
+        _ => plant.pid(),
+    };
+    let pids = (std::process::id(), plant_pid, controller.pid());
+    let ok = plant.success()
+        && controller_ran
+        && !plant_killed
+        && !plant_first
+        && !interrupted
+        && plant_rep.is_some()
+        && controller_rep.is_some();
+    let learned = controller.success()
+        && controller_rep
+            .as_ref()
+            .is_some_and(|c| c.end == ControllerEnd::Done);
+    let status = if interrupted {
+        Status::Interrupted
+    } else if ok && learned {
+        Status::Success
+    } else if ok {
+        Status::NotLearned
+    } else {
+        Status::Failure
+    };
+    if let (Some(p), Some(c)) = (&plant_rep, &controller_rep) {
+        let summary = Summary::new(
+            c,
+            p,
+            Processes {
+                instance: instance.clone(),
+                launch_pid: pids.0,
+                plant_pid: pids.1,
+                controller_pid: pids.2,
+            },
+        );
+        out!("{}", summary_text(&summary));
+        if let Some(path) = &args.summary {
+            write_json(path, &summary)
+                .with_context(|| format!("writing the summary {}", path.display()))?;
+            outln!("launch: summary written to {}", path.display());
+        }
+    }
+    let plant_name = if remote { "bridge" } else { "plant" };
+    outln!(
+        "launch: processes: launch pid {}, {plant_name} pid {} ({}), controller pid {} ({})",
+        pids.0,
+        plant.pid(),
+        plant.describe(),
+        pids.2,
+        controller.describe()
+    );
+    if remote && plant_rep.is_some() {
+        outln!("launch: the plant (pid {plant_pid}) ran on the other host, over link {link}");
+    }
+    if status == Status::NotLearned {
+        errln!(
+            "launch: the experiment learned no motion ({}); exit status {NOT_LEARNED}",
+            controller_rep.as_ref().map_or("no controller report", |c| {
+                if c.trials.last().is_some_and(|t| t.failed()) {
+                    "its last trial failed"
+                } else {
+                    "the learner did not converge within its trials"
+                }
+            })
+        );
+    }
+    if status == Status::Failure {
+        errln!(
+            "launch: failed ({plant_name} {}, controller {}{}{})",
+            plant.describe(),
+            controller.describe(),
+            if interrupted { ", interrupted" } else { "" },
+            if plant_rep.is_none() || controller_rep.is_none() {
+                ", a report is missing"
+            } else {
+                ""
+            }
+        );
+    }
+    Ok(status)
+}
+
+/// The experiment, the launch's lock of its instance and the launcher's node: what comes
+/// before the children start and leaves nothing behind (the lock goes with this process, the
+/// node when dropped).
+fn prepare(
+    cfg: Config,
+    args: &LaunchArgs,
+    remote: bool,
+) -> Result<(Experiment, InstanceLock, ipc::IpcNode)> {
+    let exp = Experiment::new(cfg, &args.experiment, &args.run)?;
+    exp.cfg
+        .viewer
+        .sink
+        .parse::<crate::telemetry::Sink>()
+        .with_context(|| format!("telemetry sink `{}`", exp.cfg.viewer.sink))?;
+    let instance = &exp.cfg.ipc.instance;
+    // One launch per instance: the lock is held until this process ends (however it ends), so
+    // two launches started together cannot both pass; the plant's and the controller's locks
+    // must be free too (a plant or controller started by hand on this instance).
+    let lock = InstanceLock::acquire(instance, "launch")?;
+    let roles: &[&str] = if remote {
+        &["controller", "bridge-controller"]
+    } else {
+        &["plant", "controller"]
+    };
+    for role in roles {
+        InstanceLock::check_free(instance, role)?;
+    }
+    // Whether a plant serves the instance already is asked of the services' holder, which
+    // opens the trial service anyway (`run`).
+    let node = signal_node()?;
+    Ok((exp, lock, node))
+}
+
+/// Whether the plant's report at `path` says it ended on a `REQ_SHUTDOWN` (read quietly: a
+/// missing or unreadable report is `false`, and is named when the reports are read).
+fn shut_down_on_request(path: &Path) -> bool {
+    std::fs::read_to_string(path)
+        .ok()
+        .and_then(|text| serde_json::from_str::<PlantReport>(&text).ok())
+        .is_some_and(|r| r.end == PlantEnd::Shutdown)
+}
+
+/// `REQ_SHUTDOWN` to the plant of `instance` through `client` (opened now if `None`; best
+/// effort: the plant is killed after the grace period anyway); whether the plant accepted it.
+fn shutdown_plant(
+    node: &ipc::IpcNode,
+    instance: &str,
+    client: Option<TrialClient>,
+    timeout: Duration,
+) -> bool {
+    let client = client.map_or_else(
+        || {
+            // A controller that was killed leaves its ports behind; remove them first
+            // (quietly, instead of iceoryx2 warning about them when the service is opened).
+            let _ = ipc::cleanup_dead_nodes();
+            TrialClient::open(node, instance)
+        },
+        Ok,
+    );
+    match client {
+        Ok(mut client) => match client.request(TrialKind::Shutdown, 0, &[], &[], timeout) {
+            Ok(r) if r.is_accepted() => return true,
+            Ok(r) => errln!(
+                "launch: the plant refused REQ_SHUTDOWN (code {}: {})",
+                r.error_code,
+                common::messages::error_text(r.error_code)
+            ),
+            Err(e) => errln!("launch: REQ_SHUTDOWN to the plant: {e}"),
+        },
+        Err(e) => errln!("launch: opening the trial service for REQ_SHUTDOWN: {e}"),
+    }
+    false
+}
+
+fn read_report<T: serde::de::DeserializeOwned>(path: &Path, who: &str) -> Option<T> {
+    let text = match std::fs::read_to_string(path) {
+        Ok(t) => t,
+        Err(e) => {
+            errln!("launch: no {who} report at {}: {e}", path.display());
+            return None;
+        }
+    };
+    match serde_json::from_str(&text) {
+        Ok(r) => Some(r),
+        Err(e) => {
+            errln!("launch: unreadable {who} report {}: {e}", path.display());
+            None
+        }
+    }
+}
