@@ -94,10 +94,10 @@ fn setup(cfg: &Config, allocation: Allocation) -> Midway {
 fn learning_run_plans(cfg: &Config) -> Vec<Plan> {
     let path = cfg.path("paper-line").expect("path");
     let model = cfg.model("paper-line", false).expect("model");
-    let mut learner = Learner::Paper(
+    let mut learner = Learner::from_law(Box::new(
         PaperLaw::new(cfg.paper_params(Some("paper-line")), path.s0(), path.sf())
             .expect("paper law"),
-    );
+    ));
     let (mut plant, _) = plant_sim(cfg, "paper-line").expect("plant");
     let mut ctrl = TrialController::new(model, path.clone()).expect("trial controller");
     let mut plans = Vec::new();

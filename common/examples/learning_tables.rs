@@ -63,13 +63,13 @@ fn run(cfg: &Config, scenario: &str, seeded: bool) -> Result<(), Box<dyn std::er
             // As the controller process: the first plan is the reference optimum solved for
             // the gaps above, not solved again.
             learner.remember_reference(&reference)?;
-            Learner::Seeded(learner)
+            Learner::from_law(Box::new(learner))
         } else {
-            Learner::Paper(PaperLaw::new(
+            Learner::from_law(Box::new(PaperLaw::new(
                 cfg.paper_params(Some(scenario)),
                 path.s0(),
                 path.sf(),
-            )?)
+            )?))
         })
     };
     let max_ticks = (cfg.loop_.max_trial_s * cfg.loop_.rate_hz).ceil() as u64;

@@ -12,7 +12,8 @@
 //! `controller_tick_us` (to the command sent) and `plant_tick_us` (the simulation's tick)
 //! (each with `p50`, `p99`, `max`, ...).
 
-use crate::config::{Learner, Mode, PlantNoise};
+use crate::config::{Mode, PlantNoise};
+use crate::learning::LearnerKind;
 use crate::learning::TrialRecord;
 use crate::runtime::{AllocReport, Percentiles, RtStatus};
 use serde::{Deserialize, Serialize};
@@ -226,7 +227,7 @@ pub struct ControllerReport {
     /// Loop mode (as configured; the plant's report is authoritative).
     pub mode: Mode,
     /// Learning law.
-    pub learner: Learner,
+    pub learner: LearnerKind,
     /// iceoryx2 instance.
     pub instance: String,
     /// Reference optimum of the controller's model, s.
@@ -395,7 +396,7 @@ pub struct Summary {
     /// Loop mode (the plant's).
     pub mode: Mode,
     /// Learning law.
-    pub learner: Learner,
+    pub learner: LearnerKind,
     /// Reference optimum of the controller's model, s.
     pub optimal_time_s: f64,
     /// The learned motion's time, s (none when no trial stopped within beta without contact).

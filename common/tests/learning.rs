@@ -203,7 +203,7 @@ fn run_filtered(cfg: &Config, scenario: &str, seeded: bool, filter: bool) -> Run
     );
     let params = cfg.paper_params(Some(scenario));
     let mut learner = if seeded {
-        Learner::Seeded(
+        Learner::from_law(Box::new(
             SeededLearner::new(
                 Constraints::new(model, path.clone()).expect("constraints"),
                 cfg.reference.grid,
@@ -211,9 +211,11 @@ fn run_filtered(cfg: &Config, scenario: &str, seeded: bool, filter: bool) -> Run
                 cfg.learning.contact_backoff,
             )
             .expect("seed"),
-        )
+        ))
     } else {
-        Learner::Paper(PaperLaw::new(params, path.s0(), path.sf()).expect("law"))
+        Learner::from_law(Box::new(
+            PaperLaw::new(params, path.s0(), path.sf()).expect("law"),
+        ))
     };
     let max_ticks = (cfg.loop_.max_trial_s * cfg.loop_.rate_hz).ceil() as u64;
     let mut out = Vec::new();
@@ -230,7 +232,7 @@ fn run_filtered(cfg: &Config, scenario: &str, seeded: bool, filter: bool) -> Run
             learner.update(&o);
         }
         out.push(o);
-        if let Learner::Paper(p) = &learner {
+        if let Some(p) = learner.law::<PaperLaw>() {
             split |= p.split().is_some();
         }
         if learner.converged() {

@@ -60,7 +60,7 @@ fn learning_run(scenario: &str, seeded: bool, substeps: usize) -> Vec<TrialOutco
     ctrl.set_tick(1.0 / cfg.loop_.rate_hz);
     let params = cfg.paper_params(Some(scenario));
     let mut learner = if seeded {
-        Learner::Seeded(
+        Learner::from_law(Box::new(
             SeededLearner::new(
                 Constraints::new(model, path.clone()).expect("constraints"),
                 cfg.reference.grid,
@@ -68,9 +68,11 @@ fn learning_run(scenario: &str, seeded: bool, substeps: usize) -> Vec<TrialOutco
                 cfg.learning.contact_backoff,
             )
             .expect("seeded learner"),
-        )
+        ))
     } else {
-        Learner::Paper(PaperLaw::new(params, path.s0(), path.sf()).expect("paper law"))
+        Learner::from_law(Box::new(
+            PaperLaw::new(params, path.s0(), path.sf()).expect("paper law"),
+        ))
     };
     let max_ticks = (cfg.loop_.max_trial_s * cfg.loop_.rate_hz).ceil().max(1.0) as u64;
     let mut out = Vec::new();

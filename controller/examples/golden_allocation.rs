@@ -18,7 +18,8 @@
 //! in the golden test's own format (what `TOL_BLESS=1` would write after a lockstep run).
 
 use anyhow::{Context, Result};
-use common::config::{Config, DEFAULT_CONFIG, ExperimentArgs, Learner, Mode, RunArgs};
+use common::config::{Config, DEFAULT_CONFIG, ExperimentArgs, Mode, RunArgs};
+use common::learning::LearnerKind;
 use common::learning::TrialOutcome;
 use common::learning::{History, TrialEnd, TrialRecord};
 use common::sim::Allocation;
@@ -75,7 +76,7 @@ fn same_run(a: &[GoldenTrial], b: &[GoldenTrial]) -> bool {
     a.len() == b.len() && a.iter().zip(b).all(|(x, y)| same(x, y))
 }
 
-fn experiment(scenario: &str, learner: Learner) -> Result<Experiment> {
+fn experiment(scenario: &str, learner: LearnerKind) -> Result<Experiment> {
     let cfg = Config::from_toml(DEFAULT_CONFIG, "launch.toml")?;
     Experiment::new(
         cfg,
@@ -95,7 +96,7 @@ fn experiment(scenario: &str, learner: Learner) -> Result<Experiment> {
 /// experiment's reference solve).
 fn run(
     scenario: &str,
-    learner: Learner,
+    learner: LearnerKind,
     allocation: Allocation,
 ) -> Result<(Vec<GoldenTrial>, f64)> {
     let mut exp = experiment(scenario, learner)?;
@@ -116,7 +117,7 @@ fn run(
 /// the largest `|tau_active - tau_clarabel|` (N m) over all ticks and actuators where clarabel
 /// solved, the ticks, and the ticks where clarabel failed (its controller then holds the last
 /// torque, so the difference there is clarabel's failure, not the allocation).
-fn torque_change(scenario: &str, learner: Learner) -> Result<(f64, u64, u64)> {
+fn torque_change(scenario: &str, learner: LearnerKind) -> Result<(f64, u64, u64)> {
     let exp = experiment(scenario, learner)?;
     let (mut plant, path) = plant_sim(&exp.cfg, &exp.scenario)?;
     let mut active = exp.trial_controller()?;
@@ -222,10 +223,10 @@ fn main() -> Result<()> {
     let bless = std::env::args().any(|a| a == "--bless");
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../tests/golden");
     for (scenario, learner, name) in [
-        ("paper-line", Learner::Paper, "paper"),
-        ("paper-circle", Learner::Paper, "paper"),
-        ("paper-line", Learner::Seeded, "seeded"),
-        ("paper-circle", Learner::Seeded, "seeded"),
+        ("paper-line", LearnerKind::Paper, "paper"),
+        ("paper-circle", LearnerKind::Paper, "paper"),
+        ("paper-line", LearnerKind::Seeded, "seeded"),
+        ("paper-circle", LearnerKind::Seeded, "seeded"),
     ] {
         let file = dir.join(format!("{scenario}-{name}.json"));
         let text = std::fs::read_to_string(&file).with_context(|| format!("{}", file.display()))?;

@@ -13,9 +13,9 @@
 //! them all).
 
 use anyhow::{Context, Result};
-use common::config::{Config, ExperimentArgs, Learner as LearnerKind, RunArgs};
+use common::config::{Config, ExperimentArgs, RunArgs};
 use common::constraints::Constraints;
-use common::learning::{History, Learner, PaperLaw, Plan, SeededLearner, TrialRecord};
+use common::learning::{History, LawContext, Learner, LearnerKind, Plan, TrialRecord};
 use common::messages::MAX_JOINTS;
 use common::model::{MAX_DOF, Model};
 use common::path::Path;
@@ -94,33 +94,25 @@ impl Experiment {
             .with_context(|| format!("the constraints of scenario `{}`", self.scenario))
     }
 
-    /// A fresh learner of the configured kind.
+    /// A fresh learner of the configured kind (a seeded one takes the reference optimum
+    /// solved above as its first plan: it is not solved again).
     pub fn new_learner(&self) -> Result<Learner> {
-        Ok(match self.learner {
-            LearnerKind::Paper => Learner::Paper(PaperLaw::new(
-                self.cfg.paper_params(Some(&self.scenario)),
-                self.path.s0(),
-                self.path.sf(),
-            )?),
-            LearnerKind::Seeded => {
-                let mut learner = SeededLearner::new(
-                    self.constraints()?,
-                    self.cfg.reference.grid,
-                    self.beta,
-                    self.cfg.learning.contact_backoff,
-                )?;
-                // Its first plan is the reference optimum solved above: not solved again.
-                learner.remember_reference(&self.profile)?;
-                Learner::Seeded(learner)
-            }
-        })
+        let constraints = self.constraints()?;
+        let ctx = LawContext {
+            params: self.cfg.paper_params(Some(&self.scenario)),
+            s0: self.path.s0(),
+            sf: self.path.sf(),
+            constraints: &constraints,
+            grid: self.cfg.reference.grid,
+            contact_backoff: self.cfg.learning.contact_backoff,
+            reference: Some(&self.profile),
+        };
+        Ok(Learner::new(self.learner, &ctx)?)
     }
 
-    /// Re-attaches what a deserialized learner does not carry (the seeded learner's model).
+    /// Re-attaches what a deserialized learner does not carry (the controller's model).
     pub fn attach(&self, learner: &mut Learner) -> Result<()> {
-        if let Learner::Seeded(s) = learner {
-            s.attach(self.constraints()?);
-        }
+        learner.attach(self.constraints()?);
         Ok(())
     }
 

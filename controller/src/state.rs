@@ -16,7 +16,6 @@
 
 use crate::experiment::Experiment;
 use anyhow::{Context, Result, bail};
-use common::config::Learner as LearnerKind;
 use common::learning::{History, Learner};
 use common::runtime::write_json;
 use serde::{Deserialize, Serialize};
@@ -87,10 +86,7 @@ fn load_state(path: &std::path::Path, exp: &Experiment) -> Result<LearningState>
             exp.scenario
         );
     }
-    let kind = match state.learner {
-        Learner::Paper(_) => LearnerKind::Paper,
-        Learner::Seeded(_) => LearnerKind::Seeded,
-    };
+    let kind = state.learner.kind();
     if kind != exp.learner {
         bail!(
             "--resume: {} holds the {} learner, not {}",
@@ -245,9 +241,9 @@ mod tests {
         LearningState {
             version: STATE_VERSION,
             scenario: scenario.to_string(),
-            learner: Learner::Paper(
+            learner: Learner::from_law(Box::new(
                 PaperLaw::new(PaperParams::default(), 0.0, 1.0).expect("the default law"),
-            ),
+            )),
             history: History::default(),
         }
     }

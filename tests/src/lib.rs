@@ -301,7 +301,7 @@ pub const LOCKSTEP_TIMEOUT: Duration = Duration::from_secs(180);
 /// lockstep run over the processes must reproduce bit for bit.
 pub fn in_process(
     scenario: &str,
-    learner: common::config::Learner,
+    learner: common::learning::LearnerKind,
     trials: Option<u32>,
 ) -> Result<Vec<common::learning::TrialOutcome>, TestError> {
     in_process_with(common::config::DEFAULT_CONFIG, scenario, learner, trials)
@@ -312,7 +312,7 @@ pub fn in_process(
 pub fn in_process_with(
     config_text: &str,
     scenario: &str,
-    learner: common::config::Learner,
+    learner: common::learning::LearnerKind,
     trials: Option<u32>,
 ) -> Result<Vec<common::learning::TrialOutcome>, TestError> {
     use common::config::{Config, ExperimentArgs, Mode, RunArgs};

@@ -5,7 +5,7 @@
 //! reference optimum; the trials are the in-process runner's, bit for bit, and our per-tick
 //! code allocates nothing.
 
-use common::config::Learner as LearnerKind;
+use common::learning::LearnerKind;
 use common::learning::TrialOutcome;
 use common::reports::Summary;
 use system_tests::{TempDir, TestError, in_process, run_lockstep_as, serial, unique};

@@ -13,7 +13,8 @@
 //!
 //! Needs a build with the controller's `bridge` feature (the default).
 
-use common::config::{DEFAULT_CONFIG, Learner};
+use common::config::DEFAULT_CONFIG;
+use common::learning::LearnerKind;
 use common::learning::TrialEnd;
 use common::reports::Summary;
 use std::path::{Path, PathBuf};
@@ -309,7 +310,7 @@ fn the_paper_line_is_learned_across_the_bridges_in_lockstep_bit_for_bit() -> Res
     p.check("the plant host")?;
     let s = Summary::read(&summary)?;
     assert!(s.converged, "not converged: {:?}", s.trials.len());
-    let reference = in_process("paper-line", Learner::Paper, None)?;
+    let reference = in_process("paper-line", LearnerKind::Paper, None)?;
     let trials: Vec<_> = s.trials.iter().map(|t| t.outcome.clone()).collect();
     assert_eq!(
         trials, reference,
@@ -672,7 +673,7 @@ fn a_second_controller_host_is_refused_while_the_first_drives() -> Result<(), Te
         p.stderr
     );
     let s1 = Summary::read(&summary)?;
-    let reference = in_process("paper-line", Learner::Paper, Some(30))?;
+    let reference = in_process("paper-line", LearnerKind::Paper, Some(30))?;
     let trials: Vec<_> = s1.trials.iter().map(|t| t.outcome.clone()).collect();
     let n = trials.len().min(reference.len());
     assert_eq!(

@@ -7,7 +7,7 @@
 //! processes being distinct, no allocation in our per-tick code, `--resume` continuing
 //! bit-identically, and the standalone `plant` and `controller` binaries working together.
 
-use common::config::Learner as LearnerKind;
+use common::learning::LearnerKind;
 use common::learning::TrialOutcome;
 use common::reports::{ControllerReport, PlantEnd, PlantReport, Summary};
 use std::time::Duration;

@@ -1,8 +1,9 @@
 //! The command-line arguments that pick and override an experiment, declared once and
 //! flattened into `launch`, `plant` and `controller` (clap derive).
 
-use super::schema::{Config, Learner, Mode};
+use super::schema::{Config, Mode};
 use super::validate::{parse_instance, parse_trials};
+use crate::learning::LearnerKind;
 use std::path::PathBuf;
 
 /// Which experiment: the configuration file, the scenario, the loop mode, the iceoryx2
@@ -28,7 +29,7 @@ pub struct ExperimentArgs {
 pub struct RunArgs {
     /// Learning law (default: the config's learning.learner).
     #[arg(long, value_enum)]
-    pub learner: Option<Learner>,
+    pub learner: Option<LearnerKind>,
     /// Largest number of trials, resumed ones included (default: the scenario's, else
     /// learning.trials).
     #[arg(long, value_parser = parse_trials)]

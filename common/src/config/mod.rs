@@ -36,9 +36,9 @@ pub use fingerprint::{FINGERPRINT_NAMES, Fingerprint};
 pub use load::{Checked, DEFAULT_CONFIG};
 pub use schema::{
     BridgeConfig, BridgeMode, Config, ControlRole, CpuPlacement, DEFAULT_PATH_TOLERANCE, IpcConfig,
-    Learner, LearningConfig, LearningOverride, LoopConfig, MAX_DELAY_TICKS, Mismatch, Mode,
-    OutputConfig, PathConfig, PayloadConfig, PlantNoise, ReferenceConfig, RobotConfig, Scenario,
-    SpaceConfig, ViewerConfig, WakeMode,
+    LearningConfig, LearningOverride, LoopConfig, MAX_DELAY_TICKS, Mismatch, Mode, OutputConfig,
+    PathConfig, PayloadConfig, PlantNoise, ReferenceConfig, RobotConfig, Scenario, SpaceConfig,
+    ViewerConfig, WakeMode,
 };
 pub use validate::{
     GRID, TRIALS, endpoint_problem, parse_grid, parse_instance, parse_trials, valid_instance,

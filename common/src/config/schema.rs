@@ -1,6 +1,7 @@
 //! The schema of `launch.toml`: typed serde structs, `deny_unknown_fields`, units in every
 //! field's doc. Ranges are checked in [`super::validate`], not here.
 
+use crate::learning::LearnerKind;
 use crate::path::{Arc, Line};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -398,33 +399,12 @@ impl Mode {
     }
 }
 
-/// Which learning law runs (`learning.learner`, `--learner`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "lowercase")]
-#[value(rename_all = "lowercase")]
-pub enum Learner {
-    /// The paper's law (section 3 and 4).
-    Paper,
-    /// Seeded from the reference optimum of the controller's model.
-    Seeded,
-}
-
-impl Learner {
-    /// The name the config and the command line use.
-    pub fn name(self) -> &'static str {
-        match self {
-            Learner::Paper => "paper",
-            Learner::Seeded => "seeded",
-        }
-    }
-}
-
 /// Learning settings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LearningConfig {
     /// Learning law.
-    pub learner: Learner,
+    pub learner: LearnerKind,
     /// Largest number of trials.
     pub trials: u32,
     /// The paper's law: early step fraction of the path length.

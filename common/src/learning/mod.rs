@@ -3,9 +3,12 @@
 //!
 //! Files, bottom up (each imports only the ones before it): [`sequence`] (phases, sequences,
 //! plans), [`error`], [`table`] (the paper's table), [`outcome`] (trial outcome, record and
-//! history), [`paper`] (the paper's law), [`seeded`] (the seeded learner), [`learner`] (either one).
+//! history), [`law`] (the seam a law implements, and the list of laws), [`paper`] (the paper's
+//! law), [`seeded`] (the seeded learner), [`learner`] (the law of a run, and what builds each
+//! kind).
 
 pub mod error;
+pub mod law;
 pub mod learner;
 pub mod outcome;
 pub mod paper;
@@ -14,7 +17,8 @@ pub mod sequence;
 pub mod table;
 
 pub use error::LawError;
-pub use learner::Learner;
+pub use law::{LearnerKind, LearningLaw};
+pub use learner::{LawContext, Learner};
 pub use outcome::{History, TrialEnd, TrialOutcome, TrialRecord};
 pub use paper::{
     FLOOR_SPEED_TOL, FloorSearch, OVERSHOOT_MARGIN, Pair, PaperLaw, PaperParams, Probe,

@@ -80,7 +80,9 @@
 //! the model's optimum.
 
 use super::error::LawError;
+use super::law::{LearnerKind, LearningLaw};
 use super::outcome::TrialOutcome;
+use super::sequence::Plan;
 use super::sequence::{Phase, Sequence};
 use super::table::TableRow;
 use serde::{Deserialize, Serialize};
@@ -756,5 +758,50 @@ impl PaperLaw {
             problems.push(format!("its next trial is not a valid sequence: {e}"));
         }
         problems
+    }
+}
+
+impl LearningLaw for PaperLaw {
+    fn kind(&self) -> LearnerKind {
+        LearnerKind::Paper
+    }
+
+    fn plan(&self) -> Result<Plan, LawError> {
+        Ok(Plan::Sequence(self.sequence()?))
+    }
+
+    fn update(&mut self, outcome: &TrialOutcome) {
+        PaperLaw::update(self, outcome);
+    }
+
+    fn converged(&self) -> bool {
+        PaperLaw::converged(self)
+    }
+
+    fn table_row(&self, outcome: &TrialOutcome) -> TableRow {
+        PaperLaw::table_row(self, outcome)
+    }
+
+    fn resume_problems(&self, fresh: &dyn LearningLaw) -> Vec<String> {
+        match fresh.as_any().downcast_ref::<PaperLaw>() {
+            Some(fresh) => PaperLaw::resume_problems(self, fresh),
+            None => vec![format!(
+                "the state holds the {} learner, the configuration the {}",
+                self.kind().name(),
+                fresh.kind().name()
+            )],
+        }
+    }
+
+    fn state(&self) -> serde_json::Value {
+        serde_json::to_value(self).unwrap_or(serde_json::Value::Null)
+    }
+
+    fn clone_law(&self) -> Box<dyn LearningLaw> {
+        Box::new(self.clone())
+    }
+
+    fn as_any(&self) -> &dyn std::any::Any {
+        self
     }
 }

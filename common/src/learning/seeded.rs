@@ -3,8 +3,10 @@
 //! margin).
 
 use super::error::LawError;
+use super::law::{LearnerKind, LearningLaw};
 use super::outcome::TrialOutcome;
 use super::sequence::{MAX_PHASES, Phase, Plan, Sequence};
+use super::table::TableRow;
 use crate::constraints::Constraints;
 use crate::reference::{Arc, GridRows, Profile, Reachability};
 use serde::{Deserialize, Serialize};
@@ -397,5 +399,71 @@ impl SeededLearner {
             problems.push(format!("the last trial ({ht}, {hd}) is not finite"));
         }
         problems
+    }
+}
+
+impl LearningLaw for SeededLearner {
+    fn kind(&self) -> LearnerKind {
+        LearnerKind::Seeded
+    }
+
+    fn plan(&self) -> Result<Plan, LawError> {
+        SeededLearner::plan(self)
+    }
+
+    fn update(&mut self, outcome: &TrialOutcome) {
+        SeededLearner::update(self, outcome);
+    }
+
+    fn converged(&self) -> bool {
+        SeededLearner::converged(self)
+    }
+
+    /// The switch points of the plan in pairs (`s1 s2 ds`; no step: the seeded learner does
+    /// not step).
+    fn table_row(&self, outcome: &TrialOutcome) -> TableRow {
+        let sw = &outcome.switch_points;
+        let pairs = sw.chunks(2).map(|c| {
+            let (a, b) = (c[0], *c.get(1).unwrap_or(&c[0]));
+            (a, b, b - a, 0.0)
+        });
+        TableRow {
+            step: outcome.trial,
+            pairs: pairs.collect(),
+            sdot: outcome.sdot_at_switch,
+            delta: outcome.delta,
+            contact: outcome.contact(),
+            time_s: outcome.time_s,
+            split: None,
+            gap_percent: None,
+            failed: None,
+        }
+    }
+
+    fn resume_problems(&self, fresh: &dyn LearningLaw) -> Vec<String> {
+        match fresh.as_any().downcast_ref::<SeededLearner>() {
+            Some(fresh) => SeededLearner::resume_problems(self, fresh),
+            None => vec![format!(
+                "the state holds the {} learner, the configuration the {}",
+                self.kind().name(),
+                fresh.kind().name()
+            )],
+        }
+    }
+
+    fn attach(&mut self, constraints: Constraints) {
+        SeededLearner::attach(self, constraints);
+    }
+
+    fn state(&self) -> serde_json::Value {
+        serde_json::to_value(self).unwrap_or(serde_json::Value::Null)
+    }
+
+    fn clone_law(&self) -> Box<dyn LearningLaw> {
+        Box::new(self.clone())
+    }
+
+    fn as_any(&self) -> &dyn std::any::Any {
+        self
     }
 }
