@@ -6,6 +6,7 @@ use common::model::{DualArm, DualArmParams};
 use common::model::{KinematicsError, MAX_DOF, Model, PathCoeffs, check_path_kinematics};
 use common::model::{PathSpace, SerialArm};
 use common::path::{Line, Path, PathPoint, Shape, Spline};
+use common::sim::integrate::rk4_step;
 
 fn paper_model() -> Model {
     Model::DualArm(DualArm::paper())
@@ -308,7 +309,8 @@ fn inverse_forward_dynamics_round_trip() {
     }
 }
 
-/// Classical RK4 on the generalized state, torque-free.
+/// The plant's integrator (`common::sim::integrate::rk4_step`) on the generalized state,
+/// torque-free.
 fn simulate_energy_drift(
     model: &Model,
     g0: &[f64],
@@ -329,41 +331,11 @@ fn simulate_energy_drift(
         let mut a = [0.0; MAX_DOF];
         model
             .forward_dynamics(g, gd, &tau, &mut ws, &mut a)
-            .expect("regular configuration during the run");
-        a
+            .map(|()| a)
     };
     let steps = (duration / dt).round() as usize;
     for _ in 0..steps {
-        let k1a = deriv(&g, &gd);
-        let k1v = gd;
-        let mut g2 = g;
-        let mut v2 = gd;
-        for k in 0..n {
-            g2[k] += 0.5 * dt * k1v[k];
-            v2[k] += 0.5 * dt * k1a[k];
-        }
-        let k2a = deriv(&g2, &v2);
-        let k2v = v2;
-        let mut g3 = g;
-        let mut v3 = gd;
-        for k in 0..n {
-            g3[k] += 0.5 * dt * k2v[k];
-            v3[k] += 0.5 * dt * k2a[k];
-        }
-        let k3a = deriv(&g3, &v3);
-        let k3v = v3;
-        let mut g4 = g;
-        let mut v4 = gd;
-        for k in 0..n {
-            g4[k] += dt * k3v[k];
-            v4[k] += dt * k3a[k];
-        }
-        let k4a = deriv(&g4, &v4);
-        let k4v = v4;
-        for k in 0..n {
-            g[k] += dt / 6.0 * (k1v[k] + 2.0 * k2v[k] + 2.0 * k3v[k] + k4v[k]);
-            gd[k] += dt / 6.0 * (k1a[k] + 2.0 * k2a[k] + 2.0 * k3a[k] + k4a[k]);
-        }
+        rk4_step(&mut g, &mut gd, n, dt, &mut deriv).expect("regular configuration during the run");
         let e = model.energy(&g, &gd).expect("energy");
         worst = worst.max((e - e0).abs());
     }

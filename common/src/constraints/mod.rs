@@ -18,15 +18,20 @@
 //! and updated in place; [`TorqueAllocator`] solves the same QP exactly without a conic solver
 //! (an active-set method warm-started from the previous tick, fixed-size, no heap).
 //!
-//! Files, bottom up: [`rows`] (the rows and what they alone give), [`error`], [`builder`]
-//! ([`Constraints`]: the rows of a model along a path), [`torque_qp`] (the redundant case's
-//! torque allocation, clarabel), [`allocation`] (the same allocation, active set).
+//! Files, bottom up: [`rows`] (the rows and what they alone give), [`error`], one producer of
+//! rows per kind of constraint ([`torque_box`], [`zonotope`], [`joint_limits`]: velocity and
+//! acceleration), [`builder`] ([`Constraints`]: the rows of a model along a path, from the
+//! producers), [`torque_qp`] (the redundant case's torque allocation, clarabel),
+//! [`allocation`] (the same allocation, active set).
 
 pub mod allocation;
 pub mod builder;
 pub mod error;
+pub mod joint_limits;
 pub mod rows;
+pub mod torque_box;
 pub mod torque_qp;
+pub mod zonotope;
 
 pub use allocation::TorqueAllocator;
 pub use builder::Constraints;

@@ -10,6 +10,7 @@
 
 pub mod brake;
 pub mod error;
+pub mod integrate;
 pub mod nominal;
 pub mod observer;
 pub mod plant;

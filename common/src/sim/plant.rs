@@ -30,6 +30,7 @@
 
 use super::brake::hold_torque;
 use super::error::SimError;
+use super::integrate::rk4_step;
 use super::projector::PathProjector;
 use crate::config::{Config, ConfigError, MAX_DELAY_TICKS, PlantNoise};
 use crate::messages::{
@@ -331,33 +332,9 @@ impl PlantSim {
         }
         let h = self.dt() / self.cfg.substeps.max(1) as f64;
         for _ in 0..self.cfg.substeps.max(1) {
-            let (g, gd) = (self.g, self.gd);
-            let k1 = self.accel(&g, &gd)?;
-            let mut g2 = g;
-            let mut v2 = gd;
-            for k in 0..n {
-                g2[k] += 0.5 * h * gd[k];
-                v2[k] += 0.5 * h * k1[k];
-            }
-            let k2 = self.accel(&g2, &v2)?;
-            let mut g3 = g;
-            let mut v3 = gd;
-            for k in 0..n {
-                g3[k] += 0.5 * h * v2[k];
-                v3[k] += 0.5 * h * k2[k];
-            }
-            let k3 = self.accel(&g3, &v3)?;
-            let mut g4 = g;
-            let mut v4 = gd;
-            for k in 0..n {
-                g4[k] += h * v3[k];
-                v4[k] += h * k3[k];
-            }
-            let k4 = self.accel(&g4, &v4)?;
-            for k in 0..n {
-                self.g[k] += h / 6.0 * (gd[k] + 2.0 * v2[k] + 2.0 * v3[k] + v4[k]);
-                self.gd[k] += h / 6.0 * (k1[k] + 2.0 * k2[k] + 2.0 * k3[k] + k4[k]);
-            }
+            let (mut g, mut gd) = (self.g, self.gd);
+            rk4_step(&mut g, &mut gd, n, h, |g, gd| self.accel(g, gd))?;
+            (self.g, self.gd) = (g, gd);
         }
         self.time += self.dt();
         self.seq += 1;

@@ -5,6 +5,7 @@
 use super::*;
 use crate::model::chain::MAX_LINKS;
 use crate::model::serial::SerialArm;
+use crate::sim::integrate::rk4_step;
 use nalgebra::{DMatrix, Rotation3, Vector3};
 use proptest::prelude::*;
 
@@ -455,8 +456,8 @@ fn jacobian_rate_matches_finite_differences() {
     }
 }
 
-/// With `tau = 0` the motion conserves energy; classic RK4's drift over 1 s falls by about
-/// 2^4 = 16 when the step is halved.
+/// With `tau = 0` the motion conserves energy; the plant's RK4 step's drift over 1 s falls by
+/// about 2^4 = 16 when the step is halved.
 #[test]
 fn free_motion_conserves_energy_to_fourth_order() {
     let arm = ur5e();
@@ -466,33 +467,24 @@ fn free_motion_conserves_energy_to_fourth_order() {
     let v0 = [0.5, 1.0, -1.5, 2.0, -1.0, 3.0];
     let drift = |dt: f64, ws: &mut Arm3dWorkspace| {
         let zero = [0.0; MAX_DOF];
-        let mut x = [0.0; 2 * MAX_DOF];
-        x[..n].copy_from_slice(&q0);
-        x[n..2 * n].copy_from_slice(&v0);
+        let (mut q, mut v) = ([0.0; MAX_DOF], [0.0; MAX_DOF]);
+        q[..n].copy_from_slice(&q0);
+        v[..n].copy_from_slice(&v0);
         let (k, p) = arm.energy(&q0, &v0);
         let e0 = k + p;
-        let f = |x: &[f64; 2 * MAX_DOF], ws: &mut Arm3dWorkspace| {
-            let mut dx = [0.0; 2 * MAX_DOF];
-            let mut qdd = [0.0; MAX_DOF];
-            assert!(arm.forward_dynamics(ws, &x[..n], &x[n..2 * n], &zero, &mut qdd));
-            dx[..n].copy_from_slice(&x[n..2 * n]);
-            dx[n..2 * n].copy_from_slice(&qdd[..n]);
-            dx
-        };
-        let add = |x: &[f64; 2 * MAX_DOF], d: &[f64; 2 * MAX_DOF], s: f64| {
-            std::array::from_fn::<f64, { 2 * MAX_DOF }, _>(|i| x[i] + s * d[i])
-        };
         let steps = (1.0 / dt).round() as usize;
         let mut worst = 0.0f64;
         for _ in 0..steps {
-            let k1 = f(&x, ws);
-            let k2 = f(&add(&x, &k1, 0.5 * dt), ws);
-            let k3 = f(&add(&x, &k2, 0.5 * dt), ws);
-            let k4 = f(&add(&x, &k3, dt), ws);
-            for i in 0..2 * n {
-                x[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-            }
-            let (k, p) = arm.energy(&x[..n], &x[n..2 * n]);
+            rk4_step(&mut q, &mut v, n, dt, |q, v| {
+                let mut qdd = [0.0; MAX_DOF];
+                if arm.forward_dynamics(ws, &q[..n], &v[..n], &zero, &mut qdd) {
+                    Ok(qdd)
+                } else {
+                    Err("a singular mass matrix")
+                }
+            })
+            .expect("regular configuration during the run");
+            let (k, p) = arm.energy(&q[..n], &v[..n]);
             worst = worst.max((k + p - e0).abs());
         }
         worst / e0.abs()
