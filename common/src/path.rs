@@ -145,6 +145,66 @@ fn check_finite(name: &'static str, value: f64) -> Result<(), PathError> {
     }
 }
 
+/// The waypoints row-major, `knots x dim`; an error where one has another dimension or a
+/// coordinate is not finite.
+fn flatten_waypoints(waypoints: &[Vec<f64>], dim: usize) -> Result<Vec<f64>, PathError> {
+    let knots = waypoints.len();
+    let mut points = Vec::with_capacity(knots * dim);
+    for (index, w) in waypoints.iter().enumerate() {
+        if w.len() != dim {
+            return Err(PathError::DimensionMismatch {
+                expected: dim,
+                got: w.len(),
+                index,
+            });
+        }
+        for &v in w {
+            check_finite("spline waypoint", v)?;
+        }
+        points.extend_from_slice(w);
+    }
+    Ok(points)
+}
+
+/// The natural spline's second derivatives at the knots of `points` (`knots x dim`,
+/// row-major), with respect to the normalized parameter.
+fn natural_second_derivatives(points: &[f64], knots: usize, dim: usize) -> Vec<f64> {
+    // Natural spline on a uniform grid of spacing h = 1 / (knots - 1) in the normalized
+    // parameter t: M_{i-1} + 4 M_i + M_{i+1} = 6 (P_{i+1} - 2 P_i + P_{i-1}) / h^2,
+    // M_0 = M_{N-1} = 0. Thomas algorithm, one coordinate at a time.
+    let mut second = vec![0.0; knots * dim];
+    if knots > 2 {
+        let h = 1.0 / (knots - 1) as f64;
+        let inner = knots - 2;
+        let mut cp = vec![0.0; inner];
+        let mut dp = vec![0.0; inner];
+        for k in 0..dim {
+            for i in 0..inner {
+                let j = i + 1;
+                let rhs = 6.0
+                    * (points[(j + 1) * dim + k] - 2.0 * points[j * dim + k]
+                        + points[(j - 1) * dim + k])
+                    / (h * h);
+                let (c_prev, d_prev) = if i == 0 {
+                    (0.0, 0.0)
+                } else {
+                    (cp[i - 1], dp[i - 1])
+                };
+                let denom = 4.0 - c_prev;
+                cp[i] = 1.0 / denom;
+                dp[i] = (rhs - d_prev) / denom;
+            }
+            let mut next = 0.0;
+            for i in (0..inner).rev() {
+                let m = dp[i] - cp[i] * next;
+                second[(i + 1) * dim + k] = m;
+                next = m;
+            }
+        }
+    }
+    second
+}
+
 impl Spline {
     /// Natural cubic spline through `waypoints` (each of the same dimension).
     pub fn new(waypoints: &[Vec<f64>]) -> Result<Self, PathError> {
@@ -156,53 +216,8 @@ impl Spline {
         if dim == 0 || dim > MAX_PATH_DIM {
             return Err(PathError::BadDimension { dim });
         }
-        let mut points = Vec::with_capacity(knots * dim);
-        for (index, w) in waypoints.iter().enumerate() {
-            if w.len() != dim {
-                return Err(PathError::DimensionMismatch {
-                    expected: dim,
-                    got: w.len(),
-                    index,
-                });
-            }
-            for &v in w {
-                check_finite("spline waypoint", v)?;
-            }
-            points.extend_from_slice(w);
-        }
-        // Natural spline on a uniform grid of spacing h = 1 / (knots - 1) in the normalized
-        // parameter t: M_{i-1} + 4 M_i + M_{i+1} = 6 (P_{i+1} - 2 P_i + P_{i-1}) / h^2,
-        // M_0 = M_{N-1} = 0. Thomas algorithm, one coordinate at a time.
-        let mut second = vec![0.0; knots * dim];
-        if knots > 2 {
-            let h = 1.0 / (knots - 1) as f64;
-            let inner = knots - 2;
-            let mut cp = vec![0.0; inner];
-            let mut dp = vec![0.0; inner];
-            for k in 0..dim {
-                for i in 0..inner {
-                    let j = i + 1;
-                    let rhs = 6.0
-                        * (points[(j + 1) * dim + k] - 2.0 * points[j * dim + k]
-                            + points[(j - 1) * dim + k])
-                        / (h * h);
-                    let (c_prev, d_prev) = if i == 0 {
-                        (0.0, 0.0)
-                    } else {
-                        (cp[i - 1], dp[i - 1])
-                    };
-                    let denom = 4.0 - c_prev;
-                    cp[i] = 1.0 / denom;
-                    dp[i] = (rhs - d_prev) / denom;
-                }
-                let mut next = 0.0;
-                for i in (0..inner).rev() {
-                    let m = dp[i] - cp[i] * next;
-                    second[(i + 1) * dim + k] = m;
-                    next = m;
-                }
-            }
-        }
+        let points = flatten_waypoints(waypoints, dim)?;
+        let second = natural_second_derivatives(&points, knots, dim);
         Ok(Self {
             dim,
             points,

@@ -165,6 +165,17 @@ struct Candidate {
     tol: [f64; MAX_DOF],
 }
 
+/// A solve's torques and the working set they end with.
+type Solution = ([f64; MAX_DOF], [Bound; MAX_DOF]);
+
+/// How the primal-dual phase ended.
+enum PrimalDual {
+    /// At the optimum: its torques and working set.
+    Optimal([f64; MAX_DOF], [Bound; MAX_DOF]),
+    /// Not converged: the last candidate and the working set it implies.
+    Unfinished(Candidate, [Bound; MAX_DOF]),
+}
+
 /// Why one start did not finish.
 enum Failure {
     Iterations,
@@ -233,36 +244,9 @@ impl TorqueAllocator {
             });
         }
         let m = self.m;
-        let mut input = Input {
-            cols: [Vector3::zeros(); MAX_DOF],
-            w: Vector3::new(w[0], w[1], w[2]),
-            round: [0.0; MAX_DOF],
-        };
-        for j in 0..m {
-            let col = Vector3::new(coeffs.b[0][j], coeffs.b[1][j], coeffs.b[2][j]);
-            if !col.iter().all(|x| x.is_finite()) {
-                return Err(ConstraintError::NonFinite { s, what: "B" });
-            }
-            input.cols[j] = col;
-            input.round[j] = 16.0 * f64::EPSILON * self.d[j] * col.lp_norm(1);
-        }
-        if !input.w.iter().all(|x| x.is_finite()) {
-            return Err(ConstraintError::NonFinite { s, what: "w" });
-        }
+        let input = self.input(coeffs, w, s)?;
         self.iterations = 0;
-        let start = self.warm;
-        let cold = [Bound::Free; MAX_DOF];
-        let result = if start == cold {
-            self.run(&input, cold, PDAS_STEPS, true)
-        } else {
-            // The warm start gets a few primal-dual steps only: from the previous tick's set it
-            // converges in one; from an unrelated one (a phase switch) a cold start is cheaper.
-            match self.run(&input, start, WARM_PDAS_STEPS, false) {
-                Err(Failure::Iterations) => self.run(&input, cold, PDAS_STEPS, true),
-                r => r,
-            }
-        };
-        let (tau, set) = match result {
+        let (tau, set) = match self.run_from_warm(&input) {
             Ok(r) => r,
             Err(f) => {
                 self.reset();
@@ -290,6 +274,51 @@ impl TorqueAllocator {
         }
         self.warm = set;
         Ok(QpTorque { tau, residual })
+    }
+
+    /// One solve's data from `B` (in `coeffs`) and `w`, with the rounding of each `v_j`; an
+    /// error where either is not finite.
+    fn input(
+        &self,
+        coeffs: &PathCoeffs,
+        w: &[f64; MAX_DOF],
+        s: f64,
+    ) -> Result<Input, ConstraintError> {
+        let m = self.m;
+        let mut input = Input {
+            cols: [Vector3::zeros(); MAX_DOF],
+            w: Vector3::new(w[0], w[1], w[2]),
+            round: [0.0; MAX_DOF],
+        };
+        for j in 0..m {
+            let col = Vector3::new(coeffs.b[0][j], coeffs.b[1][j], coeffs.b[2][j]);
+            if !col.iter().all(|x| x.is_finite()) {
+                return Err(ConstraintError::NonFinite { s, what: "B" });
+            }
+            input.cols[j] = col;
+            input.round[j] = 16.0 * f64::EPSILON * self.d[j] * col.lp_norm(1);
+        }
+        if !input.w.iter().all(|x| x.is_finite()) {
+            return Err(ConstraintError::NonFinite { s, what: "w" });
+        }
+        Ok(input)
+    }
+
+    /// Both phases from the warm start, or from a cold start (all free) where there is none
+    /// or the warm start's primal-dual steps do not converge.
+    fn run_from_warm(&mut self, input: &Input) -> Result<Solution, Failure> {
+        let start = self.warm;
+        let cold = [Bound::Free; MAX_DOF];
+        if start == cold {
+            self.run(input, cold, PDAS_STEPS, true)
+        } else {
+            // The warm start gets a few primal-dual steps only: from the previous tick's set it
+            // converges in one; from an unrelated one (a phase switch) a cold start is cheaper.
+            match self.run(input, start, WARM_PDAS_STEPS, false) {
+                Err(Failure::Iterations) => self.run(input, cold, PDAS_STEPS, true),
+                r => r,
+            }
+        }
     }
 
     fn bound(&self, j: usize, b: Bound) -> f64 {
@@ -435,18 +464,35 @@ impl TorqueAllocator {
     fn run(
         &mut self,
         input: &Input,
-        mut set: [Bound; MAX_DOF],
+        set: [Bound; MAX_DOF],
         pdas_steps: usize,
         primal: bool,
-    ) -> Result<([f64; MAX_DOF], [Bound; MAX_DOF]), Failure> {
-        let m = self.m;
+    ) -> Result<Solution, Failure> {
+        let (c, set) = match self.primal_dual(input, set, pdas_steps)? {
+            PrimalDual::Optimal(tau, set) => return Ok((tau, set)),
+            PrimalDual::Unfinished(c, set) => (c, set),
+        };
+        if !primal {
+            return Err(Failure::Iterations);
+        }
+        self.primal(input, &c, set)
+    }
+
+    /// Phase 1 (module docs): up to `pdas_steps` primal-dual active-set steps from `set`; a
+    /// candidate that implies its own set is optimal.
+    fn primal_dual(
+        &mut self,
+        input: &Input,
+        mut set: [Bound; MAX_DOF],
+        pdas_steps: usize,
+    ) -> Result<PrimalDual, Failure> {
         // Phase 1: primal-dual active set steps; a candidate that implies its own set is optimal.
         let mut c = self.candidate(input, &set)?;
         self.iterations += 1;
         for step in 0..=pdas_steps {
             let next = self.classify(&c, &set);
             if next == set {
-                return Ok((self.torques(&c, &set), set));
+                return Ok(PrimalDual::Optimal(self.torques(&c, &set), set));
             }
             set = next;
             if step == pdas_steps {
@@ -455,38 +501,25 @@ impl TorqueAllocator {
             c = self.candidate(input, &set)?;
             self.iterations += 1;
         }
-        if !primal {
-            return Err(Failure::Iterations);
-        }
+        Ok(PrimalDual::Unfinished(c, set))
+    }
+
+    /// Phase 2 (module docs): the primal active set from the last primal-dual candidate `c`
+    /// clamped into the box, its working set `set`.
+    fn primal(
+        &mut self,
+        input: &Input,
+        c: &Candidate,
+        mut set: [Bound; MAX_DOF],
+    ) -> Result<Solution, Failure> {
+        let m = self.m;
         // Phase 2: primal active set from the feasible point `clamp(v)` of the last candidate,
         // whose working set `set` holds exactly the clamped actuators.
-        let mut tau = self.torques(&c, &set);
+        let mut tau = self.torques(c, &set);
         for _ in 0..MAX_ITERATIONS {
             let c = self.candidate(input, &set)?;
             self.iterations += 1;
-            // Step toward the candidate; the first bound that blocks joins the working set.
-            let mut alpha = 1.0;
-            let mut block = None;
-            for j in 0..m {
-                if set[j] != Bound::Free {
-                    continue;
-                }
-                let (y, t) = (c.v[j], tau[j]);
-                if y > self.hi[j] {
-                    let a = ((self.hi[j] - t) / (y - t)).max(0.0);
-                    if a < alpha {
-                        alpha = a;
-                        block = Some((j, Bound::Upper));
-                    }
-                } else if y < self.lo[j] {
-                    let a = ((self.lo[j] - t) / (y - t)).max(0.0);
-                    if a < alpha {
-                        alpha = a;
-                        block = Some((j, Bound::Lower));
-                    }
-                }
-            }
-            if let Some((i, side)) = block {
+            if let Some((i, side, alpha)) = self.blocking_bound(&c, &set, &tau) {
                 for j in 0..m {
                     if set[j] == Bound::Free {
                         tau[j] = (tau[j] + alpha * (c.v[j] - tau[j])).clamp(self.lo[j], self.hi[j]);
@@ -497,25 +530,64 @@ impl TorqueAllocator {
                 continue;
             }
             tau = self.torques(&c, &set);
-            // Multipliers: a fixed actuator whose v_j lies inside its box should be released.
-            let mut worst = 0.0;
-            let mut release = None;
-            for j in 0..m {
-                let inside = match set[j] {
-                    Bound::Free => continue,
-                    Bound::Lower => c.v[j] - self.lo[j],
-                    Bound::Upper => self.hi[j] - c.v[j],
-                };
-                if inside > c.tol[j] && inside / self.scale[j] > worst {
-                    worst = inside / self.scale[j];
-                    release = Some(j);
-                }
-            }
-            match release {
+            match self.to_release(&c, &set) {
                 Some(j) => set[j] = Bound::Free,
                 None => return Ok((tau, set)),
             }
         }
         Err(Failure::Iterations)
+    }
+
+    /// The first bound that blocks the step from `tau` toward the candidate `c`: the actuator,
+    /// its side and the step's length (`None`: no bound blocks, the full step is feasible).
+    fn blocking_bound(
+        &self,
+        c: &Candidate,
+        set: &[Bound; MAX_DOF],
+        tau: &[f64; MAX_DOF],
+    ) -> Option<(usize, Bound, f64)> {
+        // Step toward the candidate; the first bound that blocks joins the working set.
+        let mut alpha = 1.0;
+        let mut block = None;
+        for j in 0..self.m {
+            if set[j] != Bound::Free {
+                continue;
+            }
+            let (y, t) = (c.v[j], tau[j]);
+            if y > self.hi[j] {
+                let a = ((self.hi[j] - t) / (y - t)).max(0.0);
+                if a < alpha {
+                    alpha = a;
+                    block = Some((j, Bound::Upper));
+                }
+            } else if y < self.lo[j] {
+                let a = ((self.lo[j] - t) / (y - t)).max(0.0);
+                if a < alpha {
+                    alpha = a;
+                    block = Some((j, Bound::Lower));
+                }
+            }
+        }
+        block.map(|(j, side)| (j, side, alpha))
+    }
+
+    /// The fixed actuator to release: the one whose `v_j` lies farthest inside its box
+    /// (relative to `s_j`, beyond its tolerance); `None` where every multiplier's sign is right.
+    fn to_release(&self, c: &Candidate, set: &[Bound; MAX_DOF]) -> Option<usize> {
+        // Multipliers: a fixed actuator whose v_j lies inside its box should be released.
+        let mut worst = 0.0;
+        let mut release = None;
+        for j in 0..self.m {
+            let inside = match set[j] {
+                Bound::Free => continue,
+                Bound::Lower => c.v[j] - self.lo[j],
+                Bound::Upper => self.hi[j] - c.v[j],
+            };
+            if inside > c.tol[j] && inside / self.scale[j] > worst {
+                worst = inside / self.scale[j];
+                release = Some(j);
+            }
+        }
+        release
     }
 }

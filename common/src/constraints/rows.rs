@@ -135,10 +135,6 @@ impl Rows {
         // Rows with a = 0 bound x alone, exactly as in the pairwise scan: `(x_lo, x_hi)` from
         // them, found in the first pass (at x = 0).
         let mut x_only = (0.0_f64, f64::INFINITY);
-        // The tightest upper and lower rows at x ([`active_rows`]).
-        let active = |x: f64| active_rows([x], a, b, g, None)[0];
-        // The pair's half-line `alpha - beta x >= 0`, as in the pairwise scan.
-        let line = |j: usize, k: usize| (g[j] * -a[k] + g[k] * a[j], b[j] * -a[k] + b[k] * a[j]);
         // At 0 and at the hint in one pass over the rows where there is a hint (the same
         // choices as two passes); the rows on x alone with them.
         let h = hint.filter(|h| h.is_finite() && *h > 0.0);
@@ -154,86 +150,21 @@ impl Rows {
         let (Some(j), Some(k)) = pair_at_0 else {
             return Some(VelocityRange { x_lo, x_hi });
         };
-        let (alpha, beta) = line(j, k);
+        let (alpha, beta) = pair_line(a, b, g, j, k);
         // The robot must be able to hold still: x = 0 inside every pair (the active one is
         // the tightest), so no pair raises the lower end.
         if alpha.is_nan() || alpha < 0.0 {
             return None;
         }
-        // Every pair's gap line lies above f, so the root of any pair that closes to the right
-        // is at or right of f's: start from the pair active at 0, or where that one opens to
-        // the right, from the pair active as x grows without bound (the upper row of largest
-        // b / a, the lower row of smallest b / a).
-        // From the hint's pair where it closes to the right.
-        let hinted = match at_hint {
-            Some(pair) => match pair? {
-                (Some(j), Some(k)) => Some(line(j, k)).filter(|&(_, beta)| beta > 0.0),
-                _ => None,
-            },
-            None => None,
-        };
-        let (alpha, beta) = if let Some(pair) = hinted {
-            pair
-        } else if beta > 0.0 {
-            (alpha, beta)
-        } else {
-            // Largest `b / a` of an upper row (the smallest `g / a` among equals), smallest of
-            // a lower one (the largest `g / a`), compared without dividing as in `active_rows`: `(b_k,
-            // g_k, |a_k|)` of the best row of each side so far.
-            let (mut up, mut lo) = (
-                None::<(usize, f64, f64, f64)>,
-                None::<(usize, f64, f64, f64)>,
-            );
-            for k in 0..n {
-                let (ak, bk, gk) = (a[k], b[k], g[k]);
-                if ak > 0.0 {
-                    let better = up.is_none_or(|(_, bu, gu, au)| {
-                        let (l, r) = (bk * au, bu * ak);
-                        l > r || (l == r && gk * au < gu * ak)
-                    });
-                    if better {
-                        up = Some((k, bk, gk, ak));
-                    }
-                } else if ak < 0.0 {
-                    let better = lo.is_none_or(|(_, bl, gl, al)| {
-                        let (l, r) = (bk * al, bl * -ak);
-                        l > r || (l == r && gk * al < gl * -ak)
-                    });
-                    if better {
-                        lo = Some((k, bk, gk, -ak));
-                    }
-                }
-            }
-            line(up?.0, lo?.0)
-        };
+        let (alpha, beta) = start_line(a, b, g, at_hint, (alpha, beta))?;
         if beta.is_nan() || beta <= 0.0 {
             return None;
         }
-        let mut x = alpha / beta;
-        for _ in 0..NEWTON_STEPS {
-            if !x.is_finite() {
-                return None;
-            }
-            let (Some(j), Some(k)) = active(x)? else {
-                return None;
-            };
-            let (alpha, beta) = line(j, k);
-            if beta.is_nan() || beta <= 0.0 {
-                return None;
-            }
-            let next = alpha / beta;
-            if next.is_nan() {
-                return None;
-            }
-            if next >= x {
-                return Some(VelocityRange {
-                    x_lo,
-                    x_hi: x_hi.min(x),
-                });
-            }
-            x = next;
-        }
-        None
+        let x = newton_root(a, b, g, alpha / beta)?;
+        Some(VelocityRange {
+            x_lo,
+            x_hi: x_hi.min(x),
+        })
     }
 
     /// [`Rows::velocity_range`] by the plain scan over every pair of an upper row
@@ -271,6 +202,112 @@ impl Rows {
         }
         VelocityRange { x_lo, x_hi }
     }
+}
+
+/// The tightest upper and lower rows at an `x` ([`active_rows`]): their indices, `None` for a
+/// side without rows.
+type ActivePair = (Option<usize>, Option<usize>);
+
+/// The half-line `alpha - beta x >= 0` of the pair of upper row `j` and lower row `k`, as
+/// `(alpha, beta)`, as in the pairwise scan.
+#[inline(always)]
+fn pair_line(a: &[f64], b: &[f64], g: &[f64], j: usize, k: usize) -> (f64, f64) {
+    (g[j] * -a[k] + g[k] * a[j], b[j] * -a[k] + b[k] * a[j])
+}
+
+/// The line of the pair Newton's method starts from, given the line `at_0` of the pair active
+/// at 0 and the pair active at the hint: `None` where the hint's bounds are NaN or a side has
+/// no rows.
+fn start_line(
+    a: &[f64],
+    b: &[f64],
+    g: &[f64],
+    at_hint: Option<Option<ActivePair>>,
+    at_0: (f64, f64),
+) -> Option<(f64, f64)> {
+    let (alpha, beta) = at_0;
+    // Every pair's gap line lies above f, so the root of any pair that closes to the right
+    // is at or right of f's: start from the pair active at 0, or where that one opens to
+    // the right, from the pair active as x grows without bound (the upper row of largest
+    // b / a, the lower row of smallest b / a).
+    // From the hint's pair where it closes to the right.
+    let hinted = match at_hint {
+        Some(pair) => match pair? {
+            (Some(j), Some(k)) => Some(pair_line(a, b, g, j, k)).filter(|&(_, beta)| beta > 0.0),
+            _ => None,
+        },
+        None => None,
+    };
+    if let Some(pair) = hinted {
+        Some(pair)
+    } else if beta > 0.0 {
+        Some((alpha, beta))
+    } else {
+        let (j, k) = pair_at_infinity(a, b, g)?;
+        Some(pair_line(a, b, g, j, k))
+    }
+}
+
+/// The pair active as `x` grows without bound: the upper row of largest `b / a` and the lower
+/// row of smallest `b / a`; `None` where a side has no rows.
+fn pair_at_infinity(a: &[f64], b: &[f64], g: &[f64]) -> Option<(usize, usize)> {
+    // Largest `b / a` of an upper row (the smallest `g / a` among equals), smallest of
+    // a lower one (the largest `g / a`), compared without dividing as in `active_rows`: `(b_k,
+    // g_k, |a_k|)` of the best row of each side so far.
+    let (mut up, mut lo) = (
+        None::<(usize, f64, f64, f64)>,
+        None::<(usize, f64, f64, f64)>,
+    );
+    for k in 0..a.len() {
+        let (ak, bk, gk) = (a[k], b[k], g[k]);
+        if ak > 0.0 {
+            let better = up.is_none_or(|(_, bu, gu, au)| {
+                let (l, r) = (bk * au, bu * ak);
+                l > r || (l == r && gk * au < gu * ak)
+            });
+            if better {
+                up = Some((k, bk, gk, ak));
+            }
+        } else if ak < 0.0 {
+            let better = lo.is_none_or(|(_, bl, gl, al)| {
+                let (l, r) = (bk * al, bl * -ak);
+                l > r || (l == r && gk * al < gl * -ak)
+            });
+            if better {
+                lo = Some((k, bk, gk, -ak));
+            }
+        }
+    }
+    Some((up?.0, lo?.0))
+}
+
+/// Newton's method on the gap between the tightest upper and lower rows, from `x` (at or
+/// right of its root): each step moves to the root of the pair active at `x` until it stops
+/// moving. The root, or `None` where anything is not finite or it takes more than
+/// [`NEWTON_STEPS`] steps.
+fn newton_root(a: &[f64], b: &[f64], g: &[f64], x: f64) -> Option<f64> {
+    let mut x = x;
+    for _ in 0..NEWTON_STEPS {
+        if !x.is_finite() {
+            return None;
+        }
+        let (Some(j), Some(k)) = active_rows([x], a, b, g, None)[0]? else {
+            return None;
+        };
+        let (alpha, beta) = pair_line(a, b, g, j, k);
+        if beta.is_nan() || beta <= 0.0 {
+            return None;
+        }
+        let next = alpha / beta;
+        if next.is_nan() {
+            return None;
+        }
+        if next >= x {
+            return Some(x);
+        }
+        x = next;
+    }
+    None
 }
 
 /// The tightest upper and lower rows at each of `xs` (one pass over the rows for all of

@@ -74,61 +74,14 @@ impl TorqueQp {
             return Err(ConstraintError::Unsupported { n: 3, m });
         }
         let nv = m + 3;
-        // P: diagonal, 1 / scale^2 on tau, rho on sigma.
-        let mut p_diag = Vec::with_capacity(nv);
-        for i in 0..m {
-            let sc = tau_max[i].abs().max(tau_min[i].abs()).max(1e-9);
-            p_diag.push(1.0 / (sc * sc));
-        }
-        p_diag.extend([QP_RHO; 3]);
-        let p = CscMatrix::new(nv, nv, (0..=nv).collect(), (0..nv).collect(), p_diag);
-        // A rows: 0..3 equality [B I3], then 3..3+m: tau <= max, 3+m..3+2m: -tau <= -min.
-        let rows = 3 + 2 * m;
-        let mut colptr = vec![0];
-        let mut rowval = Vec::new();
-        let mut values = Vec::new();
-        let mut b_index = [[0usize; MAX_DOF]; 3];
-        for j in 0..m {
-            for (r, idx) in b_index.iter_mut().enumerate() {
-                idx[j] = values.len();
-                rowval.push(r);
-                values.push(1.0); // placeholder, overwritten by update (kept nonzero)
-            }
-            rowval.push(3 + j);
-            values.push(1.0);
-            rowval.push(3 + m + j);
-            values.push(-1.0);
-            colptr.push(values.len());
-        }
-        for r in 0..3 {
-            rowval.push(r);
-            values.push(1.0);
-            colptr.push(values.len());
-        }
-        let a = CscMatrix::new(rows, nv, colptr, rowval, values.clone());
-        let mut b = vec![0.0; rows];
-        for j in 0..m {
-            b[3 + j] = tau_max[j];
-            b[3 + m + j] = -tau_min[j];
-        }
+        let p = objective(tau_min, tau_max);
+        let (a, values, b_index) = constraint_matrix(m);
+        let b = constraint_bounds(tau_min, tau_max);
         let cones = [
             SupportedConeT::ZeroConeT(3),
             SupportedConeT::NonnegativeConeT(2 * m),
         ];
-        let mut settings = DefaultSettings {
-            verbose: false,
-            presolve_enable: false,
-            input_sparse_dropzeros: false,
-            equilibrate_enable: false,
-            ..DefaultSettings::default()
-        };
-        if precise {
-            settings.tol_gap_abs = 1e-12;
-            settings.tol_gap_rel = 1e-12;
-            settings.tol_feas = 1e-12;
-            settings.tol_ktratio = 1e-9;
-            settings.max_iter = 400;
-        }
+        let settings = solver_settings(precise);
         let q = vec![0.0; nv];
         let solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings).map_err(|e| {
             ConstraintError::Qp {
@@ -182,4 +135,82 @@ impl TorqueQp {
         let residual = nalgebra::Vector3::new(x[self.m], x[self.m + 1], x[self.m + 2]).norm();
         Ok(QpTorque { tau, residual })
     }
+}
+
+/// The QP's objective matrix `P` over `(tau, sigma)`: diagonal, `1 / scale^2` on each torque,
+/// `rho` on the slack.
+fn objective(tau_min: &[f64], tau_max: &[f64]) -> CscMatrix<f64> {
+    let m = tau_min.len();
+    let nv = m + 3;
+    // P: diagonal, 1 / scale^2 on tau, rho on sigma.
+    let mut p_diag = Vec::with_capacity(nv);
+    for i in 0..m {
+        let sc = tau_max[i].abs().max(tau_min[i].abs()).max(1e-9);
+        p_diag.push(1.0 / (sc * sc));
+    }
+    p_diag.extend([QP_RHO; 3]);
+    CscMatrix::new(nv, nv, (0..=nv).collect(), (0..nv).collect(), p_diag)
+}
+
+/// The QP's constraint matrix `A` for `m` actuators (placeholders where `B` goes), its values
+/// and the positions of `B[r][j]` among them.
+fn constraint_matrix(m: usize) -> (CscMatrix<f64>, Vec<f64>, [[usize; MAX_DOF]; 3]) {
+    let nv = m + 3;
+    // A rows: 0..3 equality [B I3], then 3..3+m: tau <= max, 3+m..3+2m: -tau <= -min.
+    let rows = 3 + 2 * m;
+    let mut colptr = vec![0];
+    let mut rowval = Vec::new();
+    let mut values = Vec::new();
+    let mut b_index = [[0usize; MAX_DOF]; 3];
+    for j in 0..m {
+        for (r, idx) in b_index.iter_mut().enumerate() {
+            idx[j] = values.len();
+            rowval.push(r);
+            values.push(1.0); // placeholder, overwritten by update (kept nonzero)
+        }
+        rowval.push(3 + j);
+        values.push(1.0);
+        rowval.push(3 + m + j);
+        values.push(-1.0);
+        colptr.push(values.len());
+    }
+    for r in 0..3 {
+        rowval.push(r);
+        values.push(1.0);
+        colptr.push(values.len());
+    }
+    let a = CscMatrix::new(rows, nv, colptr, rowval, values.clone());
+    (a, values, b_index)
+}
+
+/// The QP's constraint right-hand side `b`: `w` (zero until a solve) on the equality rows,
+/// then the torque limits.
+fn constraint_bounds(tau_min: &[f64], tau_max: &[f64]) -> Vec<f64> {
+    let m = tau_min.len();
+    let rows = 3 + 2 * m;
+    let mut b = vec![0.0; rows];
+    for j in 0..m {
+        b[3 + j] = tau_max[j];
+        b[3 + m + j] = -tau_min[j];
+    }
+    b
+}
+
+/// Clarabel's settings: its default tolerances, or tight ones where `precise`.
+fn solver_settings(precise: bool) -> DefaultSettings<f64> {
+    let mut settings = DefaultSettings {
+        verbose: false,
+        presolve_enable: false,
+        input_sparse_dropzeros: false,
+        equilibrate_enable: false,
+        ..DefaultSettings::default()
+    };
+    if precise {
+        settings.tol_gap_abs = 1e-12;
+        settings.tol_gap_rel = 1e-12;
+        settings.tol_feas = 1e-12;
+        settings.tol_ktratio = 1e-9;
+        settings.max_iter = 400;
+    }
+    settings
 }

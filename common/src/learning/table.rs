@@ -38,10 +38,31 @@ pub struct TableRow {
 /// deceleration reached the floor), `cruise` (on the floor, up to `sc`) and the bracket of the
 /// bisection; block b is segment b's single-switch pair.
 pub fn format_table(rows: &[TableRow]) -> String {
-    let blocks = rows.iter().map(|r| r.pairs.len()).max().unwrap_or(1).max(1);
-    let with_split = rows.iter().any(|r| r.split.is_some());
-    let with_gap = rows.iter().any(|r| r.gap_percent.is_some());
+    let cols = Columns {
+        blocks: rows.iter().map(|r| r.pairs.len()).max().unwrap_or(1).max(1),
+        with_split: rows.iter().any(|r| r.split.is_some()),
+        with_gap: rows.iter().any(|r| r.gap_percent.is_some()),
+    };
     let mut out = String::from("step");
+    push_header(&mut out, cols);
+    for r in rows {
+        push_row(&mut out, r, cols);
+    }
+    out
+}
+
+/// The columns of a table: its number of switch-pair blocks, and whether it has the split
+/// and the gap columns.
+#[derive(Debug, Clone, Copy)]
+struct Columns {
+    blocks: usize,
+    with_split: bool,
+    with_gap: bool,
+}
+
+/// Appends the header line's columns after `step`, and its newline.
+fn push_header(out: &mut String, cols: Columns) {
+    let blocks = cols.blocks;
     for b in 0..blocks {
         let tag = if blocks > 1 {
             ["a", "b", "c", "d", "e", "f"]
@@ -51,7 +72,7 @@ pub fn format_table(rows: &[TableRow]) -> String {
         } else {
             ""
         };
-        out += &format!(
+        *out += &format!(
             "  {:>7} {:>7} {:>7} {:>7}",
             format!("s{tag}1"),
             format!("s{tag}2"),
@@ -59,50 +80,49 @@ pub fn format_table(rows: &[TableRow]) -> String {
             "eps"
         );
     }
-    out += &format!(
+    *out += &format!(
         "  {:>8} {:>8} {:>7} {:>8}",
         "sdot", "delta", "contact", "t [s]"
     );
-    if with_split {
-        out += &format!("  {:>7} {:>7}", "sc", "vb");
+    if cols.with_split {
+        *out += &format!("  {:>7} {:>7}", "sc", "vb");
     }
-    if with_gap {
-        out += &format!("  {:>8}", "gap %");
+    if cols.with_gap {
+        *out += &format!("  {:>8}", "gap %");
     }
     out.push('\n');
-    for r in rows {
-        out += &format!("{:4}", r.step);
-        for b in 0..blocks {
-            match r.pairs.get(b) {
-                Some((s1, s2, ds, eps)) => {
-                    out += &format!("  {s1:7.4} {s2:7.4} {ds:7.4} {eps:7.4}")
-                }
-                None => out += &format!("  {:>7} {:>7} {:>7} {:>7}", "-", "-", "-", "-"),
-            }
+}
+
+/// Appends the line of trial `r`.
+fn push_row(out: &mut String, r: &TableRow, cols: Columns) {
+    *out += &format!("{:4}", r.step);
+    for b in 0..cols.blocks {
+        match r.pairs.get(b) {
+            Some((s1, s2, ds, eps)) => *out += &format!("  {s1:7.4} {s2:7.4} {ds:7.4} {eps:7.4}"),
+            None => *out += &format!("  {:>7} {:>7} {:>7} {:>7}", "-", "-", "-", "-"),
         }
-        out += &format!(
-            "  {:8.4} {:+8.4} {:>7} {:8.4}",
-            r.sdot,
-            r.delta,
-            if r.contact { 1 } else { 0 },
-            r.time_s
-        );
-        if with_split {
-            match r.split {
-                Some((sc, vb)) => out += &format!("  {sc:7.4} {vb:7.4}"),
-                None => out += &format!("  {:>7} {:>7}", "-", "-"),
-            }
-        }
-        if with_gap {
-            match r.gap_percent {
-                Some(g) if r.failed.is_none() => out += &format!("  {g:+8.3}"),
-                _ => out += &format!("  {:>8}", "-"),
-            }
-        }
-        if let Some(how) = &r.failed {
-            out += &format!("  FAILED ({how})");
-        }
-        out.push('\n');
     }
-    out
+    *out += &format!(
+        "  {:8.4} {:+8.4} {:>7} {:8.4}",
+        r.sdot,
+        r.delta,
+        if r.contact { 1 } else { 0 },
+        r.time_s
+    );
+    if cols.with_split {
+        match r.split {
+            Some((sc, vb)) => *out += &format!("  {sc:7.4} {vb:7.4}"),
+            None => *out += &format!("  {:>7} {:>7}", "-", "-"),
+        }
+    }
+    if cols.with_gap {
+        match r.gap_percent {
+            Some(g) if r.failed.is_none() => *out += &format!("  {g:+8.3}"),
+            _ => *out += &format!("  {:>8}", "-"),
+        }
+    }
+    if let Some(how) = &r.failed {
+        *out += &format!("  FAILED ({how})");
+    }
+    out.push('\n');
 }

@@ -52,10 +52,38 @@ pub const MVC_CONTACT_TOL: f64 = 2e-3;
 pub fn build_profile(grid: &GridRows, x: &[f64], u: &[f64]) -> Profile {
     let n = grid.n();
     let sdot: Vec<f64> = x.iter().map(|v| v.max(0.0).sqrt()).collect();
+    let t = point_times(grid, x);
+    let mut arcs = classify_arcs(grid, x, u);
+    merge_switch_runs(&mut arcs);
+    let switch_points = switch_points(grid, &arcs);
+    let mvc_contacts = mvc_contacts(grid, &sdot);
+    Profile {
+        s: grid.s.clone(),
+        sdot,
+        sddot: u.to_vec(),
+        t: t.clone(),
+        mvc: grid.mvc.clone(),
+        arcs,
+        time: t[n],
+        switch_points,
+        mvc_contacts,
+    }
+}
+
+/// The time at each grid point of the profile `x = sdot^2`, from 0 at the first.
+fn point_times(grid: &GridRows, x: &[f64]) -> Vec<f64> {
+    let n = grid.n();
     let mut t = vec![0.0; n + 1];
     for i in 0..n {
         t[i + 1] = t[i] + profile_time(&grid.s[i..i + 2], &x[i..i + 2]);
     }
+    t
+}
+
+/// The arc of each interval: `u_i` at the upper bound, at the lower bound of the point rows
+/// (within a relative `1e-6`), or between them.
+fn classify_arcs(grid: &GridRows, x: &[f64], u: &[f64]) -> Vec<Arc> {
+    let n = grid.n();
     let mut arcs = Vec::with_capacity(n);
     let mut st = Rows::default();
     for i in 0..n {
@@ -77,6 +105,13 @@ pub fn build_profile(grid: &GridRows, x: &[f64], u: &[f64]) -> Profile {
             Arc::Boundary
         });
     }
+    arcs
+}
+
+/// Relabels each short Boundary run between two different arcs as the switch between them:
+/// its first half as the arc before, the rest as the arc after.
+fn merge_switch_runs(arcs: &mut [Arc]) {
+    let n = arcs.len();
     // A switch between the bounds falls inside one grid interval, where the greedy u is held
     // by the next controllable set rather than by a bound: short Boundary runs (at most
     // SWITCH_RUN intervals) between two different arcs are the switch itself. Relabel their
@@ -100,12 +135,23 @@ pub fn build_profile(grid: &GridRows, x: &[f64], u: &[f64]) -> Profile {
             }
         }
     }
+}
+
+/// The grid points where the arc changes.
+fn switch_points(grid: &GridRows, arcs: &[Arc]) -> Vec<f64> {
     let mut switch_points = Vec::new();
-    for i in 1..n {
+    for i in 1..arcs.len() {
         if arcs[i] != arcs[i - 1] {
             switch_points.push(grid.s[i]);
         }
     }
+    switch_points
+}
+
+/// The profile's MVC contacts: one `s` per run of interior grid points within
+/// [`MVC_CONTACT_TOL`] of the MVC, at its closest approach.
+fn mvc_contacts(grid: &GridRows, sdot: &[f64]) -> Vec<f64> {
+    let n = grid.n();
     // Contacts: maximal runs of grid points within MVC_CONTACT_TOL of the MVC (interior points
     // only: both ends are at rest), reported at their closest approach.
     let mut mvc_contacts = Vec::new();
@@ -129,17 +175,7 @@ pub fn build_profile(grid: &GridRows, x: &[f64], u: &[f64]) -> Profile {
         }
         i += 1;
     }
-    Profile {
-        s: grid.s.clone(),
-        sdot,
-        sddot: u.to_vec(),
-        t: t.clone(),
-        mvc: grid.mvc.clone(),
-        arcs,
-        time: t[n],
-        switch_points,
-        mvc_contacts,
-    }
+    mvc_contacts
 }
 
 /// Torques along a profile and the largest limit violation, at the grid points and at
@@ -182,63 +218,22 @@ pub fn check_torques(
         max_relative_violation: 0.0,
         worst_s: profile.s[0],
     };
-    let mut torque_at = |cons: &mut Constraints,
-                         s: f64,
-                         u: f64,
-                         x: f64|
-     -> Result<[f64; MAX_DOF], ReferenceError> {
-        cons.eval_coeffs(s)?;
-        let w = cons.required_force(u, x);
-        let mut tau = [0.0; MAX_DOF];
-        match qp.as_mut() {
-            None => cons.square_torque(&w, s, &mut tau)?,
-            Some(q) => {
-                let QpTorque { tau: t, .. } = q.solve(cons.coeffs(), &w, s)?;
-                tau = t;
-                // The QP keeps tau in the box and moves any excess into its slack; measure the
-                // excess as the generalized-force residual mapped back to torque units.
-            }
-        }
-        Ok(tau)
-    };
     for i in 0..=n {
         let seg = i.min(n - 1);
         for j in 0..=inner {
             if i == n && j > 0 {
                 break;
             }
-            let (s, x) = if i == n {
-                (profile.s[n], profile.sdot[n] * profile.sdot[n])
-            } else {
-                let f = j as f64 / (inner + 1) as f64;
-                let s = profile.s[i] + f * (profile.s[i + 1] - profile.s[i]);
-                let x0 = profile.sdot[i] * profile.sdot[i];
-                (s, x0 + 2.0 * (s - profile.s[i]) * profile.sddot[seg])
-            };
+            let (s, x) = check_point(profile, i, j, inner);
             let u = profile.sddot[seg];
-            let tau = torque_at(cons, s, u, x)?;
+            let tau = torque_at(cons, &mut qp, s, u, x)?;
             // Violation: for square B directly from the box; for the zonotope from the rows
             // (the QP cannot show it: it stays in the box), in units of generalized force.
-            let mut viol: f64 = 0.0;
-            let mut rel: f64 = 0.0;
-            if cons.is_square() {
-                for k in 0..m {
-                    let v = (tau[k] - tmax[k]).max(tmin[k] - tau[k]).max(0.0);
-                    viol = viol.max(v);
-                    rel = rel.max(v / tmax[k].abs().max(tmin[k].abs()));
-                }
+            let (viol, rel) = if cons.is_square() {
+                box_violation(&tau[..m], &tmin, &tmax)
             } else {
-                let mut rows = Rows::default();
-                cons.rows(s, &mut rows)?;
-                for k in 0..rows.count {
-                    let v = (rows.a[k] * u + rows.b[k] * x - rows.g[k]).max(0.0);
-                    viol = viol.max(v);
-                    // Facet normals are unit vectors: relative to the facet's distance from the
-                    // zonotope centre.
-                    let span = (rows.g[k] + rows.g[k ^ 1]).abs().max(1e-12) * 0.5;
-                    rel = rel.max(v / span);
-                }
-            }
+                zonotope_violation(cons, s, u, x)?
+            };
             if viol > out.max_violation {
                 out.max_violation = viol;
                 out.worst_s = s;
@@ -250,4 +245,79 @@ pub fn check_torques(
         }
     }
     Ok(out)
+}
+
+/// Point `j` of the `inner + 1` checked in interval `i` of `profile` (the last grid point for
+/// `i = N`): its `(s, x)`, `x` linear in `s` under the interval's `sddot`.
+fn check_point(profile: &Profile, i: usize, j: usize, inner: usize) -> (f64, f64) {
+    let n = profile.s.len() - 1;
+    let seg = i.min(n - 1);
+    if i == n {
+        (profile.s[n], profile.sdot[n] * profile.sdot[n])
+    } else {
+        let f = j as f64 / (inner + 1) as f64;
+        let s = profile.s[i] + f * (profile.s[i + 1] - profile.s[i]);
+        let x0 = profile.sdot[i] * profile.sdot[i];
+        (s, x0 + 2.0 * (s - profile.s[i]) * profile.sddot[seg])
+    }
+}
+
+/// The torques that realize `(s, x = sdot^2, u = sddot)`: the exact solve for a square `B`,
+/// the torque QP `qp` for a redundant one.
+fn torque_at(
+    cons: &mut Constraints,
+    qp: &mut Option<TorqueQp>,
+    s: f64,
+    u: f64,
+    x: f64,
+) -> Result<[f64; MAX_DOF], ReferenceError> {
+    cons.eval_coeffs(s)?;
+    let w = cons.required_force(u, x);
+    let mut tau = [0.0; MAX_DOF];
+    match qp.as_mut() {
+        None => cons.square_torque(&w, s, &mut tau)?,
+        Some(q) => {
+            let QpTorque { tau: t, .. } = q.solve(cons.coeffs(), &w, s)?;
+            tau = t;
+            // The QP keeps tau in the box and moves any excess into its slack; measure the
+            // excess as the generalized-force residual mapped back to torque units.
+        }
+    }
+    Ok(tau)
+}
+
+/// The largest violation of the box `[tmin, tmax]` by the torques `tau`: `(absolute,
+/// relative to the limit)`.
+fn box_violation(tau: &[f64], tmin: &[f64], tmax: &[f64]) -> (f64, f64) {
+    let mut viol: f64 = 0.0;
+    let mut rel: f64 = 0.0;
+    for k in 0..tau.len() {
+        let v = (tau[k] - tmax[k]).max(tmin[k] - tau[k]).max(0.0);
+        viol = viol.max(v);
+        rel = rel.max(v / tmax[k].abs().max(tmin[k].abs()));
+    }
+    (viol, rel)
+}
+
+/// The largest violation of the constraint rows at `s` by `(u, x)`, in units of generalized
+/// force: `(absolute, relative to the facet's distance from the zonotope centre)`.
+fn zonotope_violation(
+    cons: &mut Constraints,
+    s: f64,
+    u: f64,
+    x: f64,
+) -> Result<(f64, f64), ReferenceError> {
+    let mut viol: f64 = 0.0;
+    let mut rel: f64 = 0.0;
+    let mut rows = Rows::default();
+    cons.rows(s, &mut rows)?;
+    for k in 0..rows.count {
+        let v = (rows.a[k] * u + rows.b[k] * x - rows.g[k]).max(0.0);
+        viol = viol.max(v);
+        // Facet normals are unit vectors: relative to the facet's distance from the
+        // zonotope centre.
+        let span = (rows.g[k] + rows.g[k ^ 1]).abs().max(1e-12) * 0.5;
+        rel = rel.max(v / span);
+    }
+    Ok((viol, rel))
 }

@@ -25,99 +25,18 @@ use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, S
 /// the reachability solver (and the SOCP objective is returned beside it).
 pub fn solve_socp(grid: &GridRows) -> Result<(Profile, f64), ReferenceError> {
     let n = grid.n();
-    // Variable layout.
-    let ia = |i: usize| i; // a_i, i < n
-    let ib = |i: usize| n + i; // b_i, i <= n
-    let ic = |i: usize| 2 * n + 1 + i; // c_i, i <= n
-    let id = |i: usize| 3 * n + 2 + i; // d_i, i < n
-    let nv = 4 * n + 2;
-
-    let mut ti = Vec::new();
-    let mut tj = Vec::new();
-    let mut tv = Vec::new();
-    let mut rhs = Vec::new();
-    let mut row = 0usize;
-    let entry = |r: usize,
-                 c: usize,
-                 v: f64,
-                 ti: &mut Vec<usize>,
-                 tj: &mut Vec<usize>,
-                 tv: &mut Vec<f64>| {
-        ti.push(r);
-        tj.push(c);
-        tv.push(v);
-    };
-    // Zero cone: dynamics and boundary conditions (A z + s = b, s = 0).
-    for i in 0..n {
-        let delta = grid.s[i + 1] - grid.s[i];
-        entry(row, ib(i + 1), 1.0, &mut ti, &mut tj, &mut tv);
-        entry(row, ib(i), -1.0, &mut ti, &mut tj, &mut tv);
-        entry(row, ia(i), -2.0 * delta, &mut ti, &mut tj, &mut tv);
-        rhs.push(0.0);
-        row += 1;
-    }
-    for i in [0, n] {
-        entry(row, ib(i), 1.0, &mut ti, &mut tj, &mut tv);
-        rhs.push(0.0);
-        row += 1;
-    }
-    let zero_rows = row;
-    // Nonnegative cone: the constraint rows of both ends of each interval, and c_i >= 0.
-    for i in 0..n {
-        for (point, bvar) in [(i, ib(i)), (i + 1, ib(i + 1))] {
-            let r = grid.point(point);
-            for k in 0..r.len() {
-                entry(row, ia(i), r.a[k], &mut ti, &mut tj, &mut tv);
-                entry(row, bvar, r.b[k], &mut ti, &mut tj, &mut tv);
-                rhs.push(r.g[k]);
-                row += 1;
-            }
-        }
-    }
-    for i in 0..=n {
-        entry(row, ic(i), -1.0, &mut ti, &mut tj, &mut tv);
-        rhs.push(0.0);
-        row += 1;
-    }
-    let nonneg_rows = row - zero_rows;
-    // Second-order cones, s = b - A z in SOC(3).
-    for i in 0..=n {
-        // (b_i + 1, 2 c_i, b_i - 1)
-        entry(row, ib(i), -1.0, &mut ti, &mut tj, &mut tv);
-        rhs.push(1.0);
-        entry(row + 1, ic(i), -2.0, &mut ti, &mut tj, &mut tv);
-        rhs.push(0.0);
-        entry(row + 2, ib(i), -1.0, &mut ti, &mut tj, &mut tv);
-        rhs.push(-1.0);
-        row += 3;
-    }
-    for i in 0..n {
-        // (c_i + c_{i+1} + d_i, 2, c_i + c_{i+1} - d_i)
-        entry(row, ic(i), -1.0, &mut ti, &mut tj, &mut tv);
-        entry(row, ic(i + 1), -1.0, &mut ti, &mut tj, &mut tv);
-        entry(row, id(i), -1.0, &mut ti, &mut tj, &mut tv);
-        rhs.push(0.0);
-        rhs.push(2.0);
-        entry(row + 2, ic(i), -1.0, &mut ti, &mut tj, &mut tv);
-        entry(row + 2, ic(i + 1), -1.0, &mut ti, &mut tj, &mut tv);
-        entry(row + 2, id(i), 1.0, &mut ti, &mut tj, &mut tv);
-        rhs.push(0.0);
-        row += 3;
-    }
-    let a = CscMatrix::new_from_triplets(row, nv, ti, tj, tv);
+    let v = Layout { n };
+    let nv = v.count();
+    let mut t = Triplets::default();
+    zero_cone_rows(grid, v, &mut t);
+    let zero_rows = t.row;
+    nonnegative_cone_rows(grid, v, &mut t);
+    let nonneg_rows = t.row - zero_rows;
+    second_order_cone_rows(v, &mut t);
+    let a = CscMatrix::new_from_triplets(t.row, nv, t.ti, t.tj, t.tv);
     let p = CscMatrix::zeros((nv, nv));
-    let mut q = vec![0.0; nv];
-    for i in 0..n {
-        q[id(i)] = 2.0 * (grid.s[i + 1] - grid.s[i]);
-    }
-    let mut cones = vec![
-        SupportedConeT::ZeroConeT(zero_rows),
-        SupportedConeT::NonnegativeConeT(nonneg_rows),
-    ];
-    cones.extend(std::iter::repeat_n(
-        SupportedConeT::SecondOrderConeT(3),
-        2 * n + 1,
-    ));
+    let q = time_objective(grid, v);
+    let cones = cone_list(n, zero_rows, nonneg_rows);
     let settings = DefaultSettings {
         verbose: false,
         max_iter: 300,
@@ -125,7 +44,7 @@ pub fn solve_socp(grid: &GridRows) -> Result<(Profile, f64), ReferenceError> {
         tol_gap_rel: 1e-10,
         ..DefaultSettings::default()
     };
-    let mut solver = DefaultSolver::new(&p, &q, &a, &rhs, &cones, settings)
+    let mut solver = DefaultSolver::new(&p, &q, &a, &t.rhs, &cones, settings)
         .map_err(|e| ReferenceError::Socp(e.to_string()))?;
     solver.solve();
     let sol = &solver.solution;
@@ -135,10 +54,155 @@ pub fn solve_socp(grid: &GridRows) -> Result<(Profile, f64), ReferenceError> {
     ) {
         return Err(ReferenceError::Socp(format!("status {:?}", sol.status)));
     }
-    let x: Vec<f64> = (0..=n).map(|i| sol.x[ib(i)].max(0.0)).collect();
-    let u: Vec<f64> = (0..n).map(|i| sol.x[ia(i)]).collect();
+    let x: Vec<f64> = (0..=n).map(|i| sol.x[v.b(i)].max(0.0)).collect();
+    let u: Vec<f64> = (0..n).map(|i| sol.x[v.a(i)]).collect();
     let objective = sol.obj_val;
     let mut profile = build_profile(grid, &x, &u);
     profile.time = profile_time(&grid.s, &x);
     Ok((profile, objective))
+}
+
+/// Variable layout of the SOCP on a grid of `n` intervals.
+#[derive(Debug, Clone, Copy)]
+struct Layout {
+    n: usize,
+}
+
+impl Layout {
+    /// Index of `a_i`, `i < n`.
+    fn a(self, i: usize) -> usize {
+        i
+    }
+
+    /// Index of `b_i`, `i <= n`.
+    fn b(self, i: usize) -> usize {
+        self.n + i
+    }
+
+    /// Index of `c_i`, `i <= n`.
+    fn c(self, i: usize) -> usize {
+        2 * self.n + 1 + i
+    }
+
+    /// Index of `d_i`, `i < n`.
+    fn d(self, i: usize) -> usize {
+        3 * self.n + 2 + i
+    }
+
+    /// Number of variables.
+    fn count(self) -> usize {
+        4 * self.n + 2
+    }
+}
+
+/// The constraints `A z + s = b` as they are built: `A`'s triplets, `b` and the rows so far.
+#[derive(Debug, Default)]
+struct Triplets {
+    ti: Vec<usize>,
+    tj: Vec<usize>,
+    tv: Vec<f64>,
+    rhs: Vec<f64>,
+    row: usize,
+}
+
+impl Triplets {
+    /// Appends the entry `v` of `A` at row `r`, column `c`.
+    fn entry(&mut self, r: usize, c: usize, v: f64) {
+        self.ti.push(r);
+        self.tj.push(c);
+        self.tv.push(v);
+    }
+}
+
+/// The zero cone's rows: the dynamics `b_{i+1} - b_i = 2 Delta_i a_i` and `b_0 = b_N = 0`.
+fn zero_cone_rows(grid: &GridRows, v: Layout, t: &mut Triplets) {
+    let n = v.n;
+    // Zero cone: dynamics and boundary conditions (A z + s = b, s = 0).
+    for i in 0..n {
+        let delta = grid.s[i + 1] - grid.s[i];
+        t.entry(t.row, v.b(i + 1), 1.0);
+        t.entry(t.row, v.b(i), -1.0);
+        t.entry(t.row, v.a(i), -2.0 * delta);
+        t.rhs.push(0.0);
+        t.row += 1;
+    }
+    for i in [0, n] {
+        t.entry(t.row, v.b(i), 1.0);
+        t.rhs.push(0.0);
+        t.row += 1;
+    }
+}
+
+/// The nonnegative cone's rows: the constraint rows at both ends of each interval, and
+/// `c_i >= 0`.
+fn nonnegative_cone_rows(grid: &GridRows, v: Layout, t: &mut Triplets) {
+    let n = v.n;
+    // Nonnegative cone: the constraint rows of both ends of each interval, and c_i >= 0.
+    for i in 0..n {
+        for (point, bvar) in [(i, v.b(i)), (i + 1, v.b(i + 1))] {
+            let r = grid.point(point);
+            for k in 0..r.len() {
+                t.entry(t.row, v.a(i), r.a[k]);
+                t.entry(t.row, bvar, r.b[k]);
+                t.rhs.push(r.g[k]);
+                t.row += 1;
+            }
+        }
+    }
+    for i in 0..=n {
+        t.entry(t.row, v.c(i), -1.0);
+        t.rhs.push(0.0);
+        t.row += 1;
+    }
+}
+
+/// The second-order cones' rows: `c_i^2 <= b_i` and `d_i (c_i + c_{i+1}) >= 1`.
+fn second_order_cone_rows(v: Layout, t: &mut Triplets) {
+    let n = v.n;
+    // Second-order cones, s = b - A z in SOC(3).
+    for i in 0..=n {
+        // (b_i + 1, 2 c_i, b_i - 1)
+        t.entry(t.row, v.b(i), -1.0);
+        t.rhs.push(1.0);
+        t.entry(t.row + 1, v.c(i), -2.0);
+        t.rhs.push(0.0);
+        t.entry(t.row + 2, v.b(i), -1.0);
+        t.rhs.push(-1.0);
+        t.row += 3;
+    }
+    for i in 0..n {
+        // (c_i + c_{i+1} + d_i, 2, c_i + c_{i+1} - d_i)
+        t.entry(t.row, v.c(i), -1.0);
+        t.entry(t.row, v.c(i + 1), -1.0);
+        t.entry(t.row, v.d(i), -1.0);
+        t.rhs.push(0.0);
+        t.rhs.push(2.0);
+        t.entry(t.row + 2, v.c(i), -1.0);
+        t.entry(t.row + 2, v.c(i + 1), -1.0);
+        t.entry(t.row + 2, v.d(i), 1.0);
+        t.rhs.push(0.0);
+        t.row += 3;
+    }
+}
+
+/// The objective's linear term: `2 Delta_i` on each `d_i`.
+fn time_objective(grid: &GridRows, v: Layout) -> Vec<f64> {
+    let mut q = vec![0.0; v.count()];
+    for i in 0..v.n {
+        q[v.d(i)] = 2.0 * (grid.s[i + 1] - grid.s[i]);
+    }
+    q
+}
+
+/// The cones of the rows in order: zero, nonnegative, then `2 n + 1` second-order cones.
+fn cone_list(n: usize, zero_rows: usize, nonneg_rows: usize) -> Vec<SupportedConeT<f64>> {
+    let mut cones = vec![
+        SupportedConeT::ZeroConeT(zero_rows),
+        SupportedConeT::NonnegativeConeT(nonneg_rows),
+    ];
+    cones.extend(std::iter::repeat_n(
+        SupportedConeT::SecondOrderConeT(3),
+        2 * n + 1,
+    ));
+    cones
 }

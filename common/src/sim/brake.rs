@@ -142,6 +142,34 @@ pub fn brake_torque(
         return Err(BrakeError::Model);
     }
     let alloc = Allocation::new(model, g)?;
+    let (w0, w1) = brake_forces(model, g, gd)?;
+    let mut t0 = [0.0; MAX_ACTUATORS];
+    let mut t1 = [0.0; MAX_ACTUATORS];
+    alloc.torques(&w0, &mut t0)?;
+    alloc.torques(&w1, &mut t1)?;
+    let (lo, hi) = (model.tau_min(), model.tau_max());
+    let cap = 0.5 / dt;
+    let lambda = brake_rate(&t0[..m], &t1[..m], lo, hi, cap);
+    for j in 0..m {
+        tau[j] = t0[j] + lambda * t1[j];
+        if !tau[j].is_finite() {
+            return Err(BrakeError::Singular);
+        }
+    }
+    for t in &mut tau[m..] {
+        *t = 0.0;
+    }
+    Ok(lambda)
+}
+
+/// The generalized force of the brake at `(g, gd)`, `w(lambda) = w0 + lambda w1`, as
+/// `(w0, w1)` (first `n` entries).
+fn brake_forces(
+    model: &Model,
+    g: &[f64],
+    gd: &[f64],
+) -> Result<([f64; MAX_DOF], [f64; MAX_DOF]), BrakeError> {
+    let n = model.n();
     // w0 = C(g, gd) gd + G(g); w1 = -M(g) gd (no velocity, no gravity: M times gd).
     let zero = [0.0; MAX_DOF];
     let mut w0 = [0.0; MAX_DOF];
@@ -155,15 +183,15 @@ pub fn brake_torque(
     for v in &mut w1[..n] {
         *v = -*v;
     }
-    let mut t0 = [0.0; MAX_ACTUATORS];
-    let mut t1 = [0.0; MAX_ACTUATORS];
-    alloc.torques(&w0, &mut t0)?;
-    alloc.torques(&w1, &mut t1)?;
-    let (lo, hi) = (model.tau_min(), model.tau_max());
-    let cap = 0.5 / dt;
+    Ok((w0, w1))
+}
+
+/// The decay rate `lambda` of the brake torques `t0 + lambda t1`: the largest in `[0, cap]`
+/// that keeps them in the box `[lo, hi]`, else the one that leaves it the least.
+fn brake_rate(t0: &[f64], t1: &[f64], lo: &[f64], hi: &[f64], cap: f64) -> f64 {
     // The admissible interval of lambda: each actuator's limits bound it from both sides.
     let (mut from, mut to) = (0.0_f64, cap);
-    for j in 0..m {
+    for j in 0..t0.len() {
         let (a, b) = (t1[j], t0[j]);
         if a > 0.0 {
             to = to.min((hi[j] - b) / a);
@@ -175,21 +203,11 @@ pub fn brake_torque(
             to = f64::NEG_INFINITY;
         }
     }
-    let lambda = if from <= to && to.is_finite() {
+    if from <= to && to.is_finite() {
         to
     } else {
-        least_violation(&t0[..m], &t1[..m], lo, hi, cap)
-    };
-    for j in 0..m {
-        tau[j] = t0[j] + lambda * t1[j];
-        if !tau[j].is_finite() {
-            return Err(BrakeError::Singular);
-        }
+        least_violation(t0, t1, lo, hi, cap)
     }
-    for t in &mut tau[m..] {
-        *t = 0.0;
-    }
-    Ok(lambda)
 }
 
 /// Bandwidth of the position hold that ends a stop, Hz (critically damped).

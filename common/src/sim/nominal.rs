@@ -290,66 +290,115 @@ impl Nominal {
         self.s_stop = self.s0 + self.h * NOMINAL_STEPS as f64;
         let mut phase = 0;
         for k in 0..NOMINAL_STEPS {
-            let (mut s, s_end) = (
-                self.s0 + k as f64 * self.h,
-                self.s0 + (k + 1) as f64 * self.h,
-            );
-            let mut x = self.x[k];
-            let mut at_grid_point = true;
-            // Up to a few switches inside one step (at `s` ends, or where `x` falls to a
-            // phase's speed end).
-            loop {
-                phase = seq.phase_index_at(s, x.max(0.0).sqrt(), phase);
-                let (ph, end) = seq.phase(phase);
-                let mut stop = if phase + 1 < seq.len() {
-                    end.min(s_end)
-                } else {
-                    s_end
-                };
-                let b = if at_grid_point {
-                    let (s0, h) = (self.s0, self.h);
-                    self.cache
-                        .accel_bounds(cons, rows, k, |i| s0 + i as f64 * h, x.max(0.0))?
-                } else {
-                    cons.rows(s, rows)?;
-                    rows.accel_bounds(x.max(0.0))
-                };
-                at_grid_point = false;
-                let u = phase_target(ph, b.lo, b.hi);
-                // A speed end inside the piece: x reaches v^2 at s + (v^2 - x) / (2u).
-                let mut on_speed = None;
-                if let Some(v) = seq.speed_end(phase)
-                    && u < 0.0
-                    && x > v * v
-                {
-                    let at = s + (v * v - x) / (2.0 * u);
-                    if at < stop {
-                        stop = at.max(s);
-                        on_speed = Some(v * v);
-                    }
-                }
-                let xn = on_speed.unwrap_or(x + 2.0 * (stop - s) * u);
-                if on_speed.is_some() {
-                    phase = (phase + 1).min(seq.len() - 1);
-                }
-                if xn <= 0.0 && !(k == 0 && x == 0.0 && u > 0.0) {
-                    // Stops inside this piece: x reaches 0 at s + x / (-2u).
-                    self.s_stop = if u < 0.0 { s + x / (-2.0 * u) } else { s };
-                    self.x[k + 1] = 0.0;
+            match self.plan_step(cons, rows, seq, k, &mut phase)? {
+                Some(x) => {
+                    self.x[k + 1] = x;
                     self.len = k + 2;
-                    return Ok(());
                 }
-                x = xn;
-                s = stop;
-                if stop >= s_end {
-                    break;
-                }
+                None => return Ok(()),
             }
-            self.x[k + 1] = x;
-            self.len = k + 2;
         }
         Ok(())
     }
+
+    /// Integrates the plan over grid step `k`, piece by piece between the switches inside
+    /// it (`phase` follows them): `x` at the step's end, or `None` where the plan stops
+    /// inside the step (its stop then recorded).
+    fn plan_step(
+        &mut self,
+        cons: &mut Constraints,
+        rows: &mut Rows,
+        seq: &Sequence,
+        k: usize,
+        phase: &mut usize,
+    ) -> Result<Option<f64>, SimError> {
+        let (mut s, s_end) = (
+            self.s0 + k as f64 * self.h,
+            self.s0 + (k + 1) as f64 * self.h,
+        );
+        let mut x = self.x[k];
+        let mut at_grid_point = true;
+        // Up to a few switches inside one step (at `s` ends, or where `x` falls to a
+        // phase's speed end).
+        loop {
+            *phase = seq.phase_index_at(s, x.max(0.0).sqrt(), *phase);
+            let (ph, end) = seq.phase(*phase);
+            let stop = if *phase + 1 < seq.len() {
+                end.min(s_end)
+            } else {
+                s_end
+            };
+            let b = self.piece_bounds(cons, rows, k, s, x, at_grid_point)?;
+            at_grid_point = false;
+            let u = phase_target(ph, b.lo, b.hi);
+            let (stop, on_speed) = speed_end_stop(seq, *phase, s, x, u, stop);
+            let xn = on_speed.unwrap_or(x + 2.0 * (stop - s) * u);
+            if on_speed.is_some() {
+                *phase = (*phase + 1).min(seq.len() - 1);
+            }
+            if xn <= 0.0 && !(k == 0 && x == 0.0 && u > 0.0) {
+                // Stops inside this piece: x reaches 0 at s + x / (-2u).
+                self.s_stop = if u < 0.0 { s + x / (-2.0 * u) } else { s };
+                self.x[k + 1] = 0.0;
+                self.len = k + 2;
+                return Ok(None);
+            }
+            x = xn;
+            s = stop;
+            if stop >= s_end {
+                break;
+            }
+        }
+        Ok(Some(x))
+    }
+
+    /// The `sddot` bounds of a piece starting at `(s, x)` in grid step `k`: from the cached
+    /// rows at the grid point, from the rows at `s` inside the step.
+    fn piece_bounds(
+        &mut self,
+        cons: &mut Constraints,
+        rows: &mut Rows,
+        k: usize,
+        s: f64,
+        x: f64,
+        at_grid_point: bool,
+    ) -> Result<AccelBounds, SimError> {
+        let b = if at_grid_point {
+            let (s0, h) = (self.s0, self.h);
+            self.cache
+                .accel_bounds(cons, rows, k, |i| s0 + i as f64 * h, x.max(0.0))?
+        } else {
+            cons.rows(s, rows)?;
+            rows.accel_bounds(x.max(0.0))
+        };
+        Ok(b)
+    }
+}
+
+/// Where a piece from `(s, x)` under `u` that ends at `stop` reaches the speed end of
+/// `phase` first: the piece's end and its `x` there (`None`: it does not).
+fn speed_end_stop(
+    seq: &Sequence,
+    phase: usize,
+    s: f64,
+    x: f64,
+    u: f64,
+    stop: f64,
+) -> (f64, Option<f64>) {
+    let mut stop = stop;
+    // A speed end inside the piece: x reaches v^2 at s + (v^2 - x) / (2u).
+    let mut on_speed = None;
+    if let Some(v) = seq.speed_end(phase)
+        && u < 0.0
+        && x > v * v
+    {
+        let at = s + (v * v - x) / (2.0 * u);
+        if at < stop {
+            stop = at.max(s);
+            on_speed = Some(v * v);
+        }
+    }
+    (stop, on_speed)
 }
 
 #[cfg(test)]

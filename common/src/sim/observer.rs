@@ -198,24 +198,44 @@ impl StateObserver {
             return;
         }
         if !self.started {
-            self.started = true;
-            self.on = self.noisy();
-            if !self.on {
-                return;
-            }
-            for k in 0..n {
-                let (sp, sv) = self.noise(k);
-                self.rp[k] = sp * sp;
-                self.rv[k] = sv * sv;
-                self.p[k] = p[k];
-                self.v[k] = v[k];
-                self.cov[k] = [self.rp[k], self.rv[k]];
-            }
+            self.start(p, v);
             return;
         }
         if !self.on {
             return;
         }
+        let (a1, a2) = self.predicted_accels(model, tau, dt);
+        self.update(p, v, &a1, &a2, dt);
+    }
+
+    /// Starts the trial's filter at the measured `(p, v)` with their noise as the covariance,
+    /// if noise was measured at rest (otherwise it stays off for the trial).
+    fn start(&mut self, p: &[f64], v: &[f64]) {
+        let n = self.n;
+        self.started = true;
+        self.on = self.noisy();
+        if !self.on {
+            return;
+        }
+        for k in 0..n {
+            let (sp, sv) = self.noise(k);
+            self.rp[k] = sp * sp;
+            self.rv[k] = sv * sv;
+            self.p[k] = p[k];
+            self.v[k] = v[k];
+            self.cov[k] = [self.rp[k], self.rv[k]];
+        }
+    }
+
+    /// The model's accelerations at the start and at the end of the tick under `tau` (Heun's
+    /// step from the estimate); zero without a torque or out of the model's reach.
+    fn predicted_accels(
+        &mut self,
+        model: &Model,
+        tau: Option<&[f64]>,
+        dt: f64,
+    ) -> ([f64; MAX_DOF], [f64; MAX_DOF]) {
+        let n = self.n;
         // Prediction: Heun's step under the acting torque.
         let mut a1 = [0.0; MAX_DOF];
         let mut a2 = [0.0; MAX_DOF];
@@ -240,6 +260,20 @@ impl StateObserver {
                 a2 = [0.0; MAX_DOF];
             }
         }
+        (a1, a2)
+    }
+
+    /// The Kalman update of each coordinate: the prediction under the accelerations `a1`,
+    /// `a2` corrected by the measured `(p, v)`, written to the estimate and back into `p`, `v`.
+    fn update(
+        &mut self,
+        p: &mut [f64],
+        v: &mut [f64],
+        a1: &[f64; MAX_DOF],
+        a2: &[f64; MAX_DOF],
+        dt: f64,
+    ) {
+        let n = self.n;
         for k in 0..n {
             let (a1, a2) = (a1[k], a2[k]);
             // Exact for an acceleration linear over the tick from a1 to a2.

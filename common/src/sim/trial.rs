@@ -23,8 +23,8 @@ use super::nominal::{Nominal, PlanRows, PlanRowsJob};
 use super::observer::StateObserver;
 use super::projector::PathProjector;
 use crate::config::{DEFAULT_PATH_TOLERANCE, MAX_DELAY_TICKS};
-use crate::constraints::{Constraints, Rows, TorqueAllocator, TorqueQp};
-use crate::learning::{MAX_PHASES, Plan, Sequence, TrialEnd, TrialOutcome, phase_target};
+use crate::constraints::{AccelBounds, Constraints, Rows, TorqueAllocator, TorqueQp};
+use crate::learning::{MAX_PHASES, Phase, Plan, Sequence, TrialEnd, TrialOutcome, phase_target};
 use crate::messages::{MAX_ACTUATORS, StateSample, TorqueCommand};
 use crate::model::{MAX_DOF, Model};
 use crate::path::Path;
@@ -79,6 +79,48 @@ impl Redundant {
             Allocation::Clarabel => Self::Clarabel(Box::new(TorqueQp::new(lo, hi)?)),
         })
     }
+}
+
+/// One sample's estimate: the (filtered) path coordinates and rates, their projection onto
+/// the path and the previous sample's state.
+#[derive(Debug, Clone, Copy)]
+struct Estimate {
+    x: [f64; MAX_DOF],
+    xd: [f64; MAX_DOF],
+    /// Number of path coordinates used in `x` and `xd`.
+    d: usize,
+    s: f64,
+    sdot: f64,
+    /// Distance from the path.
+    deviation: f64,
+    s_prev: f64,
+    sdot_prev: f64,
+    t_prev: f64,
+}
+
+/// What the trial's events left for the law at the measured state.
+#[derive(Debug, Clone, Copy)]
+struct Events {
+    /// The phase in force.
+    phase: Phase,
+    /// `sdot^2`.
+    x2: f64,
+    /// The `sddot` bounds.
+    b: AccelBounds,
+    /// The state is above the MVC.
+    contact: bool,
+    /// How the trial ended on this sample, if it did.
+    end: Option<TrialEnd>,
+}
+
+/// The `sddot` target and the state it is computed at.
+#[derive(Debug, Clone, Copy)]
+struct Target {
+    s: f64,
+    /// `sdot^2`.
+    x2: f64,
+    /// The `sddot` target.
+    u: f64,
 }
 
 /// The controller's per-trial state machine.
@@ -416,6 +458,58 @@ impl TrialController {
 
     /// Answer one state sample with a torque command. No allocation.
     pub fn step(&mut self, sample: &StateSample) -> Result<(TorqueCommand, TickInfo), SimError> {
+        let est = self.estimate(sample)?;
+        let ev = self.events(sample, &est)?;
+        let target = self.target(&est, &ev)?;
+        let w = self.generalized_force(&est, &target)?;
+        let tau = self.allocate(&w, target.s)?;
+        let cmd = self.command(sample, &tau, target.u)?;
+        Ok((
+            cmd,
+            TickInfo {
+                s: est.s,
+                sdot: est.sdot,
+                u: target.u,
+                phase: self.phase,
+                contact: ev.contact,
+                done: ev.end.is_some(),
+                end: ev.end,
+            },
+        ))
+    }
+
+    /// The sample's (filtered) path coordinates projected onto the path: the new `(s, sdot)`,
+    /// stored with the sample's time and the largest measured deviation.
+    fn estimate(&mut self, sample: &StateSample) -> Result<Estimate, SimError> {
+        let (x, xd, d) = self.path_coords(sample)?;
+        let (s, sdot, deviation) = self.projector.project(&x[..d], &xd[..d], self.s);
+        let (s_prev, sdot_prev, t_prev) = (self.s, self.sdot, self.t);
+        self.s = s;
+        self.sdot = sdot;
+        self.t = sample.plant_time;
+        self.ticks += 1;
+        if deviation.is_finite() {
+            self.measured_dev = self.measured_dev.max(deviation);
+        }
+        Ok(Estimate {
+            x,
+            xd,
+            d,
+            s,
+            sdot,
+            deviation,
+            s_prev,
+            sdot_prev,
+            t_prev,
+        })
+    }
+
+    /// The sample's joint readings as path coordinates and rates (filtered on a noisy plant),
+    /// and their number; notes the peak ratio of the applied torques to their limits.
+    fn path_coords(
+        &mut self,
+        sample: &StateSample,
+    ) -> Result<([f64; MAX_DOF], [f64; MAX_DOF], usize), SimError> {
         let q = sample
             .positions()
             .map_err(|e| SimError::Message(e.to_string()))?;
@@ -440,37 +534,76 @@ impl TrialController {
         let mut xd = [0.0; MAX_DOF];
         model.path_coords_from_joints(q, qd, &mut x, &mut xd);
         let d = model.path_dim();
+        self.filter_path_coords(sample, &mut x[..d], &mut xd[..d]);
+        Ok((x, xd, d))
+    }
+
+    /// Filters the path coordinates `x` and rates `xd` of a noisy plant in place (the
+    /// observer's module docs); feeds the noise estimate while the robot is still at rest.
+    fn filter_path_coords(&mut self, sample: &StateSample, x: &mut [f64], xd: &mut [f64]) {
+        let model = self.cons.model();
         // On a noisy plant the readings are filtered (the observer's module docs): the samples
         // before the first command acts (the robot at rest) feed the noise estimate; from
         // the last of them on, the model-based filter runs where noise was measured.
         if model.path_is_gen() && self.filter_on {
             if self.ticks <= self.delay as u64 {
-                self.observer.observe_rest(&x[..d], &xd[..d]);
+                self.observer.observe_rest(x, xd);
             }
             let m = model.m();
             let tau = sample.applied_torques().ok().filter(|t| t.len() == m);
             if self.ticks >= self.delay as u64 {
-                self.observer
-                    .filter(model, &mut x[..d], &mut xd[..d], tau, self.dt);
+                self.observer.filter(model, x, xd, tau, self.dt);
             }
         }
-        let (s, sdot, deviation) = self.projector.project(&x[..d], &xd[..d], self.s);
-        let (s_prev, sdot_prev, t_prev) = (self.s, self.sdot, self.t);
-        self.s = s;
-        self.sdot = sdot;
-        self.t = sample.plant_time;
-        self.ticks += 1;
-        if deviation.is_finite() {
-            self.measured_dev = self.measured_dev.max(deviation);
-        }
+    }
+
+    /// The trial's events at the new estimate, in order: the plant's clock, the end, the
+    /// switches, the contacts and the path tolerance; leaves the rows at the measured `s`.
+    fn events(&mut self, sample: &StateSample, est: &Estimate) -> Result<Events, SimError> {
         let first = *self.first_seq.get_or_insert(sample.seq);
         let clock = self.check_clock(sample, first);
+        let new_phase = self.seq.phase_index_at(est.s, est.sdot, self.phase);
+        let mut end = self.detect_end(est, new_phase);
+        if let Err((kind, why)) = clock {
+            // Not a stop: the outcome is the motion so far, aborted.
+            self.fail(kind, why);
+            end = Some(kind);
+        }
+        self.record_switches(est, new_phase);
+        self.phase = new_phase;
+        let (phase, _) = self.seq.phase(self.phase);
+        let (x2, b, contact) = self.record_contact(est)?;
+        // Off the path: the trial ends here, whatever the plan (a robot is never driven on
+        // far from its path). Without a contact the plant did not follow the model: a failed
+        // trial. After a contact (where the path cannot be held) the learner still learns
+        // the contact from it.
+        if end.is_none() && !(est.deviation.is_finite() && est.deviation <= self.path_tol) {
+            self.fail_off_path(est);
+            end = Some(TrialEnd::OffPath);
+        }
+        Ok(Events {
+            phase,
+            x2,
+            b,
+            contact,
+            end,
+        })
+    }
+
+    /// `s0` and the length of the path.
+    fn path_span(&self) -> (f64, f64) {
+        let path = self.cons.path();
+        (path.s0(), path.sf() - path.s0())
+    }
+
+    /// The end of the trial at this sample, if it stopped: records where and when (inside the
+    /// tick), and the failure when it came to rest before its final deceleration.
+    fn detect_end(&mut self, est: &Estimate, new_phase: usize) -> Option<TrialEnd> {
+        let (s, sdot) = (est.s, est.sdot);
+        let (s_prev, sdot_prev, t_prev) = (est.s_prev, est.sdot_prev, est.t_prev);
         // End: sdot <= 0 after the start, interpolated inside the tick: in the last phase, or
         // anywhere once the motion has covered END_MIN_TRAVEL of the path.
-        let mut done = false;
-        let path = self.cons.path();
-        let (s0, len) = (path.s0(), path.sf() - path.s0());
-        let new_phase = self.seq.phase_index_at(s, sdot, self.phase);
+        let (s0, len) = self.path_span();
         let armed = new_phase + 1 == self.seq.len() || s - s0 > END_MIN_TRAVEL * len;
         let mut end = None;
         if self.ticks > 1 && sdot <= 0.0 && self.end.is_none() && armed {
@@ -480,7 +613,6 @@ impl TrialController {
                 1.0
             };
             self.end = Some((t_prev + f * (self.t - t_prev), s_prev + f * (s - s_prev)));
-            done = true;
             end = Some(TrialEnd::Stopped);
             if new_phase + 1 < self.seq.len() {
                 // At rest before the final deceleration: the plant did not follow the plan.
@@ -498,12 +630,12 @@ impl TrialController {
                 end = Some(TrialEnd::Stalled);
             }
         }
-        if let Err((kind, why)) = clock {
-            // Not a stop: the outcome is the motion so far, aborted.
-            self.fail(kind, why);
-            done = true;
-            end = Some(kind);
-        }
+        end
+    }
+
+    /// Records the switch of each phase left since the previous sample, up to `new_phase`.
+    fn record_switches(&mut self, est: &Estimate, new_phase: usize) {
+        let (s, sdot, s_prev, sdot_prev) = (est.s, est.sdot, est.s_prev, est.sdot_prev);
         if !self.switch_seen && new_phase > 0 {
             self.switch_seen = true;
             self.sdot_at_switch = sdot_prev.max(0.0);
@@ -532,8 +664,12 @@ impl TrialController {
             self.switch_sdot.push(sdot_prev + f * (sdot - sdot_prev));
             self.switch_by_speed.push(by_speed);
         }
-        self.phase = new_phase;
-        let (phase, _) = self.seq.phase(self.phase);
+    }
+
+    /// The rows and `sddot` bounds at the measured state, `(sdot^2, bounds, contact)`;
+    /// records where a contact with the MVC began.
+    fn record_contact(&mut self, est: &Estimate) -> Result<(f64, AccelBounds, bool), SimError> {
+        let (s, sdot, s_prev) = (est.s, est.sdot, est.s_prev);
         self.cons.rows(s, &mut self.rows)?;
         let x2 = sdot.max(0.0) * sdot.max(0.0);
         let b = self.rows.accel_bounds(x2);
@@ -551,45 +687,34 @@ impl TrialController {
         }
         self.in_contact = contact;
         self.last_width = width;
-        // Off the path: the trial ends here, whatever the plan (a robot is never driven on
-        // far from its path). Without a contact the plant did not follow the model: a failed
-        // trial. After a contact (where the path cannot be held) the learner still learns
-        // the contact from it.
-        if end.is_none() && !(deviation.is_finite() && deviation <= self.path_tol) {
-            let why = match self.contacts.first() {
-                None => format!(
-                    "the motion left the path by {deviation:.4} at s = {s:.4}, without a \
-                     contact (more than learning.path_tolerance = {})",
-                    self.path_tol
-                ),
-                Some(c) => format!(
-                    "the motion left the path by {deviation:.4} at s = {s:.4} after its \
-                     contact at s = {c:.4} (more than learning.path_tolerance = {}); stopped \
-                     there",
-                    self.path_tol
-                ),
-            };
-            self.fail(TrialEnd::OffPath, why);
-            done = true;
-            end = Some(TrialEnd::OffPath);
-        }
-        // With a command delay, the command is computed at the state where it will act.
-        let (s_m, sdot_m) = (s, sdot);
-        // Where the predicted point has no rows (out of the arm's reach past the end of an
-        // overshooting trial), the measured state's command is used.
-        let predicted = if self.delay > 0 {
-            let (sp, vp) = self.predict(s, sdot);
-            let sp = sp.clamp(s0 - 0.5 * len, s0 + 1.5 * len);
-            match self.cons.rows(sp, &mut self.rows) {
-                Ok(()) => Some((sp, vp)),
-                Err(_) => {
-                    self.cons.rows(s, &mut self.rows)?;
-                    None
-                }
-            }
-        } else {
-            None
+        Ok((x2, b, contact))
+    }
+
+    /// Records the failure of a motion that left the path farther than the tolerance.
+    fn fail_off_path(&mut self, est: &Estimate) {
+        let (s, deviation) = (est.s, est.deviation);
+        let why = match self.contacts.first() {
+            None => format!(
+                "the motion left the path by {deviation:.4} at s = {s:.4}, without a \
+                 contact (more than learning.path_tolerance = {})",
+                self.path_tol
+            ),
+            Some(c) => format!(
+                "the motion left the path by {deviation:.4} at s = {s:.4} after its \
+                 contact at s = {c:.4} (more than learning.path_tolerance = {}); stopped \
+                 there",
+                self.path_tol
+            ),
         };
+        self.fail(TrialEnd::OffPath, why);
+    }
+
+    /// The `sddot` target at the state where the command will act (the predicted one under a
+    /// command delay), with the state it is computed at; leaves the rows at that state.
+    fn target(&mut self, est: &Estimate, ev: &Events) -> Result<Target, SimError> {
+        let (s, sdot) = (est.s, est.sdot);
+        let (phase, x2, b) = (ev.phase, ev.x2, ev.b);
+        let predicted = self.predicted_rows(s, sdot)?;
         let (s, sdot, phase, x2, b) = match predicted {
             Some((sp, vp)) => {
                 let p_idx = self.seq.phase_index_at(sp, vp, self.phase);
@@ -599,6 +724,34 @@ impl TrialController {
             }
             None => (s, sdot, phase, x2, b),
         };
+        let u = self.plan_target(s, sdot, phase, x2, b);
+        Ok(Target { s, x2, u })
+    }
+
+    /// The state `delay` ticks ahead of the measured `(s, sdot)` with the rows there, or
+    /// `None` (no delay, or no rows there: the rows back at the measured `s`).
+    fn predicted_rows(&mut self, s: f64, sdot: f64) -> Result<Option<(f64, f64)>, SimError> {
+        // With a command delay, the command is computed at the state where it will act.
+        // Where the predicted point has no rows (out of the arm's reach past the end of an
+        // overshooting trial), the measured state's command is used.
+        if self.delay == 0 {
+            return Ok(None);
+        }
+        let (s0, len) = self.path_span();
+        let (sp, vp) = self.predict(s, sdot);
+        let sp = sp.clamp(s0 - 0.5 * len, s0 + 1.5 * len);
+        match self.cons.rows(sp, &mut self.rows) {
+            Ok(()) => Ok(Some((sp, vp))),
+            Err(_) => {
+                self.cons.rows(s, &mut self.rows)?;
+                Ok(None)
+            }
+        }
+    }
+
+    /// The `sddot` target of `phase` at `(s, sdot)` (`x2 = sdot^2`, bounds `b`): the nominal
+    /// plan's, with its feedback, clamped into the bounds; the phase's bound without a plan.
+    fn plan_target(&self, s: f64, sdot: f64, phase: Phase, x2: f64, b: AccelBounds) -> f64 {
         // The torque tracks the nominal plan of the trial in the phase plane: the plan's sddot,
         // averaged over the tick it will be held for (zero-order hold: four points between s
         // and the predicted s of the next sample, which also places a switch inside the tick
@@ -623,7 +776,19 @@ impl TrialController {
                 u = u.clamp(b.lo, b.hi);
             }
         }
-        let mut w = self.cons.required_force(u, x2);
+        u
+    }
+
+    /// The generalized force that realizes the target, with the path-tracking feedback on
+    /// the measured deviation from the path.
+    fn generalized_force(
+        &self,
+        est: &Estimate,
+        target: &Target,
+    ) -> Result<[f64; MAX_DOF], SimError> {
+        let (x, xd, d, sdot_m) = (&est.x, &est.xd, est.d, est.sdot);
+        let s = target.s;
+        let mut w = self.cons.required_force(target.u, target.x2);
         let (kp, kd) = self.gains;
         let direct = self.cons.model().path_is_gen();
         if kp > 0.0 && direct {
@@ -636,26 +801,32 @@ impl TrialController {
             let zero = [0.0; MAX_DOF];
             self.cons
                 .model()
-                .inverse_dynamics(&x, &zero, &corr, 0.0, s, &mut f)
+                .inverse_dynamics(x, &zero, &corr, 0.0, s, &mut f)
                 .map_err(|e| SimError::Constraints(e.into()))?;
             for k in 0..d {
                 w[k] += f[k];
             }
         }
+        Ok(w)
+    }
+
+    /// The actuator torques that realize the generalized force `w` at `s`: clamped into the
+    /// box on a square actuation, allocated by the solver on a redundant one.
+    fn allocate(&mut self, w: &[f64; MAX_DOF], s: f64) -> Result<[f64; MAX_ACTUATORS], SimError> {
         let m = self.cons.model().m();
         let mut tau = [0.0; MAX_ACTUATORS];
         match self.qp.as_mut() {
             None => {
                 let mut t = [0.0; MAX_DOF];
-                self.cons.square_torque(&w, s, &mut t)?;
+                self.cons.square_torque(w, s, &mut t)?;
                 let (lo, hi) = self.cons.box_limits();
                 for i in 0..m {
                     tau[i] = t[i].clamp(lo[i], hi[i]);
                 }
             }
             Some(solver) => match match solver {
-                Redundant::ActiveSet(a) => a.solve(self.cons.coeffs(), &w, s),
-                Redundant::Clarabel(q) => q.solve(self.cons.coeffs(), &w, s),
+                Redundant::ActiveSet(a) => a.solve(self.cons.coeffs(), w, s),
+                Redundant::Clarabel(q) => q.solve(self.cons.coeffs(), w, s),
             } {
                 Ok(sol) => tau[..m].copy_from_slice(&sol.tau[..m]),
                 // Far outside the zonotope (deep in a contact) clarabel may not converge (the
@@ -667,30 +838,30 @@ impl TrialController {
                 }
             },
         }
-        self.last_tau = tau;
+        Ok(tau)
+    }
+
+    /// The command for `sample` with the torques `tau`; notes them and the target `u` in
+    /// flight.
+    fn command(
+        &mut self,
+        sample: &StateSample,
+        tau: &[f64; MAX_ACTUATORS],
+        u: f64,
+    ) -> Result<TorqueCommand, SimError> {
+        let m = self.cons.model().m();
+        self.last_tau = *tau;
         self.u_hist[self.u_head] = u;
         self.u_head = (self.u_head + 1) % (self.delay + 1);
         self.cmd_seq += 1;
-        let cmd = TorqueCommand::new(
+        TorqueCommand::new(
             self.cmd_seq,
             self.trial,
             sample.seq,
             sample.plant_time,
             &tau[..m],
         )
-        .map_err(|e| SimError::Message(e.to_string()))?;
-        Ok((
-            cmd,
-            TickInfo {
-                s: s_m,
-                sdot: sdot_m,
-                u,
-                phase: self.phase,
-                contact,
-                done,
-                end,
-            },
-        ))
+        .map_err(|e| SimError::Message(e.to_string()))
     }
 
     /// The plant's clock against its ticks: the sample `k` sequence numbers after the
