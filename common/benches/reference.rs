@@ -39,7 +39,7 @@ fn paper_paths() -> [(&'static str, Path); 2] {
 }
 
 fn paper_constraints(path: Path) -> Constraints {
-    Constraints::new(Model::DualArm(DualArm::paper()), path).expect("paper constraints")
+    Constraints::new(Model::dual_arm(DualArm::paper()), path).expect("paper constraints")
 }
 
 fn reachability(c: &mut Criterion) {

@@ -161,7 +161,7 @@ impl Rng {
 
 #[test]
 fn zonotope_rows_match_lp_at_random_states() {
-    let model = Model::DualArm(DualArm::paper());
+    let model = Model::dual_arm(DualArm::paper());
     let (tmin, tmax) = (model.tau_min().to_vec(), model.tau_max().to_vec());
     let mut rng = Rng(0x9e3779b97f4a7c15);
     let mut worst: f64 = 0.0;
@@ -219,7 +219,7 @@ fn zonotope_rows_match_lp_at_random_states() {
 
 #[test]
 fn mvc_matches_bisection_on_the_lp() {
-    let model = Model::DualArm(DualArm::paper());
+    let model = Model::dual_arm(DualArm::paper());
     let (tmin, tmax) = (model.tau_min().to_vec(), model.tau_max().to_vec());
     for path in [Path::paper_line(), Path::paper_circle()] {
         let mut cons = Constraints::new(model.clone(), path).expect("constraints");
@@ -286,14 +286,8 @@ fn one_link_arm_minimum_time_closed_form() {
         1.0,
     )
     .expect("path");
-    let mut cons = Constraints::new(
-        Model::Serial {
-            arm,
-            space: PathSpace::Joint,
-        },
-        path,
-    )
-    .expect("constraints");
+    let mut cons =
+        Constraints::new(Model::planar(arm, PathSpace::Joint), path).expect("constraints");
     let inertia = m * l * l / 3.0;
     let exact = 2.0 * (big_l * inertia / tau).sqrt();
     let t = bang_bang_time(&mut cons, 2000);
@@ -305,7 +299,7 @@ fn one_link_arm_minimum_time_closed_form() {
 
 #[test]
 fn torque_qp_realizes_the_chosen_acceleration_within_the_box() {
-    let model = Model::DualArm(DualArm::paper());
+    let model = Model::dual_arm(DualArm::paper());
     let (tmin, tmax) = (model.tau_min().to_vec(), model.tau_max().to_vec());
     let mut qp = TorqueQp::new(&tmin, &tmax).expect("qp");
     let mut cons = Constraints::new(model, Path::paper_circle()).expect("constraints");

@@ -61,10 +61,7 @@ pub fn shared_path() -> Path {
 
 /// Our constraint rows of the shared problem on `n` intervals.
 pub fn our_grid(n: usize) -> GridRows {
-    let model = Model::Serial {
-        arm: shared_arm(),
-        space: PathSpace::Joint,
-    };
+    let model = Model::planar(shared_arm(), PathSpace::Joint);
     let mut cons = Constraints::new(model, shared_path()).expect("constraints");
     GridRows::new(&mut cons, n).expect("grid rows")
 }

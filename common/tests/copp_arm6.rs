@@ -17,7 +17,7 @@
 
 use common::config::{Config, DEFAULT_CONFIG};
 use common::constraints::Constraints;
-use common::model::{MAX_DOF, Model};
+use common::model::{MAX_DOF, Model, SpatialArm};
 use common::path::{Path, PathPoint};
 use common::reference::{GridRows, Reachability, profile_time};
 use copp::diag::{CoppError, RobotDynamicsError};
@@ -68,9 +68,10 @@ fn arm6(vel: bool, acc: bool) -> (Model, Path) {
 fn scenario(name: &str, vel: bool, acc: bool) -> (Model, Path) {
     let cfg = Config::from_toml(DEFAULT_CONFIG, "launch.toml").expect("built-in config");
     let mut model = cfg.model(name, false).expect("arm6 model");
-    let Model::Arm3d { arm, .. } = &mut model else {
-        panic!("arm6 is not a URDF arm");
-    };
+    let arm = &mut model
+        .kind_mut::<SpatialArm>()
+        .expect("arm6 is a URDF arm")
+        .arm;
     for k in 0..arm.n() {
         if vel {
             arm.set_velocity_limit(k, Some(TIGHT_VELOCITY));

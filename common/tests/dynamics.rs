@@ -4,12 +4,12 @@
 use common::model::chain::MAX_LINKS;
 use common::model::{DualArm, DualArmParams};
 use common::model::{KinematicsError, MAX_DOF, Model, PathCoeffs, check_path_kinematics};
-use common::model::{PathSpace, SerialArm};
+use common::model::{PathSpace, PlanarArm, SerialArm};
 use common::path::{Line, Path, PathPoint, Shape, Spline};
 use common::sim::integrate::rk4_step;
 
 fn paper_model() -> Model {
-    Model::DualArm(DualArm::paper())
+    Model::dual_arm(DualArm::paper())
 }
 
 fn serial3_task() -> Model {
@@ -21,10 +21,7 @@ fn serial3_task() -> Model {
     )
     .expect("arm");
     arm.elbow = 1.0;
-    Model::Serial {
-        arm,
-        space: PathSpace::Task,
-    }
+    Model::planar(arm, PathSpace::Task)
 }
 
 fn serial_task_path() -> Path {
@@ -52,13 +49,9 @@ fn task_spline() -> Path {
 
 /// The 3-link serial arm with joint-space paths.
 fn serial3_joint() -> Model {
-    match serial3_task() {
-        Model::Serial { arm, .. } => Model::Serial {
-            arm,
-            space: PathSpace::Joint,
-        },
-        other => other,
-    }
+    let mut model = serial3_task();
+    model.kind_mut::<PlanarArm>().expect("a planar arm").space = PathSpace::Joint;
+    model
 }
 
 /// A joint-space spline for the serial arm.
@@ -113,7 +106,7 @@ fn joint_derivatives_through_inverse_kinematics_match_finite_differences() {
                     dq[k]
                 );
             }
-            if let Model::Serial { .. } = model {
+            if model.kind::<PlanarArm>().is_some() {
                 let mut p = PathPoint::zeros(path.dim());
                 path.eval(s, &mut p);
                 let gp = model.gen_on_path(&p, s).expect("on path");
@@ -137,9 +130,7 @@ fn joint_derivatives_through_inverse_kinematics_match_finite_differences() {
 #[test]
 fn dual_arm_joint_second_derivative_matches_finite_differences() {
     let model = paper_model();
-    let Model::DualArm(d) = &model else {
-        unreachable!()
-    };
+    let d = model.kind::<DualArm>().expect("the dual arm");
     let path = Path::paper_circle();
     let h = 1e-5;
     for i in 0..=10 {
@@ -355,7 +346,7 @@ fn torque_free_simulation_conserves_energy() {
     // Dual arm without gravity, moving along the line's direction from its start.
     let mut params = DualArmParams::paper();
     params.gravity = 0.0;
-    let dual = Model::DualArm(DualArm::new(params));
+    let dual = Model::dual_arm(DualArm::new(params));
     let (drift, e0) = simulate_energy_drift(&dual, &[0.0, 1.02, 0.0], &[0.1, -0.3, 0.2], 1e-4, 1.0);
     let rel = drift / e0.abs();
     println!("dual arm, no gravity: max |dE| = {drift:.3e} J, E0 = {e0:.4e} J, relative {rel:.3e}");
@@ -450,9 +441,8 @@ fn path_through_singularity_names_the_s_where_it_fails() {
 
 #[test]
 fn paper_start_configuration_matches_the_design() {
-    let Model::DualArm(d) = paper_model() else {
-        unreachable!()
-    };
+    let model = paper_model();
+    let d = model.kind::<DualArm>().expect("the dual arm");
     let mut q = [0.0; 6];
     d.inverse_kinematics(&[0.0, 1.02, 0.0], 0.0, &mut q)
         .expect("reachable");

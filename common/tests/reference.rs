@@ -10,7 +10,7 @@ use common::reference::solve_socp;
 use common::reference::{GridRows, Reachability, check_torques};
 
 fn paper(path: Path) -> Constraints {
-    Constraints::new(Model::DualArm(DualArm::paper()), path).expect("constraints")
+    Constraints::new(Model::dual_arm(DualArm::paper()), path).expect("constraints")
 }
 
 #[test]
@@ -101,14 +101,8 @@ fn double_integrator_rest_to_rest_closed_form() {
         1.0,
     )
     .expect("path");
-    let mut cons = Constraints::new(
-        Model::Serial {
-            arm,
-            space: PathSpace::Joint,
-        },
-        path,
-    )
-    .expect("constraints");
+    let mut cons =
+        Constraints::new(Model::planar(arm, PathSpace::Joint), path).expect("constraints");
     let a = tau / (m * l * l / 3.0);
     let exact = 2.0 * (big_l / a).sqrt();
     for n in [250, 1000] {

@@ -4,7 +4,7 @@
 
 use common::config::{Checked, Config, ConfigError, DEFAULT_CONFIG};
 use common::constraints::{Constraints, Rows};
-use common::model::{MAX_DOF, Model, PathCoeffs};
+use common::model::{MAX_DOF, PathCoeffs, SpatialArm};
 use common::path::PathPoint;
 
 fn config() -> Config {
@@ -24,7 +24,7 @@ fn with_arm6_robot(robot: &str) -> String {
 fn arm6_coefficients_are_the_inverse_dynamics_along_the_path() {
     let cfg = config();
     let model = cfg.model("arm6", false).expect("model");
-    assert!(matches!(model, Model::Arm3d { .. }));
+    assert!(model.kind::<SpatialArm>().is_some());
     assert_eq!((model.n(), model.m(), model.path_dim()), (6, 6, 6));
     let path = cfg.path("arm6").expect("path");
     let mut p = PathPoint::zeros(6);
@@ -86,9 +86,7 @@ fn forward_dynamics_inverts_the_inverse_dynamics() {
 fn velocity_and_acceleration_rows_follow_their_definitions() {
     let cfg = config();
     let mut model = cfg.model("arm6", false).expect("model");
-    let Model::Arm3d { arm, .. } = &mut model else {
-        panic!("not a URDF arm");
-    };
+    let arm = &mut model.kind_mut::<SpatialArm>().expect("a URDF arm").arm;
     for k in 0..6 {
         arm.set_acceleration_limit(k, Some(10.0 + k as f64));
     }

@@ -163,7 +163,7 @@ impl Config {
                 for m in &mut p.masses {
                     *m *= mm.link_mass_scale;
                 }
-                Model::DualArm(DualArm::new(p))
+                Model::dual_arm(DualArm::new(p))
             }
             RobotConfig::Serial {
                 lengths,
@@ -201,7 +201,7 @@ impl Config {
                     SpaceConfig::Joint => PathSpace::Joint,
                     SpaceConfig::Task => PathSpace::Task,
                 };
-                Model::Serial { arm, space }
+                Model::planar(arm, space)
             }
             RobotConfig::Urdf {
                 file,
@@ -262,7 +262,7 @@ impl Config {
                         Arm3dSpace::Tool(Box::new(tool))
                     }
                 };
-                Model::Arm3d { arm, space }
+                Model::spatial(arm, space)
             }
         })
     }

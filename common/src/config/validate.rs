@@ -14,7 +14,7 @@
 use super::error::ConfigError;
 use super::schema::{Config, RobotConfig};
 use crate::learning::LawError;
-use crate::model::{KinematicsError, Model, check_path_kinematics};
+use crate::model::{KinematicsError, check_path_kinematics};
 use std::fmt::Display;
 use std::ops::RangeInclusive;
 
@@ -332,9 +332,8 @@ impl Config {
         // samples (the check refines every local minimum of the distance from a singularity).
         check_path_kinematics(&model, &path, PATH_CHECK_SAMPLES).map_err(|e| {
             let mut detail = e.to_string();
-            if let (KinematicsError::JointLimit { joint, .. }, Model::Arm3d { arm, .. }) =
-                (&e, &model)
-                && let Some(j) = arm.spec().joint_names.get(*joint)
+            if let KinematicsError::JointLimit { joint, .. } = &e
+                && let Some(j) = model.joint_names().get(*joint)
             {
                 detail.push_str(&format!(" (URDF joint `{j}`)"));
             }

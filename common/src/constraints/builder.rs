@@ -50,10 +50,7 @@ impl Constraints {
         let (n, m) = (model.n(), model.m());
         let kind = if n == m {
             Actuation::Square(TorqueBox {
-                identity: match &model {
-                    Model::Serial { .. } | Model::Arm3d { .. } => true,
-                    Model::DualArm(_) => false,
-                },
+                identity: model.input_is_identity(),
             })
         } else if n == 3 && m > 3 && m <= MAX_DOF {
             Actuation::Zonotope(Zonotope)

@@ -1,4 +1,5 @@
-//! The robot models behind one enum, and the path dynamics of the paper's equation (7):
+//! The robot models behind one trait ([`Robot`], one kind a file in [`kinds`]), and the path
+//! dynamics of the paper's equation (7):
 //!
 //! `c(s) sddot + d(s) sdot^2 + e(s) = B(s) tau`, `n` equations, `m` actuators.
 //!
@@ -19,15 +20,18 @@
 //! - [`chain`]: a planar serial chain: forward kinematics, Jacobian, RNEA, energy;
 //! - [`serial`]: a fully actuated planar arm ([`SerialArm`]) and its forward dynamics;
 //! - [`dual_arm`]: the paper's two arms holding one payload ([`DualArm`]);
-//! - [`robot`]: [`Model`], the one enum the rest of the crate uses;
+//! - [`robot`]: the seam a robot kind implements ([`Robot`]) and [`Model`], the one type the
+//!   rest of the crate uses;
 //! - [`path_check`]: whether a whole path is reachable and away from singular poses;
 //! - [`spatial`]: 3D rigid-body algebra (Featherstone's spatial vectors) on nalgebra types;
 //! - [`urdf`]: a serial chain read from URDF, fixed joints merged ([`UrdfLoadError`]);
 //! - [`arm3d`]: a serial arm in 3D ([`Arm3d`]): RNEA, CRBA, forward dynamics, energy,
-//!   kinematics and Jacobian; behind [`Model`] as `Model::Arm3d` (the robot kind `urdf` of
-//!   `launch.toml`);
+//!   kinematics and Jacobian;
 //! - [`tool_path`]: task-space paths of a 3D arm's tool ([`ToolPath`]: roll-pitch-yaw rates,
-//!   damped least-squares inverse kinematics continued along the path, `J' q'`).
+//!   damped least-squares inverse kinematics continued along the path, `J' q'`);
+//! - [`kinds`]: the robot kinds, each implementing [`Robot`]: [`PlanarArm`] (planar serial
+//!   arm), the paper's [`DualArm`], [`SpatialArm`] (a 3D arm, the robot kind `urdf` of
+//!   `launch.toml`).
 //!
 //! Conventions of the paper's scenario (which its Table 1 leaves open; these readings
 //! reproduce its published numbers best): vertical plane, gravity 9.81 m/s^2 along `-y`;
@@ -38,6 +42,7 @@ pub mod arm3d;
 pub mod chain;
 pub mod coeffs;
 pub mod dual_arm;
+pub mod kinds;
 pub mod kinematics;
 pub mod path_check;
 pub mod robot;
@@ -50,12 +55,14 @@ pub use arm3d::{Arm3d, Arm3dWorkspace, DEFAULT_GRAVITY, Jacobian, MassMatrix};
 pub use chain::{Chain, Link};
 pub use coeffs::{GenPoint, MAX_DOF, PathCoeffs};
 pub use dual_arm::{DualArm, DualArmCache, DualArmParams};
+pub use kinds::planar::PlanarArm;
+pub use kinds::spatial::{Arm3dSpace, SpatialArm};
 pub use kinematics::{
     IkFail, KinematicsError, SINGULAR_SIN_Q2, TwoLinkTrig, two_link_ik, two_link_ik_trig,
     wrap_angle,
 };
 pub use path_check::{check_path_kinematics, singularity_margin};
-pub use robot::{Arm3dSpace, Model, ModelWorkspace};
+pub use robot::{Drawing, MAX_DRAWN_SEGMENTS, Model, ModelWorkspace, Robot};
 pub use serial::{PathSpace, SerialArm, SerialWorkspace};
 pub use spatial::{Force, Motion, Pose, SpatialInertia, Transform};
 pub use tool_path::ToolPath;

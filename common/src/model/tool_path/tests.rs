@@ -121,10 +121,8 @@ fn model_reads_the_tool_pose_and_rates_back() {
     let arm = ur5e();
     let path = line(&arm, &Q_START, &Q_END);
     let tool = ToolPath::new(&arm, &path, &Q_START).expect("tool path");
-    let model = crate::model::Model::Arm3d {
-        arm: arm.clone(),
-        space: crate::model::Arm3dSpace::Tool(Box::new(tool)),
-    };
+    let model =
+        crate::model::Model::spatial(arm.clone(), crate::model::Arm3dSpace::Tool(Box::new(tool)));
     assert_eq!(model.path_dim(), 6);
     assert!(!model.path_is_gen());
     let s = 0.6;
@@ -156,10 +154,8 @@ fn yaw_through_pi_projects_without_a_jump() {
     let yaw0 = tool_coords(&arm, &Q_START)[5];
     seed[0] += 2.9 - yaw0;
     let tool = ToolPath::new(&arm, &path, &seed).expect("tool path");
-    let model = crate::model::Model::Arm3d {
-        arm: arm.clone(),
-        space: crate::model::Arm3dSpace::Tool(Box::new(tool)),
-    };
+    let model =
+        crate::model::Model::spatial(arm.clone(), crate::model::Arm3dSpace::Tool(Box::new(tool)));
     let s = 0.8;
     let gp = model.gen_on_path(&path.at(s), s).expect("on path");
     let (mut x, mut xd) = ([0.0; MAX_DOF], [0.0; MAX_DOF]);
