@@ -9,18 +9,18 @@
 
 use crate::experiment::Experiment;
 use crate::scene::push_static_telemetry;
-use crate::session::{SessionOptions, run_session};
+use crate::session::{SessionOptions, SessionResult, run_session};
 use crate::state::LearningState;
 use crate::telemetry::{Sink, Telemetry, TelemetryOptions};
 use anyhow::{Context, Result};
 use clap::Parser;
 use common::config::{ControlRole, ExperimentArgs, RunArgs};
-use common::learning::{History, TrialRecord, format_table};
+use common::learning::{History, Learner, TrialRecord, format_table};
 use common::reports::{ControllerEnd, ControllerReport, TelemetryReport, WakeReport};
 use common::runtime::{InstanceLock, RoleEnd, check_writable, role_main, write_json};
 use common::{errln, out, outln};
 use std::ffi::OsString;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// `controller`: learns the switch points of a time-optimal motion, trial by trial, driving
 /// the plant over iceoryx2.
@@ -84,20 +84,67 @@ pub fn run(args: &ControllerArgs) -> Result<ControllerReport> {
             .context("the controller's wake-ups")?,
     };
     let state_path = args.state.clone().unwrap_or_else(|| exp.state_path());
-    let (mut learner, mut history) = if args.run.resume {
-        let state = LearningState::load(&state_path, &exp)?;
+    let (mut learner, mut history) = load_learning(args, &exp, &state_path)?;
+    let resumed_trials = u32::try_from(history.trials.len()).unwrap_or(u32::MAX);
+    announce(&exp, &wake, resumed_trials, &state_path);
+    // Telemetry first: its threads must not inherit a real-time policy.
+    let (sink, options) = telemetry_setup(&exp, resumed_trials)?;
+    check_outputs(args, &state_path, &sink, &options)?;
+    let mut telemetry = Telemetry::start(&sink, &options).context("starting the telemetry")?;
+    push_static_telemetry(&mut telemetry, &exp)?;
+    let result = run_session(
+        &exp,
+        &exp.cfg.ipc.instance,
+        SessionOptions {
+            all_trials: args.run.all_trials,
+            shutdown_plant: args.shutdown_plant,
+        },
+        (&mut learner, &mut history),
+        &state_path,
+        &mut telemetry,
+    );
+    let recording = close_telemetry(telemetry, &sink);
+    let session = result?;
+    let ended = Ended {
+        session,
+        recording,
+        wake,
+        resumed_trials,
+    };
+    let report = build_report(&exp, &learner, &history, ended)?;
+    out!("{}", final_text(&report, &history, &exp));
+    if let Some(rrd) = &report.telemetry.rrd {
+        outln!("telemetry: recording saved to {rrd} (open it with: rerun {rrd})");
+    }
+    if let Some(path) = &args.report {
+        write_json(path, &report)?;
+    }
+    Ok(report)
+}
+
+/// The learner and the history to go on from: the saved learning state with `--resume`, a
+/// new learner otherwise.
+fn load_learning(
+    args: &ControllerArgs,
+    exp: &Experiment,
+    state_path: &Path,
+) -> Result<(Learner, History)> {
+    Ok(if args.run.resume {
+        let state = LearningState::load(state_path, exp)?;
         (state.learner, state.history)
     } else {
         (exp.new_learner()?, History::default())
-    };
-    let resumed_trials = u32::try_from(history.trials.len()).unwrap_or(u32::MAX);
-    let instance = exp.cfg.ipc.instance.clone();
-    let mode = exp.cfg.loop_.mode;
+    })
+}
+
+/// Says what this controller runs (and from which trial it resumes).
+fn announce(exp: &Experiment, wake: &WakeReport, resumed_trials: u32, state_path: &Path) {
     outln!(
-        "controller: scenario {}, learner {}, {}, instance {instance}, pid {}; reference optimum {:.6} s; wake-ups: {}",
+        "controller: scenario {}, learner {}, {}, instance {}, pid {}; reference optimum {:.6} s; wake-ups: {}",
         exp.scenario,
         exp.learner.name(),
-        mode.name(),
+        exp.cfg.loop_.mode.name(),
+        exp.cfg.ipc.instance,
         std::process::id(),
         exp.profile.time,
         wake
@@ -108,8 +155,12 @@ pub fn run(args: &ControllerArgs) -> Result<ControllerReport> {
             state_path.display()
         );
     }
+}
 
-    // Telemetry first: its threads must not inherit a real-time policy.
+/// The telemetry's sink and its options: the recording's name, the fallback `.rrd`, and the
+/// CPUs to keep off.
+fn telemetry_setup(exp: &Experiment, resumed_trials: u32) -> Result<(Sink, TelemetryOptions)> {
+    let mode = exp.cfg.loop_.mode;
     let sink: Sink = exp
         .cfg
         .viewer
@@ -136,33 +187,33 @@ pub fn run(args: &ControllerArgs) -> Result<ControllerReport> {
         },
         ..TelemetryOptions::default()
     };
-    // Everything this run writes is checked before the robot moves.
-    let mut outputs = vec![state_path.clone(), options.fallback_rrd.clone()];
+    Ok((sink, options))
+}
+
+/// Checks everything this run writes, before the robot moves.
+fn check_outputs(
+    args: &ControllerArgs,
+    state_path: &Path,
+    sink: &Sink,
+    options: &TelemetryOptions,
+) -> Result<()> {
+    let mut outputs = vec![state_path.to_path_buf(), options.fallback_rrd.clone()];
     outputs.extend(args.report.clone());
-    if let Sink::Save(path) = &sink {
+    if let Sink::Save(path) = sink {
         outputs.push(path.clone());
     }
     for path in &outputs {
         check_writable(path).with_context(|| format!("output {}", path.display()))?;
     }
-    let mut telemetry = Telemetry::start(&sink, &options).context("starting the telemetry")?;
-    push_static_telemetry(&mut telemetry, &exp)?;
+    Ok(())
+}
 
-    let result = run_session(
-        &exp,
-        &instance,
-        SessionOptions {
-            all_trials: args.run.all_trials,
-            shutdown_plant: args.shutdown_plant,
-        },
-        (&mut learner, &mut history),
-        &state_path,
-        &mut telemetry,
-    );
-    let written = telemetry.rrd_path().map(std::path::Path::to_path_buf);
+/// Closes the telemetry; its part of the report. The recording is said to be saved only if
+/// it is there now: a folder removed during the run takes the file with it while the sink
+/// still writes to it.
+fn close_telemetry(telemetry: Telemetry, sink: &Sink) -> TelemetryReport {
+    let written = telemetry.rrd_path().map(Path::to_path_buf);
     let dropped = telemetry.close();
-    // The recording is said to be saved only if it is there now: a folder removed during
-    // the run takes the file with it while the sink still writes to it.
     let (rrd, rrd_lost) = match written {
         Some(p) => match std::fs::metadata(&p) {
             Ok(m) if m.len() > 0 => (Some(p.display().to_string()), None),
@@ -176,31 +227,51 @@ pub fn run(args: &ControllerArgs) -> Result<ControllerReport> {
             "telemetry: the recording was lost: {lost} (was its folder removed during the run?)"
         );
     }
-    let session = result?;
+    TelemetryReport {
+        sink: sink.to_string(),
+        rrd,
+        dropped,
+        rrd_lost,
+    }
+}
 
+/// What the run brings to its report besides the experiment and the learning.
+struct Ended {
+    session: SessionResult,
+    recording: TelemetryReport,
+    wake: WakeReport,
+    resumed_trials: u32,
+}
+
+/// The controller's report: the learned time against both optima, the trials, the loop's
+/// figures and how the run ended.
+fn build_report(
+    exp: &Experiment,
+    learner: &Learner,
+    history: &History,
+    ended: Ended,
+) -> Result<ControllerReport> {
+    let Ended {
+        session,
+        recording,
+        wake,
+        resumed_trials,
+    } = ended;
     let learned = history.learned(exp.beta);
     let optimal = exp.profile.time;
-    // The plant's own optimum is a figure of the report, never a reason to lose it: a plant
-    // model with no feasible motion (a heavy mismatch) has none.
-    let plant_optimal =
-        match crate::plan::plant_optimal_time(&exp.cfg, &exp.scenario, exp.cfg.reference.grid) {
-            Ok(p) => p,
-            Err(e) => {
-                errln!("controller: the plant's own optimum is not defined: {e:#}");
-                None
-            }
-        };
+    let plant_optimal = plant_optimal(exp);
     let noise = exp.cfg.scenario(&exp.scenario)?.plant_noise.clone();
     // Converged only if the last trial was a motion too: "converged" is never said over a
     // failed trial.
     let last_failed = history.trials.last().is_some_and(|t| t.failed());
     let converged = learner.converged() && !last_failed;
-    let report = ControllerReport {
+    let end = end_of(&session, converged);
+    Ok(ControllerReport {
         pid: std::process::id(),
         scenario: exp.scenario.clone(),
-        mode,
+        mode: exp.cfg.loop_.mode,
         learner: exp.learner,
-        instance,
+        instance: exp.cfg.ipc.instance.clone(),
         optimal_time_s: optimal,
         learned_time_s: learned.map(|t| t.outcome.time_s),
         learned_trial: learned.map(|t| t.outcome.trial),
@@ -217,32 +288,36 @@ pub fn run(args: &ControllerArgs) -> Result<ControllerReport> {
         tick_us: session.tick.percentiles(),
         allocations: session.meter.report(),
         spin_window: session.spin_window,
-        telemetry: TelemetryReport {
-            sink: sink.to_string(),
-            rrd: rrd.clone(),
-            dropped,
-            rrd_lost,
-        },
+        telemetry: recording,
         rt: session.rt,
         wake,
-        end: if session.interrupted {
-            ControllerEnd::Interrupted
-        } else if session.faulted {
-            ControllerEnd::Fault
-        } else if converged {
-            ControllerEnd::Done
-        } else {
-            ControllerEnd::NotLearned
-        },
-    };
-    out!("{}", final_text(&report, &history, &exp));
-    if let Some(rrd) = &rrd {
-        outln!("telemetry: recording saved to {rrd} (open it with: rerun {rrd})");
+        end,
+    })
+}
+
+/// The plant's own optimum: a figure of the report, never a reason to lose it (a plant model
+/// with no feasible motion, a heavy mismatch, has none).
+fn plant_optimal(exp: &Experiment) -> Option<f64> {
+    match crate::plan::plant_optimal_time(&exp.cfg, &exp.scenario, exp.cfg.reference.grid) {
+        Ok(p) => p,
+        Err(e) => {
+            errln!("controller: the plant's own optimum is not defined: {e:#}");
+            None
+        }
     }
-    if let Some(path) = &args.report {
-        write_json(path, &report)?;
+}
+
+/// How the run ended: interrupted, on a plant fault, learned, or not.
+fn end_of(session: &SessionResult, converged: bool) -> ControllerEnd {
+    if session.interrupted {
+        ControllerEnd::Interrupted
+    } else if session.faulted {
+        ControllerEnd::Fault
+    } else if converged {
+        ControllerEnd::Done
+    } else {
+        ControllerEnd::NotLearned
     }
-    Ok(report)
 }
 
 /// The table and the summary lines printed at the end.
@@ -255,7 +330,32 @@ pub fn final_text(report: &ControllerReport, history: &History, exp: &Experiment
         report.mode.name()
     );
     out += &format_table(&history.rows);
+    out += &times_text(report, exp);
+    let failed: Vec<&TrialRecord> = history.trials.iter().filter(|t| t.failed()).collect();
+    out += &failures_text(&failed);
+    let last_failed = history.trials.last().is_some_and(|t| t.failed());
     out += &format!(
+        "trials used         {} of {} ({} failed), converged: {}\n",
+        history.trials.len(),
+        exp.trials,
+        failed.len(),
+        if report.converged {
+            "yes"
+        } else if last_failed {
+            "no (the last trial failed)"
+        } else {
+            "no"
+        }
+    );
+    if !report.converged && report.end == ControllerEnd::NotLearned {
+        out += "result              no motion learned (exit status 2)\n";
+    }
+    out
+}
+
+/// The reference optimum, the learned time, the plant's own optimum and the plant's noise.
+fn times_text(report: &ControllerReport, exp: &Experiment) -> String {
+    let mut out = format!(
         "reference optimum   {:.6} s (the controller's model, grid {})\n",
         report.optimal_time_s, exp.cfg.reference.grid
     );
@@ -290,10 +390,14 @@ pub fn final_text(report: &ControllerReport, history: &History, exp: &Experiment
             n.q_std, n.qd_std, n.delay_ticks, n.ripple, n.seed
         );
     }
-    let failed: Vec<&TrialRecord> = history.trials.iter().filter(|t| t.failed()).collect();
-    // The first few failures, and the last (a long run that fails throughout says the same
-    // thing thirty times).
+    out
+}
+
+/// One line a failed trial: the first few failures, and the last (a long run that fails
+/// throughout says the same thing thirty times).
+fn failures_text(failed: &[&TrialRecord]) -> String {
     const SHOWN: usize = 4;
+    let mut out = String::new();
     for (k, t) in failed.iter().enumerate() {
         if k < SHOWN || k + 1 == failed.len() {
             out += &format!(
@@ -308,23 +412,6 @@ pub fn final_text(report: &ControllerReport, history: &History, exp: &Experiment
                 failed.len() - SHOWN - 1
             );
         }
-    }
-    let last_failed = history.trials.last().is_some_and(|t| t.failed());
-    out += &format!(
-        "trials used         {} of {} ({} failed), converged: {}\n",
-        history.trials.len(),
-        exp.trials,
-        failed.len(),
-        if report.converged {
-            "yes"
-        } else if last_failed {
-            "no (the last trial failed)"
-        } else {
-            "no"
-        }
-    );
-    if !report.converged && report.end == ControllerEnd::NotLearned {
-        out += "result              no motion learned (exit status 2)\n";
     }
     out
 }

@@ -31,17 +31,21 @@ use crate::experiment::{Experiment, Flow, learn};
 use crate::scene::robot_event;
 use crate::state::{LearningState, StateWriter};
 use crate::telemetry::{Event, Telemetry, Tick};
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result, anyhow, bail};
 use common::config::{Config, ControlRole, Fingerprint, Mode, WakeMode};
 use common::errln;
 use common::ipc::{self, ControllerPorts, IpcError, IpcNode, SpinWindow};
 use common::learning::{History, Learner, Plan, TrialEnd, TrialRecord};
 use common::messages::{
-    ERR_BUSY, ERR_MISMATCH, ERR_STOP_FAILED, ERR_UNREACHABLE, MAX_JOINTS, TrialKind, error_text,
+    ERR_BUSY, ERR_MISMATCH, ERR_STOP_FAILED, ERR_UNREACHABLE, MAX_JOINTS, StateSample,
+    TorqueCommand, TrialKind, TrialResponse, error_text,
 };
 use common::model::Model;
 use common::reports::SpinWindowCounts;
 use common::runtime::{AllocMeter, LatencyHistogram, RtStatus, configure_thread};
+use common::sim::{PlanRows, TickInfo, TrialController};
+use std::ops::ControlFlow;
+use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 /// A robot pose goes to the telemetry every this many ticks (20 ms at 1 kHz).
@@ -96,21 +100,9 @@ pub fn run_session(
     state_path: &std::path::Path,
     telemetry: &mut Telemetry,
 ) -> Result<SessionResult> {
-    // The plan rows (6001 points, 5-10 ms of computing on the dual arm) on a thread of their
-    // own while this one opens the node and the ports (mostly file syncs): the first trial's
-    // plan takes them instead of computing them as it goes, with the plant waiting. Spawned
-    // before this thread pins itself, so it may run on any CPU of the process.
-    let mut ctrl = exp.trial_controller()?;
-    let rows_job = ctrl.plan_rows_job();
-    let plan_rows = std::thread::Builder::new()
-        .name("plan-rows".to_string())
-        .spawn(move || rows_job.run())
-        .ok();
+    let (mut ctrl, plan_rows) = start_plan_rows(exp)?;
     let node = ipc::make_node(&format!("tol-controller-{}", std::process::id()))?;
-    let mut ports = ControllerPorts::open(&node, instance)
-        .with_context(|| format!("opening the controller's ports on instance `{instance}`"))?;
-    let fingerprint = exp.cfg.fingerprint(&exp.scenario)?;
-    ports.set_fingerprint(fingerprint.0);
+    let (ports, fingerprint) = open_ports(&node, exp, instance)?;
     // Installs iceoryx2's SIGINT/SIGTERM handler: from here on the loop polls it.
     if ipc::termination_requested(&node) {
         bail!("interrupted while starting");
@@ -119,6 +111,78 @@ pub fn run_session(
     common::runtime::hangup_as_termination();
     // Before this thread pins itself: the writer runs beside the loop, not on its CPU.
     let writer = StateWriter::spawn(state_path.to_path_buf())?;
+    let rt = pin_control_thread(exp);
+    take_plan_rows(&mut ctrl, plan_rows)?;
+    let start = exp.start_joints()?;
+    let mut session = Session::new(
+        exp,
+        instance,
+        &node,
+        (ports, fingerprint),
+        ctrl,
+        telemetry,
+        start,
+    );
+    let after = AfterTrial {
+        exp,
+        writer: &writer,
+        optimal: exp.profile.time,
+        faulted: std::cell::Cell::new(false),
+    };
+    let learned = learn(
+        learner,
+        history,
+        exp.trials,
+        options.all_trials,
+        after.optimal,
+        |trial, plan| session.trial(trial, plan),
+        |record, learner, history| after.after(record, learner, history),
+    );
+    // The loop is over: the rest (the plant's stop and shutdown, the last state, the ports'
+    // teardown) may run on any CPU, beside the plant's own end.
+    common::runtime::release_thread();
+    // However the learning ended (done, an error, a signal, a lost plant), the plant is told:
+    // a trial in progress is stopped (the plant brakes a moving robot to rest), and with
+    // `--shutdown-plant` the plant is shut down.
+    session.end_with_plant(options.shutdown_plant);
+    let faulted = after.faulted.get();
+    let written = writer.finish();
+    learned?;
+    written?;
+    Ok(session.result(rt, faulted))
+}
+
+/// The trial controller, and the thread computing its plan rows (6001 points, 5-10 ms of
+/// computing on the dual arm) while this one opens the node and the ports (mostly file
+/// syncs): the first trial's plan takes them instead of computing them as it goes, with the
+/// plant waiting. Spawned before this thread pins itself, so it may run on any CPU of the
+/// process; `None` if it could not be started.
+fn start_plan_rows(exp: &Experiment) -> Result<(TrialController, Option<JoinHandle<PlanRows>>)> {
+    let ctrl = exp.trial_controller()?;
+    let rows_job = ctrl.plan_rows_job();
+    let plan_rows = std::thread::Builder::new()
+        .name("plan-rows".to_string())
+        .spawn(move || rows_job.run())
+        .ok();
+    Ok((ctrl, plan_rows))
+}
+
+/// The controller's ports on `instance`, with the fingerprint of the experiment they expect
+/// the plant to simulate.
+fn open_ports(
+    node: &IpcNode,
+    exp: &Experiment,
+    instance: &str,
+) -> Result<(ControllerPorts, Fingerprint)> {
+    let mut ports = ControllerPorts::open(node, instance)
+        .with_context(|| format!("opening the controller's ports on instance `{instance}`"))?;
+    let fingerprint = exp.cfg.fingerprint(&exp.scenario)?;
+    ports.set_fingerprint(fingerprint.0);
+    Ok((ports, fingerprint))
+}
+
+/// Gives this thread the control loop's priority and CPU (warnings said); how that went.
+fn pin_control_thread(exp: &Experiment) -> RtStatus {
     let cpu = exp.cfg.loop_.cpus.cpu_of(
         ControlRole::Controller,
         exp.cfg.loop_.mode,
@@ -129,8 +193,15 @@ pub fn run_session(
     for w in &rt.warnings {
         errln!("controller: warning: {w}");
     }
-    // Where the rows' thread could not be started or failed, the plans compute them as they
-    // reach them.
+    rt
+}
+
+/// Hands the plan rows of [`start_plan_rows`]'s thread to `ctrl`. Where the thread could not
+/// be started or failed, the plans compute them as they reach them.
+fn take_plan_rows(
+    ctrl: &mut TrialController,
+    plan_rows: Option<JoinHandle<PlanRows>>,
+) -> Result<()> {
     match plan_rows.map(|t| t.join()) {
         Some(Ok(rows)) => {
             ctrl.set_plan_rows(rows)?;
@@ -140,100 +211,66 @@ pub fn run_session(
         ),
         None => {}
     }
-    let (q0, joints) = exp.start_joints()?;
-    let mut session = Session {
-        ports,
-        node: &node,
-        core: ControllerCore::new(ctrl, exp.max_ticks),
-        telemetry,
-        model: &exp.model,
-        wake: exp.cfg.ipc.controller_wake,
-        due: spin_ahead(&exp.cfg).map(|(period, lead)| DuePredictor::new(period, lead)),
-        peer_timeout: Duration::from_secs_f64(exp.cfg.ipc.peer_timeout_s),
-        first_request: true,
-        q0,
-        joints,
-        compute: LatencyHistogram::new(),
-        tick: LatencyHistogram::new(),
-        meter: AllocMeter::new(),
-        spin_window: SpinWindowCounts::default(),
-        interrupted: false,
-        in_trial: None,
-        stop_failed: false,
-        instance,
-        scenario: &exp.scenario,
-        fingerprint,
-    };
-    let optimal = exp.profile.time;
-    let faulted = std::cell::Cell::new(false);
-    let learned = learn(
-        learner,
-        history,
-        exp.trials,
-        options.all_trials,
-        optimal,
-        |trial, plan| session.trial(trial, plan),
-        |record, learner, history| {
-            let o = &record.outcome;
-            if record.failed() {
-                errln!(
-                    "trial {:3}: FAILED ({}): {}; {:.5} s of motion, up to s = {:.4}",
-                    o.trial,
-                    record.end.describe(),
-                    o.failure.as_deref().unwrap_or(""),
-                    o.time_s,
-                    o.s_end
-                );
+    Ok(())
+}
+
+/// The progress line of a trial: how it failed, or its time against the optimum.
+fn say_trial(record: &TrialRecord, learner: &Learner, optimal: f64) {
+    let o = &record.outcome;
+    if record.failed() {
+        errln!(
+            "trial {:3}: FAILED ({}): {}; {:.5} s of motion, up to s = {:.4}",
+            o.trial,
+            record.end.describe(),
+            o.failure.as_deref().unwrap_or(""),
+            o.time_s,
+            o.s_end
+        );
+    } else {
+        errln!(
+            "trial {:3}: t = {:.5} s ({:+.2} % vs optimum), delta = {:+.5}, contact {}, \
+             {:?}{}",
+            o.trial,
+            o.time_s,
+            100.0 * (o.time_s / optimal - 1.0),
+            o.delta,
+            if record.contact { "yes" } else { "no" },
+            record.end,
+            if learner.converged() {
+                ", converged"
             } else {
-                errln!(
-                    "trial {:3}: t = {:.5} s ({:+.2} % vs optimum), delta = {:+.5}, contact {}, \
-                     {:?}{}",
-                    o.trial,
-                    o.time_s,
-                    100.0 * (o.time_s / optimal - 1.0),
-                    o.delta,
-                    if record.contact { "yes" } else { "no" },
-                    record.end,
-                    if learner.converged() {
-                        ", converged"
-                    } else {
-                        ""
-                    }
-                );
+                ""
             }
-            writer.save(LearningState::new(exp, learner, history))?;
-            if record.end == TrialEnd::Fault {
-                errln!(
-                    "controller: the plant faulted in trial {} (see the plant's message); the \
-                     experiment stops here",
-                    o.trial
-                );
-                faulted.set(true);
-                return Ok(Flow::Stop);
-            }
-            Ok(Flow::Continue)
-        },
-    );
-    // The loop is over: the rest (the plant's stop and shutdown, the last state, the ports'
-    // teardown) may run on any CPU, beside the plant's own end.
-    common::runtime::release_thread();
-    // However the learning ended (done, an error, a signal, a lost plant), the plant is told:
-    // a trial in progress is stopped (the plant brakes a moving robot to rest), and with
-    // `--shutdown-plant` the plant is shut down.
-    session.end_with_plant(options.shutdown_plant);
-    let written = writer.finish();
-    learned?;
-    written?;
-    let interrupted = session.interrupted;
-    Ok(SessionResult {
-        compute: session.compute,
-        tick: session.tick,
-        spin_window: session.due.is_some().then_some(session.spin_window),
-        meter: session.meter,
-        rt,
-        interrupted,
-        faulted: faulted.get(),
-    })
+        );
+    }
+}
+/// What the learning does after each trial: the progress line, the learning state handed to
+/// its writer, and the experiment's stop on a plant fault.
+struct AfterTrial<'a> {
+    exp: &'a Experiment,
+    writer: &'a StateWriter,
+    optimal: f64,
+    /// A plant fault stopped the experiment.
+    faulted: std::cell::Cell<bool>,
+}
+
+impl AfterTrial<'_> {
+    /// Reports the trial `record` and saves the learning state; whether to go on.
+    fn after(&self, record: &TrialRecord, learner: &Learner, history: &History) -> Result<Flow> {
+        say_trial(record, learner, self.optimal);
+        self.writer
+            .save(LearningState::new(self.exp, learner, history))?;
+        if record.end == TrialEnd::Fault {
+            errln!(
+                "controller: the plant faulted in trial {} (see the plant's message); the \
+                 experiment stops here",
+                record.outcome.trial
+            );
+            self.faulted.set(true);
+            return Ok(Flow::Stop);
+        }
+        Ok(Flow::Continue)
+    }
 }
 
 /// The spin-ahead of `cfg`'s realtime event wait: `(period, lead)`, or `None` in lockstep
@@ -360,6 +397,70 @@ struct Session<'a> {
     fingerprint: Fingerprint,
 }
 
+/// The trial controller's answer to a sample.
+struct Answer {
+    /// The command answering the sample.
+    command: TorqueCommand,
+    /// What the trial controller did (estimate, phase, target).
+    info: TickInfo,
+    /// How many samples of this trial were answered before this one.
+    tick: u64,
+    /// The trial ended on this sample (it is not answered).
+    end: Option<TrialEnd>,
+}
+
+impl<'a> Session<'a> {
+    /// The session with the plant of `instance` over `ports`, driving `ctrl` from the path's
+    /// start `(q0, joints)`.
+    fn new(
+        exp: &'a Experiment,
+        instance: &'a str,
+        node: &'a IpcNode,
+        (ports, fingerprint): (ControllerPorts, Fingerprint),
+        ctrl: TrialController,
+        telemetry: &'a mut Telemetry,
+        (q0, joints): ([f64; MAX_JOINTS], usize),
+    ) -> Self {
+        Self {
+            ports,
+            node,
+            core: ControllerCore::new(ctrl, exp.max_ticks),
+            telemetry,
+            model: &exp.model,
+            wake: exp.cfg.ipc.controller_wake,
+            due: spin_ahead(&exp.cfg).map(|(period, lead)| DuePredictor::new(period, lead)),
+            peer_timeout: Duration::from_secs_f64(exp.cfg.ipc.peer_timeout_s),
+            first_request: true,
+            q0,
+            joints,
+            compute: LatencyHistogram::new(),
+            tick: LatencyHistogram::new(),
+            meter: AllocMeter::new(),
+            spin_window: SpinWindowCounts::default(),
+            interrupted: false,
+            in_trial: None,
+            stop_failed: false,
+            instance,
+            scenario: &exp.scenario,
+            fingerprint,
+        }
+    }
+
+    /// What the session measured, with the control thread's setup `rt`.
+    fn result(self, rt: RtStatus, faulted: bool) -> SessionResult {
+        let interrupted = self.interrupted;
+        SessionResult {
+            compute: self.compute,
+            tick: self.tick,
+            spin_window: self.due.is_some().then_some(self.spin_window),
+            meter: self.meter,
+            rt,
+            interrupted,
+            faulted,
+        }
+    }
+}
+
 impl Session<'_> {
     /// The session's end with the plant: `REQ_STOP` for a trial still running (the plant
     /// brakes a moving robot to rest before it answers), then, if `shutdown`, `REQ_SHUTDOWN`.
@@ -409,6 +510,25 @@ impl Session<'_> {
 
     /// One trial request; `Ok(false)` when a signal interrupted it.
     fn request(&mut self, kind: TrialKind, trial: u32) -> Result<bool> {
+        let Some(response) = self.send_request(kind, trial)? else {
+            return Ok(false);
+        };
+        self.first_request = false;
+        if kind == TrialKind::Stop && response.error_code == ERR_STOP_FAILED {
+            // Answered: the plant braked, but could not bring the robot to rest. The trial is
+            // recorded as the plant's fault, and the experiment stops there.
+            self.stop_failed = true;
+            return Ok(true);
+        }
+        if !response.is_accepted() {
+            return Err(self.refusal(kind, trial, &response));
+        }
+        Ok(true)
+    }
+
+    /// Sends the request and waits for its answer (the first one long enough for the plant
+    /// to come up); `Ok(None)` when a signal interrupted it.
+    fn send_request(&mut self, kind: TrialKind, trial: u32) -> Result<Option<TrialResponse>> {
         let timeout = if self.first_request {
             STARTUP_TIMEOUT.max(self.peer_timeout)
         } else {
@@ -419,15 +539,15 @@ impl Session<'_> {
         } else {
             (&[][..], &[][..])
         };
-        let response = match self.ports.request(kind, trial, q0, qd0, timeout) {
-            Ok(r) => r,
+        match self.ports.request(kind, trial, q0, qd0, timeout) {
+            Ok(r) => Ok(Some(r)),
             Err(IpcError::Interrupted { .. }) => {
                 self.interrupted = true;
-                return Ok(false);
+                Ok(None)
             }
             // A signal may also have taken the plant down meanwhile: then this is the
             // interruption, not a failure.
-            Err(_) if self.signalled() => return Ok(false),
+            Err(_) if self.signalled() => Ok(None),
             Err(IpcError::NoServer { waited, .. }) => bail!(
                 "trial {trial}: no plant serves instance `{}` (service {}/tol/trial): none \
                  answered the {kind:?} request within {:.1} s; is a plant running with \
@@ -438,55 +558,48 @@ impl Session<'_> {
                 self.instance
             ),
             Err(e) => {
-                return Err(e)
-                    .with_context(|| format!("trial {trial}: {kind:?} request to the plant"));
+                Err(e).with_context(|| format!("trial {trial}: {kind:?} request to the plant"))
             }
-        };
-        self.first_request = false;
-        if kind == TrialKind::Stop && response.error_code == ERR_STOP_FAILED {
-            // Answered: the plant braked, but could not bring the robot to rest. The trial is
-            // recorded as the plant's fault, and the experiment stops there.
-            self.stop_failed = true;
-            return Ok(true);
         }
-        if !response.is_accepted() {
-            if response.error_code == ERR_MISMATCH {
-                let what = response.fingerprint().map_or_else(
-                    || "the experiment differs".to_string(),
-                    |f| self.fingerprint.difference(f),
-                );
-                bail!(
-                    "trial {trial}: the plant on instance `{}` refused the reset: it simulates \
-                     another experiment than this controller's scenario `{}` ({what}); run \
-                     both with the same launch.toml scenario",
-                    self.instance,
-                    self.scenario
-                );
-            }
-            if response.error_code == ERR_BUSY {
-                bail!(
-                    "trial {trial}: the plant on instance `{}` refused the {kind:?} request: \
-                     another controller drives it (across the bridges: another controller \
-                     host holds its link); wait for that experiment to end",
-                    self.instance
-                );
-            }
-            if response.error_code == ERR_UNREACHABLE {
-                bail!(
-                    "trial {trial}: the {kind:?} request did not reach the plant: {} (error \
-                     code {}); is the link to the plant's host up?",
-                    error_text(response.error_code),
-                    response.error_code
-                );
-            }
-            bail!(
-                "trial {trial}: the plant refused the {kind:?} request (error code {}: {}); is \
-                 it simulating the same scenario?",
-                response.error_code,
-                error_text(response.error_code)
+    }
+
+    /// The error a refused request ends the session with, naming the refusal's cause.
+    fn refusal(&self, kind: TrialKind, trial: u32, response: &TrialResponse) -> anyhow::Error {
+        if response.error_code == ERR_MISMATCH {
+            let what = response.fingerprint().map_or_else(
+                || "the experiment differs".to_string(),
+                |f| self.fingerprint.difference(f),
+            );
+            return anyhow!(
+                "trial {trial}: the plant on instance `{}` refused the reset: it simulates \
+                 another experiment than this controller's scenario `{}` ({what}); run \
+                 both with the same launch.toml scenario",
+                self.instance,
+                self.scenario
             );
         }
-        Ok(true)
+        if response.error_code == ERR_BUSY {
+            return anyhow!(
+                "trial {trial}: the plant on instance `{}` refused the {kind:?} request: \
+                 another controller drives it (across the bridges: another controller \
+                 host holds its link); wait for that experiment to end",
+                self.instance
+            );
+        }
+        if response.error_code == ERR_UNREACHABLE {
+            return anyhow!(
+                "trial {trial}: the {kind:?} request did not reach the plant: {} (error \
+                 code {}); is the link to the plant's host up?",
+                error_text(response.error_code),
+                response.error_code
+            );
+        }
+        anyhow!(
+            "trial {trial}: the plant refused the {kind:?} request (error code {}: {}); is \
+             it simulating the same scenario?",
+            response.error_code,
+            error_text(response.error_code)
+        )
     }
 
     /// Runs one trial over IPC; `None` when a signal interrupted it (nothing to learn from).
@@ -559,106 +672,157 @@ impl Session<'_> {
             d.reset();
         }
         loop {
-            let ports = &self.ports;
             let window = self.due.as_ref().and_then(DuePredictor::window);
-            if let Some(w) = window {
-                // Sleep to the window (at most a period after the last sample: see
-                // `DuePredictor::window`), then warm the caches for the step while the
-                // sample is on its way: a process that slept finds them cold.
-                w.sleep_to_start();
-                self.core.warm();
-            }
-            let state = match ports.wait_state_in(self.wake, self.peer_timeout, window) {
-                Ok(Some(state)) => state,
-                Ok(None) => return Ok(Some(TrialEnd::NoSample)),
-                Err(IpcError::Interrupted { .. }) => {
-                    self.interrupted = true;
-                    return Ok(None);
-                }
-                Err(e) => return Err(e).context("waiting for a state sample"),
+            let state = match self.wait_sample(window)? {
+                ControlFlow::Continue(state) => state,
+                ControlFlow::Break(end) => return Ok(end),
             };
             let woke = Instant::now();
             if !self.core.admit(&state) {
                 continue; // another trial's, or already answered
             }
-            if let Some(w) = window {
-                if woke < w.until {
-                    self.spin_window.in_window += 1;
-                } else {
-                    self.spin_window.by_event += 1;
-                }
-            }
-            if let Some(d) = &mut self.due {
-                d.seen(woke, state.plant_time);
-            }
+            self.count_wake(window, woke, state.plant_time);
             self.meter.begin();
-            while let Some(d) = self.meter.ipc(|| ports.try_receive_diagnostics())? {
-                self.core.diagnostics(&d);
-            }
-            let core = &mut self.core;
-            let (command, info, tick, end) = match self.meter.lib(|| core.step(&state)) {
-                Step::Answer {
-                    command,
-                    info,
-                    tick,
-                    end,
-                } => (command, info, tick, end),
-                Step::Flagged(end) => {
-                    self.meter.discard();
-                    return Ok(Some(end));
-                }
-                Step::Failed { error, first: true } => {
-                    bail!(
-                        "trial {trial}: the first sample does not fit the controller's model: \
-                         {error}"
-                    )
-                }
-                Step::Failed { error, .. } => {
-                    self.meter.discard();
-                    errln!(
-                        "controller: trial {trial}, tick {}: {error}",
-                        self.core.ticks()
-                    );
-                    return Ok(Some(TrialEnd::ControllerError));
-                }
+            self.drain_diagnostics()?;
+            let answer = match self.step(trial, &state)? {
+                ControlFlow::Continue(answer) => answer,
+                ControlFlow::Break(end) => return Ok(Some(end)),
             };
             let computed = woke.elapsed();
             // The command goes out first; the telemetry after it does not delay the plant.
             let ports = &self.ports;
-            if end.is_none() {
-                self.meter.send(|| ports.send_command(&command))?;
+            if answer.end.is_none() {
+                self.meter.send(|| ports.send_command(&answer.command))?;
             }
             let sent = woke.elapsed();
-            let mut tau = [0.0; MAX_JOINTS];
-            for (t, c) in tau.iter_mut().zip(&command.tau).take(m) {
-                *t = *c;
-            }
-            self.telemetry.push(Tick {
-                trial,
-                time: state.plant_time,
-                s: info.s,
-                sdot: info.sdot,
-                tau,
-                n_tau: m.min(MAX_JOINTS) as u8,
-                path_deviation: self.core.deviation(),
-            });
-            if tick.is_multiple_of(POSE_EVERY)
-                && self.telemetry.is_active()
-                && let Ok(q) = state.positions()
-                && let Some(pose) = robot_event(self.model, q, trial, state.plant_time)
-            {
-                self.telemetry.push(pose);
-            }
+            self.push_tick(trial, m, &state, &answer);
             self.meter.end();
-            if let Some(end) = end {
+            if let Some(end) = answer.end {
                 return Ok(Some(end));
             }
             self.compute.record(computed);
             self.tick.record(sent);
-            if (tick + 1).is_multiple_of(SIGNAL_POLL_TICKS) && ipc::termination_flag() {
+            if (answer.tick + 1).is_multiple_of(SIGNAL_POLL_TICKS) && ipc::termination_flag() {
                 self.interrupted = true;
                 return Ok(None);
             }
+        }
+    }
+
+    /// Waits for the next sample: with a spin `window`, asleep to its start (at most a
+    /// period after the last sample: see `DuePredictor::window`) and the caches warmed for
+    /// the step while the sample is on its way (a process that slept finds them cold).
+    /// `Break`: the trial ends without one (`None`: interrupted).
+    #[inline]
+    fn wait_sample(
+        &mut self,
+        window: Option<SpinWindow>,
+    ) -> Result<ControlFlow<Option<TrialEnd>, StateSample>> {
+        if let Some(w) = window {
+            w.sleep_to_start();
+            self.core.warm();
+        }
+        match self
+            .ports
+            .wait_state_in(self.wake, self.peer_timeout, window)
+        {
+            Ok(Some(state)) => Ok(ControlFlow::Continue(state)),
+            Ok(None) => Ok(ControlFlow::Break(Some(TrialEnd::NoSample))),
+            Err(IpcError::Interrupted { .. }) => {
+                self.interrupted = true;
+                Ok(ControlFlow::Break(None))
+            }
+            Err(e) => Err(e).context("waiting for a state sample"),
+        }
+    }
+
+    /// Counts how an admitted sample seen at `woke` was met (in the spin `window` or by the
+    /// event) and tells the due time's predictor.
+    #[inline]
+    fn count_wake(&mut self, window: Option<SpinWindow>, woke: Instant, plant_time: f64) {
+        if let Some(w) = window {
+            if woke < w.until {
+                self.spin_window.in_window += 1;
+            } else {
+                self.spin_window.by_event += 1;
+            }
+        }
+        if let Some(d) = &mut self.due {
+            d.seen(woke, plant_time);
+        }
+    }
+
+    /// Hands the diagnostics published with the sample to the core.
+    #[inline]
+    fn drain_diagnostics(&mut self) -> Result<()> {
+        let ports = &self.ports;
+        while let Some(d) = self.meter.ipc(|| ports.try_receive_diagnostics())? {
+            self.core.diagnostics(&d);
+        }
+        Ok(())
+    }
+
+    /// The trial controller's step on `state`: its answer, or (`Break`) the trial's end on a
+    /// flagged sample or a failed step.
+    #[inline]
+    fn step(&mut self, trial: u32, state: &StateSample) -> Result<ControlFlow<TrialEnd, Answer>> {
+        let core = &mut self.core;
+        match self.meter.lib(|| core.step(state)) {
+            Step::Answer {
+                command,
+                info,
+                tick,
+                end,
+            } => Ok(ControlFlow::Continue(Answer {
+                command,
+                info,
+                tick,
+                end,
+            })),
+            Step::Flagged(end) => {
+                self.meter.discard();
+                Ok(ControlFlow::Break(end))
+            }
+            Step::Failed { error, first: true } => {
+                bail!(
+                    "trial {trial}: the first sample does not fit the controller's model: \
+                     {error}"
+                )
+            }
+            Step::Failed { error, .. } => {
+                self.meter.discard();
+                errln!(
+                    "controller: trial {trial}, tick {}: {error}",
+                    self.core.ticks()
+                );
+                Ok(ControlFlow::Break(TrialEnd::ControllerError))
+            }
+        }
+    }
+
+    /// Pushes the tick's telemetry (the first `m` torques), and a robot pose every
+    /// [`POSE_EVERY`] ticks.
+    #[inline]
+    fn push_tick(&mut self, trial: u32, m: usize, state: &StateSample, answer: &Answer) {
+        let mut tau = [0.0; MAX_JOINTS];
+        for (t, c) in tau.iter_mut().zip(&answer.command.tau).take(m) {
+            *t = *c;
+        }
+        self.telemetry.push(Tick {
+            trial,
+            time: state.plant_time,
+            s: answer.info.s,
+            sdot: answer.info.sdot,
+            tau,
+            n_tau: m.min(MAX_JOINTS) as u8,
+            path_deviation: self.core.deviation(),
+        });
+        if answer.tick.is_multiple_of(POSE_EVERY)
+            && self.telemetry.is_active()
+            && let Ok(q) = state.positions()
+            && let Some(pose) = robot_event(self.model, q, trial, state.plant_time)
+        {
+            self.telemetry.push(pose);
         }
     }
 

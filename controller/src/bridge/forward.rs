@@ -44,13 +44,15 @@ use common::messages::{
 };
 use common::wire::{self, Wire};
 use common::{errln, outln};
+use std::ops::ControlFlow;
 use std::path::PathBuf;
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 use zenoh::Wait;
-use zenoh::handlers::RingChannel;
+use zenoh::handlers::{FifoChannelHandler, RingChannel};
 use zenoh::qos::{CongestionControl, Priority};
+use zenoh::query::Reply;
 
 /// Longest single wait of a forwarding thread.
 pub const SLICE: Duration = Duration::from_millis(10);
@@ -306,92 +308,131 @@ pub fn plant_trial(link: &Link, p: &Params, shared: &Shared) -> Result<()> {
             Ok(None) => continue,
             Err(e) => return Err(anyhow!("receiving trial requests from the link: {e}")),
         };
-        let request = match query.payload().map(|b| b.to_bytes()) {
-            None => Err("an empty trial query".to_string()),
-            Some(bytes) => wire::decode::<TrialRequest>(&bytes).map_err(|e| e.to_string()),
-        };
-        let request = match request {
-            Ok(r) => r,
-            Err(e) => {
-                shared.malformed("trial request", &e);
-                let _ = query
-                    .reply_err(format!("the plant host's bridge refused the request: {e}"))
-                    .wait();
-                continue;
-            }
-        };
-        shared.requests.fetch_add(1, Ordering::Relaxed);
-        let Some(token) = owner::token_of(query.attachment()) else {
-            let _ = query
-                .reply_err(
-                    "the plant host's bridge refused a trial request without a controller \
-                     host's session (a bridge of another version?)"
-                        .to_string(),
-                )
-                .wait();
-            continue;
-        };
-        match shared.owner.admit(token) {
-            Admission::Owner { new: true } => {
-                outln!("bridge: the controller host of session {token:016x} drives the plant");
-            }
-            Admission::Owner { new: false } => {}
-            Admission::Busy {
-                owner,
-                heard,
-                first,
-            } => {
-                shared.foreign.fetch_add(1, Ordering::Relaxed);
-                if first {
-                    errln!(
-                        "bridge: refused the trial requests of a second controller host \
-                         (session {token:016x}): the one of session {owner:016x} drives this \
-                         plant (heard {:.0} ms ago)",
-                        heard.as_secs_f64() * 1e3
-                    );
-                }
-                let refusal = TrialResponse::refuse(&request, ERR_BUSY, 0.0);
-                if let Err(e) = query
-                    .reply(query.key_expr().clone(), wire::encode(&refusal))
-                    .wait()
-                {
-                    errln!("bridge: answering a trial request over the link: {e}");
-                }
-                continue;
-            }
-        }
-        if !wait_matched(&state_probe, p.link_timeout, shared) {
-            let _ = query
-                .reply_err(format!(
-                    "the controller host's bridge did not subscribe to the states within \
-                     {:.1} s",
-                    p.link_timeout.as_secs_f64()
-                ))
-                .wait();
-            continue;
-        }
-        let reply = match client.forward(&request, p.peer_timeout) {
-            Ok(response) => query
-                .reply(query.key_expr().clone(), wire::encode(&response))
-                .wait(),
-            Err(IpcError::Interrupted { .. }) => {
-                let _ = query
-                    .reply_err("the plant host's bridge is stopping".to_string())
-                    .wait();
-                shared.interrupt();
-                break;
-            }
-            Err(e) => query
-                .reply_err(format!(
-                    "the plant host's bridge got no answer from the plant: {e}"
-                ))
-                .wait(),
-        };
-        if let Err(e) = reply {
-            errln!("bridge: answering a trial request over the link: {e}");
+        let routes = (&mut client, &state_probe);
+        if answer_trial_query(&query, routes, p, shared).is_break() {
+            break;
         }
     }
     Ok(())
+}
+
+/// Plant's host: carries out one trial query from the link (a request of the controller host
+/// that drives the plant, once that host subscribes to the states) and answers it. `Break`:
+/// the bridge is stopping.
+fn answer_trial_query(
+    query: &zenoh::query::Query,
+    (client, state_probe): (&mut TrialClient, &zenoh::pubsub::Publisher<'_>),
+    p: &Params,
+    shared: &Shared,
+) -> ControlFlow<()> {
+    let Some((request, token)) = read_trial_query(query, shared) else {
+        return ControlFlow::Continue(());
+    };
+    if !admit_controller_host(query, &request, token, shared) {
+        return ControlFlow::Continue(());
+    }
+    if !wait_matched(state_probe, p.link_timeout, shared) {
+        let _ = query
+            .reply_err(format!(
+                "the controller host's bridge did not subscribe to the states within \
+                 {:.1} s",
+                p.link_timeout.as_secs_f64()
+            ))
+            .wait();
+        return ControlFlow::Continue(());
+    }
+    let reply = match client.forward(&request, p.peer_timeout) {
+        Ok(response) => query
+            .reply(query.key_expr().clone(), wire::encode(&response))
+            .wait(),
+        Err(IpcError::Interrupted { .. }) => {
+            let _ = query
+                .reply_err("the plant host's bridge is stopping".to_string())
+                .wait();
+            shared.interrupt();
+            return ControlFlow::Break(());
+        }
+        Err(e) => query
+            .reply_err(format!(
+                "the plant host's bridge got no answer from the plant: {e}"
+            ))
+            .wait(),
+    };
+    if let Err(e) = reply {
+        errln!("bridge: answering a trial request over the link: {e}");
+    }
+    ControlFlow::Continue(())
+}
+
+/// The trial request of `query` and the session of the controller host that sent it; `None`
+/// (the query answered with an error) when it is malformed or comes without a session.
+fn read_trial_query(query: &zenoh::query::Query, shared: &Shared) -> Option<(TrialRequest, u64)> {
+    let request = match query.payload().map(|b| b.to_bytes()) {
+        None => Err("an empty trial query".to_string()),
+        Some(bytes) => wire::decode::<TrialRequest>(&bytes).map_err(|e| e.to_string()),
+    };
+    let request = match request {
+        Ok(r) => r,
+        Err(e) => {
+            shared.malformed("trial request", &e);
+            let _ = query
+                .reply_err(format!("the plant host's bridge refused the request: {e}"))
+                .wait();
+            return None;
+        }
+    };
+    shared.requests.fetch_add(1, Ordering::Relaxed);
+    let Some(token) = owner::token_of(query.attachment()) else {
+        let _ = query
+            .reply_err(
+                "the plant host's bridge refused a trial request without a controller \
+                 host's session (a bridge of another version?)"
+                    .to_string(),
+            )
+            .wait();
+        return None;
+    };
+    Some((request, token))
+}
+
+/// Whether the controller host of session `token` drives the plant (said when it starts to);
+/// another one's `request` is refused with [`ERR_BUSY`].
+fn admit_controller_host(
+    query: &zenoh::query::Query,
+    request: &TrialRequest,
+    token: u64,
+    shared: &Shared,
+) -> bool {
+    match shared.owner.admit(token) {
+        Admission::Owner { new: true } => {
+            outln!("bridge: the controller host of session {token:016x} drives the plant");
+            true
+        }
+        Admission::Owner { new: false } => true,
+        Admission::Busy {
+            owner,
+            heard,
+            first,
+        } => {
+            shared.foreign.fetch_add(1, Ordering::Relaxed);
+            if first {
+                errln!(
+                    "bridge: refused the trial requests of a second controller host \
+                     (session {token:016x}): the one of session {owner:016x} drives this \
+                     plant (heard {:.0} ms ago)",
+                    heard.as_secs_f64() * 1e3
+                );
+            }
+            let refusal = TrialResponse::refuse(request, ERR_BUSY, 0.0);
+            if let Err(e) = query
+                .reply(query.key_expr().clone(), wire::encode(&refusal))
+                .wait()
+            {
+                errln!("bridge: answering a trial request over the link: {e}");
+            }
+            false
+        }
+    }
 }
 
 /// Waits up to `timeout` until `publisher` has a subscriber on the link; whether it has.
@@ -615,9 +656,31 @@ fn query_plant(
     (link_timeout, session): (Duration, u64),
     shared: &Shared,
 ) -> Option<Result<TrialResponse, String>> {
-    // Not sent before the plant host's queryable is matched (a request sent into a link that
-    // is down would be lost, or, worse, carried out after we gave up), nor before its command
-    // subscriber is (the answer to the sample a start publishes would be lost).
+    if let Err(why) = wait_routes((querier, command_probe), waiting, link_timeout, shared)? {
+        return Some(Err(why));
+    }
+    let replies = match querier
+        .get()
+        .payload(wire::encode(request))
+        .attachment(owner::attachment(session))
+        .wait()
+    {
+        Ok(r) => r,
+        Err(e) => return Some(Err(format!("sending the query: {e}"))),
+    };
+    Some(read_replies(&replies, request, shared))
+}
+
+/// Waits until the plant host's queryable and its command subscriber are matched: a request
+/// is not sent before (a request sent into a link that is down would be lost, or, worse,
+/// carried out after we gave up; the answer to the sample a start publishes would be lost).
+/// `None` when the client stopped waiting; `Err`: why the request cannot be sent.
+fn wait_routes(
+    (querier, command_probe): (&zenoh::query::Querier<'_>, &zenoh::pubsub::Publisher<'_>),
+    waiting: &dyn Fn() -> bool,
+    link_timeout: Duration,
+    shared: &Shared,
+) -> Option<Result<(), String>> {
     let deadline = Instant::now() + link_timeout;
     loop {
         if !waiting() {
@@ -628,7 +691,7 @@ fn query_plant(
         if matched(querier.matching_status().wait())
             && matched(command_probe.matching_status().wait())
         {
-            break;
+            return Some(Ok(()));
         }
         if shared.stopped() {
             return Some(Err(
@@ -643,21 +706,20 @@ fn query_plant(
         }
         std::thread::sleep(Duration::from_millis(1));
     }
-    let replies = match querier
-        .get()
-        .payload(wire::encode(request))
-        .attachment(owner::attachment(session))
-        .wait()
-    {
-        Ok(r) => r,
-        Err(e) => return Some(Err(format!("sending the query: {e}"))),
-    };
+}
+
+/// The plant's response among the replies to `request`, or why there is none. The querier's
+/// timeout ends the replies; this loop ends when they do.
+fn read_replies(
+    replies: &FifoChannelHandler<Reply>,
+    request: &TrialRequest,
+    shared: &Shared,
+) -> Result<TrialResponse, String> {
     let mut why = "no reply (the link or the plant host's bridge went down)".to_string();
-    // The querier's timeout ends the replies; this loop ends when they do.
     while let Ok(reply) = replies.recv() {
         match reply.result() {
             Ok(sample) => match wire::decode::<TrialResponse>(&sample.payload().to_bytes()) {
-                Ok(response) if response.id == request.id => return Some(Ok(response)),
+                Ok(response) if response.id == request.id => return Ok(response),
                 Ok(response) => {
                     why = format!(
                         "a reply for request {} to request {}",
@@ -677,7 +739,7 @@ fn query_plant(
             }
         }
     }
-    Some(Err(why))
+    Err(why)
 }
 
 /// Controller's host: fetches the plant's report from the plant host's bridge (retrying

@@ -12,6 +12,7 @@
 //! link (exit 1), so the launcher that started it fails with that message instead of waiting
 //! for the controller's timeouts.
 
+use super::auth::Credentials;
 use super::forward::{self, Params, Shared, Side};
 use super::link::{self, Link};
 use anyhow::{Context, Result, bail};
@@ -22,9 +23,11 @@ use common::runtime::{InstanceLock, RoleEnd, role_main};
 use common::{errln, outln};
 use std::ffi::OsString;
 use std::path::PathBuf;
-use std::sync::atomic::Ordering;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use zenoh::Wait;
+use zenoh::pubsub::{Publisher, Subscriber};
 
 /// `launch bridge`: one instance's services between iceoryx2 and Zenoh.
 #[derive(Debug, Clone, Parser)]
@@ -75,13 +78,7 @@ const SILENCE: Duration = Duration::from_millis(1000);
 pub fn run(args: &BridgeArgs) -> Result<RoleEnd> {
     // Zenoh's runtime and link besides iceoryx2's ports: more than the plant's.
     common::runtime::ensure_open_files(256, "bridge")?;
-    let mut cfg =
-        Config::load_or_builtin(args.config.as_deref()).context("loading the configuration")?;
-    if let Some(i) = &args.instance {
-        cfg.ipc.instance = i.clone();
-    }
-    cfg.apply_bridge(&args.bridge);
-    cfg.validate().context("the configuration with --bridge")?;
+    let cfg = load_config(args)?;
     let instance = cfg.ipc.instance.clone();
     let _lock = InstanceLock::acquire(&instance, &format!("bridge-{}", args.side.name()))?;
     let node = ipc::make_node(&format!("tol-bridge-{}", std::process::id()))?;
@@ -92,12 +89,57 @@ pub fn run(args: &BridgeArgs) -> Result<RoleEnd> {
     let credentials = super::auth::of_config(&cfg)?;
     super::auth::watch_handshakes();
     let link = Link::open(&cfg.bridge, &instance, credentials.as_ref())?;
-    let link_timeout = Duration::from_secs_f64(cfg.bridge.link_timeout_s);
+    announce(args, &cfg, &link, credentials.as_ref());
+    let shared = Shared::default();
+    let params = Params {
+        instance: instance.clone(),
+        peer_timeout: Duration::from_secs_f64(cfg.ipc.peer_timeout_s),
+        link_timeout: Duration::from_secs_f64(cfg.bridge.link_timeout_s),
+        serve_report: match args.side {
+            Side::Plant => args.plant_report.clone(),
+            Side::Controller => None,
+        },
+        session: super::owner::new_token(),
+    };
+    let end = forward_and_watch(args, &link, &params, &shared, &node);
+    let describe = link.describe.clone();
+    let _ = link::close(link, link::CLOSE_WITHIN);
+    errln!(
+        "bridge: forwarded {} states, {} commands, {} trial requests ({} unreachable), dropped {} malformed frames, refused {} of other controller hosts",
+        shared.states.load(Ordering::Relaxed),
+        shared.commands.load(Ordering::Relaxed),
+        shared.requests.load(Ordering::Relaxed),
+        shared.unreachable.load(Ordering::Relaxed),
+        shared.malformed.load(Ordering::Relaxed),
+        shared.foreign.load(Ordering::Relaxed)
+    );
+    if let Some(why) = shared.failure() {
+        bail!("link {describe}: {why}");
+    }
+    end
+}
+
+/// The bridge's configuration: `--config` (or the built-in copy) with `--instance` and
+/// `--bridge` applied, checked.
+fn load_config(args: &BridgeArgs) -> Result<Config> {
+    let mut cfg =
+        Config::load_or_builtin(args.config.as_deref()).context("loading the configuration")?;
+    if let Some(i) = &args.instance {
+        cfg.ipc.instance = i.clone();
+    }
+    cfg.apply_bridge(&args.bridge);
+    cfg.validate().context("the configuration with --bridge")?;
+    Ok(cfg)
+}
+
+/// Says which side of which instance this bridge is, over which link, and whom it admits.
+fn announce(args: &BridgeArgs, cfg: &Config, link: &Link, credentials: Option<&Credentials>) {
+    let instance = &cfg.ipc.instance;
     outln!(
         "bridge: {} side of instance {instance}, link {}, keys tol/{instance}/..., {}, pid {}",
         args.side.name(),
         link.describe,
-        match (&credentials, cfg.bridge.mode) {
+        match (credentials, cfg.bridge.mode) {
             (Some(c), common::config::BridgeMode::Listen) => format!(
                 "admitting only the peers of {} (user/password)",
                 c.file.display()
@@ -109,19 +151,18 @@ pub fn run(args: &BridgeArgs) -> Result<RoleEnd> {
         },
         std::process::id()
     );
-    let shared = Shared::default();
-    let params = Params {
-        instance: instance.clone(),
-        peer_timeout: Duration::from_secs_f64(cfg.ipc.peer_timeout_s),
-        link_timeout,
-        serve_report: match args.side {
-            Side::Plant => args.plant_report.clone(),
-            Side::Controller => None,
-        },
-        session: super::owner::new_token(),
-    };
-    let end = std::thread::scope(|s| -> Result<RoleEnd> {
-        let (link, params, shared) = (&link, &params, &shared);
+}
+
+/// Runs the side's three forwarding threads while the main thread [`watch`]es the link; once
+/// the watch ends, stops them and waits for them (a thread that panicked fails the bridge).
+fn forward_and_watch(
+    args: &BridgeArgs,
+    link: &Link,
+    params: &Params,
+    shared: &Shared,
+    node: &ipc::IpcNode,
+) -> Result<RoleEnd> {
+    std::thread::scope(|s| -> Result<RoleEnd> {
         type Body = fn(&Link, &Params, &Shared) -> Result<()>;
         let bodies: [(&str, Body); 3] = match args.side {
             Side::Plant => [
@@ -141,7 +182,13 @@ pub fn run(args: &BridgeArgs) -> Result<RoleEnd> {
                 forward::thread_body(name, shared, || body(link, params, shared));
             }));
         }
-        let result = watch(link, args, (shared, params.session), link_timeout, &node);
+        let result = watch(
+            link,
+            args,
+            (shared, params.session),
+            params.link_timeout,
+            node,
+        );
         shared.stop();
         for h in handles {
             if h.join().is_err() {
@@ -149,22 +196,7 @@ pub fn run(args: &BridgeArgs) -> Result<RoleEnd> {
             }
         }
         result
-    });
-    let describe = link.describe.clone();
-    let _ = link::close(link, link::CLOSE_WITHIN);
-    errln!(
-        "bridge: forwarded {} states, {} commands, {} trial requests ({} unreachable), dropped {} malformed frames, refused {} of other controller hosts",
-        shared.states.load(Ordering::Relaxed),
-        shared.commands.load(Ordering::Relaxed),
-        shared.requests.load(Ordering::Relaxed),
-        shared.unreachable.load(Ordering::Relaxed),
-        shared.malformed.load(Ordering::Relaxed),
-        shared.foreign.load(Ordering::Relaxed)
-    );
-    if let Some(why) = shared.failure() {
-        bail!("link {describe}: {why}");
-    }
-    end
+    })
 }
 
 /// The main thread's watch: the link's state, the signal flag, the threads' failures, and
@@ -177,9 +209,6 @@ fn watch(
     node: &ipc::IpcNode,
 ) -> Result<RoleEnd> {
     let start = Instant::now();
-    let mut up = false;
-    let mut ever_up = false;
-    let ends_on_loss = forward::link_loss_ends(link.mode);
     // Heartbeats both ways: Zenoh's own lease (1 s configured) was measured not to end a
     // silent link of the low-latency transport before about 10 s (a peer stopped with
     // SIGSTOP, its TCP connection open), so each bridge says it is alive every
@@ -189,111 +218,221 @@ fn watch(
         Side::Controller => (&link.keys.alive_controller, &link.keys.alive_plant),
     };
     // Milliseconds after `start` of the last heartbeat heard (0: none yet).
-    let heard = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
-    let _heartbeats = {
-        let heard = heard.clone();
-        let owner = shared.owner.clone();
-        link.session
-            .declare_subscriber(theirs.as_str())
-            .callback(move |sample| {
-                let ms = u64::try_from(start.elapsed().as_millis()).unwrap_or(u64::MAX);
-                heard.store(ms.max(1), Ordering::Relaxed);
-                // A controller host's heartbeat keeps its session the plant's owner.
-                if let Some(token) = super::owner::token_of(sample.attachment()) {
-                    owner.heard(token);
-                }
-            })
-            .wait()
-            .map_err(|e| anyhow::anyhow!("declaring the heartbeat subscriber: {e}"))?
-    };
+    let heard = Arc::new(AtomicU64::new(0));
+    let _heartbeats = hear_heartbeats(link, theirs, start, &heard, shared)?;
     // Heartbeats of other instances on the link: a bridge of another `--instance` at the
     // other end is named as such, not as a link that went down.
-    let other_instance: std::sync::Arc<std::sync::Mutex<Option<String>>> = Default::default();
-    let _other_heartbeats = {
-        let other = other_instance.clone();
-        let ours = link.keys.instance.clone();
-        let wildcard = match args.side {
-            Side::Plant => "tol/*/alive/controller",
-            Side::Controller => "tol/*/alive/plant",
-        };
-        link.session
-            .declare_subscriber(wildcard)
-            .callback(move |sample| {
-                let key = sample.key_expr().as_str();
-                let instance = key.split('/').nth(1).unwrap_or_default();
-                if instance != ours
-                    && let Ok(mut o) = other.lock()
-                    && o.is_none()
-                {
-                    *o = Some(instance.to_string());
-                }
-            })
-            .wait()
-            .map_err(|e| anyhow::anyhow!("declaring the heartbeat subscriber: {e}"))?
-    };
-    let other = || other_instance.lock().ok().and_then(|o| o.clone());
-    let mut other_said = false;
-    let beat = link
-        .session
-        .declare_publisher(mine.as_str())
+    let other_instance: Arc<Mutex<Option<String>>> = Default::default();
+    let _other_heartbeats = hear_other_instances(link, args.side, &other_instance)?;
+    let beat = heartbeat_publisher(link, mine)?;
+    LinkWatch {
+        link,
+        args,
+        shared,
+        start,
+        link_timeout,
+        ends_on_loss: forward::link_loss_ends(link.mode),
+        heard: &heard,
+        other_instance: &other_instance,
+        up: false,
+        ever_up: false,
+        up_ms: 0,
+        other_said: false,
+    }
+    .run(&beat, session, node)
+}
+
+/// The publisher of this bridge's heartbeat on `mine` (dropped when congested, express).
+fn heartbeat_publisher<'a>(link: &'a Link, mine: &'a str) -> Result<Publisher<'a>> {
+    link.session
+        .declare_publisher(mine)
         .congestion_control(zenoh::qos::CongestionControl::Drop)
         .express(true)
         .wait()
-        .map_err(|e| anyhow::anyhow!("declaring the heartbeat publisher: {e}"))?;
-    let mut last_beat: Option<Instant> = None;
-    let mut up_ms = 0u64;
-    loop {
-        if last_beat.is_none_or(|t| t.elapsed() >= BEAT) {
-            // A lost heartbeat is what the watch is for: the put's own error is not.
-            let _ = beat
-                .put([1u8].as_slice())
-                .attachment(super::owner::attachment(session))
-                .wait();
-            last_beat = Some(Instant::now());
+        .map_err(|e| anyhow::anyhow!("declaring the heartbeat publisher: {e}"))
+}
+
+/// Subscribes to the other bridge's heartbeat on `theirs`: each one heard is stored in
+/// `heard` (milliseconds after `start`, at least 1), and a controller host's keeps its session
+/// the plant's owner.
+fn hear_heartbeats(
+    link: &Link,
+    theirs: &str,
+    start: Instant,
+    heard: &Arc<AtomicU64>,
+    shared: &Shared,
+) -> Result<Subscriber<()>> {
+    let heard = heard.clone();
+    let owner = shared.owner.clone();
+    link.session
+        .declare_subscriber(theirs)
+        .callback(move |sample| {
+            let ms = u64::try_from(start.elapsed().as_millis()).unwrap_or(u64::MAX);
+            heard.store(ms.max(1), Ordering::Relaxed);
+            // A controller host's heartbeat keeps its session the plant's owner.
+            if let Some(token) = super::owner::token_of(sample.attachment()) {
+                owner.heard(token);
+            }
+        })
+        .wait()
+        .map_err(|e| anyhow::anyhow!("declaring the heartbeat subscriber: {e}"))
+}
+
+/// Subscribes to the heartbeats of the other side's bridges of every instance: the first
+/// instance heard other than this link's goes to `other`.
+fn hear_other_instances(
+    link: &Link,
+    side: Side,
+    other: &Arc<Mutex<Option<String>>>,
+) -> Result<Subscriber<()>> {
+    let other = other.clone();
+    let ours = link.keys.instance.clone();
+    let wildcard = match side {
+        Side::Plant => "tol/*/alive/controller",
+        Side::Controller => "tol/*/alive/plant",
+    };
+    link.session
+        .declare_subscriber(wildcard)
+        .callback(move |sample| {
+            let key = sample.key_expr().as_str();
+            let instance = key.split('/').nth(1).unwrap_or_default();
+            if instance != ours
+                && let Ok(mut o) = other.lock()
+                && o.is_none()
+            {
+                *o = Some(instance.to_string());
+            }
+        })
+        .wait()
+        .map_err(|e| anyhow::anyhow!("declaring the heartbeat subscriber: {e}"))
+}
+
+/// What the watch knows of the link between two looks.
+struct LinkWatch<'a> {
+    link: &'a Link,
+    args: &'a BridgeArgs,
+    shared: &'a Shared,
+    start: Instant,
+    link_timeout: Duration,
+    /// Losing the link ends the bridge (a connecting one).
+    ends_on_loss: bool,
+    /// Milliseconds after `start` of the last heartbeat heard (0: none yet).
+    heard: &'a AtomicU64,
+    /// A bridge of another instance heard at the other end.
+    other_instance: &'a Mutex<Option<String>>,
+    up: bool,
+    ever_up: bool,
+    /// Milliseconds after `start` of the link's last change.
+    up_ms: u64,
+    /// The other instance has been named.
+    other_said: bool,
+}
+
+impl LinkWatch<'_> {
+    /// Beats and looks every [`WATCH`] until the bridge ends: on a signal, when a thread
+    /// stopped it, or as [`LinkWatch::look`] says.
+    fn run(&mut self, beat: &Publisher<'_>, session: u64, node: &ipc::IpcNode) -> Result<RoleEnd> {
+        let shared = self.shared;
+        let mut last_beat: Option<Instant> = None;
+        loop {
+            if last_beat.is_none_or(|t| t.elapsed() >= BEAT) {
+                // A lost heartbeat is what the watch is for: the put's own error is not.
+                let _ = beat
+                    .put([1u8].as_slice())
+                    .attachment(super::owner::attachment(session))
+                    .wait();
+                last_beat = Some(Instant::now());
+            }
+            if ipc::termination_requested(node) {
+                shared.interrupt();
+            }
+            if shared.interrupted() {
+                return Ok(RoleEnd::Interrupted);
+            }
+            if shared.stopped() {
+                return Ok(RoleEnd::Failed);
+            }
+            if let Some(end) = self.look()? {
+                return Ok(end);
+            }
+            std::thread::sleep(WATCH);
         }
-        if ipc::termination_requested(node) {
-            shared.interrupt();
+    }
+
+    /// One look at the link and the bridge's end; `Some`: the bridge ends so.
+    fn look(&mut self) -> Result<Option<RoleEnd>> {
+        if let Some(end) = self.follow_link() {
+            return Ok(Some(end));
         }
-        if shared.interrupted() {
-            return Ok(RoleEnd::Interrupted);
+        if !self.other_said
+            && self.args.side == Side::Plant
+            && let Some(theirs) = self.other()
+        {
+            self.other_said = true;
+            errln!(
+                "bridge: {}",
+                instance_mismatch(&self.link.keys.instance, &theirs, &self.link.describe)
+            );
         }
-        if shared.stopped() {
-            return Ok(RoleEnd::Failed);
+        if self.ends_on_loss && !self.ever_up && self.start.elapsed() >= self.link_timeout {
+            self.shared.fail(format!(
+                "no bridge answered on the link ({}) within {:.1} s: is the other host's \
+                 bridge running and listening there?",
+                self.link.describe,
+                self.link_timeout.as_secs_f64()
+            ));
+            return Ok(Some(RoleEnd::Failed));
         }
+        self.finished()
+    }
+
+    /// The instance of a bridge of another instance heard at the other end, if any.
+    fn other(&self) -> Option<String> {
+        self.other_instance.lock().ok().and_then(|o| o.clone())
+    }
+
+    /// Follows the link up and down (peers, and heartbeats heard within [`SILENCE`]); a lost
+    /// link ends a bridge that ends on its loss (`Some`), and is said otherwise.
+    fn follow_link(&mut self) -> Option<RoleEnd> {
+        let link = self.link;
         let peers = link.peers();
-        let now_ms = u64::try_from(start.elapsed().as_millis()).unwrap_or(u64::MAX);
-        let silent_ms = now_ms.saturating_sub(heard.load(Ordering::Relaxed).max(up_ms));
-        let silent = up && silent_ms >= SILENCE.as_millis() as u64;
-        if peers > 0 && !up && (heard.load(Ordering::Relaxed) > up_ms || up_ms == 0) {
-            up = true;
-            up_ms = now_ms;
-            ever_up = true;
+        let now_ms = u64::try_from(self.start.elapsed().as_millis()).unwrap_or(u64::MAX);
+        let heard = self.heard.load(Ordering::Relaxed);
+        let silent_ms = now_ms.saturating_sub(heard.max(self.up_ms));
+        let silent = self.up && silent_ms >= SILENCE.as_millis() as u64;
+        if peers > 0
+            && !self.up
+            && (self.heard.load(Ordering::Relaxed) > self.up_ms || self.up_ms == 0)
+        {
+            self.up = true;
+            self.up_ms = now_ms;
+            self.ever_up = true;
             outln!(
                 "bridge: link up ({}, {peers} peer) after {:.2} s",
                 link.describe,
-                start.elapsed().as_secs_f64()
+                self.start.elapsed().as_secs_f64()
             );
-        } else if (peers == 0 || silent) && up {
-            up = false;
-            up_ms = now_ms;
-            if ends_on_loss
-                && heard.load(Ordering::Relaxed) == 0
-                && let Some(theirs) = other()
+        } else if (peers == 0 || silent) && self.up {
+            self.up = false;
+            self.up_ms = now_ms;
+            if self.ends_on_loss
+                && self.heard.load(Ordering::Relaxed) == 0
+                && let Some(theirs) = self.other()
             {
-                shared.fail(instance_mismatch(
+                self.shared.fail(instance_mismatch(
                     &link.keys.instance,
                     &theirs,
                     &link.describe,
                 ));
-                return Ok(RoleEnd::Failed);
+                return Some(RoleEnd::Failed);
             }
-            if ends_on_loss {
-                shared.fail(format!(
+            if self.ends_on_loss {
+                self.shared.fail(format!(
                     "the link to the other host's bridge was lost ({}): the other bridge or \
                      the network is down",
                     link.describe
                 ));
-                return Ok(RoleEnd::Failed);
+                return Some(RoleEnd::Failed);
             }
             errln!(
                 "bridge: the link to the other host's bridge was lost ({}); waiting for it to \
@@ -301,43 +440,36 @@ fn watch(
                 link.describe
             );
         }
-        if !other_said
-            && args.side == Side::Plant
-            && let Some(theirs) = other()
-        {
-            other_said = true;
-            errln!(
-                "bridge: {}",
-                instance_mismatch(&link.keys.instance, &theirs, &link.describe)
-            );
-        }
-        if ends_on_loss && !ever_up && start.elapsed() >= link_timeout {
-            shared.fail(format!(
-                "no bridge answered on the link ({}) within {:.1} s: is the other host's \
-                 bridge running and listening there?",
-                link.describe,
-                link_timeout.as_secs_f64()
-            ));
-            return Ok(RoleEnd::Failed);
-        }
+        None
+    }
+
+    /// The bridge's normal end: on the controller's host, the plant's report fetched after
+    /// the plant acknowledged `REQ_SHUTDOWN`; on the plant's host with `--exit-after-report`,
+    /// the report served.
+    fn finished(&self) -> Result<Option<RoleEnd>> {
+        let args = self.args;
         if args.side == Side::Controller
-            && shared.plant_shut_down.load(Ordering::Relaxed)
+            && self.shared.plant_shut_down.load(Ordering::Relaxed)
             && let Some(out) = &args.plant_report
         {
             // The plant acknowledged REQ_SHUTDOWN: it writes its report as it exits.
-            forward::fetch_report(link, out, link_timeout.max(Duration::from_secs(5)))?;
+            forward::fetch_report(
+                self.link,
+                out,
+                self.link_timeout.max(Duration::from_secs(5)),
+            )?;
             outln!("bridge: the plant's report is in {}", out.display());
-            return Ok(RoleEnd::Done);
+            return Ok(Some(RoleEnd::Done));
         }
         if args.side == Side::Plant
             && args.exit_after_report
-            && shared.report_served.load(Ordering::Relaxed)
+            && self.shared.report_served.load(Ordering::Relaxed)
         {
             // Let the reply leave before the session closes.
             std::thread::sleep(Duration::from_millis(100));
-            return Ok(RoleEnd::Done);
+            return Ok(Some(RoleEnd::Done));
         }
-        std::thread::sleep(WATCH);
+        Ok(None)
     }
 }
 

@@ -17,6 +17,7 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::{ServiceName, ipc as iox};
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 use std::net::UdpSocket;
 use std::os::unix::net::UnixDatagram;
 use std::path::{Path, PathBuf};
@@ -130,11 +131,13 @@ struct RawSide<
     seq_of: fn(&In) -> u64,
 }
 
+/// This side of the bare iceoryx2 pair: publishes on `out_name`, subscribes to `in_name`
+/// and, with `event`, notifies the event `wake.0` and listens on `wake.1`.
 fn raw_side<Out, In>(
     node: &IpcNode,
     instance: &str,
     (out_name, in_name): (&str, &str),
-    (wake_other, wake_me): (&str, &str),
+    wake: (&str, &str),
     event: bool,
     make: fn(u64) -> Out,
     seq_of: fn(&In) -> u64,
@@ -143,23 +146,8 @@ where
     Out: std::fmt::Debug + iceoryx2::prelude::ZeroCopySend + 'static,
     In: std::fmt::Debug + iceoryx2::prelude::ZeroCopySend + 'static,
 {
-    let pubsub = |name: &str| raw_name(instance, name);
-    let out = node
-        .service_builder(&pubsub(out_name)?)
-        .publish_subscribe::<Out>()
-        .history_size(0)
-        .subscriber_max_buffer_size(1)
-        .enable_safe_overflow(true)
-        .open_or_create()
-        .map_err(|e| anyhow::anyhow!("raw {out_name} service: {e}"))?;
-    let inn = node
-        .service_builder(&pubsub(in_name)?)
-        .publish_subscribe::<In>()
-        .history_size(0)
-        .subscriber_max_buffer_size(1)
-        .enable_safe_overflow(true)
-        .open_or_create()
-        .map_err(|e| anyhow::anyhow!("raw {in_name} service: {e}"))?;
+    let out = raw_pubsub::<Out>(node, instance, out_name)?;
+    let inn = raw_pubsub::<In>(node, instance, in_name)?;
     let publisher = out
         .publisher_builder()
         .create()
@@ -169,29 +157,8 @@ where
         .create()
         .map_err(|e| anyhow::anyhow!("raw subscriber: {e}"))?;
     let (notifier, listener) = if event {
-        let other = node
-            .service_builder(&pubsub(wake_other)?)
-            .event()
-            .open_or_create()
-            .map_err(|e| anyhow::anyhow!("raw event {wake_other}: {e}"))?;
-        let me = node
-            .service_builder(&pubsub(wake_me)?)
-            .event()
-            .open_or_create()
-            .map_err(|e| anyhow::anyhow!("raw event {wake_me}: {e}"))?;
-        (
-            Some(
-                other
-                    .notifier_builder()
-                    .create()
-                    .map_err(|e| anyhow::anyhow!("raw notifier: {e}"))?,
-            ),
-            Some(
-                me.listener_builder()
-                    .create()
-                    .map_err(|e| anyhow::anyhow!("raw listener: {e}"))?,
-            ),
-        )
+        let (notifier, listener) = raw_events(node, instance, wake)?;
+        (Some(notifier), Some(listener))
     } else {
         (None, None)
     };
@@ -203,6 +170,53 @@ where
         make,
         seq_of,
     })
+}
+
+/// The bare publish-subscribe service `{instance}/raw/{name}` of `T` (history 0, buffer 1,
+/// safe overflow).
+fn raw_pubsub<T>(
+    node: &IpcNode,
+    instance: &str,
+    name: &str,
+) -> Result<PubSubFactory<iox::Service, T, ()>>
+where
+    T: std::fmt::Debug + iceoryx2::prelude::ZeroCopySend + 'static,
+{
+    node.service_builder(&raw_name(instance, name)?)
+        .publish_subscribe::<T>()
+        .history_size(0)
+        .subscriber_max_buffer_size(1)
+        .enable_safe_overflow(true)
+        .open_or_create()
+        .map_err(|e| anyhow::anyhow!("raw {name} service: {e}"))
+}
+
+/// The event variant's wake-ups: a notifier of the other side's event service and a
+/// listener on this side's.
+fn raw_events(
+    node: &IpcNode,
+    instance: &str,
+    (wake_other, wake_me): (&str, &str),
+) -> Result<(Notifier<iox::Service>, Listener<iox::Service>)> {
+    let other = node
+        .service_builder(&raw_name(instance, wake_other)?)
+        .event()
+        .open_or_create()
+        .map_err(|e| anyhow::anyhow!("raw event {wake_other}: {e}"))?;
+    let me = node
+        .service_builder(&raw_name(instance, wake_me)?)
+        .event()
+        .open_or_create()
+        .map_err(|e| anyhow::anyhow!("raw event {wake_me}: {e}"))?;
+    Ok((
+        other
+            .notifier_builder()
+            .create()
+            .map_err(|e| anyhow::anyhow!("raw notifier: {e}"))?,
+        me.listener_builder()
+            .create()
+            .map_err(|e| anyhow::anyhow!("raw listener: {e}"))?,
+    ))
 }
 
 impl<Out, In> Side for RawSide<Out, In>
@@ -440,41 +454,64 @@ pub fn measure(
     let tag = format!("tol-latency-{}-{}", std::process::id(), transport.name());
     let node = ipc::make_node(&tag)?;
     let scratch = std::env::temp_dir().join(&tag);
-    // The two bridges of `BridgeLoopback` (stopped on drop), and the iceoryx2 config of the
-    // controller side's private domain.
-    let mut bridges: Vec<Peer> = Vec::new();
-    let mut private_domain = None;
-    let (mut side, mut peer): (Box<dyn Side>, Peer) = match transport {
+    let mut bridged = Bridged::default();
+    let (mut side, peer) = open_side(exe, transport, &node, (&tag, &scratch), &mut bridged)?;
+    let result = round_trips(side.as_mut(), count, warmup);
+    stop_peer(side.as_mut(), peer)?;
+    bridged.stop();
+    let _ = std::fs::remove_dir_all(&scratch);
+    result.with_context(|| format!("{} round trips", transport.name()))
+}
+
+/// The two bridges of `BridgeLoopback` (stopped on drop), and the iceoryx2 config of the
+/// controller side's private domain.
+#[derive(Default)]
+struct Bridged {
+    bridges: Vec<Peer>,
+    private_domain: Option<String>,
+}
+
+impl Bridged {
+    /// Stops the bridges, the connecting side first (the listening one waits quietly for a
+    /// new link, while the other would report the lost link as an error), then cleans up the
+    /// private domain.
+    fn stop(&mut self) {
+        while let Some(bridge) = self.bridges.pop() {
+            drop(bridge);
+        }
+        if let Some(path) = self.private_domain.take() {
+            // No later process uses that domain: what a killed peer left there goes now, before
+            // its root path (in `scratch`) is removed.
+            clean_private_domain(&path);
+        }
+    }
+}
+
+/// This side of `transport` and the peer answering it (with the bridges in `bridged`):
+/// names and files under `tag` and `scratch`.
+fn open_side(
+    exe: &Path,
+    transport: Transport,
+    node: &IpcNode,
+    (tag, scratch): (&str, &Path),
+    bridged: &mut Bridged,
+) -> Result<(Box<dyn Side>, Peer)> {
+    let opened: (Box<dyn Side>, Peer) = match transport {
         Transport::BridgeLoopback | Transport::BridgeLoopbackAuth => {
-            let ports = PlantPorts::open(&node, &tag)?;
-            let auth = transport == Transport::BridgeLoopbackAuth;
-            let (env, bridge_peers) = start_bridges(exe, &tag, &scratch, auth)?;
-            bridges = bridge_peers;
-            private_domain = env
-                .iter()
-                .find(|(k, _)| *k == ipc::CONFIG_ENV)
-                .map(|(_, v)| v.clone());
-            let peer = start_peer_env(exe, transport, &tag, &env, None)?;
-            (
-                Box::new(PlantSide {
-                    ports,
-                    wake: WakeMode::Event,
-                }),
-                peer,
-            )
+            bridge_side(exe, transport, node, (tag, scratch), bridged)?
         }
         Transport::Iceoryx2Poll | Transport::Iceoryx2Event => {
             let event = transport == Transport::Iceoryx2Event;
             let side = raw_side(
-                &node,
-                &tag,
+                node,
+                tag,
                 ("ping", "pong"),
                 ("wake_peer", "wake_main"),
                 event,
                 ping,
                 |c: &TorqueCommand| c.state_seq,
             )?;
-            (Box::new(side), start_peer(exe, transport, &tag)?)
+            (Box::new(side), start_peer(exe, transport, tag)?)
         }
         Transport::Protocol | Transport::ProtocolSpin => {
             let wake = if transport == Transport::Protocol {
@@ -482,17 +519,17 @@ pub fn measure(
             } else {
                 WakeMode::Spin
             };
-            let ports = PlantPorts::open(&node, &tag)?;
+            let ports = PlantPorts::open(node, tag)?;
             (
                 Box::new(PlantSide { ports, wake }),
-                start_peer(exe, transport, &tag)?,
+                start_peer(exe, transport, tag)?,
             )
         }
         Transport::ProtocolDoorbell => {
             let fd = ipc::doorbell::install_new()?
                 .context("this process holds a doorbell it cannot pass on")?;
-            let ports = PlantPorts::open(&node, &tag)?;
-            let peer = start_peer_env(exe, transport, &tag, &[], Some(fd))?;
+            let ports = PlantPorts::open(node, tag)?;
+            let peer = start_peer_env(exe, transport, tag, &[], Some(fd))?;
             (
                 Box::new(PlantSide {
                     ports,
@@ -501,51 +538,86 @@ pub fn measure(
                 peer,
             )
         }
-        Transport::Udp => {
-            let socket = UdpSocket::bind("127.0.0.1:0").context("binding a UDP socket")?;
-            let addr = socket.local_addr()?.to_string();
-            let peer = start_peer(exe, transport, &addr)?;
-            // The peer's first datagram tells us its address.
-            socket.set_read_timeout(Some(WAIT))?;
-            let mut buf = [0u8; 64];
-            let (_, from) = socket
-                .recv_from(&mut buf)
-                .context("waiting for the UDP peer's hello")?;
-            socket.connect(from)?;
-            let side = SocketSide {
-                socket,
-                ping: true,
-                buf: [0; 1024],
-            };
-            (Box::new(side), peer)
-        }
-        Transport::Uds => {
-            std::fs::create_dir_all(&scratch)
-                .with_context(|| format!("creating {}", scratch.display()))?;
-            let main = scratch.join("main.sock");
-            let _ = std::fs::remove_file(&main);
-            let socket = UnixDatagram::bind(&main).context("binding a Unix datagram socket")?;
-            let peer = start_peer(exe, transport, &scratch.display().to_string())?;
-            socket.set_read_timeout(Some(WAIT))?;
-            let mut buf = [0u8; 64];
-            let (_, from) = socket
-                .recv_from(&mut buf)
-                .context("waiting for the Unix socket peer's hello")?;
-            let path = from
-                .as_pathname()
-                .map(Path::to_path_buf)
-                .context("the peer's socket has no path")?;
-            socket.connect(&path)?;
-            let side = SocketSide {
-                socket,
-                ping: true,
-                buf: [0; 1024],
-            };
-            (Box::new(side), peer)
-        }
+        Transport::Udp => udp_side(exe, transport)?,
+        Transport::Uds => uds_side(exe, transport, scratch)?,
     };
-    let result = round_trips(side.as_mut(), count, warmup);
-    // Tell the peer to go, then reap it (killed on drop if it does not).
+    Ok(opened)
+}
+
+/// This side as the plant behind the plant's bridge, the peer behind the controller's (in
+/// its private domain).
+fn bridge_side(
+    exe: &Path,
+    transport: Transport,
+    node: &IpcNode,
+    (tag, scratch): (&str, &Path),
+    bridged: &mut Bridged,
+) -> Result<(Box<dyn Side>, Peer)> {
+    let ports = PlantPorts::open(node, tag)?;
+    let auth = transport == Transport::BridgeLoopbackAuth;
+    let (env, bridge_peers) = start_bridges(exe, tag, scratch, auth)?;
+    bridged.bridges = bridge_peers;
+    bridged.private_domain = env
+        .iter()
+        .find(|(k, _)| *k == ipc::CONFIG_ENV)
+        .map(|(_, v)| v.clone());
+    let peer = start_peer_env(exe, transport, tag, &env, None)?;
+    let side: Box<dyn Side> = Box::new(PlantSide {
+        ports,
+        wake: WakeMode::Event,
+    });
+    Ok((side, peer))
+}
+
+/// This side's UDP socket on the loopback, connected to the peer's once its first datagram
+/// told its address.
+fn udp_side(exe: &Path, transport: Transport) -> Result<(Box<dyn Side>, Peer)> {
+    let socket = UdpSocket::bind("127.0.0.1:0").context("binding a UDP socket")?;
+    let addr = socket.local_addr()?.to_string();
+    let peer = start_peer(exe, transport, &addr)?;
+    // The peer's first datagram tells us its address.
+    socket.set_read_timeout(Some(WAIT))?;
+    let mut buf = [0u8; 64];
+    let (_, from) = socket
+        .recv_from(&mut buf)
+        .context("waiting for the UDP peer's hello")?;
+    socket.connect(from)?;
+    let side: Box<dyn Side> = Box::new(SocketSide {
+        socket,
+        ping: true,
+        buf: [0; 1024],
+    });
+    Ok((side, peer))
+}
+
+/// This side's Unix datagram socket in `scratch`, connected to the peer's once its first
+/// datagram told its path.
+fn uds_side(exe: &Path, transport: Transport, scratch: &Path) -> Result<(Box<dyn Side>, Peer)> {
+    std::fs::create_dir_all(scratch).with_context(|| format!("creating {}", scratch.display()))?;
+    let main = scratch.join("main.sock");
+    let _ = std::fs::remove_file(&main);
+    let socket = UnixDatagram::bind(&main).context("binding a Unix datagram socket")?;
+    let peer = start_peer(exe, transport, &scratch.display().to_string())?;
+    socket.set_read_timeout(Some(WAIT))?;
+    let mut buf = [0u8; 64];
+    let (_, from) = socket
+        .recv_from(&mut buf)
+        .context("waiting for the Unix socket peer's hello")?;
+    let path = from
+        .as_pathname()
+        .map(Path::to_path_buf)
+        .context("the peer's socket has no path")?;
+    socket.connect(&path)?;
+    let side: Box<dyn Side> = Box::new(SocketSide {
+        socket,
+        ping: true,
+        buf: [0; 1024],
+    });
+    Ok((side, peer))
+}
+
+/// Tells the peer to go, then reaps it (killed on drop if it does not exit within 5 s).
+fn stop_peer(side: &mut dyn Side, mut peer: Peer) -> Result<()> {
     let _ = side.send(STOP);
     if let Some(mut child) = peer.0.take() {
         let start = Instant::now();
@@ -558,18 +630,7 @@ pub fn measure(
         peer.0 = Some(child);
     }
     drop(peer);
-    // The connecting side first: the listening one waits quietly for a new link, while the
-    // other would report the lost link as an error.
-    while let Some(bridge) = bridges.pop() {
-        drop(bridge);
-    }
-    if let Some(path) = private_domain {
-        // No later process uses that domain: what a killed peer left there goes now, before
-        // its root path (in `scratch`) is removed.
-        clean_private_domain(&path);
-    }
-    let _ = std::fs::remove_dir_all(&scratch);
-    result.with_context(|| format!("{} round trips", transport.name()))
+    Ok(())
 }
 
 /// Removes the stale resources of the dead nodes of the iceoryx2 domain configured in the
@@ -607,6 +668,33 @@ fn start_bridges(
     if cfg!(not(feature = "bridge")) {
         bail!("this build has no Zenoh bridge (the controller crate's `bridge` feature)");
     }
+    let config = write_domain_config(scratch)?;
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .context("finding a free loopback port")?
+        .port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let env = vec![
+        (ipc::CONFIG_ENV, config.display().to_string()),
+        ("XDG_RUNTIME_DIR", scratch.display().to_string()),
+    ];
+    let config_args = if auth {
+        auth_config_args(scratch)?
+    } else {
+        Vec::new()
+    };
+    let bridge = BridgeCommand {
+        exe,
+        instance,
+        config_args: &config_args,
+    };
+    let plant = bridge.start("plant", format!("listen={endpoint}"), &[])?;
+    let controller = bridge.start("controller", format!("connect={endpoint}"), &env)?;
+    Ok((env, vec![plant, controller]))
+}
+
+/// Writes the iceoryx2 config of the benchmark's private domain into `scratch`; its path.
+fn write_domain_config(scratch: &Path) -> Result<PathBuf> {
     let root = std::env::temp_dir().join("tol-latency-iceoryx2");
     std::fs::create_dir_all(&root).with_context(|| format!("creating {}", root.display()))?;
     std::fs::create_dir_all(scratch).with_context(|| format!("creating {}", scratch.display()))?;
@@ -619,36 +707,48 @@ fn start_bridges(
         ),
     )
     .with_context(|| format!("writing {}", config.display()))?;
-    let port = std::net::TcpListener::bind("127.0.0.1:0")
-        .and_then(|l| l.local_addr())
-        .context("finding a free loopback port")?
-        .port();
-    let endpoint = format!("tcp/127.0.0.1:{port}");
-    let env = vec![
-        (ipc::CONFIG_ENV, config.display().to_string()),
-        ("XDG_RUNTIME_DIR", scratch.display().to_string()),
-    ];
-    let mut config_args: Vec<String> = Vec::new();
-    if auth {
-        use std::os::unix::fs::PermissionsExt;
-        let creds = scratch.join("tol-bridge.credentials");
-        std::fs::write(&creds, "tol:latency-benchmark-0123456789abcdef\n")
-            .with_context(|| format!("writing {}", creds.display()))?;
-        std::fs::set_permissions(&creds, std::fs::Permissions::from_mode(0o600))
-            .with_context(|| format!("making {} private", creds.display()))?;
-        let text = common::config::DEFAULT_CONFIG.replace(
-            "[bridge]",
-            &format!("[bridge]\ncredentials = {:?}", creds.display().to_string()),
-        );
-        let file = scratch.join("launch-auth.toml");
-        std::fs::write(&file, text).with_context(|| format!("writing {}", file.display()))?;
-        config_args = vec!["--config".to_string(), file.display().to_string()];
-    }
-    let bridge = |side: &str, spec: String, env: &[(&str, String)]| -> Result<Peer> {
-        let child = Command::new(exe)
-            .args(["bridge", "--side", side, "--instance", instance, "--bridge"])
+    Ok(config)
+}
+
+/// Writes a credentials file and a configuration naming it into `scratch`; the bridges'
+/// arguments that select that configuration.
+fn auth_config_args(scratch: &Path) -> Result<Vec<String>> {
+    use std::os::unix::fs::PermissionsExt;
+    let creds = scratch.join("tol-bridge.credentials");
+    std::fs::write(&creds, "tol:latency-benchmark-0123456789abcdef\n")
+        .with_context(|| format!("writing {}", creds.display()))?;
+    std::fs::set_permissions(&creds, std::fs::Permissions::from_mode(0o600))
+        .with_context(|| format!("making {} private", creds.display()))?;
+    let text = common::config::DEFAULT_CONFIG.replace(
+        "[bridge]",
+        &format!("[bridge]\ncredentials = {:?}", creds.display().to_string()),
+    );
+    let file = scratch.join("launch-auth.toml");
+    std::fs::write(&file, text).with_context(|| format!("writing {}", file.display()))?;
+    Ok(vec!["--config".to_string(), file.display().to_string()])
+}
+
+/// The command line both bridges of a run share.
+struct BridgeCommand<'a> {
+    exe: &'a Path,
+    instance: &'a str,
+    config_args: &'a [String],
+}
+
+impl BridgeCommand<'_> {
+    /// Starts the bridge of `side` with `--bridge spec` and `env`.
+    fn start(&self, side: &str, spec: String, env: &[(&str, String)]) -> Result<Peer> {
+        let child = Command::new(self.exe)
+            .args([
+                "bridge",
+                "--side",
+                side,
+                "--instance",
+                self.instance,
+                "--bridge",
+            ])
             .arg(spec)
-            .args(&config_args)
+            .args(self.config_args)
             .envs(env.iter().map(|(k, v)| (*k, v.as_str())))
             .stdin(Stdio::null())
             .stdout(Stdio::null())
@@ -656,10 +756,7 @@ fn start_bridges(
             .spawn()
             .with_context(|| format!("starting the {side} side's bridge"))?;
         Ok(Peer(Some(child)))
-    };
-    let plant = bridge("plant", format!("listen={endpoint}"), &[])?;
-    let controller = bridge("controller", format!("connect={endpoint}"), &env)?;
-    Ok((env, vec![plant, controller]))
+    }
 }
 
 fn round_trips(side: &mut dyn Side, count: usize, warmup: usize) -> Result<LatencyHistogram> {
@@ -696,9 +793,23 @@ fn round_trips(side: &mut dyn Side, count: usize, warmup: usize) -> Result<Laten
 /// The peer role: answers every ping over `transport` at `endpoint` until the stop ping.
 pub fn peer(transport: Transport, endpoint: &str) -> Result<()> {
     let node = ipc::make_node(&format!("tol-latency-peer-{}", std::process::id()))?;
-    let mut side: Box<dyn Side> = match transport {
+    let mut side = peer_side(&node, transport, endpoint)?;
+    let give_up = Instant::now() + PEER_LIFETIME;
+    while Instant::now() < give_up {
+        match side.receive(Duration::from_millis(100))? {
+            Some(STOP) => return Ok(()),
+            Some(seq) => side.send(seq)?,
+            None => {}
+        }
+    }
+    bail!("peer: no stop within {} s", PEER_LIFETIME.as_secs())
+}
+
+/// The peer's side of `transport` at `endpoint` (a socket peer says hello first).
+fn peer_side(node: &IpcNode, transport: Transport, endpoint: &str) -> Result<Box<dyn Side>> {
+    Ok(match transport {
         Transport::Iceoryx2Poll | Transport::Iceoryx2Event => Box::new(raw_side(
-            &node,
+            node,
             endpoint,
             ("pong", "ping"),
             ("wake_main", "wake_peer"),
@@ -711,7 +822,7 @@ pub fn peer(transport: Transport, endpoint: &str) -> Result<()> {
                 bail!("peer protocol-doorbell: no doorbell inherited");
             }
             Box::new(ControllerSide {
-                ports: ControllerPorts::open(&node, endpoint)?,
+                ports: ControllerPorts::open(node, endpoint)?,
                 wake: WakeMode::Event,
             })
         }
@@ -719,7 +830,7 @@ pub fn peer(transport: Transport, endpoint: &str) -> Result<()> {
         | Transport::ProtocolSpin
         | Transport::BridgeLoopback
         | Transport::BridgeLoopbackAuth => Box::new(ControllerSide {
-            ports: ControllerPorts::open(&node, endpoint)?,
+            ports: ControllerPorts::open(node, endpoint)?,
             wake: if transport == Transport::ProtocolSpin {
                 WakeMode::Spin
             } else {
@@ -749,14 +860,5 @@ pub fn peer(transport: Transport, endpoint: &str) -> Result<()> {
                 buf: [0; 1024],
             })
         }
-    };
-    let give_up = Instant::now() + PEER_LIFETIME;
-    while Instant::now() < give_up {
-        match side.receive(Duration::from_millis(100))? {
-            Some(STOP) => return Ok(()),
-            Some(seq) => side.send(seq)?,
-            None => {}
-        }
-    }
-    bail!("peer: no stop within {} s", PEER_LIFETIME.as_secs())
+    })
 }

@@ -169,6 +169,15 @@ impl Report {
     /// The table and the ratios, as printed (Markdown, so that it pastes into
     /// `BENCHMARKS.md`).
     pub fn text(&self) -> String {
+        let mut out = self.measurements_table();
+        out += &self.ratios_table();
+        out += &self.realtime_lines();
+        out += &self.speed_table();
+        out
+    }
+
+    /// One row a measurement: its percentiles and samples.
+    fn measurements_table(&self) -> String {
         let mut out = String::from(
             "| measurement | p50 us | p90 us | p99 us | p99.9 us | max us | samples |\n\
              |---|---:|---:|---:|---:|---:|---:|\n",
@@ -179,12 +188,13 @@ impl Report {
                 m.p50_us, m.p90_us, m.p99_us, m.p999_us, m.max_us, m.samples
             );
         }
+        out
+    }
+
+    /// The ratios against their targets.
+    fn ratios_table(&self) -> String {
         let r = &self.ratios;
-        let rt = &self.realtime_tick_to_command;
-        let rr = &self.realtime_tick_to_command_rerun;
-        let rs = &self.realtime_spin_tick_to_command;
-        let rb = &self.realtime_block_tick_to_command;
-        out += &format!(
+        format!(
             "\n| ratio | value | target |\n|---|---:|---|\n\
              | loop_lockstep / iceoryx2_event (p50) | {:.2} | <= 1.2 |\n\
              | loop_lockstep_spin / iceoryx2_poll (p50) | {:.2} | |\n\
@@ -196,8 +206,16 @@ impl Report {
             r.udp_over_loop_p50,
             r.uds_over_loop_p50,
             r.rerun_on_over_off_p99,
-        );
-        out += &format!(
+        )
+    }
+
+    /// The realtime runs' late commands, and the samples met in the spin window.
+    fn realtime_lines(&self) -> String {
+        let rt = &self.realtime_tick_to_command;
+        let rr = &self.realtime_tick_to_command_rerun;
+        let rs = &self.realtime_spin_tick_to_command;
+        let rb = &self.realtime_block_tick_to_command;
+        let mut out = format!(
             "\nrealtime late commands: {} of {} ticks (telemetry off), {} of {} (on), {} of {} \
              (off, the controller spinning), {} of {} (off, the controller blocking)\n",
             rt.late_commands.unwrap_or(0),
@@ -220,27 +238,33 @@ impl Report {
             share(rt),
             share(rr)
         );
-        if !self.lockstep_speed.is_empty() {
+        out
+    }
+
+    /// The lockstep speed per wait (empty when it was not timed).
+    fn speed_table(&self) -> String {
+        if self.lockstep_speed.is_empty() {
+            return String::new();
+        }
+        let mut out = format!(
+            "\nlockstep speed: `launch --mode lockstep --scenario {} --trials {} \
+             --all-trials`, wall clock of the whole launch (start-up included)\n\n\
+             | wait | runs | wall median s | min s | max s | robot s | x real time |\n\
+             |---|---:|---:|---:|---:|---:|---:|\n",
+            super::runs::SPEED_SCENARIO,
+            super::runs::SPEED_TRIALS
+        );
+        for r in &self.lockstep_speed {
             out += &format!(
-                "\nlockstep speed: `launch --mode lockstep --scenario {} --trials {} \
-                 --all-trials`, wall clock of the whole launch (start-up included)\n\n\
-                 | wait | runs | wall median s | min s | max s | robot s | x real time |\n\
-                 |---|---:|---:|---:|---:|---:|---:|\n",
-                super::runs::SPEED_SCENARIO,
-                super::runs::SPEED_TRIALS
+                "| {} | {} | {:.3} | {:.3} | {:.3} | {:.2} | {:.1} |\n",
+                r.wait,
+                r.runs,
+                r.wall_median_s,
+                r.wall_min_s,
+                r.wall_max_s,
+                r.robot_s,
+                r.times_real_time
             );
-            for r in &self.lockstep_speed {
-                out += &format!(
-                    "| {} | {} | {:.3} | {:.3} | {:.3} | {:.2} | {:.1} |\n",
-                    r.wait,
-                    r.runs,
-                    r.wall_median_s,
-                    r.wall_min_s,
-                    r.wall_max_s,
-                    r.robot_s,
-                    r.times_real_time
-                );
-            }
         }
         out
     }

@@ -55,7 +55,38 @@ pub fn run(exe: &Path, config: Option<&Path>, spec: &RunSpec<'_>) -> Result<Loop
     let dir = std::env::temp_dir().join(&instance);
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     let log_path = dir.join("launch.log");
-    let log = std::fs::File::create(&log_path)?;
+    let mut cmd = launch_command(exe, config, spec, (&instance, &dir), &log_path)?;
+    let started = Instant::now();
+    let status = cmd.status().context("running launch")?;
+    let wall_s = started.elapsed().as_secs_f64();
+    // A run of a few trials need not learn a motion (exit 2): its loop is what is measured.
+    let ran =
+        status.success() || status.code() == Some(i32::from(common::runtime::EXIT_NOT_LEARNED));
+    if !ran {
+        let text = std::fs::read_to_string(&log_path).unwrap_or_default();
+        bail!(
+            "launch --mode {} ({}) failed ({status}); its output:\n{text}",
+            spec.mode,
+            spec.tag
+        );
+    }
+    let report: PlantReport = read_report(&dir, &instance, "plant")?;
+    let controller: ControllerReport = read_report(&dir, &instance, "controller")?;
+    let measured = loop_run(&report, &controller, wall_s);
+    let _ = std::fs::remove_dir_all(&dir);
+    Ok(measured)
+}
+
+/// The `launch` command line of `spec` on `instance`, run in `dir`, its output to the file
+/// `log_path` (created now).
+fn launch_command(
+    exe: &Path,
+    config: Option<&Path>,
+    spec: &RunSpec<'_>,
+    (instance, dir): (&str, &Path),
+    log_path: &Path,
+) -> Result<Command> {
+    let log = std::fs::File::create(log_path)?;
     let rrd = dir.join("telemetry.rrd");
     let trials = spec.trials.to_string();
     let sink = if spec.rerun {
@@ -77,31 +108,20 @@ pub fn run(exe: &Path, config: Option<&Path>, spec: &RunSpec<'_>) -> Result<Loop
         &trials,
         "--all-trials",
         "--instance",
-        &instance,
+        instance,
     ])
-    .current_dir(&dir)
+    .current_dir(dir)
     .stdin(Stdio::null())
     .stdout(log.try_clone()?)
     .stderr(log);
     if let Some(s) = spec.scenario {
         cmd.args(["--scenario", s]);
     }
-    let started = Instant::now();
-    let status = cmd.status().context("running launch")?;
-    let wall_s = started.elapsed().as_secs_f64();
-    // A run of a few trials need not learn a motion (exit 2): its loop is what is measured.
-    let ran =
-        status.success() || status.code() == Some(i32::from(common::runtime::EXIT_NOT_LEARNED));
-    if !ran {
-        let text = std::fs::read_to_string(&log_path).unwrap_or_default();
-        bail!(
-            "launch --mode {} ({}) failed ({status}); its output:\n{text}",
-            spec.mode,
-            spec.tag
-        );
-    }
-    let report: PlantReport = read_report(&dir, &instance, "plant")?;
-    let controller: ControllerReport = read_report(&dir, &instance, "controller")?;
+    Ok(cmd)
+}
+
+/// What the plant's and the controller's reports of a run measured, and its wall clock.
+fn loop_run(report: &PlantReport, controller: &ControllerReport, wall_s: f64) -> LoopRun {
     let mut tick_to_command = Measurement::from_percentiles(
         &report.tick_to_command_us,
         report.tick_to_command_cdf.clone(),
@@ -115,15 +135,14 @@ pub fn run(exe: &Path, config: Option<&Path>, spec: &RunSpec<'_>) -> Result<Loop
         m.ticks = Some(report.counters.ticks);
         m
     });
-    let _ = std::fs::remove_dir_all(&dir);
-    Ok(LoopRun {
+    LoopRun {
         tick_to_command,
         period,
         plant_tick: Measurement::from_percentiles(&report.tick_us, Vec::new()),
         controller_compute: Measurement::from_percentiles(&controller.compute_us, Vec::new()),
         wall_s,
         robot_s: report.counters.ticks as f64 / report.rate_hz,
-    })
+    }
 }
 
 /// The report `role` (`plant`, `controller`) of the run `instance` in `dir`.
@@ -180,7 +199,22 @@ type Variant = fn(&mut Config);
 pub fn lockstep_speed(exe: &Path, config: Option<&Path>, runs: usize) -> Result<Vec<SpeedRow>> {
     let base = Config::load_or_builtin(config).context("the configuration to time")?;
     let dir = variant_dir(config);
-    let variants: [(&str, Variant); 4] = [
+    let variants = speed_variants();
+    let mut files = Vec::new();
+    for (name, change) in &variants {
+        files.push(write_variant(&base, &dir, name, *change)?);
+    }
+    let names = variants.map(|(name, _)| name);
+    let timed = time_variants(exe, (&names, &files), runs);
+    for f in &files {
+        let _ = std::fs::remove_file(f);
+    }
+    timed
+}
+
+/// The waits [`lockstep_speed`] times, each as the change it makes to the configuration.
+fn speed_variants() -> [(&'static str, Variant); 4] {
+    [
         ("event", |c| {
             c.ipc.plant_wake = WakeMode::Event;
             c.ipc.controller_wake = WakeMode::Event;
@@ -199,61 +233,63 @@ pub fn lockstep_speed(exe: &Path, config: Option<&Path>, runs: usize) -> Result<
             c.ipc.plant_wake = WakeMode::Spin;
             c.ipc.controller_wake = WakeMode::Spin;
         }),
-    ];
-    let mut files = Vec::new();
-    for (name, change) in &variants {
-        files.push(write_variant(&base, &dir, name, *change)?);
-    }
-    let timed = (|| -> Result<Vec<SpeedRow>> {
-        let mut walls = vec![Vec::new(); variants.len()];
-        let mut robot = vec![0.0; variants.len()];
-        for i in 0..runs {
-            for (k, (name, _)) in variants.iter().enumerate() {
-                let tag = format!("speed-{name}-{i}");
-                let r = run(
-                    exe,
-                    Some(&files[k]),
-                    &RunSpec {
-                        mode: "lockstep",
-                        trials: SPEED_TRIALS,
-                        rerun: false,
-                        tag: &tag,
-                        scenario: Some(SPEED_SCENARIO),
-                    },
-                )?;
-                walls[k].push(r.wall_s);
-                robot[k] = r.robot_s;
-            }
+    ]
+}
+
+/// Runs each variant (its `names`, its configuration `files`) `runs` times, one of each in
+/// turn; a row per variant.
+fn time_variants(
+    exe: &Path,
+    (names, files): (&[&str], &[PathBuf]),
+    runs: usize,
+) -> Result<Vec<SpeedRow>> {
+    let mut walls = vec![Vec::new(); names.len()];
+    let mut robot = vec![0.0; names.len()];
+    for i in 0..runs {
+        for (k, name) in names.iter().enumerate() {
+            let tag = format!("speed-{name}-{i}");
+            let r = run(
+                exe,
+                Some(&files[k]),
+                &RunSpec {
+                    mode: "lockstep",
+                    trials: SPEED_TRIALS,
+                    rerun: false,
+                    tag: &tag,
+                    scenario: Some(SPEED_SCENARIO),
+                },
+            )?;
+            walls[k].push(r.wall_s);
+            robot[k] = r.robot_s;
         }
-        Ok(variants
-            .iter()
-            .zip(walls)
-            .zip(robot)
-            .map(|(((name, _), mut w), robot_s)| {
-                w.sort_by(f64::total_cmp);
-                let median = if w.is_empty() {
-                    f64::NAN
-                } else if w.len() % 2 == 1 {
-                    w[w.len() / 2]
-                } else {
-                    0.5 * (w[w.len() / 2 - 1] + w[w.len() / 2])
-                };
-                SpeedRow {
-                    wait: name.to_string(),
-                    runs: w.len(),
-                    wall_median_s: median,
-                    wall_min_s: w.first().copied().unwrap_or(f64::NAN),
-                    wall_max_s: w.last().copied().unwrap_or(f64::NAN),
-                    robot_s,
-                    times_real_time: robot_s / median,
-                }
-            })
-            .collect())
-    })();
-    for f in &files {
-        let _ = std::fs::remove_file(f);
     }
-    timed
+    Ok(names
+        .iter()
+        .zip(walls)
+        .zip(robot)
+        .map(|((name, w), robot_s)| speed_row(name, w, robot_s))
+        .collect())
+}
+
+/// The row of the wait `name` from its runs' wall clocks `w` and the robot time of a run.
+fn speed_row(name: &str, mut w: Vec<f64>, robot_s: f64) -> SpeedRow {
+    w.sort_by(f64::total_cmp);
+    let median = if w.is_empty() {
+        f64::NAN
+    } else if w.len() % 2 == 1 {
+        w[w.len() / 2]
+    } else {
+        0.5 * (w[w.len() / 2 - 1] + w[w.len() / 2])
+    };
+    SpeedRow {
+        wait: name.to_string(),
+        runs: w.len(),
+        wall_median_s: median,
+        wall_min_s: w.first().copied().unwrap_or(f64::NAN),
+        wall_max_s: w.last().copied().unwrap_or(f64::NAN),
+        robot_s,
+        times_real_time: robot_s / median,
+    }
 }
 
 /// The folder of the variants of `config` (beside it: its relative file names keep their

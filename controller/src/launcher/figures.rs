@@ -1,7 +1,7 @@
 //! The loop figures printed after the controller's table.
 
 use common::config::Mode;
-use common::reports::Summary;
+use common::reports::{LoopSummary, Summary};
 use common::runtime::Percentiles;
 
 fn per_tick(n: u64, ticks: u64) -> f64 {
@@ -14,6 +14,16 @@ fn per_tick(n: u64, ticks: u64) -> f64 {
 
 /// The loop figures printed after the controller's table.
 pub fn summary_text(s: &Summary) -> String {
+    let mut out = counts_line(s);
+    out += &latency_rows(&s.loop_);
+    out += &allocations_line(&s.loop_);
+    out += &spin_window_line(&s.loop_);
+    out += &threads_lines(&s.loop_);
+    out
+}
+
+/// The first line: the mode, the rate and the loop's counts.
+fn counts_line(s: &Summary) -> String {
     let lp = &s.loop_;
     let mut out = format!(
         "loop ({}, {} Hz): {} ticks, {} late commands ({} stale dropped), {} refused, {} watchdog trips, {} faults",
@@ -30,12 +40,18 @@ pub fn summary_text(s: &Summary) -> String {
         out += &format!(", {} overruns", lp.overruns);
     }
     out.push('\n');
+    out
+}
+
+/// One line a latency: the tick period (when measured) and the times of a tick.
+fn latency_rows(lp: &LoopSummary) -> String {
     let row = |name: &str, q: &Percentiles| {
         format!(
             "  {name:<18} p50 {:8.1} us   p99 {:8.1} us   max {:8.1} us   ({} samples)\n",
             q.p50, q.p99, q.max, q.count
         )
     };
+    let mut out = String::new();
     if let Some(period) = &lp.tick_period_us {
         out += &row("tick period", period);
     }
@@ -43,25 +59,35 @@ pub fn summary_text(s: &Summary) -> String {
     out += &row("controller compute", &lp.controller_compute_us);
     out += &row("controller tick", &lp.controller_tick_us);
     out += &row("plant tick", &lp.plant_tick_us);
+    out
+}
+
+/// The heap allocations of both processes, when both measured them (empty otherwise).
+fn allocations_line(lp: &LoopSummary) -> String {
     let (pa, ca) = (&lp.allocations.plant, &lp.allocations.controller);
-    if pa.measured && ca.measured {
-        out += &format!(
-            "  heap allocations   plant: ours {} in {} ticks, iceoryx2 {:.2} per sample sent; \
-             controller: ours {} in {} ticks, iceoryx2 {:.2} per command sent, \
-             TrialController::step {:.2} per tick\n",
-            pa.ours + pa.lib,
-            pa.ticks,
-            per_tick(pa.ipc_send, pa.sends),
-            ca.ours,
-            ca.ticks,
-            per_tick(ca.ipc_send, ca.sends),
-            per_tick(ca.lib, ca.ticks),
-        );
+    if !(pa.measured && ca.measured) {
+        return String::new();
     }
+    format!(
+        "  heap allocations   plant: ours {} in {} ticks, iceoryx2 {:.2} per sample sent; \
+         controller: ours {} in {} ticks, iceoryx2 {:.2} per command sent, \
+         TrialController::step {:.2} per tick\n",
+        pa.ours + pa.lib,
+        pa.ticks,
+        per_tick(pa.ipc_send, pa.sends),
+        ca.ours,
+        ca.ticks,
+        per_tick(ca.ipc_send, ca.sends),
+        per_tick(ca.lib, ca.ticks),
+    )
+}
+
+/// How the controller's waits ended, when it spun ahead of the samples (empty otherwise).
+fn spin_window_line(lp: &LoopSummary) -> String {
     if let Some(w) = &lp.controller_spin_window
         && let Some(pct) = w.in_window_percent()
     {
-        out += &format!(
+        return format!(
             "  controller wait    {} of {} samples in the spin window ({pct:.1} %), {} by the \
              event (ipc.controller_spin_ahead_us)\n",
             w.in_window,
@@ -69,8 +95,13 @@ pub fn summary_text(s: &Summary) -> String {
             w.by_event
         );
     }
+    String::new()
+}
+
+/// The control threads' CPUs and how each process woke up.
+fn threads_lines(lp: &LoopSummary) -> String {
     let cpu = |c: Option<usize>| c.map_or_else(|| "unpinned".to_string(), |c| format!("CPU {c}"));
-    out += &format!(
+    let mut out = format!(
         "  control threads    plant {}, controller {} (loop.cpus)\n",
         cpu(lp.rt.plant.cpu),
         cpu(lp.rt.controller.cpu)

@@ -80,7 +80,57 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
     if args.plant_host {
         return run_plant_host(args, programs);
     }
-    // The run's own scenario first; the whole file below, beside the experiment's build.
+    let cfg = load_config(args)?;
+    let remote = args.bridge.is_some();
+    // The instance's services, created on a thread of their own beside the checks and held
+    // until the children have ended (see `hold`).
+    let instance = args.experiment.instance_in(&cfg);
+    let mut services = hold::ServiceHold::start(&instance)?;
+    let (exp, _launch_lock, node) = check_and_prepare(cfg, args, remote)?;
+    if services.ready()? {
+        bail!(already_served(&instance));
+    }
+    let reports = check_outputs(&exp, args, &instance)?;
+    let child_args = ChildArgs::new(args, &exp, &instance, &reports, remote);
+    let (mut plant, mut controller) =
+        spawn_children(&exp, &instance, programs, &child_args, remote)?;
+    let grace = Duration::from_secs_f64(exp.cfg.ipc.shutdown_timeout_s);
+    // The client of a bridged plant's shutdown, opened while the children start (opening a
+    // port costs a few ms of file syncs; at the end it would delay the plant's exit by as
+    // much). If it cannot be opened now, it is opened at the end. A local plant is shut down
+    // by its controller: the launcher opens one at the end only if it has to (a controller
+    // that ended without), and has one port less to open beside the children's start and to
+    // tear down at its end.
+    let mut shutdown_client = if remote {
+        TrialClient::open(&node, &instance).ok()
+    } else {
+        None
+    };
+    let launch = Launch {
+        node: &node,
+        instance: &instance,
+        remote,
+        grace,
+        link: &child_args.link,
+    };
+    let ended = supervise(&launch, &mut plant, &mut controller, &reports.plant)?;
+    // The children hold the services now as long as they need them: the holder lets go, and
+    // its thread drops them beside the plant's end (joined when `services` is dropped).
+    services.release();
+    let outcome = shut_down(
+        &launch,
+        &mut plant,
+        &mut controller,
+        ended,
+        &mut shutdown_client,
+    )?;
+    report(&launch, args, (&plant, &controller), &outcome, &reports)
+}
+
+/// The run's configuration: its own scenario (the whole file is checked beside the
+/// experiment's build), with `--bridge` applied and checked, and the bridge's credentials
+/// file read.
+fn load_config(args: &LaunchArgs) -> Result<Config> {
     let mut cfg = args
         .experiment
         .load_own()
@@ -93,16 +143,19 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
         #[cfg(feature = "bridge")]
         crate::bridge::auth::of_config(&cfg)?;
     }
-    let remote = args.bridge.is_some();
-    // Check everything the children will check, before starting them: every scenario of the
-    // file in depth (on a second thread, 7-10 ms, beside the experiment's build and its
-    // reference solve, the instance's locks and the launcher's iceoryx2 node, which leave
-    // nothing behind if the check fails) and the experiment.
+    Ok(cfg)
+}
+
+/// Checks everything the children will check, before starting them: every scenario of the
+/// file in depth (on a second thread, 7-10 ms, beside the experiment's build and its
+/// reference solve, the instance's locks and the launcher's iceoryx2 node, which leave
+/// nothing behind if the check fails) and the experiment ([`prepare`]).
+fn check_and_prepare(
+    cfg: Config,
+    args: &LaunchArgs,
+    remote: bool,
+) -> Result<(Experiment, InstanceLock, ipc::IpcNode)> {
     let whole = cfg.clone();
-    // The instance's services, created on a thread of their own beside the checks and held
-    // until the children have ended (see `hold`).
-    let instance = args.experiment.instance_in(&cfg);
-    let mut services = hold::ServiceHold::start(&instance)?;
     let (checked, prepared) = std::thread::scope(|s| {
         let checked = s.spawn(|| whole.validate());
         let prepared = prepare(cfg, args, remote);
@@ -112,17 +165,22 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
         Ok(r) => r.context("loading the configuration")?,
         Err(_) => bail!("checking the configuration: the checking thread panicked"),
     }
-    let (exp, _launch_lock, node) = prepared?;
-    if services.ready()? {
-        bail!(already_served(&instance));
-    }
-    let mode = exp.cfg.loop_.mode;
+    prepared
+}
+
+/// Where the plant and the controller write their reports.
+struct ReportPaths {
+    plant: PathBuf,
+    controller: PathBuf,
+}
+
+/// Creates the output directory and checks everything the run will write: a run must not
+/// end in an error that was known before it started (the controller checks its own outputs
+/// again before the robot moves). Removes the reports of an earlier run of the instance.
+fn check_outputs(exp: &Experiment, args: &LaunchArgs, instance: &str) -> Result<ReportPaths> {
     let out_dir = PathBuf::from(&exp.cfg.output.dir);
     std::fs::create_dir_all(&out_dir)
         .with_context(|| format!("creating the output directory {}", out_dir.display()))?;
-    // Everything the run will write is checked now: a run must not end in an error that was
-    // known before it started (the controller checks its own outputs again before the robot
-    // moves).
     let resumed_trials = if args.run.resume {
         if !exp.state_path().exists() {
             bail!(
@@ -130,7 +188,7 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
                 exp.state_path().display()
             );
         }
-        crate::state::check_resumable(&exp)?
+        crate::state::check_resumable(exp)?
     } else {
         0
     };
@@ -145,30 +203,75 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
     for (what, path) in &outputs {
         check_writable(path).with_context(|| format!("{what} {}", path.display()))?;
     }
-    let plant_report = out_dir.join(format!("{instance}-plant.report.json"));
-    let controller_report = out_dir.join(format!("{instance}-controller.report.json"));
-    for p in [&plant_report, &controller_report] {
+    let reports = ReportPaths {
+        plant: out_dir.join(format!("{instance}-plant.report.json")),
+        controller: out_dir.join(format!("{instance}-controller.report.json")),
+    };
+    for p in [&reports.plant, &reports.controller] {
         let _ = std::fs::remove_file(p);
     }
+    Ok(reports)
+}
 
-    let common_args = experiment_args(&args.experiment, &exp.scenario, mode, &instance);
-    let mut plant_args = common_args.clone();
-    plant_args.extend(["--report".to_string(), plant_report.display().to_string()]);
-    let bridge_cfg = &exp.cfg.bridge;
-    let link = format!(
-        "{} {}",
-        bridge_cfg.mode.name(),
-        bridge_cfg.endpoints.join(",")
-    );
-    let bridge_args = bridge_args(
-        &args.experiment,
-        &exp.cfg,
-        "controller",
-        &[
-            "--plant-report".to_string(),
-            plant_report.display().to_string(),
-        ],
-    );
+/// The command lines of the children, and the bridge's link as the messages name it.
+struct ChildArgs {
+    plant: Vec<String>,
+    bridge: Vec<String>,
+    controller: Vec<String>,
+    link: String,
+}
+
+impl ChildArgs {
+    /// The plant's, the bridge's and the controller's arguments for `exp` on `instance`.
+    fn new(
+        args: &LaunchArgs,
+        exp: &Experiment,
+        instance: &str,
+        reports: &ReportPaths,
+        remote: bool,
+    ) -> Self {
+        let common_args = experiment_args(
+            &args.experiment,
+            &exp.scenario,
+            exp.cfg.loop_.mode,
+            instance,
+        );
+        let mut plant = common_args.clone();
+        plant.extend(["--report".to_string(), reports.plant.display().to_string()]);
+        let bridge_cfg = &exp.cfg.bridge;
+        let link = format!(
+            "{} {}",
+            bridge_cfg.mode.name(),
+            bridge_cfg.endpoints.join(",")
+        );
+        let bridge = bridge_args(
+            &args.experiment,
+            &exp.cfg,
+            "controller",
+            &[
+                "--plant-report".to_string(),
+                reports.plant.display().to_string(),
+            ],
+        );
+        let controller = controller_args(common_args, args, exp, &reports.controller, remote);
+        Self {
+            plant,
+            bridge,
+            controller,
+            link,
+        }
+    }
+}
+
+/// The controller's arguments: `common_args` and the learner, the trials, the telemetry
+/// sink, its report and the run's flags.
+fn controller_args(
+    common_args: Vec<String>,
+    args: &LaunchArgs,
+    exp: &Experiment,
+    report: &Path,
+    remote: bool,
+) -> Vec<String> {
     let mut controller_args = common_args;
     controller_args.extend([
         "--learner".to_string(),
@@ -178,7 +281,7 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
         "--rerun".to_string(),
         exp.cfg.viewer.sink.clone(),
         "--report".to_string(),
-        controller_report.display().to_string(),
+        report.display().to_string(),
     ]);
     if args.run.resume {
         controller_args.push("--resume".to_string());
@@ -191,22 +294,35 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
     if !remote {
         controller_args.push("--shutdown-plant".to_string());
     }
+    controller_args
+}
 
+/// Announces the run and starts the plant (with `remote`: the bridge to the plant's host),
+/// then the controller.
+fn spawn_children(
+    exp: &Experiment,
+    instance: &str,
+    programs: &Programs,
+    child_args: &ChildArgs,
+    remote: bool,
+) -> Result<(ChildProc, ChildProc)> {
+    let mode = exp.cfg.loop_.mode;
     // The launch's doorbell (`ipc.doorbell`): only when both processes are ours and local.
     let doorbell = if !remote && exp.cfg.ipc.doorbell {
         launch_doorbell()
     } else {
         None
     };
-    let mut plant = if remote {
+    let plant = if remote {
         outln!(
             "launch: scenario {}, learner {}, {}, instance {instance}: starting the controller \
-             and the bridge to the plant's host (link {link})",
+             and the bridge to the plant's host (link {})",
             exp.scenario,
             exp.learner.name(),
-            mode.name()
+            mode.name(),
+            child_args.link
         );
-        ChildProc::spawn("bridge", &programs.bridge, &bridge_args, false, None)?
+        ChildProc::spawn("bridge", &programs.bridge, &child_args.bridge, false, None)?
     } else {
         outln!(
             "launch: scenario {}, learner {}, {}, instance {instance}: starting the plant and the controller",
@@ -214,73 +330,135 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
             exp.learner.name(),
             mode.name()
         );
-        ChildProc::spawn("plant", &programs.plant, &plant_args, false, doorbell)?
+        ChildProc::spawn("plant", &programs.plant, &child_args.plant, false, doorbell)?
     };
-    let mut controller = ChildProc::spawn(
+    let controller = ChildProc::spawn(
         "controller",
         &programs.controller,
-        &controller_args,
+        &child_args.controller,
         true,
         doorbell,
     )?;
-    let grace = Duration::from_secs_f64(exp.cfg.ipc.shutdown_timeout_s);
-    // The client of a bridged plant's shutdown, opened while the children start (opening a
-    // port costs a few ms of file syncs; at the end it would delay the plant's exit by as
-    // much). If it cannot be opened now, it is opened at the end. A local plant is shut down
-    // by its controller: the launcher opens one at the end only if it has to (a controller
-    // that ended without), and has one port less to open beside the children's start and to
-    // tear down at its end.
-    let mut shutdown_client = if remote {
-        TrialClient::open(&node, &instance).ok()
-    } else {
-        None
-    };
+    Ok((plant, controller))
+}
 
-    let mut interrupted = false;
-    let mut plant_first = false;
+/// What the stages after the children's start share.
+struct Launch<'a> {
+    /// The launcher's node (its termination flag, the plant's shutdown client).
+    node: &'a ipc::IpcNode,
+    instance: &'a str,
+    /// Whether the plant runs on another host (the "plant" child is the bridge to it).
+    remote: bool,
+    /// How long a child gets to exit before it is killed.
+    grace: Duration,
+    /// The bridge's link as the messages name it.
+    link: &'a str,
+}
+
+/// How the supervision ended.
+#[derive(Clone, Copy)]
+struct Ended {
+    /// The launcher got SIGINT / SIGTERM.
+    interrupted: bool,
+    /// The plant (or the bridge) exited before the controller for another reason.
+    plant_first: bool,
+}
+
+/// Watches both children until the controller exits, the plant exits (the controller is then
+/// stopped, or followed when the plant was shut down on its request) or the launcher is
+/// interrupted (both are stopped).
+fn supervise(
+    launch: &Launch,
+    plant: &mut ChildProc,
+    controller: &mut ChildProc,
+    plant_report: &Path,
+) -> Result<Ended> {
+    let grace = launch.grace;
     loop {
         // The flag first: a terminal's SIGINT reaches the children too, and a plant that
         // exits on it is part of the interruption, not a failure.
-        if ipc::termination_requested(&node) {
-            interrupted = true;
+        if ipc::termination_requested(launch.node) {
             errln!("launch: interrupted; stopping both processes");
             controller.terminate();
             plant.terminate();
             controller.wait_or_kill(grace)?;
-            break;
+            return Ok(Ended {
+                interrupted: true,
+                plant_first: false,
+            });
         }
         if controller.exited()? {
-            break;
+            return Ok(Ended {
+                interrupted: false,
+                plant_first: false,
+            });
         }
         if plant.exited()? {
-            interrupted = ipc::termination_requested(&node);
-            if !remote && !interrupted && shut_down_on_request(&plant_report) {
-                // The controller's REQ_SHUTDOWN at its end: it follows.
-                controller.wait_or_kill(grace)?;
-                break;
-            }
-            plant_first = !interrupted;
-            if plant_first && remote {
-                errln!(
-                    "launch: the bridge to the plant's host (link {link}) exited ({}) before \
-                     the controller: the link to the plant is down; stopping the controller",
-                    plant.describe()
-                );
-            } else if plant_first {
-                errln!(
-                    "launch: the plant exited ({}) before the controller; stopping the controller",
-                    plant.describe()
-                );
-            }
-            controller.terminate();
-            controller.wait_or_kill(grace)?;
-            break;
+            return plant_exited(launch, plant, controller, plant_report);
         }
         std::thread::sleep(POLL);
     }
-    // The children hold the services now as long as they need them: the holder lets go, and
-    // its thread drops them beside the plant's end (joined when `services` is dropped).
-    services.release();
+}
+
+/// The plant (or the bridge) has exited while the controller runs: the controller follows a
+/// plant shut down on its request, and is stopped otherwise.
+fn plant_exited(
+    launch: &Launch,
+    plant: &ChildProc,
+    controller: &mut ChildProc,
+    plant_report: &Path,
+) -> Result<Ended> {
+    let interrupted = ipc::termination_requested(launch.node);
+    if !launch.remote && !interrupted && shut_down_on_request(plant_report) {
+        // The controller's REQ_SHUTDOWN at its end: it follows.
+        controller.wait_or_kill(launch.grace)?;
+        return Ok(Ended {
+            interrupted,
+            plant_first: false,
+        });
+    }
+    let plant_first = !interrupted;
+    if plant_first && launch.remote {
+        errln!(
+            "launch: the bridge to the plant's host (link {}) exited ({}) before \
+             the controller: the link to the plant is down; stopping the controller",
+            launch.link,
+            plant.describe()
+        );
+    } else if plant_first {
+        errln!(
+            "launch: the plant exited ({}) before the controller; stopping the controller",
+            plant.describe()
+        );
+    }
+    controller.terminate();
+    controller.wait_or_kill(launch.grace)?;
+    Ok(Ended {
+        interrupted,
+        plant_first,
+    })
+}
+
+/// How the children ended, for the launch's status.
+struct Outcome {
+    ended: Ended,
+    /// The controller ran to its end (exit 0, or "not learned").
+    controller_ran: bool,
+    /// The plant (or the bridge) had to be killed.
+    plant_killed: bool,
+}
+
+/// Ends the plant once the controller has exited: a local plant its controller shut down is
+/// waited for; otherwise it gets `REQ_SHUTDOWN` (a bridge that is leaving is not asked), the
+/// grace period, then it is killed. Then waits for both children's output.
+fn shut_down(
+    launch: &Launch,
+    plant: &mut ChildProc,
+    controller: &mut ChildProc,
+    ended: Ended,
+    shutdown_client: &mut Option<TrialClient>,
+) -> Result<Outcome> {
+    let (remote, grace, interrupted) = (launch.remote, launch.grace, ended.interrupted);
     let mut plant_killed = false;
     // A local controller that ran to its end has shut the plant down: it is on its way out.
     let controller_ran = controller.success() || controller.exited_with(NOT_LEARNED);
@@ -289,8 +467,8 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
     // request: the remote plant's shutdown is not sent through it.
     let bridge_leaving = remote && !controller_ran && plant.wait_for(BRIDGE_EXIT)?;
     if !on_its_way && !bridge_leaving && !plant.exited()? {
-        let shut_down =
-            !interrupted && shutdown_plant(&node, &instance, shutdown_client.take(), grace);
+        let shut_down = !interrupted
+            && shutdown_plant(launch.node, launch.instance, shutdown_client.take(), grace);
         if remote && !shut_down {
             // The bridge ends by itself only after the plant's shutdown.
             plant.terminate();
@@ -299,26 +477,86 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
     }
     controller.join_output(grace);
     plant.join_output(grace);
+    Ok(Outcome {
+        ended,
+        controller_ran,
+        plant_killed,
+    })
+}
 
-    let plant_rep: Option<PlantReport> = read_report(&plant_report, "plant");
-    let controller_rep: Option<ControllerReport> = read_report(&controller_report, "controller");
-    let plant_pid = match (&plant_rep, remote) {
+/// Reads both reports, prints the summary (and writes it with `--summary`), names the
+/// processes and explains a status other than success; the launch's status.
+fn report(
+    launch: &Launch,
+    args: &LaunchArgs,
+    (plant, controller): (&ChildProc, &ChildProc),
+    outcome: &Outcome,
+    reports: &ReportPaths,
+) -> Result<Status> {
+    let plant_rep: Option<PlantReport> = read_report(&reports.plant, "plant");
+    let controller_rep: Option<ControllerReport> = read_report(&reports.controller, "controller");
+    let plant_pid = match (&plant_rep, launch.remote) {
         (Some(p), true) => p.pid,
         _ => plant.pid(),
     };
-    let pids = (std::process::id(), plant_pid, controller.pid());
+    let processes = Processes {
+        instance: launch.instance.to_string(),
+        launch_pid: std::process::id(),
+        plant_pid,
+        controller_pid: controller.pid(),
+    };
+    let status = status_of(
+        outcome,
+        (plant, controller),
+        plant_rep.is_some(),
+        controller_rep.as_ref(),
+    );
+    if let (Some(p), Some(c)) = (&plant_rep, &controller_rep) {
+        write_summary(args, Summary::new(c, p, processes.clone()))?;
+    }
+    let plant_name = if launch.remote { "bridge" } else { "plant" };
+    outln!(
+        "launch: processes: launch pid {}, {plant_name} pid {} ({}), controller pid {} ({})",
+        processes.launch_pid,
+        plant.pid(),
+        plant.describe(),
+        processes.controller_pid,
+        controller.describe()
+    );
+    if launch.remote && plant_rep.is_some() {
+        outln!(
+            "launch: the plant (pid {plant_pid}) ran on the other host, over link {}",
+            launch.link
+        );
+    }
+    let reports_read = plant_rep.is_some() && controller_rep.is_some();
+    explain_status(
+        status,
+        (plant_name, plant, controller),
+        outcome,
+        reports_read,
+        controller_rep.as_ref(),
+    );
+    Ok(status)
+}
+
+/// The launch's status from how the children ended and which reports were read.
+fn status_of(
+    outcome: &Outcome,
+    (plant, controller): (&ChildProc, &ChildProc),
+    plant_report: bool,
+    controller_rep: Option<&ControllerReport>,
+) -> Status {
     let ok = plant.success()
-        && controller_ran
-        && !plant_killed
-        && !plant_first
-        && !interrupted
-        && plant_rep.is_some()
+        && outcome.controller_ran
+        && !outcome.plant_killed
+        && !outcome.ended.plant_first
+        && !outcome.ended.interrupted
+        && plant_report
         && controller_rep.is_some();
-    let learned = controller.success()
-        && controller_rep
-            .as_ref()
-            .is_some_and(|c| c.end == ControllerEnd::Done);
-    let status = if interrupted {
+    let learned =
+        controller.success() && controller_rep.is_some_and(|c| c.end == ControllerEnd::Done);
+    if outcome.ended.interrupted {
         Status::Interrupted
     } else if ok && learned {
         Status::Success
@@ -326,41 +564,32 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
         Status::NotLearned
     } else {
         Status::Failure
-    };
-    if let (Some(p), Some(c)) = (&plant_rep, &controller_rep) {
-        let summary = Summary::new(
-            c,
-            p,
-            Processes {
-                instance: instance.clone(),
-                launch_pid: pids.0,
-                plant_pid: pids.1,
-                controller_pid: pids.2,
-            },
-        );
-        out!("{}", summary_text(&summary));
-        if let Some(path) = &args.summary {
-            write_json(path, &summary)
-                .with_context(|| format!("writing the summary {}", path.display()))?;
-            outln!("launch: summary written to {}", path.display());
-        }
     }
-    let plant_name = if remote { "bridge" } else { "plant" };
-    outln!(
-        "launch: processes: launch pid {}, {plant_name} pid {} ({}), controller pid {} ({})",
-        pids.0,
-        plant.pid(),
-        plant.describe(),
-        pids.2,
-        controller.describe()
-    );
-    if remote && plant_rep.is_some() {
-        outln!("launch: the plant (pid {plant_pid}) ran on the other host, over link {link}");
+}
+
+/// Prints the summary, and writes it to the `--summary` file if one was given.
+fn write_summary(args: &LaunchArgs, summary: Summary) -> Result<()> {
+    out!("{}", summary_text(&summary));
+    if let Some(path) = &args.summary {
+        write_json(path, &summary)
+            .with_context(|| format!("writing the summary {}", path.display()))?;
+        outln!("launch: summary written to {}", path.display());
     }
+    Ok(())
+}
+
+/// Says why the experiment learned no motion, or how the launch failed.
+fn explain_status(
+    status: Status,
+    (plant_name, plant, controller): (&str, &ChildProc, &ChildProc),
+    outcome: &Outcome,
+    reports_read: bool,
+    controller_rep: Option<&ControllerReport>,
+) {
     if status == Status::NotLearned {
         errln!(
             "launch: the experiment learned no motion ({}); exit status {NOT_LEARNED}",
-            controller_rep.as_ref().map_or("no controller report", |c| {
+            controller_rep.map_or("no controller report", |c| {
                 if c.trials.last().is_some_and(|t| t.failed()) {
                     "its last trial failed"
                 } else {
@@ -374,15 +603,18 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
             "launch: failed ({plant_name} {}, controller {}{}{})",
             plant.describe(),
             controller.describe(),
-            if interrupted { ", interrupted" } else { "" },
-            if plant_rep.is_none() || controller_rep.is_none() {
-                ", a report is missing"
+            if outcome.ended.interrupted {
+                ", interrupted"
             } else {
                 ""
+            },
+            if reports_read {
+                ""
+            } else {
+                ", a report is missing"
             }
         );
     }
-    Ok(status)
 }
 
 /// The experiment, the launch's lock of its instance and the launcher's node: what comes
@@ -459,6 +691,7 @@ fn shutdown_plant(
     false
 }
 
+/// The report of the `who` at `path`, or `None` (named on stderr) if it is missing or unreadable.
 fn read_report<T: serde::de::DeserializeOwned>(path: &Path, who: &str) -> Option<T> {
     let text = match std::fs::read_to_string(path) {
         Ok(t) => t,

@@ -3,11 +3,11 @@
 use super::args::{LaunchArgs, Programs, Status, bridge_args, experiment_args, launcher_node};
 use super::child::{ChildProc, POLL};
 use anyhow::{Context, Result};
-use common::config::BridgeMode;
+use common::config::{BridgeMode, Config};
 use common::ipc;
 use common::runtime::{InstanceLock, check_writable};
 use common::{errln, outln};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 /// A bridge that ran less than this long before exiting failed to start.
@@ -25,6 +25,33 @@ const BRIDGE_RESTART_DELAY: Duration = Duration::from_secs(1);
 /// The plant's report is served to the controller's host over the link before the bridge
 /// stops.
 pub fn run_plant_host(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
+    let (cfg, scenario) = load_config(args)?;
+    let instance = cfg.ipc.instance.clone();
+    let out_dir = PathBuf::from(&cfg.output.dir);
+    std::fs::create_dir_all(&out_dir)
+        .with_context(|| format!("creating the output directory {}", out_dir.display()))?;
+    let _launch_lock = InstanceLock::acquire(&instance, "launch")?;
+    for role in ["plant", "bridge-plant"] {
+        InstanceLock::check_free(&instance, role)?;
+    }
+    let plant_report = out_dir.join(format!("{instance}-plant.report.json"));
+    check_writable(&plant_report)
+        .with_context(|| format!("--report {}", plant_report.display()))?;
+    let _ = std::fs::remove_file(&plant_report);
+    let node = launcher_node(&instance)?;
+    let host = HostArgs::new(args, &cfg, &scenario, &plant_report);
+    announce(&cfg, &scenario, &host.link);
+    let mut plant = ChildProc::spawn("plant", &programs.plant, &host.plant, false, None)?;
+    let mut bridge = ChildProc::spawn("bridge", &programs.bridge, &host.bridge, false, None)?;
+    let grace = Duration::from_secs_f64(cfg.ipc.shutdown_timeout_s);
+    let ended = supervise(&node, programs, &host, &mut plant, &mut bridge)?;
+    shut_down(&node, grace, ended, &mut plant, &mut bridge)?;
+    Ok(status(&plant, &bridge, ended))
+}
+
+/// The plant host's configuration with `--bridge` and the overrides applied, checked, and
+/// the scenario it runs. With the `bridge` feature, the link's credentials are checked too.
+fn load_config(args: &LaunchArgs) -> Result<(Config, String)> {
     let mut cfg = args
         .experiment
         .load()
@@ -40,37 +67,48 @@ pub fn run_plant_host(args: &LaunchArgs, programs: &Programs) -> Result<Status> 
     crate::bridge::auth::of_config(&cfg)?;
     let scenario = args.experiment.scenario_in(&cfg);
     cfg.scenario(&scenario)?;
-    let instance = cfg.ipc.instance.clone();
-    let mode = cfg.loop_.mode;
-    let out_dir = PathBuf::from(&cfg.output.dir);
-    std::fs::create_dir_all(&out_dir)
-        .with_context(|| format!("creating the output directory {}", out_dir.display()))?;
-    let _launch_lock = InstanceLock::acquire(&instance, "launch")?;
-    for role in ["plant", "bridge-plant"] {
-        InstanceLock::check_free(&instance, role)?;
+    Ok((cfg, scenario))
+}
+
+/// The plant's and the bridge's command lines, and the link as the messages name it.
+struct HostArgs {
+    plant: Vec<String>,
+    bridge: Vec<String>,
+    link: String,
+}
+
+impl HostArgs {
+    /// The arguments of the plant of `scenario` (writing its report to `plant_report`) and
+    /// of its bridge (serving that report).
+    fn new(args: &LaunchArgs, cfg: &Config, scenario: &str, plant_report: &Path) -> Self {
+        let instance = &cfg.ipc.instance;
+        let mut plant = experiment_args(&args.experiment, scenario, cfg.loop_.mode, instance);
+        plant.extend(["--report".to_string(), plant_report.display().to_string()]);
+        let bridge = bridge_args(
+            &args.experiment,
+            cfg,
+            "plant",
+            &[
+                "--plant-report".to_string(),
+                plant_report.display().to_string(),
+                "--exit-after-report".to_string(),
+            ],
+        );
+        let link = format!(
+            "{} {}",
+            cfg.bridge.mode.name(),
+            cfg.bridge.endpoints.join(",")
+        );
+        Self {
+            plant,
+            bridge,
+            link,
+        }
     }
-    let plant_report = out_dir.join(format!("{instance}-plant.report.json"));
-    check_writable(&plant_report)
-        .with_context(|| format!("--report {}", plant_report.display()))?;
-    let _ = std::fs::remove_file(&plant_report);
-    let node = launcher_node(&instance)?;
-    let mut plant_args = experiment_args(&args.experiment, &scenario, mode, &instance);
-    plant_args.extend(["--report".to_string(), plant_report.display().to_string()]);
-    let bridge_args = bridge_args(
-        &args.experiment,
-        &cfg,
-        "plant",
-        &[
-            "--plant-report".to_string(),
-            plant_report.display().to_string(),
-            "--exit-after-report".to_string(),
-        ],
-    );
-    let link = format!(
-        "{} {}",
-        cfg.bridge.mode.name(),
-        cfg.bridge.endpoints.join(",")
-    );
+}
+
+/// Says what the plant host starts (and notes a bridge that connects instead of listening).
+fn announce(cfg: &Config, scenario: &str, link: &str) {
     if cfg.bridge.mode == BridgeMode::Connect {
         errln!(
             "launch: note: this plant host's bridge connects ({link}); a connecting bridge ends \
@@ -78,28 +116,49 @@ pub fn run_plant_host(args: &LaunchArgs, programs: &Programs) -> Result<Status> 
         );
     }
     outln!(
-        "launch: plant host: scenario {scenario}, {}, instance {instance}: starting the plant \
+        "launch: plant host: scenario {scenario}, {}, instance {}: starting the plant \
          and its bridge (link {link}); the controller's host runs `launch --bridge \
          connect=tcp/THIS_HOST:PORT`",
-        mode.name()
+        cfg.loop_.mode.name(),
+        cfg.ipc.instance
     );
-    let mut plant = ChildProc::spawn("plant", &programs.plant, &plant_args, false, None)?;
-    let mut bridge = ChildProc::spawn("bridge", &programs.bridge, &bridge_args, false, None)?;
+}
+
+/// How the plant host's supervision ended.
+#[derive(Clone, Copy)]
+struct Ended {
+    /// The launcher got SIGINT / SIGTERM.
+    interrupted: bool,
+    /// The bridge failed to start too often in a row.
+    gave_up: bool,
+}
+
+/// Watches the plant and the bridge until the plant exits or the launcher is interrupted (both
+/// are stopped); a bridge that exits is started again, until it fails to start too often.
+fn supervise(
+    node: &ipc::IpcNode,
+    programs: &Programs,
+    host: &HostArgs,
+    plant: &mut ChildProc,
+    bridge: &mut ChildProc,
+) -> Result<Ended> {
     let mut bridge_started = Instant::now();
     let mut quick_exits = 0u32;
-    let grace = Duration::from_secs_f64(cfg.ipc.shutdown_timeout_s);
-    let mut interrupted = false;
-    let mut gave_up = false;
     loop {
-        if ipc::termination_requested(&node) {
-            interrupted = true;
+        if ipc::termination_requested(node) {
             errln!("launch: interrupted; stopping the plant and the bridge");
             plant.terminate();
             bridge.terminate();
-            break;
+            return Ok(Ended {
+                interrupted: true,
+                gave_up: false,
+            });
         }
         if plant.exited()? {
-            break;
+            return Ok(Ended {
+                interrupted: false,
+                gave_up: false,
+            });
         }
         if bridge.exited()? {
             let ran = bridge_started.elapsed();
@@ -110,36 +169,62 @@ pub fn run_plant_host(args: &LaunchArgs, programs: &Programs) -> Result<Status> 
             };
             if quick_exits >= BRIDGE_MAX_QUICK_EXITS {
                 errln!(
-                    "launch: the bridge (link {link}) exited {quick_exits} times in a row within \
+                    "launch: the bridge (link {}) exited {quick_exits} times in a row within \
                      {:.0} s of its start ({}); giving up: stopping the plant",
+                    host.link,
                     BRIDGE_QUICK_EXIT.as_secs_f64(),
                     bridge.describe()
                 );
-                gave_up = true;
                 plant.terminate();
-                break;
+                return Ok(Ended {
+                    interrupted: false,
+                    gave_up: true,
+                });
             }
-            errln!(
-                "launch: the bridge (link {link}) exited ({}) after {:.1} s; starting it again in \
-                 {:.0} s (the plant brakes to rest by its watchdog meanwhile)",
-                bridge.describe(),
-                ran.as_secs_f64(),
-                BRIDGE_RESTART_DELAY.as_secs_f64()
-            );
-            bridge.join_output(Duration::from_millis(200));
-            std::thread::sleep(BRIDGE_RESTART_DELAY);
-            bridge = ChildProc::spawn("bridge", &programs.bridge, &bridge_args, false, None)?;
+            restart_bridge(programs, host, bridge, ran)?;
             bridge_started = Instant::now();
             continue;
         }
         std::thread::sleep(POLL);
     }
+}
+
+/// Starts the bridge again (after [`BRIDGE_RESTART_DELAY`]) once it has exited after `ran`.
+fn restart_bridge(
+    programs: &Programs,
+    host: &HostArgs,
+    bridge: &mut ChildProc,
+    ran: Duration,
+) -> Result<()> {
+    errln!(
+        "launch: the bridge (link {}) exited ({}) after {:.1} s; starting it again in \
+         {:.0} s (the plant brakes to rest by its watchdog meanwhile)",
+        host.link,
+        bridge.describe(),
+        ran.as_secs_f64(),
+        BRIDGE_RESTART_DELAY.as_secs_f64()
+    );
+    bridge.join_output(Duration::from_millis(200));
+    std::thread::sleep(BRIDGE_RESTART_DELAY);
+    *bridge = ChildProc::spawn("bridge", &programs.bridge, &host.bridge, false, None)?;
+    Ok(())
+}
+
+/// Waits for the plant (killing it after `grace`), then for the bridge, which stops by itself
+/// once the controller's host has the plant's report (it is stopped otherwise); then for both
+/// processes' output.
+fn shut_down(
+    node: &ipc::IpcNode,
+    grace: Duration,
+    ended: Ended,
+    plant: &mut ChildProc,
+    bridge: &mut ChildProc,
+) -> Result<()> {
     plant.wait_or_kill(grace)?;
-    // The bridge stops by itself once the controller's host has the plant's report.
     if !bridge.exited()? {
         let start = Instant::now();
-        while !bridge.exited()? && start.elapsed() < grace && !interrupted && !gave_up {
-            if ipc::termination_requested(&node) {
+        while !bridge.exited()? && start.elapsed() < grace && !ended.interrupted && !ended.gave_up {
+            if ipc::termination_requested(node) {
                 break;
             }
             std::thread::sleep(POLL);
@@ -151,6 +236,11 @@ pub fn run_plant_host(args: &LaunchArgs, programs: &Programs) -> Result<Status> 
     }
     plant.join_output(grace);
     bridge.join_output(grace);
+    Ok(())
+}
+
+/// Names both processes and how they ended; the plant host's status.
+fn status(plant: &ChildProc, bridge: &ChildProc, ended: Ended) -> Status {
     outln!(
         "launch: plant host: plant pid {} ({}), bridge pid {} ({})",
         plant.pid(),
@@ -158,12 +248,12 @@ pub fn run_plant_host(args: &LaunchArgs, programs: &Programs) -> Result<Status> 
         bridge.pid(),
         bridge.describe()
     );
-    Ok(if interrupted {
+    if ended.interrupted {
         Status::Interrupted
-    } else if plant.success() && !gave_up {
+    } else if plant.success() && !ended.gave_up {
         Status::Success
     } else {
         errln!("launch: plant host failed (plant {})", plant.describe());
         Status::Failure
-    })
+    }
 }

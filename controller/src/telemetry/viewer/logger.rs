@@ -230,20 +230,7 @@ impl Logger {
                 self.flush_batch();
                 self.on_trial_end(trial, time_s, final_error, contact_s);
             }
-            Event::Switches { trial, points } => {
-                self.flush_batch();
-                self.set_now();
-                self.rec.set_time_sequence(TRIAL, i64::from(trial));
-                let positions = finite_points(&points);
-                let result = self.rec.log(
-                    "phase/switches",
-                    &Points2D::new(positions)
-                        .with_colors([SWITCH_COLOR])
-                        .with_radii([Radius::new_ui_points(5.0)])
-                        .with_draw_order(30.0_f32),
-                );
-                self.check(result);
-            }
+            Event::Switches { trial, points } => self.on_switches(trial, &points),
             Event::Mvc(points) => {
                 // Under the trials: they run along it where they touch it.
                 self.log_curve("phase/mvc", &points, (MVC_COLOR, 2.0, 5.0), "MVC");
@@ -263,34 +250,8 @@ impl Logger {
                     self.set_phase_frame(frame, false);
                 }
             }
-            Event::TorqueLimits { names, min, max } => {
-                self.flush_batch();
-                self.set_joints(&names);
-                self.limits = (0..names.len())
-                    .map(|j| match (min.get(j), max.get(j)) {
-                        (Some(&lo), Some(&hi)) if lo.is_finite() && hi.is_finite() => {
-                            Some((lo, hi))
-                        }
-                        _ => None,
-                    })
-                    .collect();
-                self.style_limits();
-                self.ensure_blueprint();
-            }
-            Event::ToolPath3d(points) => {
-                self.flush_batch();
-                if !self.three_d {
-                    self.three_d = true;
-                    self.ensure_blueprint();
-                }
-                let result = self.rec.log_static(
-                    "robot3d/path",
-                    &LineStrips3D::new([points])
-                        .with_colors([TOOL_PATH_COLOR])
-                        .with_radii([0.008_f32]),
-                );
-                self.check(result);
-            }
+            Event::TorqueLimits { names, min, max } => self.on_torque_limits(&names, &min, &max),
+            Event::ToolPath3d(points) => self.on_tool_path3d(points),
             Event::Robot {
                 segments,
                 payload,
@@ -306,6 +267,52 @@ impl Logger {
                 }
             }
         }
+    }
+
+    /// Logs the switch points trial `trial` went through on the phase plane.
+    fn on_switches(&mut self, trial: u32, points: &[[f64; 2]]) {
+        self.flush_batch();
+        self.set_now();
+        self.rec.set_time_sequence(TRIAL, i64::from(trial));
+        let positions = finite_points(points);
+        let result = self.rec.log(
+            "phase/switches",
+            &Points2D::new(positions)
+                .with_colors([SWITCH_COLOR])
+                .with_radii([Radius::new_ui_points(5.0)])
+                .with_draw_order(30.0_f32),
+        );
+        self.check(result);
+    }
+
+    /// Names the joints and keeps their finite torque limits `(min, max)`, drawn as series.
+    fn on_torque_limits(&mut self, names: &[String], min: &[f64], max: &[f64]) {
+        self.flush_batch();
+        self.set_joints(names);
+        self.limits = (0..names.len())
+            .map(|j| match (min.get(j), max.get(j)) {
+                (Some(&lo), Some(&hi)) if lo.is_finite() && hi.is_finite() => Some((lo, hi)),
+                _ => None,
+            })
+            .collect();
+        self.style_limits();
+        self.ensure_blueprint();
+    }
+
+    /// Logs the 3D tool path (the blueprint then draws the robot in a 3D view).
+    fn on_tool_path3d(&mut self, points: Vec<[f32; 3]>) {
+        self.flush_batch();
+        if !self.three_d {
+            self.three_d = true;
+            self.ensure_blueprint();
+        }
+        let result = self.rec.log_static(
+            "robot3d/path",
+            &LineStrips3D::new([points])
+                .with_colors([TOOL_PATH_COLOR])
+                .with_radii([0.008_f32]),
+        );
+        self.check(result);
     }
 
     fn on_tick(&mut self, tick: &Tick) {
@@ -648,7 +655,15 @@ impl Logger {
         );
         self.check(result);
 
-        // The limits as two-point series spanning the batch.
+        self.send_limits(n_tau);
+        self.log_current_phase();
+        self.batch.clear();
+    }
+
+    /// The torque limits of the batch's first `n_tau` joints as two-point series spanning
+    /// the batch.
+    fn send_limits(&mut self, n_tau: usize) {
+        let len = self.batch.len();
         let ends_time = [self.batch.time_ns[0], self.batch.time_ns[len - 1]];
         let ends_trial = [self.batch.trial[0], self.batch.trial[len - 1]];
         for j in 0..n_tau.min(self.limits.len()) {
@@ -668,7 +683,10 @@ impl Logger {
                 self.check(result);
             }
         }
+    }
 
+    /// Marks the batch's last point on the phase plane, if it has one.
+    fn log_current_phase(&mut self) {
         if let Some(point) = self.batch.last_phase {
             self.set_now();
             let result = self.rec.log(
@@ -680,7 +698,6 @@ impl Logger {
             );
             self.check(result);
         }
-        self.batch.clear();
     }
 
     /// Logs the phase plane's transform and axes. `authoritative` (the MVC) replaces an

@@ -114,34 +114,7 @@ fn spawn_viewer(timeout: Duration, viewer_log: &std::path::Path) -> Result<Strin
     if TcpStream::connect_timeout(&addr, Duration::from_millis(200)).is_ok() {
         return Ok(url); // a viewer is already running: reuse it
     }
-    let log = std::fs::File::create(viewer_log)
-        .map_err(|e| format!("cannot create {}: {e}", viewer_log.display()))?;
-    let log_err = log
-        .try_clone()
-        .map_err(|e| format!("cannot share {}: {e}", viewer_log.display()))?;
-    let mut cmd = std::process::Command::new("rerun");
-    cmd.arg(format!("--port={VIEWER_PORT}"))
-        .args([
-            "--memory-limit=75%",
-            "--server-memory-limit=1GiB",
-            "--expect-data-soon",
-            "--hide-welcome-screen",
-        ])
-        .stdin(std::process::Stdio::null())
-        .stdout(log)
-        .stderr(log_err);
-    #[cfg(unix)]
-    {
-        use std::os::unix::process::CommandExt as _;
-        // SAFETY: runs in the forked child before exec and only calls setsid(2), which
-        // is async-signal-safe: the viewer gets its own session and outlives the run.
-        unsafe {
-            cmd.pre_exec(|| {
-                libc::setsid();
-                Ok(())
-            });
-        }
-    }
+    let mut cmd = viewer_command(viewer_log)?;
     let mut child = cmd.spawn().map_err(|e| {
         format!(
             "cannot start `rerun` from PATH ({e}); install it with: pip install rerun-sdk==0.36.3"
@@ -171,4 +144,38 @@ fn spawn_viewer(timeout: Duration, viewer_log: &std::path::Path) -> Result<Strin
         }
         std::thread::sleep(Duration::from_millis(100));
     }
+}
+
+/// The viewer's command line: `rerun` from PATH on [`VIEWER_PORT`] with rerun's spawn
+/// options, its output in `viewer_log` (created now), in a session of its own.
+fn viewer_command(viewer_log: &std::path::Path) -> Result<std::process::Command, String> {
+    let log = std::fs::File::create(viewer_log)
+        .map_err(|e| format!("cannot create {}: {e}", viewer_log.display()))?;
+    let log_err = log
+        .try_clone()
+        .map_err(|e| format!("cannot share {}: {e}", viewer_log.display()))?;
+    let mut cmd = std::process::Command::new("rerun");
+    cmd.arg(format!("--port={VIEWER_PORT}"))
+        .args([
+            "--memory-limit=75%",
+            "--server-memory-limit=1GiB",
+            "--expect-data-soon",
+            "--hide-welcome-screen",
+        ])
+        .stdin(std::process::Stdio::null())
+        .stdout(log)
+        .stderr(log_err);
+    #[cfg(unix)]
+    {
+        use std::os::unix::process::CommandExt as _;
+        // SAFETY: runs in the forked child before exec and only calls setsid(2), which
+        // is async-signal-safe: the viewer gets its own session and outlives the run.
+        unsafe {
+            cmd.pre_exec(|| {
+                libc::setsid();
+                Ok(())
+            });
+        }
+    }
+    Ok(cmd)
 }
