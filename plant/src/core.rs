@@ -217,83 +217,96 @@ impl PlantCore {
             Err(e) => return self.refuse(request, e.code()),
         };
         match kind {
-            TrialKind::Reset => {
-                let (q0, qd0) = match request.initial_state() {
-                    Ok(state) => state,
-                    Err(e) => return self.refuse(request, e.code()),
-                };
-                match (request.fingerprint(), self.fingerprint) {
-                    (Err(e), _) => return self.refuse(request, e.code()),
-                    (Ok(Some(theirs)), Some(ours)) if theirs != &ours.0 => {
-                        self.mismatch = Some((request.trial, ours.difference(theirs)));
-                        return self.refuse(request, ERR_MISMATCH);
-                    }
-                    _ => {}
-                }
-                if q0.len() != self.joints {
-                    return self.refuse(request, ERR_LENGTH_MISMATCH);
-                }
-                let near_start = q0
-                    .iter()
-                    .zip(&self.start_q)
-                    .all(|(a, b)| (a - b).abs() <= RESET_Q_TOL);
-                let at_rest = qd0.iter().all(|v| v.abs() <= RESET_QD_TOL);
-                if !(near_start && at_rest) {
-                    return self.refuse(request, ERR_REFUSED);
-                }
-                if self
-                    .sim
-                    .reset_on_path(&self.path, self.path.s0(), request.trial)
-                    .is_err()
-                {
-                    self.counters.faults += 1;
-                    return self.refuse(request, ERR_REFUSED);
-                }
-                self.trial = request.trial;
-                self.reset_done = true;
-                self.running = false;
-                self.stopping = None;
-                self.hold_at = None;
-                self.fault = false;
-                self.misses = 0;
-                (TrialResponse::accept(request, 0.0), Effect::None)
-            }
-            TrialKind::Start => {
-                if !self.reset_done || request.trial != self.trial || self.fault {
-                    return self.refuse(request, ERR_REFUSED);
-                }
-                if self.running {
-                    return (TrialResponse::accept(request, now), Effect::None);
-                }
-                // Tick 0: what `run_trial` samples right after the reset.
-                if self.measure(0).is_err() {
-                    return self.refuse(request, ERR_REFUSED);
-                }
-                self.running = true;
-                self.counters.trials_started += 1;
-                (TrialResponse::accept(request, now), Effect::Started)
-            }
-            TrialKind::Stop => {
-                // A robot in motion is brought to rest first (the response waits for it);
-                // at rest it is held where it is.
-                if self.running && !self.at_rest() {
-                    self.begin_stop(StopCause::Stop);
-                    return (TrialResponse::accept(request, now), Effect::Brake);
-                }
-                self.running = false;
-                (TrialResponse::accept(request, now), Effect::None)
-            }
-            TrialKind::Shutdown => {
-                // Mid-trial the robot is moving: the loop brakes it to rest before it exits
-                // (safe stop), whoever asked; at rest it just stops.
-                if self.running && !self.at_rest() {
-                    self.begin_stop(StopCause::Shutdown);
-                } else {
-                    self.running = false;
-                }
-                (TrialResponse::accept(request, now), Effect::Shutdown)
-            }
+            TrialKind::Reset => self.reset(request),
+            TrialKind::Start => self.start(request, now),
+            TrialKind::Stop => self.stop(request, now),
+            TrialKind::Shutdown => self.shutdown(request, now),
         }
+    }
+
+    /// A reset: to the path start at rest, for this plant's experiment only.
+    fn reset(&mut self, request: &TrialRequest) -> (TrialResponse, Effect) {
+        let (q0, qd0) = match request.initial_state() {
+            Ok(state) => state,
+            Err(e) => return self.refuse(request, e.code()),
+        };
+        match (request.fingerprint(), self.fingerprint) {
+            (Err(e), _) => return self.refuse(request, e.code()),
+            (Ok(Some(theirs)), Some(ours)) if theirs != &ours.0 => {
+                self.mismatch = Some((request.trial, ours.difference(theirs)));
+                return self.refuse(request, ERR_MISMATCH);
+            }
+            _ => {}
+        }
+        if q0.len() != self.joints {
+            return self.refuse(request, ERR_LENGTH_MISMATCH);
+        }
+        let near_start = q0
+            .iter()
+            .zip(&self.start_q)
+            .all(|(a, b)| (a - b).abs() <= RESET_Q_TOL);
+        let at_rest = qd0.iter().all(|v| v.abs() <= RESET_QD_TOL);
+        if !(near_start && at_rest) {
+            return self.refuse(request, ERR_REFUSED);
+        }
+        if self
+            .sim
+            .reset_on_path(&self.path, self.path.s0(), request.trial)
+            .is_err()
+        {
+            self.counters.faults += 1;
+            return self.refuse(request, ERR_REFUSED);
+        }
+        self.trial = request.trial;
+        self.reset_done = true;
+        self.running = false;
+        self.stopping = None;
+        self.hold_at = None;
+        self.fault = false;
+        self.misses = 0;
+        (TrialResponse::accept(request, 0.0), Effect::None)
+    }
+
+    /// A start of the trial last reset: samples tick 0 (`now`: the plant time).
+    fn start(&mut self, request: &TrialRequest, now: f64) -> (TrialResponse, Effect) {
+        if !self.reset_done || request.trial != self.trial || self.fault {
+            return self.refuse(request, ERR_REFUSED);
+        }
+        if self.running {
+            return (TrialResponse::accept(request, now), Effect::None);
+        }
+        // Tick 0: what `run_trial` samples right after the reset.
+        if self.measure(0).is_err() {
+            return self.refuse(request, ERR_REFUSED);
+        }
+        self.running = true;
+        self.counters.trials_started += 1;
+        (TrialResponse::accept(request, now), Effect::Started)
+    }
+
+    /// A stop: braking a moving robot first, holding one at rest (`now`: the plant time).
+    fn stop(&mut self, request: &TrialRequest, now: f64) -> (TrialResponse, Effect) {
+        // A robot in motion is brought to rest first (the response waits for it);
+        // at rest it is held where it is.
+        if self.running && !self.at_rest() {
+            self.begin_stop(StopCause::Stop);
+            return (TrialResponse::accept(request, now), Effect::Brake);
+        }
+        self.running = false;
+        (TrialResponse::accept(request, now), Effect::None)
+    }
+
+    /// A shutdown: acknowledged, with the safe stop latched if the robot moves (`now`: the
+    /// plant time).
+    fn shutdown(&mut self, request: &TrialRequest, now: f64) -> (TrialResponse, Effect) {
+        // Mid-trial the robot is moving: the loop brakes it to rest before it exits
+        // (safe stop), whoever asked; at rest it just stops.
+        if self.running && !self.at_rest() {
+            self.begin_stop(StopCause::Shutdown);
+        } else {
+            self.running = false;
+        }
+        (TrialResponse::accept(request, now), Effect::Shutdown)
     }
 
     fn refuse(&mut self, request: &TrialRequest, code: u32) -> (TrialResponse, Effect) {
@@ -335,29 +348,7 @@ impl PlantCore {
         }
         let mut flags = 0;
         if self.stopping.is_none() {
-            match cmd {
-                Some(c) => {
-                    let valid = c.torques().is_ok_and(|t| t.len() == self.actuators);
-                    // Checked above: `apply` cannot fail (and would only allocate if it did).
-                    if valid && self.sim.apply(c).is_ok() {
-                        self.misses = 0;
-                        self.hold_at = None;
-                        if !fresh {
-                            flags |= FLAG_LATE;
-                            self.counters.late_commands += 1;
-                        }
-                    } else {
-                        flags |= FLAG_REFUSED;
-                        self.counters.refused_commands += 1;
-                        self.misses += 1;
-                    }
-                }
-                None => {
-                    flags |= FLAG_LATE;
-                    self.counters.late_commands += 1;
-                    self.misses += 1;
-                }
-            }
+            flags |= self.take_command(cmd, fresh);
             if self.misses >= self.watchdog_ticks {
                 self.trip_watchdog();
             }
@@ -366,25 +357,7 @@ impl PlantCore {
         let braking = self.stopping.is_some() || self.misses > self.hold_ticks;
         if braking {
             flags |= FLAG_STOPPING;
-            let mut tau = [0.0; MAX_ACTUATORS];
-            let (g, gd) = self.sim.state();
-            let n = g.len().min(MAX_DOF);
-            // Braking along the motion, then, once slow, holding where it got slow.
-            if self.hold_at.is_none() && gd.iter().all(|v| v.abs() < HOLD_SPEED) {
-                let mut at = [0.0; MAX_DOF];
-                at[..n].copy_from_slice(&g[..n]);
-                self.hold_at = Some(at);
-            }
-            let brake = match &self.hold_at {
-                Some(at) => hold_position_torque(self.sim.model(), g, gd, &at[..n], &mut tau),
-                None => brake_torque(self.sim.model(), g, gd, self.sim.dt(), &mut tau).map(drop),
-            };
-            if brake.is_ok() {
-                self.sim.set_torque(&tau[..self.actuators]);
-            } else {
-                // Out of the model's domain: zero torque is all that is left.
-                self.sim.set_torque(&[0.0; MAX_ACTUATORS][..self.actuators]);
-            }
+            self.set_brake_torque();
         }
         if let Err(e) = self.sim.tick() {
             self.enter_fault(e);
@@ -397,6 +370,59 @@ impl PlantCore {
         }
         if let Err(e) = self.measure(flags) {
             self.enter_fault(e);
+        }
+    }
+
+    /// Applies `cmd` if it is valid, or counts it refused, or counts the tick late without
+    /// one; returns the sample's flags for it. No allocation.
+    fn take_command(&mut self, cmd: Option<&TorqueCommand>, fresh: bool) -> u32 {
+        let mut flags = 0;
+        match cmd {
+            Some(c) => {
+                let valid = c.torques().is_ok_and(|t| t.len() == self.actuators);
+                // Checked above: `apply` cannot fail (and would only allocate if it did).
+                if valid && self.sim.apply(c).is_ok() {
+                    self.misses = 0;
+                    self.hold_at = None;
+                    if !fresh {
+                        flags |= FLAG_LATE;
+                        self.counters.late_commands += 1;
+                    }
+                } else {
+                    flags |= FLAG_REFUSED;
+                    self.counters.refused_commands += 1;
+                    self.misses += 1;
+                }
+            }
+            None => {
+                flags |= FLAG_LATE;
+                self.counters.late_commands += 1;
+                self.misses += 1;
+            }
+        }
+        flags
+    }
+
+    /// Sets the safe stop's torque on the simulation. No allocation.
+    fn set_brake_torque(&mut self) {
+        let mut tau = [0.0; MAX_ACTUATORS];
+        let (g, gd) = self.sim.state();
+        let n = g.len().min(MAX_DOF);
+        // Braking along the motion, then, once slow, holding where it got slow.
+        if self.hold_at.is_none() && gd.iter().all(|v| v.abs() < HOLD_SPEED) {
+            let mut at = [0.0; MAX_DOF];
+            at[..n].copy_from_slice(&g[..n]);
+            self.hold_at = Some(at);
+        }
+        let brake = match &self.hold_at {
+            Some(at) => hold_position_torque(self.sim.model(), g, gd, &at[..n], &mut tau),
+            None => brake_torque(self.sim.model(), g, gd, self.sim.dt(), &mut tau).map(drop),
+        };
+        if brake.is_ok() {
+            self.sim.set_torque(&tau[..self.actuators]);
+        } else {
+            // Out of the model's domain: zero torque is all that is left.
+            self.sim.set_torque(&[0.0; MAX_ACTUATORS][..self.actuators]);
         }
     }
 

@@ -50,7 +50,7 @@ use anyhow::Result;
 use common::config::{Config, Mode, WakeMode};
 use common::errln;
 use common::ipc::{self, CommandWait, IpcError, PlantPorts};
-use common::messages::{ERR_STOP_FAILED, TorqueCommand, TrialResponse};
+use common::messages::{ERR_STOP_FAILED, TorqueCommand, TrialRequest, TrialResponse};
 use common::reports::{BrakeReport, LastSample, PlantCounters, StopCause, StopRecord};
 use common::runtime::{AllocMeter, AllocReport, LatencyHistogram, Percentiles};
 use std::time::{Duration, Instant};
@@ -79,6 +79,17 @@ const WATCH_FRACTION: f64 = 0.3;
 
 /// Publication times kept for the latency of late commands.
 const PUB_RING: usize = 16;
+
+/// The wall-clock marks of one realtime tick.
+#[derive(Debug, Clone, Copy)]
+struct TickWindow {
+    /// When the tick is due (its sample goes out).
+    deadline: Instant,
+    /// From here to the deadline the loop spins.
+    wake_at: Instant,
+    /// Until here (after the last publication) the loop watches for the answer, yielding.
+    watch_until: Instant,
+}
 
 /// The loop state (one per process; lives on the thread that opened the ports).
 #[derive(Debug)]
@@ -319,25 +330,7 @@ impl PlantLoop<'_> {
                 );
             }
             if e == Effect::Brake {
-                let stop = self.brake_to_rest()?;
-                let time = self.core.sample().plant_time;
-                response = self.core.stamp(if stop.at_rest {
-                    TrialResponse::accept(pending.request(), time)
-                } else {
-                    errln!(
-                        "plant: trial {}: the stop request found the robot moving at {:.3} rad/s; \
-                         braked {} ticks without bringing it to rest{}",
-                        stop.trial,
-                        stop.from_speed,
-                        stop.ticks,
-                        if self.core.faulted() {
-                            " (the simulation faulted)"
-                        } else {
-                            ""
-                        }
-                    );
-                    TrialResponse::refuse(pending.request(), ERR_STOP_FAILED, time)
-                });
+                response = self.brake_for_stop(pending.request())?;
             }
             self.meter.ipc(|| pending.answer(response))?;
             served += 1;
@@ -366,6 +359,30 @@ impl PlantLoop<'_> {
             Effect::None | Effect::Brake => {}
         }
         Ok(())
+    }
+
+    /// A stop request found the robot moving: brakes it to rest, and answers `request`
+    /// accepted once at rest, refused with [`ERR_STOP_FAILED`] if it did not get there.
+    fn brake_for_stop(&mut self, request: &TrialRequest) -> Result<TrialResponse> {
+        let stop = self.brake_to_rest()?;
+        let time = self.core.sample().plant_time;
+        Ok(self.core.stamp(if stop.at_rest {
+            TrialResponse::accept(request, time)
+        } else {
+            errln!(
+                "plant: trial {}: the stop request found the robot moving at {:.3} rad/s; \
+                 braked {} ticks without bringing it to rest{}",
+                stop.trial,
+                stop.from_speed,
+                stop.ticks,
+                if self.core.faulted() {
+                    " (the simulation faulted)"
+                } else {
+                    ""
+                }
+            );
+            TrialResponse::refuse(request, ERR_STOP_FAILED, time)
+        }))
     }
 
     /// Publishes the core's diagnostics, then its sample; closes the tick's allocation
@@ -517,14 +534,10 @@ impl PlantLoop<'_> {
         // without a fresh one.
         let mut late: Option<TorqueCommand> = None;
         let mut polls = 0u32;
-        'outer: while !self.shutdown && !self.interrupted {
+        while !self.shutdown && !self.interrupted {
             if !self.core.running() {
-                self.serve()?;
-                if self.shutdown || self.poll_signal() {
+                if self.serve_idle()? {
                     break;
-                }
-                if !self.core.running() {
-                    self.wait(WakeMode::Event, IDLE_WAIT)?;
                 }
                 continue;
             }
@@ -534,48 +547,10 @@ impl PlantLoop<'_> {
                 deadline = self.last_publish.unwrap_or_else(Instant::now) + self.period;
                 late = None;
             }
-            // Until the deadline: watch for the answer (yielding), sleep in slices, spin.
-            let ports = self.ports;
-            let wake_at = deadline.checked_sub(self.spin).unwrap_or(deadline);
-            let watch_until = self
-                .last_publish
-                .map_or(wake_at, |t| (t + self.watch).min(wake_at));
-            // Whether the tick due at `deadline` is computed already (a fresh command came).
-            let mut staged = false;
-            loop {
-                let now = Instant::now();
-                if now >= deadline {
-                    break;
-                }
-                if let Some(c) = self.meter.ipc(|| ports.try_receive_command())? {
-                    if staged {
-                        // Answers a sample already answered (or older): the fresh command
-                        // is applied; this one is only timed.
-                        if c.trial == self.core.trial() {
-                            self.time_answer(&c, now);
-                        }
-                    } else if let Some(fresh) = self.sort_command(&mut late, c, now) {
-                        // Computed now, while the process is awake and its caches warm;
-                        // published at the deadline.
-                        self.timed_tick(Some(&fresh), true);
-                        staged = true;
-                    }
-                }
-                // A trial request waits for the staged tick to go out (at most a period).
-                if !staged && self.meter.ipc(|| ports.trial_request_pending())? {
-                    self.serve()?;
-                    if !self.core.running() || self.shutdown || epoch != self.epoch {
-                        continue 'outer;
-                    }
-                }
-                if now >= wake_at {
-                    std::hint::spin_loop();
-                } else if now < watch_until && !staged {
-                    std::thread::yield_now();
-                } else {
-                    std::thread::sleep(SLEEP_SLICE.min(wake_at - now));
-                }
-            }
+            let window = self.tick_window(deadline);
+            let Some(staged) = self.await_deadline(window, &mut late, epoch)? else {
+                continue;
+            };
             // The tick: computed already, or now with the newest (late) command or none.
             if !staged {
                 let held = late.take();
@@ -583,34 +558,123 @@ impl PlantLoop<'_> {
             }
             self.publish()?;
             if self.core.safe_stop() == Some(StopCause::Watchdog) {
-                errln!(
-                    "plant: watchdog: no valid command for {} ticks in trial {}; braking to rest",
-                    self.watchdog_ticks,
-                    self.core.trial()
-                );
-                self.report_stop()?;
+                self.realtime_watchdog_stop()?;
                 continue;
             }
             if !self.core.running() {
                 // A fault ended the trial (the flagged sample went out).
                 continue;
             }
-            deadline += self.period;
-            let now = Instant::now();
-            if now > deadline {
-                let behind = (now - deadline).as_nanos() / self.period.as_nanos().max(1);
-                let skip = u32::try_from(behind).unwrap_or(u32::MAX);
-                if skip > 0 {
-                    self.overruns += u64::from(skip);
-                    deadline += self.period * skip;
-                }
-            }
+            deadline = self.next_deadline(deadline);
             polls = polls.wrapping_add(1);
             if polls.is_multiple_of(SIGNAL_POLL_TICKS) && self.poll_signal() {
                 break;
             }
         }
         Ok(())
+    }
+
+    /// Realtime, no trial running: serves trial requests, then waits for one; true when the
+    /// loop is to end (a shutdown or a signal).
+    fn serve_idle(&mut self) -> Result<bool> {
+        self.serve()?;
+        if self.shutdown || self.poll_signal() {
+            return Ok(true);
+        }
+        if !self.core.running() {
+            self.wait(WakeMode::Event, IDLE_WAIT)?;
+        }
+        Ok(false)
+    }
+
+    /// The wall-clock marks of the tick due at `deadline`: when the final spin starts, and
+    /// until when the answer to the last sample is watched for busily.
+    fn tick_window(&self, deadline: Instant) -> TickWindow {
+        let wake_at = deadline.checked_sub(self.spin).unwrap_or(deadline);
+        let watch_until = self
+            .last_publish
+            .map_or(wake_at, |t| (t + self.watch).min(wake_at));
+        TickWindow {
+            deadline,
+            wake_at,
+            watch_until,
+        }
+    }
+
+    /// Until the deadline: watches for the answer (yielding), sleeps in slices, spins; a
+    /// fresh command's tick is computed as it arrives, and trial requests are served while
+    /// none is. Whether the tick is computed already (staged), or `None` when a request
+    /// ended the trial, started another or shut the plant down.
+    fn await_deadline(
+        &mut self,
+        w: TickWindow,
+        late: &mut Option<TorqueCommand>,
+        epoch: u64,
+    ) -> Result<Option<bool>> {
+        let ports = self.ports;
+        // Whether the tick due at `deadline` is computed already (a fresh command came).
+        let mut staged = false;
+        loop {
+            let now = Instant::now();
+            if now >= w.deadline {
+                return Ok(Some(staged));
+            }
+            if let Some(c) = self.meter.ipc(|| ports.try_receive_command())? {
+                if staged {
+                    // Answers a sample already answered (or older): the fresh command
+                    // is applied; this one is only timed.
+                    if c.trial == self.core.trial() {
+                        self.time_answer(&c, now);
+                    }
+                } else if let Some(fresh) = self.sort_command(late, c, now) {
+                    // Computed now, while the process is awake and its caches warm;
+                    // published at the deadline.
+                    self.timed_tick(Some(&fresh), true);
+                    staged = true;
+                }
+            }
+            // A trial request waits for the staged tick to go out (at most a period).
+            if !staged && self.meter.ipc(|| ports.trial_request_pending())? {
+                self.serve()?;
+                if !self.core.running() || self.shutdown || epoch != self.epoch {
+                    return Ok(None);
+                }
+            }
+            if now >= w.wake_at {
+                std::hint::spin_loop();
+            } else if now < w.watch_until && !staged {
+                std::thread::yield_now();
+            } else {
+                std::thread::sleep(SLEEP_SLICE.min(w.wake_at - now));
+            }
+        }
+    }
+
+    /// Realtime watchdog (no valid command for `loop.watchdog_ticks` ticks): says so, then
+    /// brakes to rest and holds until the next reset.
+    fn realtime_watchdog_stop(&mut self) -> Result<()> {
+        errln!(
+            "plant: watchdog: no valid command for {} ticks in trial {}; braking to rest",
+            self.watchdog_ticks,
+            self.core.trial()
+        );
+        self.report_stop()
+    }
+
+    /// The deadline a period after `deadline`; a deadline already passed by more than a
+    /// period is skipped (counted as an overrun) instead of ticking twice in a row.
+    fn next_deadline(&mut self, mut deadline: Instant) -> Instant {
+        deadline += self.period;
+        let now = Instant::now();
+        if now > deadline {
+            let behind = (now - deadline).as_nanos() / self.period.as_nanos().max(1);
+            let skip = u32::try_from(behind).unwrap_or(u32::MAX);
+            if skip > 0 {
+                self.overruns += u64::from(skip);
+                deadline += self.period * skip;
+            }
+        }
+        deadline
     }
 
     /// One tick of the core, timed (the loops' ticks; the safe stops tick untimed).

@@ -8,14 +8,14 @@
 //! line printed either way.
 
 use crate::core::PlantCore;
-use crate::loops::PlantLoop;
+use crate::loops::{LoopFigures, PlantLoop};
 use anyhow::{Context, Result, bail};
 use clap::Parser;
-use common::config::{ControlRole, ExperimentArgs};
-use common::ipc::{self, PlantPorts};
+use common::config::{Config, ControlRole, ExperimentArgs, Mode};
+use common::ipc::{self, IpcNode, PlantPorts};
 use common::reports::{PlantEnd, PlantReport, WakeReport};
 use common::runtime::{
-    InstanceLock, RoleEnd, check_writable, configure_thread, role_main, write_json,
+    InstanceLock, RoleEnd, RtStatus, check_writable, configure_thread, role_main, write_json,
 };
 use common::sim::plant_sim;
 use common::{errln, outln};
@@ -63,11 +63,7 @@ pub fn run(args: &PlantArgs) -> Result<PlantReport> {
     cfg.scenario(&scenario)?;
     let mode = exp.mode.unwrap_or(cfg.loop_.mode);
     let instance = exp.instance_in(&cfg);
-    let (sim, path) = plant_sim(&cfg, &scenario)
-        .with_context(|| format!("the plant of scenario `{scenario}`"))?;
-    let mut core = PlantCore::new(sim, path, cfg.loop_.watchdog_ticks, cfg.loop_.hold_ticks)
-        .with_context(|| format!("the start of scenario `{scenario}`'s path"))?;
-    core.set_fingerprint(cfg.fingerprint(&scenario)?);
+    let core = build_core(&cfg, &scenario)?;
     // This process is the instance's plant (a second one is refused here, by name), and its
     // report's place is checked before anything moves.
     let _lock = InstanceLock::acquire(&instance, "plant")?;
@@ -80,27 +76,14 @@ pub fn run(args: &PlantArgs) -> Result<PlantReport> {
         doorbell: ipc::doorbell::install_inherited().context("the plant's wake-ups")?,
     };
     let node = ipc::make_node(&format!("tol-plant-{}", std::process::id()))?;
-    let ports = PlantPorts::open(&node, &instance)
-        .with_context(|| format!("opening the plant's ports on instance `{instance}`"))?;
-    if let Some(e) = ports.observers_unavailable() {
-        errln!("plant: running without observers (tol/observe/* unavailable): {e}");
-    }
+    let ports = open_ports(&node, &instance)?;
     // Installs iceoryx2's SIGINT/SIGTERM handler: from here on the loops poll it.
     if ipc::termination_requested(&node) {
         bail!("interrupted while starting");
     }
     // A closed terminal (SIGHUP) stops it like SIGTERM: cleanly, with its report.
     common::runtime::hangup_as_termination();
-    let cpu = cfg.loop_.cpus.cpu_of(
-        ControlRole::Plant,
-        mode,
-        &cfg.ipc,
-        common::runtime::last_allowed_cpu(),
-    );
-    let rt = configure_thread(cfg.loop_.rt_priority, cpu);
-    for w in &rt.warnings {
-        errln!("plant: warning: {w}");
-    }
+    let rt = configure_loop_thread(&cfg, mode);
     outln!(
         "plant: scenario {scenario}, {} at {} Hz ({} substeps), instance {instance}, pid {}; wake-ups: {}",
         mode.name(),
@@ -113,12 +96,76 @@ pub fn run(args: &PlantArgs) -> Result<PlantReport> {
     // The loop is over: the report and the ports' teardown may run on any CPU.
     common::runtime::release_thread();
     let figures = figures.context("plant loop")?;
-    let report = PlantReport {
-        pid: std::process::id(),
+    let run = RunInfo {
         scenario,
         mode,
         rate_hz: cfg.loop_.rate_hz,
         instance,
+        rt,
+        wake,
+    };
+    let report = plant_report(run, figures);
+    print_summary(&report);
+    if let Some(path) = &args.report {
+        write_json(path, &report)?;
+    }
+    Ok(report)
+}
+
+/// The plant of `scenario`, at its path's start, knowing the experiment's fingerprint.
+fn build_core(cfg: &Config, scenario: &str) -> Result<PlantCore> {
+    let (sim, path) =
+        plant_sim(cfg, scenario).with_context(|| format!("the plant of scenario `{scenario}`"))?;
+    let mut core = PlantCore::new(sim, path, cfg.loop_.watchdog_ticks, cfg.loop_.hold_ticks)
+        .with_context(|| format!("the start of scenario `{scenario}`'s path"))?;
+    core.set_fingerprint(cfg.fingerprint(scenario)?);
+    Ok(core)
+}
+
+/// Opens the plant's ports on `instance`, saying so when the observers are unavailable.
+fn open_ports(node: &IpcNode, instance: &str) -> Result<PlantPorts> {
+    let ports = PlantPorts::open(node, instance)
+        .with_context(|| format!("opening the plant's ports on instance `{instance}`"))?;
+    if let Some(e) = ports.observers_unavailable() {
+        errln!("plant: running without observers (tol/observe/* unavailable): {e}");
+    }
+    Ok(ports)
+}
+
+/// Pins the loop thread to its CPU and sets its real-time scheduling, printing what was
+/// refused.
+fn configure_loop_thread(cfg: &Config, mode: Mode) -> RtStatus {
+    let cpu = cfg.loop_.cpus.cpu_of(
+        ControlRole::Plant,
+        mode,
+        &cfg.ipc,
+        common::runtime::last_allowed_cpu(),
+    );
+    let rt = configure_thread(cfg.loop_.rt_priority, cpu);
+    for w in &rt.warnings {
+        errln!("plant: warning: {w}");
+    }
+    rt
+}
+
+/// What names a plant run in its report, besides what its loop measured.
+struct RunInfo {
+    scenario: String,
+    mode: Mode,
+    rate_hz: f64,
+    instance: String,
+    rt: RtStatus,
+    wake: WakeReport,
+}
+
+/// The report of `run`, with what its loop measured.
+fn plant_report(run: RunInfo, figures: LoopFigures) -> PlantReport {
+    PlantReport {
+        pid: std::process::id(),
+        scenario: run.scenario,
+        mode: run.mode,
+        rate_hz: run.rate_hz,
+        instance: run.instance,
         counters: figures.counters,
         overruns: figures.overruns,
         tick_period_us: figures.tick_period_us,
@@ -127,8 +174,8 @@ pub fn run(args: &PlantArgs) -> Result<PlantReport> {
         tick_us: figures.tick_us,
         tick_period_cdf: figures.tick_period_cdf,
         allocations: figures.allocations,
-        rt,
-        wake,
+        rt: run.rt,
+        wake: run.wake,
         braked_on_exit: figures.braked,
         stops: figures.stops,
         last_sample: figures.last_sample,
@@ -137,12 +184,7 @@ pub fn run(args: &PlantArgs) -> Result<PlantReport> {
         } else {
             PlantEnd::Signal
         },
-    };
-    print_summary(&report);
-    if let Some(path) = &args.report {
-        write_json(path, &report)?;
     }
-    Ok(report)
 }
 
 fn print_summary(r: &PlantReport) {

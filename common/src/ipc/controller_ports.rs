@@ -15,6 +15,7 @@ use crate::messages::{
     TrialResponse,
 };
 use core::time::Duration;
+use iceoryx2::pending_response::PendingResponse;
 use iceoryx2::port::client::Client;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
@@ -99,16 +100,35 @@ impl TrialClient {
         request: &TrialRequest,
         timeout: Duration,
     ) -> Result<TrialResponse, IpcError> {
-        let service = ServiceKind::Trial;
         let request = *request;
         let start = Instant::now();
-        let pending = loop {
+        let pending = self.send_until_served(request, start, timeout)?;
+        notify(
+            &self.wake_plant,
+            ServiceKind::PlantWake,
+            EVENT_TRIAL_REQUEST,
+        )?;
+        let remaining = timeout.saturating_sub(start.elapsed());
+        let (response, dropped) = self.await_response(&pending, remaining)?;
+        match_response(response, dropped, request.id, start)
+    }
+
+    /// Sends `request` until a server (plant) is connected to receive it, re-sending every
+    /// slice until `timeout` has passed since `start`, or a stop.
+    fn send_until_served(
+        &self,
+        request: TrialRequest,
+        start: Instant,
+        timeout: Duration,
+    ) -> Result<PendingTrial, IpcError> {
+        let service = ServiceKind::Trial;
+        loop {
             let pending = self
                 .client
                 .send_copy(request)
                 .map_err(|source| IpcError::Request { service, source })?;
             if pending.number_of_server_connections() > 0 {
-                break pending;
+                return Ok(pending);
             }
             drop(pending);
             let waited = start.elapsed();
@@ -122,13 +142,16 @@ impl TrialClient {
                 });
             }
             std::thread::sleep(MAX_WAIT_SLICE.min(timeout - waited));
-        };
-        notify(
-            &self.wake_plant,
-            ServiceKind::PlantWake,
-            EVENT_TRIAL_REQUEST,
-        )?;
-        let remaining = timeout.saturating_sub(start.elapsed());
+        }
+    }
+
+    /// Waits up to `remaining` for the response to `pending`; `None` on timeout, or when the
+    /// server let go of the request without answering (then the flag is true).
+    fn await_response(
+        &self,
+        pending: &PendingTrial,
+        remaining: Duration,
+    ) -> Result<(Option<TrialResponse>, bool), IpcError> {
         let mut dropped = false;
         let response = wait_until(
             WakeMode::Event,
@@ -136,45 +159,65 @@ impl TrialClient {
             None,
             &self.wake_me,
             ServiceKind::ControllerWake,
-            || {
-                if let Some(response) = pending
-                    .receive()
-                    .map_err(|source| IpcError::Receive { service, source })?
-                {
-                    return Ok(Poll::Ready(*response.payload()));
-                }
-                if !pending.is_connected() {
-                    // The server let go of the request; a response sent just before that is
-                    // already in the buffer.
-                    if let Some(response) = pending
-                        .receive()
-                        .map_err(|source| IpcError::Receive { service, source })?
-                    {
-                        return Ok(Poll::Ready(*response.payload()));
-                    }
-                    dropped = true;
-                    return Ok(Poll::Stop);
-                }
-                Ok(Poll::Pending)
-            },
+            || poll_response(pending, &mut dropped),
         )?;
-        match response {
-            Some(response) if response.id == request.id => Ok(response),
-            Some(response) => Err(IpcError::ResponseMismatch {
-                service,
-                expected: request.id,
-                got: response.id,
-            }),
-            None if dropped => Err(IpcError::NoResponse {
-                service,
-                id: request.id,
-            }),
-            None => Err(IpcError::Timeout {
-                service,
-                id: request.id,
-                waited: start.elapsed(),
-            }),
+        Ok((response, dropped))
+    }
+}
+
+/// A trial request sent, its response not yet received.
+type PendingTrial = PendingResponse<ipc::Service, TrialRequest, (), TrialResponse, ()>;
+
+/// One look for the response to `pending`: ready, pending, or stop (setting `dropped`) when
+/// the server let go of the request without answering.
+fn poll_response(
+    pending: &PendingTrial,
+    dropped: &mut bool,
+) -> Result<Poll<TrialResponse>, IpcError> {
+    let service = ServiceKind::Trial;
+    if let Some(response) = pending
+        .receive()
+        .map_err(|source| IpcError::Receive { service, source })?
+    {
+        return Ok(Poll::Ready(*response.payload()));
+    }
+    if !pending.is_connected() {
+        // The server let go of the request; a response sent just before that is
+        // already in the buffer.
+        if let Some(response) = pending
+            .receive()
+            .map_err(|source| IpcError::Receive { service, source })?
+        {
+            return Ok(Poll::Ready(*response.payload()));
         }
+        *dropped = true;
+        return Ok(Poll::Stop);
+    }
+    Ok(Poll::Pending)
+}
+
+/// The response to request `id`, or the error for a response to another request, for
+/// none (`dropped`: the server let go of the request) or for a timeout since `start`.
+fn match_response(
+    response: Option<TrialResponse>,
+    dropped: bool,
+    id: u64,
+    start: Instant,
+) -> Result<TrialResponse, IpcError> {
+    let service = ServiceKind::Trial;
+    match response {
+        Some(response) if response.id == id => Ok(response),
+        Some(response) => Err(IpcError::ResponseMismatch {
+            service,
+            expected: id,
+            got: response.id,
+        }),
+        None if dropped => Err(IpcError::NoResponse { service, id }),
+        None => Err(IpcError::Timeout {
+            service,
+            id,
+            waited: start.elapsed(),
+        }),
     }
 }
 

@@ -105,50 +105,72 @@ pub(super) fn wait_until<T>(
             return Ok(None);
         }
         let spinning = mode == WakeMode::Spin || spin.is_some_and(|w| w.contains(now));
-        // SIGINT / SIGTERM while waiting (the flag iceoryx2's handler sets; an atomic swap,
-        // no syscall): a waiting process answers a stop within a slice, not after its timeout.
-        // Reading clears the flag, so the caller latches `Interrupted`.
-        let check = if spinning {
-            spins = spins.wrapping_add(1);
-            spins.is_multiple_of(4096)
-        } else {
-            true
-        };
-        if check && SignalHandler::termination_requested() {
-            return Err(IpcError::Interrupted {
-                service: wake_service,
-            });
-        }
+        check_termination(spinning, &mut spins, wake_service)?;
         if spinning {
-            // Spin, but hand the core over now and then: with both sides spinning on a
-            // two-core machine, a third runnable thread (a log forwarder, the telemetry)
-            // would otherwise preempt one spinner for a whole time slice while the other
-            // spins for nothing (stalls of 100 ms were measured).
-            if spins.is_multiple_of(SPINS_PER_YIELD) {
-                std::thread::yield_now();
-            } else {
-                core::hint::spin_loop();
-            }
+            spin_pause(spins);
             continue;
         }
         if let (Some(bell), Some(seen)) = (bell, seen) {
             bell.wait(wake_service, seen, remaining);
             continue;
         }
-        match listener.timed_wait(|_| {}, remaining.min(MAX_WAIT_SLICE)) {
-            Ok(_) => {}
-            Err(ListenerWaitError::InterruptSignal) => {
-                return Err(IpcError::Interrupted {
-                    service: wake_service,
-                });
-            }
-            Err(source) => {
-                return Err(IpcError::Wait {
-                    service: wake_service,
-                    source,
-                });
-            }
-        }
+        listener_wait(listener, wake_service, remaining)?;
+    }
+}
+
+/// SIGINT / SIGTERM while waiting (the flag iceoryx2's handler sets; an atomic swap, no
+/// syscall): a waiting process answers a stop within a slice, not after its timeout. Read at
+/// every pass of a sleeping wait and every 4096th of a spinning one (counted in `spins`).
+/// Reading clears the flag, so the caller latches `Interrupted`.
+fn check_termination(
+    spinning: bool,
+    spins: &mut u32,
+    wake_service: ServiceKind,
+) -> Result<(), IpcError> {
+    let check = if spinning {
+        *spins = spins.wrapping_add(1);
+        spins.is_multiple_of(4096)
+    } else {
+        true
+    };
+    if check && SignalHandler::termination_requested() {
+        return Err(IpcError::Interrupted {
+            service: wake_service,
+        });
+    }
+    Ok(())
+}
+
+/// One pass of a spinning wait: a spin-loop hint, or every [`SPINS_PER_YIELD`] passes a
+/// yield of the core.
+fn spin_pause(spins: u32) {
+    // Spin, but hand the core over now and then: with both sides spinning on a
+    // two-core machine, a third runnable thread (a log forwarder, the telemetry)
+    // would otherwise preempt one spinner for a whole time slice while the other
+    // spins for nothing (stalls of 100 ms were measured).
+    if spins.is_multiple_of(SPINS_PER_YIELD) {
+        std::thread::yield_now();
+    } else {
+        core::hint::spin_loop();
+    }
+}
+
+/// Sleeps on iceoryx2's `listener` until a notification or `remaining` (at most a
+/// [`MAX_WAIT_SLICE`]) has passed.
+fn listener_wait(
+    listener: &Listener<ipc::Service>,
+    wake_service: ServiceKind,
+    remaining: Duration,
+) -> Result<(), IpcError> {
+    match listener.timed_wait(|_| {}, remaining.min(MAX_WAIT_SLICE)) {
+        Ok(_) => Ok(()),
+        Err(ListenerWaitError::InterruptSignal) => Err(IpcError::Interrupted {
+            service: wake_service,
+        }),
+        Err(source) => Err(IpcError::Wait {
+            service: wake_service,
+            source,
+        }),
     }
 }
 

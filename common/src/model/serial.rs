@@ -157,31 +157,6 @@ impl SerialArm {
         let mut jac = [[0.0; MAX_LINKS]; 3];
         self.chain.tool_jacobian(q, &mut jac);
         let rows = n; // 2 -> (x, y); 3 -> (x, y, theta)
-        // Square system of size 2 or 3, solved by Cramer / 3x3 inverse (allocation-free).
-        let solve = |rhs: [f64; 3], out: &mut [f64]| -> bool {
-            if rows == 2 {
-                let m = nalgebra::Matrix2::new(jac[0][0], jac[0][1], jac[1][0], jac[1][1]);
-                match m.try_inverse() {
-                    Some(inv) => {
-                        let r = inv * nalgebra::Vector2::new(rhs[0], rhs[1]);
-                        out[0] = r[0];
-                        out[1] = r[1];
-                        true
-                    }
-                    None => false,
-                }
-            } else {
-                let m = nalgebra::Matrix3::from_fn(|i, j| jac[i][j]);
-                match m.try_inverse() {
-                    Some(inv) => {
-                        let r = inv * nalgebra::Vector3::from(rhs);
-                        out[..3].copy_from_slice(r.as_slice());
-                        true
-                    }
-                    None => false,
-                }
-            }
-        };
         let pose = [x[0], x[1], if n == 3 { x[2] } else { 0.0 }];
         let sing = |q2: f64| KinematicsError::Singular {
             arm: "arm",
@@ -190,7 +165,7 @@ impl SerialArm {
             sin_q2: q2.sin(),
         };
         let r1 = [dx[0], dx[1], if n == 3 { dx[2] } else { 0.0 }];
-        if !solve(r1, dq) {
+        if !solve_tool_rows(&jac, rows, r1, dq) {
             return Err(sing(q[1]));
         }
         let (_, bias) = self.chain.tool_rates(q, dq);
@@ -199,7 +174,7 @@ impl SerialArm {
             ddx[1] - bias[1],
             if n == 3 { ddx[2] - bias[2] } else { 0.0 },
         ];
-        if !solve(r2, ddq) {
+        if !solve_tool_rows(&jac, rows, r2, ddq) {
             return Err(sing(q[1]));
         }
         Ok(())
@@ -274,5 +249,38 @@ impl SerialArm {
     pub fn energy(&self, q: &[f64], qd: &[f64]) -> f64 {
         let (k, p) = self.chain.energy(q, qd);
         k + p
+    }
+}
+
+/// Solves the square system of the first `rows` (2 or 3) rows and columns of the tool
+/// Jacobian `jac` for `rhs` into `out`, by Cramer / 3x3 inverse (allocation-free); false if
+/// it is singular.
+fn solve_tool_rows(
+    jac: &[[f64; MAX_LINKS]; 3],
+    rows: usize,
+    rhs: [f64; 3],
+    out: &mut [f64],
+) -> bool {
+    if rows == 2 {
+        let m = nalgebra::Matrix2::new(jac[0][0], jac[0][1], jac[1][0], jac[1][1]);
+        match m.try_inverse() {
+            Some(inv) => {
+                let r = inv * nalgebra::Vector2::new(rhs[0], rhs[1]);
+                out[0] = r[0];
+                out[1] = r[1];
+                true
+            }
+            None => false,
+        }
+    } else {
+        let m = nalgebra::Matrix3::from_fn(|i, j| jac[i][j]);
+        match m.try_inverse() {
+            Some(inv) => {
+                let r = inv * nalgebra::Vector3::from(rhs);
+                out[..3].copy_from_slice(r.as_slice());
+                true
+            }
+            None => false,
+        }
     }
 }

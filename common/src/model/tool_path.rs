@@ -217,50 +217,88 @@ impl ToolPath {
         path.eval(s0, &mut p);
         let start = me.solve(arm, &p, &q0, s0)?;
         // Forward over [s0, sf + L/2], then backward over [s0 - L/2, s0).
+        let forward = me.continue_forward(arm, path, start, &mut p)?;
+        let mut backward = me.continue_backward(arm, path, start, &mut p);
+        me.s_lo = s0 - backward.len() as f64 * ds;
+        backward.reverse();
+        backward.extend(forward);
+        me.q = backward;
+        me.dq = me.knot_tangents(arm, path, &mut p)?;
+        Ok(me)
+    }
+
+    /// The knots from `start` at `s0` forward over `[s0, sf]`, then on over half the path's
+    /// length as far as the arm reaches; a failure on `[s0, sf]` is an error.
+    fn continue_forward(
+        &self,
+        arm: &Arm3d,
+        path: &Path,
+        start: [f64; MAX_DOF],
+        p: &mut PathPoint,
+    ) -> Result<Vec<[f64; MAX_DOF]>, KinematicsError> {
+        let (n, s0, ds, extra) = (arm.n(), path.s0(), self.ds, KNOTS / 2);
         let mut forward = vec![start];
         for i in 1..=KNOTS + extra {
             let s = s0 + i as f64 * ds;
-            path.eval(s, &mut p);
+            path.eval(s, p);
             let prev = forward[forward.len() - 1];
-            match me
-                .solve(arm, &p, &prev, s)
-                .and_then(|q| me.check_step(&prev, &q, n, s))
+            match self
+                .solve(arm, p, &prev, s)
+                .and_then(|q| self.check_step(&prev, &q, n, s))
             {
                 Ok(q) => forward.push(q),
                 Err(e) if i <= KNOTS => return Err(e),
                 Err(_) => break,
             }
         }
+        Ok(forward)
+    }
+
+    /// The knots before `s0`, nearest first, over half the path's length as far as the arm
+    /// reaches from `start`.
+    fn continue_backward(
+        &self,
+        arm: &Arm3d,
+        path: &Path,
+        start: [f64; MAX_DOF],
+        p: &mut PathPoint,
+    ) -> Vec<[f64; MAX_DOF]> {
+        let (n, s0, ds, extra) = (arm.n(), path.s0(), self.ds, KNOTS / 2);
         let mut backward = Vec::new();
         for i in 1..=extra {
             let s = s0 - i as f64 * ds;
-            path.eval(s, &mut p);
+            path.eval(s, p);
             let prev = *backward.last().unwrap_or(&start);
-            match me
-                .solve(arm, &p, &prev, s)
-                .and_then(|q| me.check_step(&prev, &q, n, s))
+            match self
+                .solve(arm, p, &prev, s)
+                .and_then(|q| self.check_step(&prev, &q, n, s))
             {
                 Ok(q) => backward.push(q),
                 Err(_) => break,
             }
         }
-        me.s_lo = s0 - backward.len() as f64 * ds;
-        backward.reverse();
-        backward.extend(forward);
-        me.q = backward;
-        // Knot tangents for the Hermite guess.
-        let mut dq = Vec::with_capacity(me.q.len());
-        for (i, q) in me.q.iter().enumerate() {
-            let s = me.s_lo + i as f64 * ds;
-            path.eval(s, &mut p);
+        backward
+    }
+
+    /// The knot tangents `q'(s)` of the table, for the Hermite guess.
+    fn knot_tangents(
+        &self,
+        arm: &Arm3d,
+        path: &Path,
+        p: &mut PathPoint,
+    ) -> Result<Vec<[f64; MAX_DOF]>, KinematicsError> {
+        let n = arm.n();
+        let mut dq = Vec::with_capacity(self.q.len());
+        for (i, q) in self.q.iter().enumerate() {
+            let s = self.s_lo + i as f64 * self.ds;
+            path.eval(s, p);
             let mut jac = Jacobian::zeros();
             arm.jacobian(q, &mut jac);
             let mut d = [0.0; MAX_DOF];
-            me.tangent(&jac, &p, n, s, &mut d)?;
+            self.tangent(&jac, p, n, s, &mut d)?;
             dq.push(d);
         }
-        me.dq = dq;
-        Ok(me)
+        Ok(dq)
     }
 
     /// The path dimension: 3 or 6.

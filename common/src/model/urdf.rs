@@ -221,13 +221,25 @@ fn limits(j: &urdf_rs::Joint, kind: JointKind) -> Result<JointLimits> {
     })
 }
 
-/// The serial chain of `robot` from its root to `tip` (or its only leaf).
-pub fn parse_chain(robot: &urdf_rs::Robot, tip: Option<&str>) -> Result<ChainSpec> {
-    let links = &robot.links;
-    let joints = &robot.joints;
-    if links.is_empty() {
-        return Err(UrdfLoadError::Empty);
-    }
+/// The links and joints of a robot as a tree: each link's index by name, the joint above
+/// each link, the joints below it, and each joint's `(parent, child)` links.
+struct Tree<'a> {
+    index: HashMap<&'a str, usize>,
+    parent_joint: Vec<Option<usize>>,
+    child_joints: Vec<Vec<usize>>,
+    ends: Vec<(usize, usize)>,
+}
+
+/// Where each link sits once fixed joints are merged: its body (`None`: the base), its pose
+/// in that body's frame, and the model of each moving joint.
+struct Placement {
+    body: Vec<Option<usize>>,
+    in_body: Vec<Pose>,
+    models: Vec<Option<JointModel>>,
+}
+
+/// Each link's index by name; a name used twice is an error.
+fn index_links(links: &[urdf_rs::Link]) -> Result<HashMap<&str, usize>> {
     let mut index: HashMap<&str, usize> = HashMap::new();
     for (i, l) in links.iter().enumerate() {
         if index.insert(l.name.as_str(), i).is_some() {
@@ -236,6 +248,12 @@ pub fn parse_chain(robot: &urdf_rs::Robot, tip: Option<&str>) -> Result<ChainSpe
             });
         }
     }
+    Ok(index)
+}
+
+/// Connects the links by the joints: unique joint names, known links, one parent per link.
+fn link_tree<'a>(links: &'a [urdf_rs::Link], joints: &[urdf_rs::Joint]) -> Result<Tree<'a>> {
+    let index = index_links(links)?;
     let mut joint_names: HashSet<&str> = HashSet::new();
     let mut parent_joint: Vec<Option<usize>> = vec![None; links.len()];
     let mut child_joints: Vec<Vec<usize>> = vec![Vec::new(); links.len()];
@@ -269,26 +287,38 @@ pub fn parse_chain(robot: &urdf_rs::Robot, tip: Option<&str>) -> Result<ChainSpe
         child_joints[p].push(ji);
         ends.push((p, c));
     }
+    Ok(Tree {
+        index,
+        parent_joint,
+        child_joints,
+        ends,
+    })
+}
+
+/// The tree's only link without a parent joint.
+fn find_root(links: &[urdf_rs::Link], tree: &Tree) -> Result<usize> {
     let roots: Vec<usize> = (0..links.len())
-        .filter(|&i| parent_joint[i].is_none())
+        .filter(|&i| tree.parent_joint[i].is_none())
         .collect();
-    let root = match roots.as_slice() {
-        [] => return Err(UrdfLoadError::NoRoot),
-        [r] => *r,
-        _ => {
-            return Err(UrdfLoadError::MultipleRoots {
-                links: roots.iter().map(|&i| links[i].name.clone()).collect(),
-            });
-        }
-    };
-    // Depth-first order from the root: parents before children.
+    match roots.as_slice() {
+        [] => Err(UrdfLoadError::NoRoot),
+        [r] => Ok(*r),
+        _ => Err(UrdfLoadError::MultipleRoots {
+            links: roots.iter().map(|&i| links[i].name.clone()).collect(),
+        }),
+    }
+}
+
+/// The links in depth-first order from the root (parents before children); a link not
+/// reached from the root is an error.
+fn depth_first_order(links: &[urdf_rs::Link], tree: &Tree, root: usize) -> Result<Vec<usize>> {
     let mut order = Vec::with_capacity(links.len());
     let mut seen = vec![false; links.len()];
     let mut stack = vec![root];
     while let Some(l) = stack.pop() {
         seen[l] = true;
         order.push(l);
-        stack.extend(child_joints[l].iter().map(|&j| ends[j].1));
+        stack.extend(tree.child_joints[l].iter().map(|&j| tree.ends[j].1));
     }
     if let Some(l) = (0..links.len()).find(|&l| !seen[l]) {
         return Err(UrdfLoadError::Loop {
@@ -296,38 +326,56 @@ pub fn parse_chain(robot: &urdf_rs::Robot, tip: Option<&str>) -> Result<ChainSpe
             root: links[root].name.clone(),
         });
     }
-    let tip = match tip {
-        Some(name) => index
+    Ok(order)
+}
+
+/// The tip link: the one named, or, when none is, the tree's only leaf.
+fn find_tip(links: &[urdf_rs::Link], tree: &Tree, tip: Option<&str>) -> Result<usize> {
+    match tip {
+        Some(name) => tree
+            .index
             .get(name)
             .copied()
             .ok_or_else(|| UrdfLoadError::UnknownTip {
                 link: name.to_owned(),
-            })?,
+            }),
         None => {
             let leaves: Vec<usize> = (0..links.len())
-                .filter(|&l| child_joints[l].is_empty())
+                .filter(|&l| tree.child_joints[l].is_empty())
                 .collect();
             match leaves.as_slice() {
-                [l] => *l,
-                _ => {
-                    return Err(UrdfLoadError::AmbiguousTip {
-                        leaves: leaves.iter().map(|&l| links[l].name.clone()).collect(),
-                    });
-                }
+                [l] => Ok(*l),
+                _ => Err(UrdfLoadError::AmbiguousTip {
+                    leaves: leaves.iter().map(|&l| links[l].name.clone()).collect(),
+                }),
             }
         }
-    };
-    let (root_name, tip_name) = (links[root].name.clone(), links[tip].name.clone());
-    // The path, tip to root, then reversed.
+    }
+}
+
+/// The joints from the root down to `tip`.
+fn path_to(tree: &Tree, tip: usize) -> Vec<usize> {
     let mut path = Vec::new();
     let mut l = tip;
-    while let Some(j) = parent_joint[l] {
+    while let Some(j) = tree.parent_joint[l] {
         path.push(j);
-        l = ends[j].0;
+        l = tree.ends[j].0;
     }
     path.reverse();
+    path
+}
+
+/// Refuses unsupported joint kinds, moving joints off the path (branches) and mimic joints.
+fn check_joints(
+    robot: &urdf_rs::Robot,
+    tree: &Tree,
+    path: &[usize],
+    root_name: &str,
+    tip_name: &str,
+) -> Result<()> {
+    let (links, joints) = (&robot.links, &robot.joints);
     let mut on_path = vec![false; joints.len()];
-    for &j in &path {
+    for &j in path {
         on_path[j] = true;
     }
     for (ji, j) in joints.iter().enumerate() {
@@ -343,9 +391,9 @@ pub fn parse_chain(robot: &urdf_rs::Robot, tip: Option<&str>) -> Result<ChainSpe
             _ if !on_path[ji] => {
                 return Err(UrdfLoadError::Branch {
                     joint: j.name.clone(),
-                    link: links[ends[ji].0].name.clone(),
-                    root: root_name,
-                    tip: tip_name,
+                    link: links[tree.ends[ji].0].name.clone(),
+                    root: root_name.to_owned(),
+                    tip: tip_name.to_owned(),
                 });
             }
             _ if j.mimic.is_some() => {
@@ -356,6 +404,16 @@ pub fn parse_chain(robot: &urdf_rs::Robot, tip: Option<&str>) -> Result<ChainSpe
             _ => {}
         }
     }
+    Ok(())
+}
+
+/// The moving joints of the path, base to tip: at least one, at most [`MAX_DOF`].
+fn moving_joints(
+    joints: &[urdf_rs::Joint],
+    path: &[usize],
+    root_name: &str,
+    tip_name: &str,
+) -> Result<Vec<usize>> {
     let moving: Vec<usize> = path
         .iter()
         .copied()
@@ -363,8 +421,8 @@ pub fn parse_chain(robot: &urdf_rs::Robot, tip: Option<&str>) -> Result<ChainSpe
         .collect();
     if moving.is_empty() {
         return Err(UrdfLoadError::NoMovingJoint {
-            root: root_name,
-            tip: tip_name,
+            root: root_name.to_owned(),
+            tip: tip_name.to_owned(),
         });
     }
     if moving.len() > MAX_DOF {
@@ -373,6 +431,46 @@ pub fn parse_chain(robot: &urdf_rs::Robot, tip: Option<&str>) -> Result<ChainSpe
             max: MAX_DOF,
         });
     }
+    Ok(moving)
+}
+
+/// The model of moving joint `j` whose frame is `origin` in its parent body's frame.
+fn joint_model(j: &urdf_rs::Joint, origin: Pose) -> Result<JointModel> {
+    let kind = match j.joint_type {
+        urdf_rs::JointType::Revolute => JointKind::Revolute,
+        urdf_rs::JointType::Prismatic => JointKind::Prismatic,
+        _ => JointKind::Continuous,
+    };
+    let a = Vec3::from(j.axis.xyz.0);
+    if !finite3(&j.axis.xyz.0) {
+        return Err(UrdfLoadError::NonFinite {
+            owner: "joint",
+            name: j.name.clone(),
+            what: "axis",
+        });
+    }
+    if a.norm() < 1e-9 {
+        return Err(UrdfLoadError::ZeroAxis {
+            joint: j.name.clone(),
+        });
+    }
+    Ok(JointModel {
+        kind,
+        axis: a / a.norm(),
+        origin,
+        limits: limits(j, kind)?,
+    })
+}
+
+/// Each link's body and pose in it, parents first, folding fixed joints' origins into the
+/// next moving joint's; and the moving joints' models.
+fn place_links(
+    robot: &urdf_rs::Robot,
+    tree: &Tree,
+    order: &[usize],
+    moving: &[usize],
+) -> Result<Placement> {
+    let (links, joints) = (&robot.links, &robot.joints);
     let mut moving_index = vec![None; joints.len()];
     for (k, &j) in moving.iter().enumerate() {
         moving_index[j] = Some(k);
@@ -382,10 +480,12 @@ pub fn parse_chain(robot: &urdf_rs::Robot, tip: Option<&str>) -> Result<ChainSpe
     let mut body: Vec<Option<usize>> = vec![None; links.len()];
     let mut in_body = vec![Pose::IDENTITY; links.len()];
     let mut models: Vec<Option<JointModel>> = vec![None; n];
-    for &l in &order {
-        let Some(ji) = parent_joint[l] else { continue };
+    for &l in order {
+        let Some(ji) = tree.parent_joint[l] else {
+            continue;
+        };
         let j = &joints[ji];
-        let p = ends[ji].0;
+        let p = tree.ends[ji].0;
         let origin = in_body[p].compose(&origin_pose(&j.origin, "joint", &j.name)?);
         match moving_index[ji] {
             None => {
@@ -395,54 +495,59 @@ pub fn parse_chain(robot: &urdf_rs::Robot, tip: Option<&str>) -> Result<ChainSpe
             Some(k) => {
                 body[l] = Some(k);
                 in_body[l] = Pose::IDENTITY;
-                let kind = match j.joint_type {
-                    urdf_rs::JointType::Revolute => JointKind::Revolute,
-                    urdf_rs::JointType::Prismatic => JointKind::Prismatic,
-                    _ => JointKind::Continuous,
-                };
-                let a = Vec3::from(j.axis.xyz.0);
-                if !finite3(&j.axis.xyz.0) {
-                    return Err(UrdfLoadError::NonFinite {
-                        owner: "joint",
-                        name: j.name.clone(),
-                        what: "axis",
-                    });
-                }
-                if a.norm() < 1e-9 {
-                    return Err(UrdfLoadError::ZeroAxis {
-                        joint: j.name.clone(),
-                    });
-                }
-                models[k] = Some(JointModel {
-                    kind,
-                    axis: a / a.norm(),
-                    origin,
-                    limits: limits(j, kind)?,
-                });
+                models[k] = Some(joint_model(j, origin)?);
             }
         }
     }
+    Ok(Placement {
+        body,
+        in_body,
+        models,
+    })
+}
+
+/// Every link's inertia moved into its body's frame and added up: the `n` moving bodies'
+/// and the base's.
+fn merge_inertias(
+    links: &[urdf_rs::Link],
+    placement: &Placement,
+    n: usize,
+) -> Result<(Vec<SpatialInertia>, SpatialInertia)> {
     let mut inertias = vec![SpatialInertia::ZERO; n];
     let mut base_inertia = SpatialInertia::ZERO;
     for (l, link) in links.iter().enumerate() {
         let Some((mass, com, ic)) = link_inertia(link)? else {
             continue;
         };
-        let pose = &in_body[l];
+        let pose = &placement.in_body[l];
         let moved = SpatialInertia::from_com(
             mass,
             &pose.point(&com),
             &(pose.rot * ic * pose.rot.transpose()),
         );
-        match body[l] {
+        match placement.body[l] {
             Some(k) => inertias[k] += moved,
             None => base_inertia += moved,
         }
     }
+    Ok((inertias, base_inertia))
+}
+
+/// The moving joints' models and body links, base to tip; a massless body is an error.
+fn body_joints(
+    robot: &urdf_rs::Robot,
+    tree: &Tree,
+    moving: &[usize],
+    inertias: &[SpatialInertia],
+    placement: &Placement,
+    root_name: &str,
+) -> Result<(Vec<JointModel>, Vec<String>)> {
+    let (links, joints) = (&robot.links, &robot.joints);
+    let n = moving.len();
     let mut out_joints = Vec::with_capacity(n);
     let mut body_links = Vec::with_capacity(n);
     for (k, &j) in moving.iter().enumerate() {
-        let child = &links[ends[j].1].name;
+        let child = &links[tree.ends[j].1].name;
         if inertias[k].mass <= 0.0 {
             return Err(UrdfLoadError::MasslessBody {
                 joint: joints[j].name.clone(),
@@ -450,15 +555,37 @@ pub fn parse_chain(robot: &urdf_rs::Robot, tip: Option<&str>) -> Result<ChainSpe
             });
         }
         // Every model was filled: the moving joints are all on the path, which `order` visits.
-        let Some(m) = models[k] else {
+        let Some(m) = placement.models[k] else {
             return Err(UrdfLoadError::Loop {
                 link: child.clone(),
-                root: root_name,
+                root: root_name.to_owned(),
             });
         };
         out_joints.push(m);
         body_links.push(child.clone());
     }
+    Ok((out_joints, body_links))
+}
+
+/// The serial chain of `robot` from its root to `tip` (or its only leaf).
+pub fn parse_chain(robot: &urdf_rs::Robot, tip: Option<&str>) -> Result<ChainSpec> {
+    let links = &robot.links;
+    let joints = &robot.joints;
+    if links.is_empty() {
+        return Err(UrdfLoadError::Empty);
+    }
+    let tree = link_tree(links, joints)?;
+    let root = find_root(links, &tree)?;
+    let order = depth_first_order(links, &tree, root)?;
+    let tip = find_tip(links, &tree, tip)?;
+    let (root_name, tip_name) = (links[root].name.clone(), links[tip].name.clone());
+    let path = path_to(&tree, tip);
+    check_joints(robot, &tree, &path, &root_name, &tip_name)?;
+    let moving = moving_joints(joints, &path, &root_name, &tip_name)?;
+    let placement = place_links(robot, &tree, &order, &moving)?;
+    let (inertias, base_inertia) = merge_inertias(links, &placement, moving.len())?;
+    let (out_joints, body_links) =
+        body_joints(robot, &tree, &moving, &inertias, &placement, &root_name)?;
     Ok(ChainSpec {
         name: robot.name.clone(),
         root: root_name,
@@ -469,7 +596,7 @@ pub fn parse_chain(robot: &urdf_rs::Robot, tip: Option<&str>) -> Result<ChainSpe
         inertias,
         base_inertia,
         // The tip's body is the last one: every moving joint lies on the path above the tip.
-        tip_pose: in_body[tip],
+        tip_pose: placement.in_body[tip],
     })
 }
 

@@ -123,63 +123,12 @@ pub fn configure_thread(priority: u32, cpu: Option<usize>) -> RtStatus {
     #[cfg(target_os = "linux")]
     {
         if let Some(c) = cpu {
-            let before = thread_mask();
-            if c < libc::CPU_SETSIZE as usize {
-                // SAFETY: a zeroed cpu_set_t is a valid empty set, `c` is below CPU_SETSIZE,
-                // and sched_setaffinity reads size_of::<cpu_set_t>() bytes; pid 0 is the
-                // calling thread.
-                let r = unsafe {
-                    let mut set: libc::cpu_set_t = std::mem::zeroed();
-                    libc::CPU_SET(c, &mut set);
-                    libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set)
-                };
-                if r == 0 {
-                    status.cpu = Some(c);
-                    MASK_BEFORE_PIN.with(|m| m.set(before));
-                } else {
-                    status.warnings.push(format!(
-                        "CPU {c}: {} (running unpinned)",
-                        std::io::Error::last_os_error()
-                    ));
-                }
-            } else {
-                status.warnings.push(format!(
-                    "CPU {c}: beyond this system's CPU set (running unpinned)"
-                ));
-            }
+            pin_to_cpu(c, &mut status);
         }
-        // SAFETY: prctl(PR_SET_TIMERSLACK, ns) only changes the calling thread's timer slack.
-        let r = unsafe { libc::prctl(libc::PR_SET_TIMERSLACK, 1 as libc::c_ulong, 0, 0, 0) };
-        if r != 0 {
-            status
-                .warnings
-                .push(format!("timer slack: {}", std::io::Error::last_os_error()));
-        }
+        set_timer_slack(&mut status);
         if priority > 0 {
-            let param = libc::sched_param {
-                sched_priority: priority.min(99) as libc::c_int,
-            };
-            // SAFETY: `param` is a valid sched_param; pid 0 is the calling thread.
-            let r = unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
-            if r == 0 {
-                status.fifo_priority = priority.min(99);
-            } else {
-                status.warnings.push(format!(
-                    "SCHED_FIFO {priority}: {} (running with normal scheduling)",
-                    std::io::Error::last_os_error()
-                ));
-            }
-            // Current pages only: with MCL_FUTURE a later allocation past RLIMIT_MEMLOCK
-            // would fail instead of just being unlocked.
-            // SAFETY: mlockall takes flags only.
-            let r = unsafe { libc::mlockall(libc::MCL_CURRENT) };
-            if r == 0 {
-                status.memory_locked = true;
-            } else {
-                status
-                    .warnings
-                    .push(format!("mlockall: {}", std::io::Error::last_os_error()));
-            }
+            enter_fifo(priority, &mut status);
+            lock_memory(&mut status);
         }
     }
     #[cfg(not(target_os = "linux"))]
@@ -195,6 +144,83 @@ pub fn configure_thread(priority: u32, cpu: Option<usize>) -> RtStatus {
             .push("real-time scheduling is only set up on Linux".to_string());
     }
     status
+}
+
+/// Pins the calling thread to CPU `c`, keeping its mask before for [`release_thread`]; a
+/// refusal is a warning in `status`.
+#[cfg(target_os = "linux")]
+fn pin_to_cpu(c: usize, status: &mut RtStatus) {
+    let before = thread_mask();
+    if c < libc::CPU_SETSIZE as usize {
+        // SAFETY: a zeroed cpu_set_t is a valid empty set, `c` is below CPU_SETSIZE,
+        // and sched_setaffinity reads size_of::<cpu_set_t>() bytes; pid 0 is the
+        // calling thread.
+        let r = unsafe {
+            let mut set: libc::cpu_set_t = std::mem::zeroed();
+            libc::CPU_SET(c, &mut set);
+            libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set)
+        };
+        if r == 0 {
+            status.cpu = Some(c);
+            MASK_BEFORE_PIN.with(|m| m.set(before));
+        } else {
+            status.warnings.push(format!(
+                "CPU {c}: {} (running unpinned)",
+                std::io::Error::last_os_error()
+            ));
+        }
+    } else {
+        status.warnings.push(format!(
+            "CPU {c}: beyond this system's CPU set (running unpinned)"
+        ));
+    }
+}
+
+/// Sets the calling thread's timer slack to 1 ns; a refusal is a warning in `status`.
+#[cfg(target_os = "linux")]
+fn set_timer_slack(status: &mut RtStatus) {
+    // SAFETY: prctl(PR_SET_TIMERSLACK, ns) only changes the calling thread's timer slack.
+    let r = unsafe { libc::prctl(libc::PR_SET_TIMERSLACK, 1 as libc::c_ulong, 0, 0, 0) };
+    if r != 0 {
+        status
+            .warnings
+            .push(format!("timer slack: {}", std::io::Error::last_os_error()));
+    }
+}
+
+/// Puts the calling thread under `SCHED_FIFO` at `priority` (at most 99); a refusal is a
+/// warning in `status`.
+#[cfg(target_os = "linux")]
+fn enter_fifo(priority: u32, status: &mut RtStatus) {
+    let param = libc::sched_param {
+        sched_priority: priority.min(99) as libc::c_int,
+    };
+    // SAFETY: `param` is a valid sched_param; pid 0 is the calling thread.
+    let r = unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
+    if r == 0 {
+        status.fifo_priority = priority.min(99);
+    } else {
+        status.warnings.push(format!(
+            "SCHED_FIFO {priority}: {} (running with normal scheduling)",
+            std::io::Error::last_os_error()
+        ));
+    }
+}
+
+/// Locks the process's current pages in memory; a refusal is a warning in `status`.
+#[cfg(target_os = "linux")]
+fn lock_memory(status: &mut RtStatus) {
+    // Current pages only: with MCL_FUTURE a later allocation past RLIMIT_MEMLOCK
+    // would fail instead of just being unlocked.
+    // SAFETY: mlockall takes flags only.
+    let r = unsafe { libc::mlockall(libc::MCL_CURRENT) };
+    if r == 0 {
+        status.memory_locked = true;
+    } else {
+        status
+            .warnings
+            .push(format!("mlockall: {}", std::io::Error::last_os_error()));
+    }
 }
 
 #[cfg(test)]
