@@ -7,8 +7,7 @@
 //! - `constraint_rows`: the rows at one `s` (`Constraints::rows`: the coefficients plus the
 //!   zonotope's facets);
 //! - `torque_allocation_clarabel` / `torque_allocation_active_set`: the redundant torque QP for
-//!   one required force, clarabel's interior point (`TorqueQp::solve`, what the controller used
-//!   before issue 10) and the active set (`TorqueAllocator::solve`, warm-started from the
+//!   one required force, clarabel's interior point (`TorqueQp::solve`, the cross-check) and the active set (`TorqueAllocator::solve`, warm-started from the
 //!   previous call on the same force, as at 1 kHz);
 //! - `controller_tick_clarabel` / `controller_tick_active_set`: `TrialController::step` on one
 //!   state sample (estimate, phase, rows, target, tracking feedback, torque) with each

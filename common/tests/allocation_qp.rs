@@ -359,7 +359,7 @@ fn report_kinds(name: &str, st: [Stats; 3]) -> Stats {
     total
 }
 
-/// The tolerances of the brief, asserted.
+/// The agreement the active set must reach against clarabel, asserted.
 fn assert_stats(name: &str, st: &Stats) {
     assert_eq!(st.points, st.kinds.iter().sum::<usize>());
     assert!(

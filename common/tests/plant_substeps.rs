@@ -1,6 +1,6 @@
 //! The plant's RK4 substeps (`loop.substeps`) chosen by convergence, not by habit.
 //!
-//! The criterion (issue 10): the trial outcomes of the in-process runner (the same trials as
+//! The criterion: the trial outcomes of the in-process runner (the same trials as
 //! a lockstep run over IPC) change by less than 1e-6 against an integration 4x finer. The
 //! scenarios of launch.toml are run as whole learning runs (each with the paper's law and the
 //! seeded learner, each to its stop rule, as `run_in_process` does), once with

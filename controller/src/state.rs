@@ -7,8 +7,8 @@
 //!
 //! The session saves it after every trial through a [`StateWriter`]: its own thread
 //! serializes and writes the file (a temporary file and a rename) while the next trial runs.
-//! The rename alone costs 0.2-0.6 ms on this VM's ext4 `/tmp` (the file's data is flushed
-//! first), against about 3 ms for a lockstep trial's ticks of the paper circle. A newer state handed
+//! The rename alone can cost a large part of a millisecond on ext4 (the file's data is
+//! flushed first), against about 3 ms for a lockstep trial's ticks of the paper circle. A newer state handed
 //! over before the older one is written replaces it (it holds every trial of the older). The
 //! session ends by waiting for the last one ([`StateWriter::finish`]); every other way out
 //! (an error, a signal) writes it on the way out too ([`Drop`]). A failed write is returned

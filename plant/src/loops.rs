@@ -15,8 +15,8 @@
 //! deadlines: no drift). Between two deadlines it looks at the command subscriber and the
 //! trial service continuously: busy but yielding the core for the first 30 % of the period
 //! (when the answer normally arrives: its arrival is timed to the microsecond), then sleeping
-//! in slices of at most 100 us (`nanosleep`: an iceoryx2 event wait with a timeout oversleeps
-//! by milliseconds on this machine), and spinning for the last `loop.spin_us`. The command
+//! in slices of at most 100 us (`nanosleep`: an iceoryx2 event wait with a timeout can
+//! oversleep by milliseconds), and spinning for the last `loop.spin_us`. The command
 //! answering the last sample (fresh) is applied as soon as it arrives: the tick is computed
 //! then, while the process is awake and its caches are warm, and its sample published at the
 //! deadline (the torque is held over the whole period either way: zero-order hold, the same

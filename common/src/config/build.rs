@@ -203,6 +203,14 @@ impl Config {
                 };
                 Model::planar(arm, space)
             }
+            RobotConfig::Dh(table) => {
+                let arm = table.arm().map_err(|e| ConfigError::Robot {
+                    key: format!("scenarios.{name}.robot.{}", e.key),
+                    detail: e.detail,
+                })?;
+                let arm = arm.with_body_scales(mm.link_mass_scale, mm.inertia_scale);
+                Model::spatial(arm, Arm3dSpace::Joint)
+            }
             RobotConfig::Urdf {
                 file,
                 tip,

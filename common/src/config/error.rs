@@ -23,6 +23,9 @@ pub enum ConfigError {
         value: String,
         expected: String,
     },
+    /// A robot table that describes no robot (the key within it, and what was wrong).
+    #[error("config key `{key}`: {detail}")]
+    Robot { key: String, detail: String },
     /// Unknown scenario.
     #[error("unknown scenario `{name}`; the config has: {known}")]
     UnknownScenario { name: String, known: String },

@@ -2,6 +2,7 @@
 //! field's doc. Ranges are checked in [`super::validate`], not here.
 
 use crate::learning::LearnerKind;
+use crate::model::DhTable;
 use crate::path::{Arc, Line};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -87,9 +88,8 @@ pub struct LoopConfig {
 ///   interrupt, and on a VM the wake-up of an idle virtual CPU). In realtime the two take
 ///   turns too (the plant's tick, then the controller's answer, within a period), and the
 ///   other CPUs are left to everything else (the telemetry and its viewer, the launcher,
-///   the host): on the 2-CPU VM of `BENCHMARKS.md` (stop 24) the tick-to-command p99 fell
-///   from 46-751 to 36-62 us and the late commands from 2-122 to 0-3 a run (10
-///   alternations), with the recording on from 737-3512 to 75-136 us (4). Elsewhere (a side that
+///   the host): on a 2-CPU machine pinning cuts the tick-to-command p99 and the late
+///   commands several-fold (`BENCHMARKS.md`, CPU placement). Elsewhere (a side that
 ///   spins all the time) nothing is pinned: a spinning side needs its own core.
 /// - `none`: nothing is pinned.
 /// - `[plant_cpu, controller_cpu]`: each control thread on the CPU named, in every mode (the
@@ -532,6 +532,10 @@ pub enum RobotConfig {
         #[serde(default)]
         ik_seed: Option<Vec<f64>>,
     },
+    /// A serial arm in 3D given by its Denavit-Hartenberg table (standard convention), with
+    /// the links' masses and the joints' torque limits; joint-space paths (see
+    /// [`crate::model::kinds::dh`] for the keys and their frames).
+    Dh(DhTable),
 }
 
 /// A payload held by a URDF arm's tool.

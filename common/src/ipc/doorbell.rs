@@ -3,8 +3,8 @@
 //!
 //! iceoryx2's event (a Unix datagram socket in 0.10) costs a blocking wait seven system
 //! calls (`fcntl` toggles, `setsockopt` for the timeout, `recvfrom` to drain) and the
-//! notifier one `sendto`: 19-24 us a round trip between two processes on one CPU of this VM,
-//! where a bare futex round trip takes 7-9 us (a scratch program, `BENCHMARKS.md` stop 26).
+//! notifier one `sendto`, where a futex costs a wait one system call and its round trip
+//! between two processes on one CPU about a third of the socket's (`BENCHMARKS.md`).
 //! In lockstep every tick is such a round trip.
 //! So the processes of one launch ring a futex as well: [`notify`](super::wait) bumps the
 //! service's word after iceoryx2's notification and wakes the word's waiters (one `futex`

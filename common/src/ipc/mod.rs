@@ -78,7 +78,7 @@
 //!   start). The realtime controller knows when the next sample is due (the plant's clock,
 //!   estimated from the samples) and spins only around then (`ipc.controller_spin_ahead_us`):
 //!   a spinning wait's latency for a few percent of a core, where an event wake-up across
-//!   CPUs costs 30-50 us at p50 on this VM.
+//!   CPUs costs tens of microseconds (`BENCHMARKS.md`).
 //!
 //! The sender always notifies after sending, so each side can choose independently.
 //!

@@ -48,8 +48,8 @@ impl SpinWindow {
     }
 
     /// Sleeps until the window starts (at once inside or after it). A `nanosleep`, which
-    /// oversleeps by the timer slack: an event wait with a timeout oversleeps by up to
-    /// milliseconds on this VM (it ends with the next notification, not at its timeout). A
+    /// oversleeps by the timer slack: an event wait with a timeout can oversleep by
+    /// milliseconds (it ends with the next notification, not at its timeout). A
     /// sample that comes before the window waits for it.
     pub fn sleep_to_start(&self) {
         let now = Instant::now();

@@ -83,7 +83,7 @@ pub struct SeededState {
 ///   first contact; arcs of later contacts are joined to it): elsewhere the plan keeps the
 ///   whole box. On the paper circle this takes the learned time from +0.42 % (the box shrunk
 ///   along the whole path) to +0.17 %. Keeping the plan below the MVC instead (a velocity
-///   margin, [`GridRows::cap_velocity`]) was tried and does not stop the contacts: they
+///   margin, [`GridRows::cap_velocity`]) does not stop the contacts: they
 ///   start on the deceleration arc, well before the critical point.
 ///
 /// Done when a trial without contact stops within `beta` and the learner's own predicted

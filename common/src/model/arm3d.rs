@@ -103,7 +103,7 @@ impl Arm3d {
 
     /// The arm of a chain already found ([`crate::model::urdf::parse_chain`]); it has 1 to
     /// [`MAX_DOF`] joints and one inertia per joint.
-    fn from_spec(spec: ChainSpec) -> Self {
+    pub(crate) fn from_spec(spec: ChainSpec) -> Self {
         let n = spec.joints.len().min(MAX_DOF);
         let mut joints = [spec.joints[0]; MAX_DOF];
         joints[..n].copy_from_slice(&spec.joints[..n]);

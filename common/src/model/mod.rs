@@ -55,6 +55,7 @@ pub use arm3d::{Arm3d, Arm3dWorkspace, DEFAULT_GRAVITY, Jacobian, MassMatrix};
 pub use chain::{Chain, Link};
 pub use coeffs::{GenPoint, MAX_DOF, PathCoeffs};
 pub use dual_arm::{DualArm, DualArmCache, DualArmParams};
+pub use kinds::dh::{DhError, DhTable};
 pub use kinds::planar::PlanarArm;
 pub use kinds::spatial::{Arm3dSpace, SpatialArm};
 pub use kinematics::{
@@ -64,6 +65,6 @@ pub use kinematics::{
 pub use path_check::{check_path_kinematics, singularity_margin};
 pub use robot::{Drawing, MAX_DRAWN_SEGMENTS, Model, ModelWorkspace, Robot};
 pub use serial::{PathSpace, SerialArm, SerialWorkspace};
-pub use spatial::{Force, Motion, Pose, SpatialInertia, Transform};
+pub use spatial::{Force, Motion, Pose, SpatialInertia, Transform, inertia_problem};
 pub use tool_path::ToolPath;
 pub use urdf::{ChainSpec, JointKind, JointLimits, JointModel, UrdfLoadError};

@@ -199,6 +199,37 @@ impl Transform {
     }
 }
 
+/// What makes `ic` no rigid body's rotational inertia about its centre of mass, in words:
+/// not finite, not symmetric, a negative principal moment, or principal moments that break
+/// the triangle inequality (`A + B >= C` for every order: no mass distribution has them).
+/// `None` for a physical one (zero included: a point mass).
+pub fn inertia_problem(ic: &Mat3) -> Option<String> {
+    if !ic.iter().all(|x| x.is_finite()) {
+        return Some("not finite".into());
+    }
+    let scale = ic.abs().max().max(f64::MIN_POSITIVE);
+    let tol = 1e-9 * scale;
+    if (ic - ic.transpose()).abs().max() > tol {
+        return Some("not symmetric".into());
+    }
+    let e = ic.symmetric_eigenvalues();
+    let (a, b, c) = (e[0], e[1], e[2]);
+    if e.min() < -tol {
+        return Some(format!(
+            "principal moments {a:.6e}, {b:.6e}, {c:.6e} kg m^2: one is negative"
+        ));
+    }
+    for (x, y, z) in [(a, b, c), (b, c, a), (c, a, b)] {
+        if x + y < z - tol {
+            return Some(format!(
+                "principal moments {a:.6e}, {b:.6e}, {c:.6e} kg m^2 break the triangle \
+                 inequality ({x:.6e} + {y:.6e} < {z:.6e}): no rigid body has them"
+            ));
+        }
+    }
+    None
+}
+
 /// A rigid body's spatial inertia about a frame's origin.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SpatialInertia {

@@ -11,7 +11,7 @@
 //! payload then leaves the path by 1 cm); low-passing the tracking error alone recovers part
 //! of it (+0.27 %) at the cost of lag. A filter whose prediction is the model's own forward
 //! dynamics under the torque that acted does not lag where the law saturates or touches the
-//! MVC (the reason a kinematic alpha-beta filter of the state was rejected before).
+//! MVC, where a kinematic alpha-beta filter of the state lags.
 //!
 //! What it estimates, per path coordinate `k` (which must be the generalized coordinates:
 //! the dual arm, joint-space paths; elsewhere it stays off), the state `(p_k, v_k)`:

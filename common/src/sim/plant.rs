@@ -9,7 +9,7 @@
 //! step, 1/16 the difference, as measured). With one RK4 step per 1 ms tick the four golden
 //! learning runs (paper line and circle, both learners) stay within 1.9e-7 s of a 4x finer
 //! integration in every trial's time (2.5e-10 s on the line; the circle's contacts with the
-//! MVC amplify it); 10 substeps, the earlier habit, cost 10x as much for no visible change.
+//! MVC amplify it); 10 substeps cost 10x as much for no visible change.
 //! The noisy circle (encoder noise and ripple feeding back through 26 trials) moves by 4.4e-6 s
 //! at 1 substep and 1.0e-8 s at 2, so the default is 2: the bound holds for every scenario of
 //! launch.toml (the test runs them all, both learners).

@@ -176,7 +176,9 @@ pub struct TrialController {
     path_tol: f64,
     /// Largest distance from the path measured so far (from the joint readings).
     measured_dev: f64,
-    /// Sequence number of the trial's first sample (its plant time is 0).
+    /// Sequence number of the trial's tick 0 (plant time 0), from the first sample received:
+    /// its sequence number less its plant time in ticks (a realtime plant's tick 0 may be
+    /// superseded before it is read, across a bridge or by a late start).
     first_seq: Option<u64>,
     /// The failure that ended the trial, and why (set once).
     failure: Option<(TrialEnd, String)>,
@@ -560,7 +562,9 @@ impl TrialController {
     /// The trial's events at the new estimate, in order: the plant's clock, the end, the
     /// switches, the contacts and the path tolerance; leaves the rows at the measured `s`.
     fn events(&mut self, sample: &StateSample, est: &Estimate) -> Result<Events, SimError> {
-        let first = *self.first_seq.get_or_insert(sample.seq);
+        let first = *self
+            .first_seq
+            .get_or_insert_with(|| tick_zero(sample, self.dt));
         let clock = self.check_clock(sample, first);
         let new_phase = self.seq.phase_index_at(est.s, est.sdot, self.phase);
         let mut end = self.detect_end(est, new_phase);
@@ -865,7 +869,7 @@ impl TrialController {
     }
 
     /// The plant's clock against its ticks: the sample `k` sequence numbers after the
-    /// trial's first carries the plant time `k dt` (the first one 0), within half a tick.
+    /// trial's tick 0 carries the plant time `k dt`, within half a tick.
     /// Otherwise (a plant reporting milliseconds, or not counting its ticks) the trial's
     /// times would be wrong, so it fails.
     fn check_clock(&self, sample: &StateSample, first: u64) -> Result<(), (TrialEnd, String)> {
@@ -881,17 +885,17 @@ impl TrialController {
             TrialEnd::PlantClock,
             match expected {
                 Some(e) => format!(
-                    "the plant's clock does not fit its ticks: the sample {} ticks after the \
-                     trial's first (seq {}) carries plant_time {} s, where {} Hz puts it at \
-                     {e:.6} s (plant_time is in seconds from the trial's start, one tick per \
-                     sequence number)",
-                    sample.seq - first,
+                    "the plant's clock does not fit its ticks: the sample of seq {}, {} ticks \
+                     after the trial's tick 0 (seq {first}), carries plant_time {} s, where {} \
+                     Hz puts it at {e:.6} s (plant_time is in seconds from the trial's start, \
+                     one tick per sequence number)",
                     sample.seq,
+                    sample.seq - first,
                     sample.plant_time,
                     1.0 / self.dt
                 ),
                 None => format!(
-                    "the plant's sequence numbers went back: seq {} after the trial's first, \
+                    "the plant's sequence numbers went back: seq {} before the trial's tick 0, \
                      {first}",
                     sample.seq
                 ),
@@ -937,4 +941,21 @@ impl TrialController {
 fn tracking_gains(hz: f64) -> (f64, f64) {
     let w = std::f64::consts::TAU * hz.max(0.0);
     (w * w, 2.0 * w)
+}
+
+/// How many ticks into a trial its first sample received may be: tick 0 can be superseded
+/// before the controller reads it (a realtime plant across a bridge), but a plant whose clock
+/// did not start at the trial's start is not to be mistaken for that.
+const FIRST_SAMPLE_MAX_TICKS: f64 = 20.0;
+
+/// The sequence number of a trial's tick 0 from its first sample received: its own, less its
+/// plant time in whole ticks, up to [`FIRST_SAMPLE_MAX_TICKS`] (otherwise the sample's own,
+/// and the clock check then names its plant time).
+fn tick_zero(sample: &StateSample, dt: f64) -> u64 {
+    let ticks = (sample.plant_time / dt).round();
+    if ticks.is_finite() && (0.0..=FIRST_SAMPLE_MAX_TICKS).contains(&ticks) {
+        sample.seq.saturating_sub(ticks as u64)
+    } else {
+        sample.seq
+    }
 }

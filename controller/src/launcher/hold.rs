@@ -3,10 +3,9 @@
 //!
 //! Why: the plant and the controller open the same services at the same time when they
 //! start, and the first to find a service half-created by the other sleeps 25 ms before it
-//! looks again (iceoryx2's `IO_TICK_TIME`). On this VM that made the first tick of a lockstep
-//! launch of the paper circle come 41-74 ms after the launcher started in a busy stretch (a
-//! 25-30 ms jump in half of 8 launches), 37-59 ms in a quiet one (10 launches). With the
-//! services already there, the children only open them: 35-44 ms in the same quiet stretch.
+//! looks again (iceoryx2's `IO_TICK_TIME`), which delays a lockstep launch's first tick by
+//! 25-30 ms in about half the launches. With the services already there, the children only
+//! open them.
 //! The creation runs on this thread (with its own node: iceoryx2's ports are not `Send`)
 //! beside the launcher's checks and the experiment's build; the children are spawned about
 //! 3 ms later than without it (median 18 against 15 ms), which the children's shorter

@@ -16,9 +16,8 @@
 //! the robot's loop. It also takes the control threads' CPUs out of its affinity mask
 //! (`TelemetryOptions::avoid_cpus`, where another CPU is left), which rerun's threads and a
 //! viewer inherit: with `loop.cpus = "auto"` the recording stays off the control loop's
-//! CPU. Paper line, realtime, recording on, 5 alternations in a quiet stretch: late commands
-//! 0-5 a run against 4-9, tick to command p99 41-64 against 41-108 us (`BENCHMARKS.md`,
-//! stop 24).
+//! CPU, which keeps the recording's cost off the loop's late commands and tick-to-command
+//! tail (`BENCHMARKS.md`).
 //!
 //! This module is self-contained on purpose: plain `f64` slices and arrays, no type from
 //! `common` (only its `MAX_JOINTS`, the actuator count a message carries, and
