@@ -20,61 +20,11 @@
 use anyhow::{Context, Result};
 use common::config::{Config, DEFAULT_CONFIG, ExperimentArgs, Mode, RunArgs};
 use common::learning::LearnerKind;
-use common::learning::TrialOutcome;
-use common::learning::{History, TrialEnd, TrialRecord};
+use common::learning::{GoldenTrial, History, TrialEnd, TrialRecord};
 use common::sim::Allocation;
 use common::sim::plant_sim;
 use controller::experiment::{Experiment, Flow, learn, run_in_process};
-use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
-
-/// The golden test's record of one trial (same fields, same order).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-struct GoldenTrial {
-    trial: u32,
-    switch_points: Vec<f64>,
-    s_end: f64,
-    delta: f64,
-    time_s: f64,
-    contacts: Vec<f64>,
-    sdot_at_switch: f64,
-    aborted: bool,
-}
-
-impl From<TrialOutcome> for GoldenTrial {
-    fn from(o: TrialOutcome) -> Self {
-        Self {
-            trial: o.trial,
-            switch_points: o.switch_points,
-            s_end: o.s_end,
-            delta: o.delta,
-            time_s: o.time_s,
-            contacts: o.contacts,
-            sdot_at_switch: o.sdot_at_switch,
-            aborted: o.aborted,
-        }
-    }
-}
-
-fn bits(v: &[f64]) -> Vec<u64> {
-    v.iter().map(|x| x.to_bits()).collect()
-}
-
-/// The golden test's comparison: equal to the last bit.
-fn same(a: &GoldenTrial, b: &GoldenTrial) -> bool {
-    a.trial == b.trial
-        && bits(&a.switch_points) == bits(&b.switch_points)
-        && a.s_end.to_bits() == b.s_end.to_bits()
-        && a.delta.to_bits() == b.delta.to_bits()
-        && a.time_s.to_bits() == b.time_s.to_bits()
-        && bits(&a.contacts) == bits(&b.contacts)
-        && a.sdot_at_switch.to_bits() == b.sdot_at_switch.to_bits()
-        && a.aborted == b.aborted
-}
-
-fn same_run(a: &[GoldenTrial], b: &[GoldenTrial]) -> bool {
-    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| same(x, y))
-}
 
 fn experiment(scenario: &str, learner: LearnerKind) -> Result<Experiment> {
     let cfg = Config::from_toml(DEFAULT_CONFIG, "launch.toml")?;
@@ -243,11 +193,11 @@ fn main() -> Result<()> {
         );
         println!(
             "  clarabel   == golden file: {}",
-            same_run(&clarabel, &golden)
+            GoldenTrial::same_run(&clarabel, &golden)
         );
         println!(
             "  active set == golden file: {}",
-            same_run(&active, &golden)
+            GoldenTrial::same_run(&active, &golden)
         );
         println!(
             "  active set vs clarabel: {}",
@@ -255,7 +205,7 @@ fn main() -> Result<()> {
         );
         for (label, a, b) in [("active set", &active, &clarabel)] {
             for (x, y) in a.iter().zip(b.iter()) {
-                if !same(x, y)
+                if !x.same_bits(y)
                     && (x.contacts.len() != y.contacts.len() || (x.time_s - y.time_s).abs() > 1e-6)
                 {
                     println!(
@@ -277,7 +227,7 @@ fn main() -> Result<()> {
              controller holds its last torque there)",
             ticks - failed
         );
-        if bless && !same_run(&active, &golden) {
+        if bless && !GoldenTrial::same_run(&active, &golden) {
             std::fs::write(&file, serde_json::to_string_pretty(&active)? + "\n")?;
             println!("  wrote {} trials to {}", active.len(), file.display());
         }

@@ -22,38 +22,9 @@
 //!   contact and every contact-free trial is the same to the bit, so every plan and the
 //!   learned motions are too.
 
-use common::learning::TrialOutcome;
-use serde::{Deserialize, Serialize};
+use common::learning::GoldenTrial;
 use std::path::PathBuf;
 use system_tests::{TempDir, TestError, run_lockstep_as, serial, unique};
-
-/// What is pinned of each trial.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-struct GoldenTrial {
-    trial: u32,
-    switch_points: Vec<f64>,
-    s_end: f64,
-    delta: f64,
-    time_s: f64,
-    contacts: Vec<f64>,
-    sdot_at_switch: f64,
-    aborted: bool,
-}
-
-impl From<TrialOutcome> for GoldenTrial {
-    fn from(o: TrialOutcome) -> Self {
-        Self {
-            trial: o.trial,
-            switch_points: o.switch_points,
-            s_end: o.s_end,
-            delta: o.delta,
-            time_s: o.time_s,
-            contacts: o.contacts,
-            sdot_at_switch: o.sdot_at_switch,
-            aborted: o.aborted,
-        }
-    }
-}
 
 fn golden_path(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -70,22 +41,6 @@ fn run(scenario: &str, learner: &str) -> Result<Vec<GoldenTrial>, TestError> {
         .into_iter()
         .map(|t| GoldenTrial::from(t.outcome))
         .collect())
-}
-
-fn bits(v: &[f64]) -> Vec<u64> {
-    v.iter().map(|x| x.to_bits()).collect()
-}
-
-/// Equal to the last bit (`==` on the bit patterns, so `-0.0 != 0.0` and NaN is caught).
-fn same(a: &GoldenTrial, b: &GoldenTrial) -> bool {
-    a.trial == b.trial
-        && bits(&a.switch_points) == bits(&b.switch_points)
-        && a.s_end.to_bits() == b.s_end.to_bits()
-        && a.delta.to_bits() == b.delta.to_bits()
-        && a.time_s.to_bits() == b.time_s.to_bits()
-        && bits(&a.contacts) == bits(&b.contacts)
-        && a.sdot_at_switch.to_bits() == b.sdot_at_switch.to_bits()
-        && a.aborted == b.aborted
 }
 
 fn check(scenario: &str, learner: &str) -> Result<(), TestError> {
@@ -115,7 +70,7 @@ fn check(scenario: &str, learner: &str) -> Result<(), TestError> {
     );
     for (g, w) in got.iter().zip(&want) {
         assert!(
-            same(g, w),
+            g.same_bits(w),
             "{name}: trial {} differs from {}:\n got  {g:?}\n want {w:?}",
             w.trial,
             path.display()

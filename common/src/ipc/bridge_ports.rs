@@ -24,8 +24,8 @@ use super::kind::ServiceKind;
 use super::observe::Observe;
 use super::services::{
     EVENT_COMMAND, EVENT_STATE, EVENT_TRIAL_RESPONSE, IpcNode, command_service,
-    controller_wake_service, diagnostics_service, plant_wake_service, port_error, state_service,
-    trial_service,
+    controller_wake_service, diagnostics_service, listener, notifier, plant_wake_service,
+    port_error, publisher, state_service, subscriber, trial_service,
 };
 use super::wait::{Poll, SpinWindow, newest, notify, publish, wait_until};
 use crate::config::WakeMode;
@@ -51,18 +51,21 @@ impl StateTap {
     /// Opens the state and diagnostics subscribers of `instance` (the controller's places:
     /// a controller on this host cannot run beside it) and a `wake/controller` listener.
     pub fn open(node: &IpcNode, instance: &str) -> Result<Self, IpcError> {
-        let state = state_service(node, instance)?
-            .subscriber_builder()
-            .create()
-            .map_err(|e| port_error(instance, ServiceKind::State, "subscriber", e))?;
-        let diagnostics = diagnostics_service(node, instance)?
-            .subscriber_builder()
-            .create()
-            .map_err(|e| port_error(instance, ServiceKind::Diagnostics, "subscriber", e))?;
-        let wake_me = controller_wake_service(node, instance)?
-            .listener_builder()
-            .create()
-            .map_err(|e| port_error(instance, ServiceKind::ControllerWake, "listener", e))?;
+        let state = subscriber(
+            &state_service(node, instance)?,
+            instance,
+            ServiceKind::State,
+        )?;
+        let diagnostics = subscriber(
+            &diagnostics_service(node, instance)?,
+            instance,
+            ServiceKind::Diagnostics,
+        )?;
+        let wake_me = listener(
+            &controller_wake_service(node, instance)?,
+            instance,
+            ServiceKind::ControllerWake,
+        )?;
         Ok(Self {
             state,
             diagnostics,
@@ -129,16 +132,17 @@ impl CommandInjector {
     /// Opens the command publisher of `instance` (the controller's one place) and a
     /// `wake/plant` notifier.
     pub fn open(node: &IpcNode, instance: &str) -> Result<Self, IpcError> {
-        let command = command_service(node, instance)?
-            .publisher_builder()
-            .max_loaned_samples(1)
-            .create()
-            .map_err(|e| port_error(instance, ServiceKind::Command, "publisher", e))?;
-        let wake_plant = plant_wake_service(node, instance)?
-            .notifier_builder()
-            .default_event_id(EVENT_COMMAND)
-            .create()
-            .map_err(|e| port_error(instance, ServiceKind::PlantWake, "notifier", e))?;
+        let command = publisher(
+            &command_service(node, instance)?,
+            instance,
+            ServiceKind::Command,
+        )?;
+        let wake_plant = notifier(
+            &plant_wake_service(node, instance)?,
+            instance,
+            ServiceKind::PlantWake,
+            EVENT_COMMAND,
+        )?;
         Ok(Self {
             command,
             wake_plant,
@@ -168,21 +172,22 @@ impl StateInjector {
     /// Opens the state and diagnostics publishers of `instance` (the plant's places: a plant
     /// on this host cannot run beside it) and a `wake/controller` notifier.
     pub fn open(node: &IpcNode, instance: &str) -> Result<Self, IpcError> {
-        let state = state_service(node, instance)?
-            .publisher_builder()
-            .max_loaned_samples(1)
-            .create()
-            .map_err(|e| port_error(instance, ServiceKind::State, "publisher", e))?;
-        let diagnostics = diagnostics_service(node, instance)?
-            .publisher_builder()
-            .max_loaned_samples(1)
-            .create()
-            .map_err(|e| port_error(instance, ServiceKind::Diagnostics, "publisher", e))?;
-        let wake_controller = controller_wake_service(node, instance)?
-            .notifier_builder()
-            .default_event_id(EVENT_STATE)
-            .create()
-            .map_err(|e| port_error(instance, ServiceKind::ControllerWake, "notifier", e))?;
+        let state = publisher(
+            &state_service(node, instance)?,
+            instance,
+            ServiceKind::State,
+        )?;
+        let diagnostics = publisher(
+            &diagnostics_service(node, instance)?,
+            instance,
+            ServiceKind::Diagnostics,
+        )?;
+        let wake_controller = notifier(
+            &controller_wake_service(node, instance)?,
+            instance,
+            ServiceKind::ControllerWake,
+            EVENT_STATE,
+        )?;
         let (observe, observe_error) = match Observe::open(node, instance) {
             Ok(o) => (Some(o), None),
             Err(e) => (None, Some(e)),
@@ -263,14 +268,16 @@ pub struct CommandTap {
 impl CommandTap {
     /// Opens a command subscriber of `instance` and a `wake/plant` listener.
     pub fn open(node: &IpcNode, instance: &str) -> Result<Self, IpcError> {
-        let command = command_service(node, instance)?
-            .subscriber_builder()
-            .create()
-            .map_err(|e| port_error(instance, ServiceKind::Command, "subscriber", e))?;
-        let wake_me = plant_wake_service(node, instance)?
-            .listener_builder()
-            .create()
-            .map_err(|e| port_error(instance, ServiceKind::PlantWake, "listener", e))?;
+        let command = subscriber(
+            &command_service(node, instance)?,
+            instance,
+            ServiceKind::Command,
+        )?;
+        let wake_me = listener(
+            &plant_wake_service(node, instance)?,
+            instance,
+            ServiceKind::PlantWake,
+        )?;
         Ok(Self { command, wake_me })
     }
 
@@ -312,15 +319,17 @@ impl TrialServer {
             .server_builder()
             .create()
             .map_err(|e| port_error(instance, ServiceKind::Trial, "server", e))?;
-        let wake_me = plant_wake_service(node, instance)?
-            .listener_builder()
-            .create()
-            .map_err(|e| port_error(instance, ServiceKind::PlantWake, "listener", e))?;
-        let wake_controller = controller_wake_service(node, instance)?
-            .notifier_builder()
-            .default_event_id(EVENT_TRIAL_RESPONSE)
-            .create()
-            .map_err(|e| port_error(instance, ServiceKind::ControllerWake, "notifier", e))?;
+        let wake_me = listener(
+            &plant_wake_service(node, instance)?,
+            instance,
+            ServiceKind::PlantWake,
+        )?;
+        let wake_controller = notifier(
+            &controller_wake_service(node, instance)?,
+            instance,
+            ServiceKind::ControllerWake,
+            EVENT_TRIAL_RESPONSE,
+        )?;
         Ok(Self {
             trial,
             wake_me,

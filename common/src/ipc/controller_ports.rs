@@ -5,8 +5,8 @@ use super::bridge_ports::{CommandInjector, StateTap};
 use super::error::IpcError;
 use super::kind::ServiceKind;
 use super::services::{
-    EVENT_TRIAL_REQUEST, IpcNode, MAX_WAIT_SLICE, controller_wake_service, plant_wake_service,
-    port_error, trial_service,
+    EVENT_TRIAL_REQUEST, IpcNode, MAX_WAIT_SLICE, controller_wake_service, listener, notifier,
+    plant_wake_service, port_error, trial_service,
 };
 use super::wait::{Poll, SpinWindow, notify, wait_until};
 use crate::config::WakeMode;
@@ -47,15 +47,13 @@ impl TrialClient {
             .client_builder()
             .create()
             .map_err(|e| port_error(instance, ServiceKind::Trial, "client", e))?;
-        let wake_plant = plant_wake
-            .notifier_builder()
-            .default_event_id(EVENT_TRIAL_REQUEST)
-            .create()
-            .map_err(|e| port_error(instance, ServiceKind::PlantWake, "notifier", e))?;
-        let wake_me = controller_wake
-            .listener_builder()
-            .create()
-            .map_err(|e| port_error(instance, ServiceKind::ControllerWake, "listener", e))?;
+        let wake_plant = notifier(
+            &plant_wake,
+            instance,
+            ServiceKind::PlantWake,
+            EVENT_TRIAL_REQUEST,
+        )?;
+        let wake_me = listener(&controller_wake, instance, ServiceKind::ControllerWake)?;
         Ok(Self {
             client,
             wake_plant,

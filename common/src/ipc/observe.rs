@@ -4,7 +4,7 @@
 
 use super::error::IpcError;
 use super::kind::ServiceKind;
-use super::services::{IpcNode, observe_diagnostics_service, observe_state_service, port_error};
+use super::services::{IpcNode, observe_diagnostics_service, observe_state_service, publisher};
 use crate::messages::{Diagnostics, StateSample};
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::prelude::ipc;
@@ -18,16 +18,16 @@ pub(super) struct Observe {
 
 impl Observe {
     pub(super) fn open(node: &IpcNode, instance: &str) -> Result<Self, IpcError> {
-        let state = observe_state_service(node, instance)?
-            .publisher_builder()
-            .max_loaned_samples(1)
-            .create()
-            .map_err(|e| port_error(instance, ServiceKind::ObserveState, "publisher", e))?;
-        let diagnostics = observe_diagnostics_service(node, instance)?
-            .publisher_builder()
-            .max_loaned_samples(1)
-            .create()
-            .map_err(|e| port_error(instance, ServiceKind::ObserveDiagnostics, "publisher", e))?;
+        let state = publisher(
+            &observe_state_service(node, instance)?,
+            instance,
+            ServiceKind::ObserveState,
+        )?;
+        let diagnostics = publisher(
+            &observe_diagnostics_service(node, instance)?,
+            instance,
+            ServiceKind::ObserveDiagnostics,
+        )?;
         Ok(Self { state, diagnostics })
     }
 }

@@ -4,7 +4,9 @@
 use super::bridge_ports::StateInjector;
 use super::error::IpcError;
 use super::kind::ServiceKind;
-use super::services::{IpcNode, command_service, plant_wake_service, port_error, trial_service};
+use super::services::{
+    IpcNode, command_service, listener, plant_wake_service, port_error, subscriber, trial_service,
+};
 use super::wait::{Poll, newest, wait_until};
 use crate::config::WakeMode;
 use crate::messages::{Diagnostics, StateSample, TorqueCommand, TrialRequest, TrialResponse};
@@ -67,18 +69,20 @@ impl PlantPorts {
     /// Opens (or creates) all services of `instance` and the plant's ports on them.
     pub fn open(node: &IpcNode, instance: &str) -> Result<Self, IpcError> {
         let out = StateInjector::open(node, instance)?;
-        let command = command_service(node, instance)?
-            .subscriber_builder()
-            .create()
-            .map_err(|e| port_error(instance, ServiceKind::Command, "subscriber", e))?;
+        let command = subscriber(
+            &command_service(node, instance)?,
+            instance,
+            ServiceKind::Command,
+        )?;
         let trial = trial_service(node, instance)?
             .server_builder()
             .create()
             .map_err(|e| port_error(instance, ServiceKind::Trial, "server", e))?;
-        let wake_me = plant_wake_service(node, instance)?
-            .listener_builder()
-            .create()
-            .map_err(|e| port_error(instance, ServiceKind::PlantWake, "listener", e))?;
+        let wake_me = listener(
+            &plant_wake_service(node, instance)?,
+            instance,
+            ServiceKind::PlantWake,
+        )?;
         Ok(Self {
             out,
             command,

@@ -7,7 +7,11 @@ use crate::messages::{Diagnostics, StateSample, TorqueCommand, TrialRequest, Tri
 use core::fmt;
 use core::time::Duration;
 use iceoryx2::node::Node;
-use iceoryx2::prelude::{EventId, ServiceName, ipc};
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::{EventId, ServiceName, ZeroCopySend, ipc};
 use iceoryx2::service::port_factory::{event, publish_subscribe, request_response};
 
 /// The iceoryx2 node type every port here is built on (single-threaded IPC service).
@@ -185,6 +189,60 @@ pub(super) fn port_error(
         port,
         detail: format!("{detail}{hint}"),
     }
+}
+
+/// A subscriber on `svc`, its failure named by the service and the port.
+pub(super) fn subscriber<T>(
+    svc: &publish_subscribe::PortFactory<ipc::Service, T, ()>,
+    instance: &str,
+    kind: ServiceKind,
+) -> Result<Subscriber<ipc::Service, T, ()>, IpcError>
+where
+    T: fmt::Debug + ZeroCopySend + 'static,
+{
+    svc.subscriber_builder()
+        .create()
+        .map_err(|e| port_error(instance, kind, "subscriber", e))
+}
+
+/// A publisher on `svc` that loans one sample at a time (what every publisher here sends:
+/// the newest value).
+pub(super) fn publisher<T>(
+    svc: &publish_subscribe::PortFactory<ipc::Service, T, ()>,
+    instance: &str,
+    kind: ServiceKind,
+) -> Result<Publisher<ipc::Service, T, ()>, IpcError>
+where
+    T: fmt::Debug + ZeroCopySend + 'static,
+{
+    svc.publisher_builder()
+        .max_loaned_samples(1)
+        .create()
+        .map_err(|e| port_error(instance, kind, "publisher", e))
+}
+
+/// A listener on a wake-up service.
+pub(super) fn listener(
+    svc: &WakeService,
+    instance: &str,
+    kind: ServiceKind,
+) -> Result<Listener<ipc::Service>, IpcError> {
+    svc.listener_builder()
+        .create()
+        .map_err(|e| port_error(instance, kind, "listener", e))
+}
+
+/// A notifier on a wake-up service that sends `id`.
+pub(super) fn notifier(
+    svc: &WakeService,
+    instance: &str,
+    kind: ServiceKind,
+    id: EventId,
+) -> Result<Notifier<ipc::Service>, IpcError> {
+    svc.notifier_builder()
+        .default_event_id(id)
+        .create()
+        .map_err(|e| port_error(instance, kind, "notifier", e))
 }
 
 fn pubsub<T>(

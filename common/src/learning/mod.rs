@@ -19,7 +19,7 @@ pub mod table;
 pub use error::LawError;
 pub use law::{LearnerKind, LearningLaw};
 pub use learner::{LawContext, Learner};
-pub use outcome::{History, TrialEnd, TrialOutcome, TrialRecord};
+pub use outcome::{GoldenTrial, History, TrialEnd, TrialOutcome, TrialRecord};
 pub use paper::{
     FLOOR_SPEED_TOL, FloorSearch, OVERSHOOT_MARGIN, Pair, PaperLaw, PaperParams, Probe,
     SWITCH_BRACKET_TOL, Split, Stage, paper_step,

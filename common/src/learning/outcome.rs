@@ -220,3 +220,60 @@ impl History {
         })
     }
 }
+
+/// What a golden file pins of a trial (`tests/golden/*.json`): the fields a learning run's
+/// result is made of, compared to the last bit ([`GoldenTrial::same_bits`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GoldenTrial {
+    /// Trial number.
+    pub trial: u32,
+    /// Switch points the trial ran with.
+    pub switch_points: Vec<f64>,
+    /// Where the motion stopped.
+    pub s_end: f64,
+    /// `s_end - sf`.
+    pub delta: f64,
+    /// Duration, s.
+    pub time_s: f64,
+    /// First contacts with the MVC.
+    pub contacts: Vec<f64>,
+    /// `sdot` at the first switch point.
+    pub sdot_at_switch: f64,
+    /// Ended by timeout or fault.
+    pub aborted: bool,
+}
+
+impl From<TrialOutcome> for GoldenTrial {
+    fn from(o: TrialOutcome) -> Self {
+        Self {
+            trial: o.trial,
+            switch_points: o.switch_points,
+            s_end: o.s_end,
+            delta: o.delta,
+            time_s: o.time_s,
+            contacts: o.contacts,
+            sdot_at_switch: o.sdot_at_switch,
+            aborted: o.aborted,
+        }
+    }
+}
+
+impl GoldenTrial {
+    /// Equal to the last bit (`==` on floats would call `0.0` and `-0.0` equal).
+    pub fn same_bits(&self, other: &Self) -> bool {
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        self.trial == other.trial
+            && bits(&self.switch_points) == bits(&other.switch_points)
+            && self.s_end.to_bits() == other.s_end.to_bits()
+            && self.delta.to_bits() == other.delta.to_bits()
+            && self.time_s.to_bits() == other.time_s.to_bits()
+            && bits(&self.contacts) == bits(&other.contacts)
+            && self.sdot_at_switch.to_bits() == other.sdot_at_switch.to_bits()
+            && self.aborted == other.aborted
+    }
+
+    /// Two runs equal trial by trial, to the last bit.
+    pub fn same_run(a: &[GoldenTrial], b: &[GoldenTrial]) -> bool {
+        a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.same_bits(y))
+    }
+}
