@@ -46,6 +46,10 @@ enum Command {
         /// Print one JSON object instead of the report.
         #[arg(long)]
         json: bool,
+        /// With --json: also the path's joint positions and their derivatives along `s` on
+        /// the grid (`joints`; serial arms only).
+        #[arg(long, requires = "json")]
+        joints: bool,
     },
 }
 
@@ -80,14 +84,17 @@ fn emit(text: &str) -> Result<()> {
 
 fn run(cli: Cli) -> Result<Status> {
     match cli.command {
-        Some(Command::Plan { grid, json }) => {
+        Some(Command::Plan { grid, json, joints }) => {
             let cfg = cli.experiment.load().context("loading the configuration")?;
             let scenario = cli.experiment.scenario_in(&cfg);
             cfg.scenario(&scenario)?;
             let grid = grid.unwrap_or(cfg.reference.grid);
             let profile = crate::plan::solve(&cfg, &scenario, grid)?;
             if json {
-                let report = crate::plan::PlanReport::new(&scenario, grid, &profile);
+                let mut report = crate::plan::PlanReport::new(&scenario, grid, &profile);
+                if joints {
+                    report.joints = Some(crate::plan::joint_path(&cfg, &scenario, &profile.s)?);
+                }
                 emit(&(serde_json::to_string(&report)? + "\n"))?;
             } else {
                 emit(&crate::plan::report(&scenario, grid, &profile))?;

@@ -66,6 +66,54 @@ pub struct PlanReport {
     pub profile: Vec<[f64; 2]>,
     /// `sddot` per grid interval.
     pub sddot: Vec<f64>,
+    /// The path in joint space on the same grid (`launch plan --json --joints`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub joints: Option<JointPath>,
+}
+
+/// The joint positions of a path and their derivatives with respect to `s` at the grid's
+/// points: what another solver (`tests/clients/mujoco_optimum.py`) needs to compute its own
+/// optimum along the same path.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct JointPath {
+    /// The grid's `s`.
+    pub s: Vec<f64>,
+    /// `q(s)`, rad (m for a prismatic joint), one row per point.
+    pub q: Vec<Vec<f64>>,
+    /// `q'(s)`.
+    pub dq: Vec<Vec<f64>>,
+    /// `q''(s)`.
+    pub ddq: Vec<Vec<f64>>,
+}
+
+/// The joint path of `scenario` at the points `s` (the controller's model: for a task-space
+/// path, its inverse kinematics). Only for robots whose generalized coordinates are their
+/// joints (the serial arms); the dual arm's joints are not a function of `s` alone.
+pub fn joint_path(cfg: &Config, scenario: &str, s: &[f64]) -> Result<JointPath> {
+    let model = cfg.model(scenario, false)?;
+    if !model.gen_are_joints() {
+        anyhow::bail!(
+            "scenario `{scenario}`: --joints needs a robot whose generalized coordinates are its \
+             joints (a serial arm); this robot's are not"
+        );
+    }
+    let path = cfg.path(scenario)?;
+    let n = model.n();
+    let mut out = JointPath {
+        s: s.to_vec(),
+        q: Vec::with_capacity(s.len()),
+        dq: Vec::with_capacity(s.len()),
+        ddq: Vec::with_capacity(s.len()),
+    };
+    for &si in s {
+        let g = model
+            .gen_on_path(&path.at(si), si)
+            .with_context(|| format!("scenario `{scenario}`: the joints at s = {si}"))?;
+        out.q.push(g.g[..n].to_vec());
+        out.dq.push(g.dg[..n].to_vec());
+        out.ddq.push(g.ddg[..n].to_vec());
+    }
+    Ok(out)
 }
 
 impl PlanReport {
@@ -81,6 +129,7 @@ impl PlanReport {
             mvc: pairs(&p.mvc),
             profile: pairs(&p.sdot),
             sddot: p.sddot.clone(),
+            joints: None,
         }
     }
 }
