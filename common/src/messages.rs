@@ -821,6 +821,78 @@ mod tests {
         assert_eq!(e.to_string(), "tau[1] = NaN is not finite");
     }
 
+    /// The field offsets PROTOCOL.md states ("Payloads"), for implementers in other languages.
+    #[test]
+    fn payload_offsets_are_those_of_protocol_md() {
+        use core::mem::{align_of, offset_of, size_of};
+        let command = [
+            offset_of!(TorqueCommand, seq),
+            offset_of!(TorqueCommand, trial),
+            offset_of!(TorqueCommand, actuator_count),
+            offset_of!(TorqueCommand, state_seq),
+            offset_of!(TorqueCommand, plant_time),
+            offset_of!(TorqueCommand, tau),
+        ];
+        assert_eq!(command, [0, 8, 12, 16, 24, 32]);
+        let state = [
+            offset_of!(StateSample, seq),
+            offset_of!(StateSample, trial),
+            offset_of!(StateSample, joint_count),
+            offset_of!(StateSample, actuator_count),
+            offset_of!(StateSample, flags),
+            offset_of!(StateSample, plant_time),
+            offset_of!(StateSample, q),
+            offset_of!(StateSample, qd),
+            offset_of!(StateSample, tau_applied),
+            offset_of!(StateSample, late_commands),
+            offset_of!(StateSample, refused_commands),
+        ];
+        assert_eq!(state, [0, 8, 12, 16, 20, 24, 32, 128, 224, 320, 328]);
+        let diagnostics = [
+            offset_of!(Diagnostics, seq),
+            offset_of!(Diagnostics, trial),
+            offset_of!(Diagnostics, count),
+            offset_of!(Diagnostics, plant_time),
+            offset_of!(Diagnostics, pose),
+            offset_of!(Diagnostics, pose_rate),
+            offset_of!(Diagnostics, path_s),
+            offset_of!(Diagnostics, path_deviation),
+            offset_of!(Diagnostics, energy),
+        ];
+        assert_eq!(diagnostics, [0, 8, 12, 16, 24, 72, 120, 128, 136]);
+        let request = [
+            offset_of!(TrialRequest, id),
+            offset_of!(TrialRequest, kind),
+            offset_of!(TrialRequest, trial),
+            offset_of!(TrialRequest, q0),
+            offset_of!(TrialRequest, qd0),
+            offset_of!(TrialRequest, joint_count),
+            offset_of!(TrialRequest, fingerprint_count),
+            offset_of!(TrialRequest, fingerprint),
+        ];
+        assert_eq!(request, [0, 8, 12, 16, 112, 208, 212, 216]);
+        let response = [
+            offset_of!(TrialResponse, id),
+            offset_of!(TrialResponse, kind),
+            offset_of!(TrialResponse, accepted),
+            offset_of!(TrialResponse, trial),
+            offset_of!(TrialResponse, error_code),
+            offset_of!(TrialResponse, plant_time),
+            offset_of!(TrialResponse, fingerprint_count),
+            offset_of!(TrialResponse, reserved),
+            offset_of!(TrialResponse, fingerprint),
+        ];
+        assert_eq!(response, [0, 8, 12, 16, 20, 24, 32, 36, 40]);
+        let sizes = [
+            (size_of::<TorqueCommand>(), align_of::<TorqueCommand>()),
+            (size_of::<StateSample>(), align_of::<StateSample>()),
+            (size_of::<Diagnostics>(), align_of::<Diagnostics>()),
+            (size_of::<TrialRequest>(), align_of::<TrialRequest>()),
+            (size_of::<TrialResponse>(), align_of::<TrialResponse>()),
+        ];
+        assert_eq!(sizes, [(128, 8), (336, 8), (144, 8), (248, 8), (72, 8)]);
+    }
+
     #[test]
     fn payload_layouts_are_fixed() {
         // The wire layout others (and other languages) rely on.

@@ -28,6 +28,7 @@ Prints the optimal time; `--json PATH` writes it with the grid, sdot and the opt
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import xml.etree.ElementTree as ET
@@ -96,9 +97,9 @@ def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--scenario", default="arm6")
     p.add_argument("--config", help="launch.toml for `launch plan` (default: its own)")
-    p.add_argument("--launch", default=str(Path(__file__).resolve().parents[2]
-                                           / "target/release/launch"),
-                   help="the launch binary that prints the plan")
+    target = os.environ.get("CARGO_TARGET_DIR") or Path(__file__).resolve().parents[2] / "target"
+    p.add_argument("--launch", default=str(Path(target) / "release/launch"),
+                   help="the launch binary that prints the plan (default: the release build)")
     p.add_argument("--plan-json", help="read `launch plan --json --joints` output from here")
     p.add_argument("--grid", type=int, default=1000, help="grid intervals N")
     p.add_argument("--vlim", help="joint velocity limits, rad/s (default: the URDF's)")

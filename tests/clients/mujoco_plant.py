@@ -538,7 +538,7 @@ def await_tick(plant, deadline):
                 staged = True
             elif seq - plant.args.max_late_ticks <= cmd.state_seq < seq:
                 late = cmd
-        if not staged and plant.ports.trial.has_requests():
+        if not staged and plant.ports.trial.has_requests:
             if plant.serve() or not plant.running or plant.shutdown:
                 return False
         if deadline - now > 2e-4:
@@ -578,6 +578,8 @@ def parse_args():
     p.add_argument("--max-late-ticks", type=int, default=2, help="realtime: bridge.max_late_ticks")
     p.add_argument("--peer-timeout", type=float, default=2.0,
                    help="lockstep watchdog, s (ipc.peer_timeout_s)")
+    p.add_argument("--rt-priority", type=int, default=0,
+                   help="SCHED_FIFO priority (1..99, needs CAP_SYS_NICE); 0: normal")
     return p.parse_args()
 
 
@@ -591,6 +593,11 @@ def main():
 
     for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
         signal.signal(s, on_signal)
+    if args.rt_priority > 0:
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(args.rt_priority))
+        except OSError as e:
+            raise SystemExit(f"mujoco_plant: --rt-priority {args.rt_priority}: {e}")
     print(f"mujoco_plant: {args.model.name}, {robot.n} joints, total mass "
           f"{robot.model.body_mass.sum():.3f} kg, torque limits {robot.tau_max.tolist()}, "
           f"{args.mode} at {args.rate:g} Hz on instance `{args.instance}`", file=sys.stderr,
