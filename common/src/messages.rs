@@ -51,11 +51,13 @@ pub const FLAG_STOPPING: u32 = 1 << 5;
 pub const FLAG_ALL: u32 =
     FLAG_SATURATED | FLAG_WATCHDOG | FLAG_FAULT | FLAG_REFUSED | FLAG_LATE | FLAG_STOPPING;
 
-/// [`TrialRequest::kind`]: reset to `q0`/`qd0` and hold there, clock paused.
+/// [`TrialRequest::kind`]: reset to `q0`/`qd0` (the path start at rest: our plant refuses any
+/// other) and hold there, clock paused.
 pub const REQ_RESET: u32 = 1;
 /// [`TrialRequest::kind`]: start ticking trial `trial` from the held state.
 pub const REQ_START: u32 = 2;
-/// [`TrialRequest::kind`]: stop ticking (hold the current state, clock paused).
+/// [`TrialRequest::kind`]: stop ticking: a moving robot is braked to rest first (the response
+/// waits for it), then held, clock paused.
 pub const REQ_STOP: u32 = 3;
 /// [`TrialRequest::kind`]: acknowledge, then end the plant process.
 pub const REQ_SHUTDOWN: u32 = 4;
