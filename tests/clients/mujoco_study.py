@@ -92,7 +92,7 @@ def one(name, plant_opts, keys, learner, bindir: Path, work: Path):
     rep = json.loads(report.read_text()) if report.exists() else {}
     trials = []
     for t in rep.get("trials", []):
-        o = t["outcome"]
+        o = t
         trials.append({
             "trial": o["trial"], "time_s": o["time_s"], "delta": o["delta"],
             "gap_percent": 100.0 * (o["time_s"] / optimum - 1.0),
