@@ -328,6 +328,27 @@ pub enum Stage {
     Split(Split),
 }
 
+/// What one trial measured that the law's update reads.
+struct Measured {
+    /// `sdot` at the first switch.
+    v1: f64,
+    /// The first contact with the MVC, if any.
+    contact: Option<f64>,
+    /// The final error `s_end - sf`.
+    delta: f64,
+}
+
+/// The law's parameters and the path's span, for one update.
+struct Bounds {
+    p: PaperParams,
+    s0: f64,
+    sf: f64,
+    /// `sf - s0`.
+    l: f64,
+    /// The highest switch point allowed (`sf` and the overshoot margin).
+    hi: f64,
+}
+
 /// The paper's learning state.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PaperLaw {
@@ -427,132 +448,162 @@ impl PaperLaw {
         })
     }
 
-    /// Update after a trial (equations 9-12 and section 4).
+    /// Update after a trial (equations 9-12 and section 4): the stage's own step.
     pub fn update(&mut self, outcome: &TrialOutcome) {
-        let p = self.params;
-        let (s0, sf, l) = (self.s0, self.sf, self.len());
-        let hi = self.hi();
-        self.converged = false;
-        // The measured speed at the first switch (interpolated when measured).
-        let v1 = outcome
-            .switch_sdot
-            .first()
-            .copied()
-            .unwrap_or(outcome.sdot_at_switch);
-        let contact = outcome.contacts.first().copied();
-        let delta = outcome.delta;
-        match &mut self.stage {
-            Stage::Single { pair, good } => {
-                let ran = *pair;
-                match contact {
-                    None => {
-                        *good = Some((ran, v1, delta));
-                        *pair = ran.next(delta, p.gamma, s0, hi, l);
-                        self.converged = ran.ds() < p.cruise_tol && delta.abs() < p.beta;
-                    }
-                    Some(c) => {
-                        // Bracket s1 between the last contact-free trial and this one.
-                        let (lo, s2) = match good {
-                            Some((g, v, d)) => (Probe { s1: g.s1, sdot: *v }, g.s2 - *d),
-                            None => (Probe { s1: s0, sdot: 0.0 }, ran.s2),
-                        };
-                        let hi_probe = Probe {
-                            s1: ran.s1,
-                            sdot: v1,
-                        };
-                        if hi_probe.s1 <= lo.s1 {
-                            // Contact at or before the feasible switch: nothing to bracket;
-                            // fall back with half the step (section 4's smaller epsilon).
-                            if let Some((g, _, _)) = good {
-                                *pair = *g;
-                            }
-                            pair.step *= 0.5;
-                            pair.eps = 0.0;
-                            return;
-                        }
-                        let mut f = FloorSearch {
-                            lo,
-                            hi: hi_probe,
-                            s2: s2.clamp(hi_probe.s1, hi),
-                            touched: vec![(v1, c)],
-                            next: 0.5 * (lo.s1 + hi_probe.s1),
-                        };
-                        self.stage = match Self::floor_done(&f, p, s0, l) {
-                            Some(sp) => Stage::Split(sp),
-                            None => {
-                                f.next = 0.5 * (f.lo.s1 + f.hi.s1);
-                                Stage::Floor(f)
-                            }
-                        };
-                    }
-                }
+        let b = Bounds {
+            p: self.params,
+            s0: self.s0,
+            sf: self.sf,
+            l: self.len(),
+            hi: self.hi(),
+        };
+        let m = Measured {
+            // The measured speed at the first switch (interpolated when measured).
+            v1: outcome
+                .switch_sdot
+                .first()
+                .copied()
+                .unwrap_or(outcome.sdot_at_switch),
+            contact: outcome.contacts.first().copied(),
+            delta: outcome.delta,
+        };
+        let (next, converged) = match &mut self.stage {
+            Stage::Single { pair, good } => Self::update_single(pair, good, &m, &b),
+            Stage::Floor(f) => (Self::update_floor(f, &m, &b), false),
+            Stage::Split(sp) => (None, Self::update_split(sp, &m, &b)),
+        };
+        if let Some(stage) = next {
+            self.stage = stage;
+        }
+        self.converged = converged;
+    }
+
+    /// Section 3's step: the next pair (equations 9-12), or on the first contact the floor
+    /// search (or at once the split). Returns the next stage, if it changes, and whether the
+    /// law has converged.
+    fn update_single(
+        pair: &mut Pair,
+        good: &mut Option<(Pair, f64, f64)>,
+        m: &Measured,
+        b: &Bounds,
+    ) -> (Option<Stage>, bool) {
+        let (p, s0, hi, l) = (b.p, b.s0, b.hi, b.l);
+        let (v1, delta) = (m.v1, m.delta);
+        let ran = *pair;
+        let Some(c) = m.contact else {
+            *good = Some((ran, v1, delta));
+            *pair = ran.next(delta, p.gamma, s0, hi, l);
+            return (None, ran.ds() < p.cruise_tol && delta.abs() < p.beta);
+        };
+        // Bracket s1 between the last contact-free trial and this one.
+        let (lo, s2) = match good {
+            Some((g, v, d)) => (Probe { s1: g.s1, sdot: *v }, g.s2 - *d),
+            None => (Probe { s1: s0, sdot: 0.0 }, ran.s2),
+        };
+        let hi_probe = Probe {
+            s1: ran.s1,
+            sdot: v1,
+        };
+        if hi_probe.s1 <= lo.s1 {
+            // Contact at or before the feasible switch: nothing to bracket; fall back with
+            // half the step (section 4's smaller epsilon).
+            if let Some((g, _, _)) = good {
+                *pair = *g;
             }
-            Stage::Floor(f) => {
-                let probe = Probe {
-                    s1: f.next,
-                    sdot: v1,
-                };
-                match contact {
-                    None => {
-                        f.lo = probe;
-                        f.s2 = (f.s2 - delta).clamp(f.hi.s1, hi);
-                    }
-                    Some(c) => {
-                        f.hi = probe;
-                        f.touched.push((v1, c));
-                    }
-                }
-                if let Some(sp) = Self::floor_done(f, p, s0, l) {
-                    self.stage = Stage::Split(sp);
-                } else {
-                    f.next = 0.5 * (f.lo.s1 + f.hi.s1);
-                }
+            pair.step *= 0.5;
+            pair.eps = 0.0;
+            return (None, false);
+        }
+        let mut f = FloorSearch {
+            lo,
+            hi: hi_probe,
+            s2: s2.clamp(hi_probe.s1, hi),
+            touched: vec![(v1, c)],
+            next: 0.5 * (lo.s1 + hi_probe.s1),
+        };
+        let next = match Self::floor_done(&f, p, s0, l) {
+            Some(sp) => Stage::Split(sp),
+            None => {
+                f.next = 0.5 * (f.lo.s1 + f.hi.s1);
+                Stage::Floor(f)
             }
-            Stage::Split(sp) => {
-                let ran_sad = sp.sad;
-                let ran_b = sp.b;
-                let lb = sf - sp.sc;
-                let a_touched = contact.is_some_and(|c| c <= sp.sc);
-                if a_touched {
-                    sp.hi = Some(ran_sad);
-                } else {
-                    sp.lo = sp.lo.max(ran_sad);
-                    match contact {
-                        None => {
-                            self.converged = sp.a_closed(l)
-                                && ran_sad == sp.lo
-                                && ran_b.ds() < p.cruise_tol
-                                && delta.abs() < p.beta;
-                            sp.b_good = Some(ran_b);
-                            sp.b = ran_b.next(delta, p.gamma, sp.sc, hi, lb);
-                        }
-                        Some(c) if c <= ran_b.s1 => {
-                            // Segment b's acceleration right after s_c touched: s_c is left of
-                            // the corner; move it to the contact.
-                            let shift = c - sp.sc;
-                            sp.sc = c;
-                            sp.b.s1 = (sp.b.s1 + shift).clamp(sp.sc, hi);
-                            sp.b.s2 = sp.b.s2.clamp(sp.b.s1, hi);
-                        }
-                        Some(_) => {
-                            // Segment b went too fast: its last contact-free pair, half the step.
-                            if let Some(g) = sp.b_good {
-                                sp.b = g;
-                            }
-                            sp.b.step *= 0.5;
-                            sp.b.eps = 0.0;
-                        }
-                    }
-                }
-                // Segment a may not pass the split.
-                if let Some(h) = sp.hi {
-                    sp.hi = Some(h.min(sp.sc));
-                }
-                sp.lo = sp.lo.min(sp.sc);
-                sp.next_sad(l);
-                sp.sad = sp.sad.min(sp.sc);
+        };
+        (Some(next), false)
+    }
+
+    /// The floor search's step (section 4): bisect the first switch between the last
+    /// contact-free probe and the first that touched; the split once it has closed.
+    fn update_floor(f: &mut FloorSearch, m: &Measured, b: &Bounds) -> Option<Stage> {
+        let probe = Probe {
+            s1: f.next,
+            sdot: m.v1,
+        };
+        match m.contact {
+            None => {
+                f.lo = probe;
+                f.s2 = (f.s2 - m.delta).clamp(f.hi.s1, b.hi);
+            }
+            Some(c) => {
+                f.hi = probe;
+                f.touched.push((m.v1, c));
             }
         }
+        if let Some(sp) = Self::floor_done(f, b.p, b.s0, b.l) {
+            return Some(Stage::Split(sp));
+        }
+        f.next = 0.5 * (f.lo.s1 + f.hi.s1);
+        None
+    }
+
+    /// The split's step (section 4): segment a's bracket on the saddle, segment b's pair on
+    /// its final error. Returns whether the law has converged.
+    fn update_split(sp: &mut Split, m: &Measured, b: &Bounds) -> bool {
+        let (p, sf, hi, l) = (b.p, b.sf, b.hi, b.l);
+        let (contact, delta) = (m.contact, m.delta);
+        let mut converged = false;
+        let ran_sad = sp.sad;
+        let ran_b = sp.b;
+        let lb = sf - sp.sc;
+        let a_touched = contact.is_some_and(|c| c <= sp.sc);
+        if a_touched {
+            sp.hi = Some(ran_sad);
+        } else {
+            sp.lo = sp.lo.max(ran_sad);
+            match contact {
+                None => {
+                    converged = sp.a_closed(l)
+                        && ran_sad == sp.lo
+                        && ran_b.ds() < p.cruise_tol
+                        && delta.abs() < p.beta;
+                    sp.b_good = Some(ran_b);
+                    sp.b = ran_b.next(delta, p.gamma, sp.sc, hi, lb);
+                }
+                Some(c) if c <= ran_b.s1 => {
+                    // Segment b's acceleration right after s_c touched: s_c is left of the
+                    // corner; move it to the contact.
+                    let shift = c - sp.sc;
+                    sp.sc = c;
+                    sp.b.s1 = (sp.b.s1 + shift).clamp(sp.sc, hi);
+                    sp.b.s2 = sp.b.s2.clamp(sp.b.s1, hi);
+                }
+                Some(_) => {
+                    // Segment b went too fast: its last contact-free pair, half the step.
+                    if let Some(g) = sp.b_good {
+                        sp.b = g;
+                    }
+                    sp.b.step *= 0.5;
+                    sp.b.eps = 0.0;
+                }
+            }
+        }
+        // Segment a may not pass the split.
+        if let Some(h) = sp.hi {
+            sp.hi = Some(h.min(sp.sc));
+        }
+        sp.lo = sp.lo.min(sp.sc);
+        sp.next_sad(l);
+        sp.sad = sp.sad.min(sp.sc);
+        converged
     }
 
     /// The split, once the floor search has closed.
@@ -647,6 +698,36 @@ impl PaperLaw {
     /// values), and switch points, splits or speeds of its stage that are not finite or leave
     /// `[s0, sf + margin]`. Empty when it can be resumed.
     pub fn resume_problems(&self, fresh: &PaperLaw) -> Vec<String> {
+        let mut problems = self.config_problems(fresh);
+        let (points, amounts) = self.stage.points_and_amounts();
+        let (lo, hi) = (fresh.s0, fresh.hi());
+        for (what, v) in points {
+            if !(v.is_finite() && v >= lo && v <= hi) {
+                problems.push(format!("{what} = {v} is outside [{lo}, {hi}]"));
+            }
+        }
+        for (what, a, after, b) in self.stage.orders() {
+            if a > b {
+                problems.push(format!(
+                    "{what} = {a} comes after {after} = {b}: the law never orders them so"
+                ));
+            }
+        }
+        for (what, v) in amounts {
+            if !(v.is_finite() && v >= 0.0) {
+                problems.push(format!("{what} = {v} is not a finite, non-negative number"));
+            }
+        }
+        if problems.is_empty()
+            && let Err(e) = self.sequence()
+        {
+            problems.push(format!("its next trial is not a valid sequence: {e}"));
+        }
+        problems
+    }
+
+    /// Parameters or path range of the state that differ from the configuration's.
+    fn config_problems(&self, fresh: &PaperLaw) -> Vec<String> {
         let mut problems = Vec::new();
         let (a, b) = (&self.params, &fresh.params);
         for (key, state, config) in [
@@ -668,10 +749,20 @@ impl PaperLaw {
                 self.s0, self.sf, fresh.s0, fresh.sf
             ));
         }
-        // Every switch point of the stage, then every step and speed.
-        let mut points: Vec<(&str, f64)> = Vec::new();
-        let mut amounts: Vec<(&str, f64)> = Vec::new();
-        match &self.stage {
+        problems
+    }
+}
+
+/// A named switch point or speed of a stage.
+type Named = (&'static str, f64);
+
+impl Stage {
+    /// Every switch point of the stage (to lie on the path), and every step and speed (to be
+    /// finite and non-negative).
+    fn points_and_amounts(&self) -> (Vec<Named>, Vec<Named>) {
+        let mut points: Vec<Named> = Vec::new();
+        let mut amounts: Vec<Named> = Vec::new();
+        match self {
             Stage::Single { pair, good } => {
                 points.extend([
                     ("pair 0: switch point s1", pair.s1),
@@ -714,17 +805,15 @@ impl PaperLaw {
                 ]);
             }
         }
-        let (lo, hi) = (fresh.s0, fresh.hi());
-        for (what, v) in points {
-            if !(v.is_finite() && v >= lo && v <= hi) {
-                problems.push(format!("{what} = {v} is outside [{lo}, {hi}]"));
-            }
-        }
-        // The order the law keeps (eq. (12) never lets a pair cross: `Pair::next`): a state
-        // that breaks it was not written by the law.
-        let mut ordered: Vec<(&str, f64, &str, f64)> = Vec::new();
+        (points, amounts)
+    }
+
+    /// The pairs of points the law keeps in order (eq. (12) never lets a pair cross:
+    /// `Pair::next`): a state that breaks one was not written by the law.
+    fn orders(&self) -> Vec<(&'static str, f64, &'static str, f64)> {
+        let mut ordered: Vec<(&'static str, f64, &'static str, f64)> = Vec::new();
         let mut pair = |name: &'static str, p: &Pair| ordered.push((name, p.s1, "its s2", p.s2));
-        match &self.stage {
+        match self {
             Stage::Single { pair: p, good } => {
                 pair("pair 0: switch point s1", p);
                 if let Some((g, _, _)) = good {
@@ -740,24 +829,7 @@ impl PaperLaw {
                 ordered.push(("split point s_c", sp.sc, "segment b's s1", sp.b.s1));
             }
         }
-        for (what, a, after, b) in ordered {
-            if a > b {
-                problems.push(format!(
-                    "{what} = {a} comes after {after} = {b}: the law never orders them so"
-                ));
-            }
-        }
-        for (what, v) in amounts {
-            if !(v.is_finite() && v >= 0.0) {
-                problems.push(format!("{what} = {v} is not a finite, non-negative number"));
-            }
-        }
-        if problems.is_empty()
-            && let Err(e) = self.sequence()
-        {
-            problems.push(format!("its next trial is not a valid sequence: {e}"));
-        }
-        problems
+        ordered
     }
 }
 
