@@ -46,6 +46,10 @@ enum Command {
         /// Print one JSON object instead of the report.
         #[arg(long)]
         json: bool,
+        /// With --json: add the joint path, the coefficients of equation (7) at every grid
+        /// point, the limits and the joint drives.
+        #[arg(long, requires = "json")]
+        detail: bool,
     },
 }
 
@@ -80,17 +84,28 @@ fn emit(text: &str) -> Result<()> {
 
 fn run(cli: Cli) -> Result<Status> {
     match cli.command {
-        Some(Command::Plan { grid, json }) => {
+        Some(Command::Plan { grid, json, detail }) => {
             let cfg = cli.experiment.load().context("loading the configuration")?;
             let scenario = cli.experiment.scenario_in(&cfg);
             cfg.scenario(&scenario)?;
             let grid = grid.unwrap_or(cfg.reference.grid);
-            let profile = crate::plan::solve(&cfg, &scenario, grid)?;
+            let path = cfg.path(&scenario)?;
+            let solved =
+                crate::plan::solve_model(cfg.model(&scenario, false)?, &path, grid, &scenario)?;
+            let profile = &solved.profile;
             if json {
-                let report = crate::plan::PlanReport::new(&scenario, grid, &profile);
+                let mut report = crate::plan::PlanReport::new(&scenario, grid, profile);
+                if detail {
+                    report.detail = Some(crate::plan::PlanDetail::new(&solved, &path)?);
+                }
                 emit(&(serde_json::to_string(&report)? + "\n"))?;
             } else {
-                emit(&crate::plan::report(&scenario, grid, &profile))?;
+                emit(&crate::plan::report(
+                    &scenario,
+                    grid,
+                    profile,
+                    &solved.solve_times,
+                ))?;
             }
             Ok(Status::Success)
         }

@@ -56,9 +56,16 @@ impl Experiment {
         let scenario = exp.scenario_in(&cfg);
         cfg.scenario(&scenario)?;
         let trials = run.trials.unwrap_or_else(|| cfg.trials(&scenario));
-        let model = cfg.model(&scenario, false)?;
+        // The model comes back with the speed reference the optimum's viscous friction rows
+        // were exact at: the learners and the trial controller see the same rows.
         let path = cfg.path(&scenario)?;
-        let profile = crate::plan::solve(&cfg, &scenario, cfg.reference.grid)?;
+        let solved = crate::plan::solve_model(
+            cfg.model(&scenario, false)?,
+            &path,
+            cfg.reference.grid,
+            &scenario,
+        )?;
+        let (model, profile) = (solved.model, solved.profile);
         let max_ticks = (cfg.loop_.max_trial_s * cfg.loop_.rate_hz).ceil().max(1.0) as u64;
         let beta = cfg.paper_params(Some(&scenario)).beta;
         Ok(Self {

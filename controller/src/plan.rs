@@ -1,9 +1,17 @@
 //! `launch plan`: the reference optimum of a scenario, without starting a plant.
+//!
+//! The optimum is [`common::reference::solve_exact`]'s: one reachability solve, or, with
+//! viscous joint friction, the solves that make its rows exact along the optimum; the model
+//! comes back with the speed reference of the last solve ([`solve_model`]), so that the
+//! learners and the trial controller see the rows the optimum was solved on. `launch plan
+//! --json --detail` adds what an independent check needs ([`PlanDetail`]).
 
 use anyhow::{Context, Result};
 use common::config::Config;
 use common::constraints::Constraints;
-use common::reference::{GridRows, Profile, Reachability};
+use common::model::{MAX_DOF, Model};
+use common::path::Path;
+use common::reference::{Profile, solve_exact};
 use serde::{Deserialize, Serialize};
 
 /// Solve the reference optimum of `scenario` on `grid` intervals (the controller's model).
@@ -38,13 +46,115 @@ pub fn plant_optimal_time(cfg: &Config, scenario: &str, grid: usize) -> Result<O
 pub fn solve_for(cfg: &Config, scenario: &str, grid: usize, plant: bool) -> Result<Profile> {
     let model = cfg.model(scenario, plant)?;
     let path = cfg.path(scenario)?;
+    Ok(solve_model(model, &path, grid, scenario)?.profile)
+}
+
+/// A reference optimum and what it was solved with.
+#[derive(Debug, Clone)]
+pub struct Solved {
+    /// The optimum.
+    pub profile: Profile,
+    /// The model with the speed reference its viscous friction's rows were exact at (the
+    /// model unchanged without viscous friction).
+    pub model: Model,
+    /// The time of each solve, s (more than one with viscous friction).
+    pub solve_times: Vec<f64>,
+}
+
+/// The reference optimum of `model` along `path` on `grid` intervals (`scenario` names it in
+/// errors).
+pub fn solve_model(model: Model, path: &Path, grid: usize, scenario: &str) -> Result<Solved> {
     let mut cons =
-        Constraints::new(model, path).with_context(|| format!("scenario `{scenario}`"))?;
-    let rows = GridRows::new(&mut cons, grid)
-        .with_context(|| format!("constraint rows of scenario `{scenario}`"))?;
-    Reachability::new(rows)
-        .solve()
-        .with_context(|| format!("reference optimum of scenario `{scenario}`"))
+        Constraints::new(model, path.clone()).with_context(|| format!("scenario `{scenario}`"))?;
+    let solved = solve_exact(&mut cons, grid)
+        .with_context(|| format!("reference optimum of scenario `{scenario}`"))?;
+    Ok(Solved {
+        profile: solved.profile,
+        model: cons.model().clone(),
+        solve_times: solved.times,
+    })
+}
+
+/// What `launch plan --json --detail` adds: the joint path and the coefficients of equation
+/// (7) at every grid point, the limits and the joint drives, for a check by another
+/// implementation (`tests/clients/dynamics_reference.py`). Per grid point, one value per
+/// joint (generalized coordinate); the torque of joint `i` is `c_i sddot + d_i sdot^2 + e_i +
+/// v_i sdot`, within `band_i` of it at a joint that rests along the path.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PlanDetail {
+    /// `q(s_k)`, rad (m).
+    pub q: Vec<Vec<f64>>,
+    /// `q'(s_k)`.
+    pub dq: Vec<Vec<f64>>,
+    /// `q''(s_k)`.
+    pub ddq: Vec<Vec<f64>>,
+    /// `c(s_k)`.
+    pub c: Vec<Vec<f64>>,
+    /// `d(s_k)`.
+    pub d: Vec<Vec<f64>>,
+    /// `e(s_k)`.
+    pub e: Vec<Vec<f64>>,
+    /// `v(s_k)`: viscous friction per unit `sdot`.
+    pub v: Vec<Vec<f64>>,
+    /// Static friction band at joints resting along the path.
+    pub band: Vec<Vec<f64>>,
+    /// Lower torque limits, N m.
+    pub tau_min: Vec<f64>,
+    /// Upper torque limits, N m.
+    pub tau_max: Vec<f64>,
+    /// Joint velocity limits (`None`: none).
+    pub velocity_limits: Vec<Option<f64>>,
+    /// Joint acceleration limits (`None`: none).
+    pub acceleration_limits: Vec<Option<f64>>,
+    /// Armature per joint, kg m^2.
+    pub armature: Vec<f64>,
+    /// Coulomb friction per joint, N m.
+    pub coulomb: Vec<f64>,
+    /// Viscous friction per joint, N m s/rad.
+    pub viscous: Vec<f64>,
+    /// The time of each solve, s.
+    pub solve_times: Vec<f64>,
+}
+
+impl PlanDetail {
+    /// The detail of `solved` along `path` at the optimum's grid points.
+    pub fn new(solved: &Solved, path: &Path) -> Result<Self> {
+        let model = &solved.model;
+        let n = model.n();
+        let mut cons = Constraints::new(model.clone(), path.clone())?;
+        let mut out = Self {
+            q: Vec::new(),
+            dq: Vec::new(),
+            ddq: Vec::new(),
+            c: Vec::new(),
+            d: Vec::new(),
+            e: Vec::new(),
+            v: Vec::new(),
+            band: Vec::new(),
+            tau_min: model.tau_min().to_vec(),
+            tau_max: model.tau_max().to_vec(),
+            velocity_limits: model.velocity_limits()[..n].to_vec(),
+            acceleration_limits: model.acceleration_limits()[..n].to_vec(),
+            armature: model.drives().armature[..n].to_vec(),
+            coulomb: model.drives().coulomb[..n].to_vec(),
+            viscous: model.drives().viscous[..n].to_vec(),
+            solve_times: solved.solve_times.clone(),
+        };
+        for &s in &solved.profile.s {
+            let gp = model.gen_on_path(&path.at(s), s)?;
+            let k = cons.eval_coeffs(s)?;
+            let row = |v: &[f64; MAX_DOF]| v[..n].to_vec();
+            out.q.push(row(&gp.g));
+            out.dq.push(row(&gp.dg));
+            out.ddq.push(row(&gp.ddg));
+            out.c.push(row(&k.c));
+            out.d.push(row(&k.d));
+            out.e.push(row(&k.e));
+            out.v.push(row(&k.v));
+            out.band.push(row(&k.band));
+        }
+        Ok(out)
+    }
 }
 
 /// The JSON object printed by `launch plan --json`.
@@ -66,6 +176,9 @@ pub struct PlanReport {
     pub profile: Vec<[f64; 2]>,
     /// `sddot` per grid interval.
     pub sddot: Vec<f64>,
+    /// `--detail`: the joint path, the coefficients, the limits and the drives.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub detail: Option<PlanDetail>,
 }
 
 impl PlanReport {
@@ -81,12 +194,14 @@ impl PlanReport {
             mvc: pairs(&p.mvc),
             profile: pairs(&p.sdot),
             sddot: p.sddot.clone(),
+            detail: None,
         }
     }
 }
 
-/// The human-readable report.
-pub fn report(scenario: &str, grid: usize, p: &Profile) -> String {
+/// The human-readable report (`solve_times`: the time of each solve, more than one with
+/// viscous friction).
+pub fn report(scenario: &str, grid: usize, p: &Profile, solve_times: &[f64]) -> String {
     let fmt = |v: &[f64]| {
         v.iter()
             .map(|s| format!("{s:.4}"))
@@ -97,6 +212,14 @@ pub fn report(scenario: &str, grid: usize, p: &Profile) -> String {
     out += &format!("scenario        {scenario}\n");
     out += &format!("grid            {grid} intervals (reachability, rest to rest)\n");
     out += &format!("optimal time    {:.6} s\n", p.time);
+    if solve_times.len() > 1 {
+        out += &format!(
+            "solves          {} (viscous friction's rows made exact along the optimum; first \
+             {:.6} s)\n",
+            solve_times.len(),
+            solve_times[0]
+        );
+    }
     out += &format!("switch points   [{}]\n", fmt(&p.switch_points));
     out += &format!("MVC contacts    [{}]\n", fmt(&p.mvc_contacts));
     let peak = p.sdot.iter().cloned().fold(0.0, f64::max);

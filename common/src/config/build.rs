@@ -5,7 +5,8 @@ use super::error::ConfigError;
 use super::schema::{Config, Mismatch, PathConfig, RobotConfig, Scenario, SpaceConfig};
 use crate::learning::PaperParams;
 use crate::model::{
-    Arm3d, Arm3dSpace, DualArm, DualArmParams, MAX_DOF, Model, PathSpace, SerialArm, ToolPath,
+    Arm3d, Arm3dSpace, Drives, DualArm, DualArmParams, MAX_DOF, Model, PathSpace, SerialArm,
+    ToolPath,
 };
 use crate::path::{Path, Shape, Spline};
 
@@ -150,13 +151,14 @@ impl Config {
     /// (with the mismatch applied).
     pub fn model(&self, name: &str, plant: bool) -> Result<Model, ConfigError> {
         let sc = self.scenario(name)?;
+        self.validate_drives(name)?;
         let mm = if plant {
             sc.plant_mismatch.clone()
         } else {
             Mismatch::default()
         };
         Ok(match &sc.robot {
-            RobotConfig::PaperDualArm => {
+            RobotConfig::PaperDualArm { .. } => {
                 let mut p = DualArmParams::paper();
                 p.payload_mass *= mm.payload_mass_scale;
                 p.inertia_scale *= mm.inertia_scale;
@@ -173,6 +175,7 @@ impl Config {
                 gravity,
                 velocity_limits,
                 acceleration_limits,
+                ..
             } => {
                 let masses: Vec<f64> = masses.iter().map(|m| m * mm.link_mass_scale).collect();
                 let mut arm =
@@ -201,7 +204,9 @@ impl Config {
                     SpaceConfig::Joint => PathSpace::Joint,
                     SpaceConfig::Task => PathSpace::Task,
                 };
-                Model::planar(arm, space)
+                let n = arm.n();
+                let drives = self.drives(name, &sc.robot, n, None)?;
+                self.with_drives(name, Model::planar(arm, space), drives)?
             }
             RobotConfig::Urdf {
                 file,
@@ -212,6 +217,7 @@ impl Config {
                 acceleration_limits,
                 space,
                 ik_seed,
+                ..
             } => {
                 let mut arm = self
                     .urdf_arm(
@@ -262,8 +268,61 @@ impl Config {
                         Arm3dSpace::Tool(Box::new(tool))
                     }
                 };
-                Model::spatial(arm, space)
+                let urdf: Vec<(f64, f64)> =
+                    arm.joints().iter().map(|j| (j.friction, j.damping)).collect();
+                let drives = self.drives(name, &sc.robot, arm.n(), Some(&urdf))?;
+                self.with_drives(name, Model::spatial(arm, space), drives)?
             }
+        })
+    }
+
+    /// The joint drives of scenario `name`'s robot table `robot` with `n` joints: the
+    /// config's lists (ranges checked by `validate`; their lengths here), each list not given
+    /// from the URDF's `(friction, damping)` per joint where there is a URDF.
+    fn drives(
+        &self,
+        name: &str,
+        robot: &RobotConfig,
+        n: usize,
+        urdf: Option<&[(f64, f64)]>,
+    ) -> Result<Drives, ConfigError> {
+        let [(_, armature), (_, coulomb), (_, viscous)] = robot.drive_lists();
+        for (key, list) in robot.drive_lists() {
+            if let Some(v) = list
+                && v.len() != n
+            {
+                return Err(ConfigError::Range {
+                    key: format!("scenarios.{name}.robot.{key}"),
+                    value: format!("{} values", v.len()),
+                    expected: format!("one per joint: {n}"),
+                });
+            }
+        }
+        let from_urdf = |pick: fn(&(f64, f64)) -> f64| -> Option<Vec<f64>> {
+            let values: Vec<f64> = urdf?.iter().map(pick).collect();
+            values.iter().any(|&v| v != 0.0).then_some(values)
+        };
+        let urdf_coulomb = from_urdf(|d| d.0);
+        let urdf_viscous = from_urdf(|d| d.1);
+        Drives::from_lists(
+            n,
+            armature,
+            coulomb.or(urdf_coulomb.as_deref()),
+            viscous.or(urdf_viscous.as_deref()),
+        )
+        .map_err(|e| ConfigError::Range {
+            key: format!("scenarios.{name}.robot"),
+            value: "armature and friction".into(),
+            expected: e.to_string(),
+        })
+    }
+
+    /// `model` with `drives`, the refusal named under scenario `name`'s robot table.
+    fn with_drives(&self, name: &str, model: Model, drives: Drives) -> Result<Model, ConfigError> {
+        model.with_drives(drives).map_err(|e| ConfigError::Range {
+            key: format!("scenarios.{name}.robot"),
+            value: "armature and friction".into(),
+            expected: e.to_string(),
         })
     }
 

@@ -468,12 +468,22 @@ pub struct ViewerConfig {
     pub sink: String,
 }
 
-/// A robot model.
+/// A robot model. The kinds whose generalized coordinates are their joints (`serial`, `urdf`)
+/// take joint drives ([`crate::model::Drives`]): `armature` and `friction`, one value per
+/// joint each; the dual arm refuses them by name (its coordinates are the payload's pose).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum RobotConfig {
     /// The paper's dual arm, Table 1 (the conventions of [`crate::model::dual_arm`]).
-    PaperDualArm,
+    PaperDualArm {
+        /// Not for this kind: refused by [`Config::validate`] (the keys are read to name
+        /// them in the error).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        armature: Option<Vec<f64>>,
+        /// Not for this kind, as `armature`.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        friction: Option<FrictionConfig>,
+    },
     /// A planar serial arm of uniform rods, base at the origin.
     Serial {
         /// Link lengths, m.
@@ -492,6 +502,14 @@ pub enum RobotConfig {
         /// Optional joint acceleration limits `|qdd_i| <= a_i`, rad/s^2, one per link.
         #[serde(default)]
         acceleration_limits: Option<Vec<f64>>,
+        /// Optional reflected rotor inertia of each joint's drive, kg m^2, one per link
+        /// (finite, `>= 0`): added to the mass matrix's diagonal, as MuJoCo's and
+        /// pinocchio's `armature`.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        armature: Option<Vec<f64>>,
+        /// Optional joint friction ([`FrictionConfig`]).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        friction: Option<FrictionConfig>,
     },
     /// A serial arm in 3D from a URDF file (revolute, continuous and prismatic joints; see
     /// [`crate::model::urdf`] for what is accepted). Paths are in joint space (one coordinate
@@ -531,7 +549,58 @@ pub enum RobotConfig {
         /// down, wrist flipped or not).
         #[serde(default)]
         ik_seed: Option<Vec<f64>>,
+        /// Optional reflected rotor inertia of each moving joint's drive, kg m^2 (kg for a
+        /// prismatic joint), one per moving joint (finite, `>= 0`): added to the mass
+        /// matrix's diagonal, as MuJoCo's and pinocchio's `armature`.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        armature: Option<Vec<f64>>,
+        /// Optional joint friction ([`FrictionConfig`]); each list given replaces what the
+        /// URDF's `<dynamics friction=".." damping=".."/>` says for every joint (the config
+        /// wins), a list not given keeps the URDF's values (zero where it has none).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        friction: Option<FrictionConfig>,
     },
+}
+
+impl RobotConfig {
+    /// The joint drives' keys of the table: `armature`, `friction.coulomb`,
+    /// `friction.viscous`, each with its list if given.
+    pub fn drive_lists(&self) -> [(&'static str, Option<&[f64]>); 3] {
+        let (armature, friction) = match self {
+            RobotConfig::PaperDualArm { armature, friction }
+            | RobotConfig::Serial {
+                armature, friction, ..
+            }
+            | RobotConfig::Urdf {
+                armature, friction, ..
+            } => (armature, friction),
+        };
+        let f = friction.as_ref();
+        [
+            ("armature", armature.as_deref()),
+            ("friction.coulomb", f.and_then(|f| f.coulomb.as_deref())),
+            ("friction.viscous", f.and_then(|f| f.viscous.as_deref())),
+        ]
+    }
+}
+
+/// Joint friction of a robot table, `friction = { coulomb = [..], viscous = [..] }` (each list
+/// optional; one value per joint, finite and `>= 0`). The torque a joint needs gains
+/// `coulomb_i sign(qd_i) + viscous_i qd_i`; at rest the Coulomb friction holds the joint
+/// against any torque up to `coulomb_i` (static friction as large as the kinetic). The
+/// planner's rows are exact for the Coulomb friction of a joint that moves along the path and
+/// hold whichever way it acts at one that rests there; the viscous term is bounded by rows
+/// made exact along the optimum ([`crate::constraints::viscous`]). The plant simulates both,
+/// the Coulomb friction as stick-slip ([`crate::sim::PlantSim`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FrictionConfig {
+    /// Coulomb friction of each joint, N m (N for a prismatic joint), against the motion.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub coulomb: Option<Vec<f64>>,
+    /// Viscous friction of each joint, N m s/rad (N s/m for a prismatic joint).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub viscous: Option<Vec<f64>>,
 }
 
 /// A payload held by a URDF arm's tool.

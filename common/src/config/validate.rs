@@ -344,6 +344,43 @@ impl Config {
         })
     }
 
+    /// A scenario's joint drives (`armature`, `friction.coulomb`, `friction.viscous` of its
+    /// robot table): refused for the dual arm, finite and `>= 0`, one per link of a serial
+    /// arm (a URDF arm's joint count is checked where its file is read).
+    pub(super) fn validate_drives(&self, name: &str) -> Result<(), ConfigError> {
+        let sc = self.scenario(name)?;
+        for (key, list) in sc.robot.drive_lists() {
+            let Some(values) = list else { continue };
+            let key = format!("scenarios.{name}.robot.{key}");
+            match &sc.robot {
+                RobotConfig::PaperDualArm { .. } => {
+                    return Err(ConfigError::Range {
+                        key,
+                        value: format!("{values:?}"),
+                        expected: "no joint drives for robot kind `paper-dual-arm`: its                                    generalized coordinates are the payload's pose, not joints                                    (armature and friction are for kinds `serial` and `urdf`)"
+                            .into(),
+                    });
+                }
+                RobotConfig::Serial { lengths, .. } => check(
+                    &key,
+                    format!("{} values", values.len()),
+                    values.len() == lengths.len(),
+                    "one per link",
+                )?,
+                RobotConfig::Urdf { .. } => {}
+            }
+            for (k, v) in values.iter().enumerate() {
+                check(
+                    &format!("{key}[{k}]"),
+                    v,
+                    v.is_finite() && *v >= 0.0,
+                    "finite and >= 0",
+                )?;
+            }
+        }
+        Ok(())
+    }
+
     fn validate_scenario(&self, name: &str) -> Result<(), ConfigError> {
         let sc = self.scenario(name)?;
         let m = &sc.plant_mismatch;
@@ -420,6 +457,7 @@ impl Config {
                 "(0, 1] path units",
             )?;
         }
+        self.validate_drives(name)?;
         if let RobotConfig::Serial {
             lengths,
             masses,

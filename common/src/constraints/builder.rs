@@ -5,16 +5,23 @@
 //! generalized coordinates are the joints, [`Model::gen_are_joints`]).
 //!
 //! The joint rows follow the torque rows in every [`Rows`] (at most `2 m + 3 m = 40` rows for
-//! `m = 8`, within [`crate::constraints::rows::MAX_POINT_ROWS`]), so the reference solvers, the
-//! MVC and the learners see them without knowing where each row came from. A new kind of
-//! constraint is a producer of rows in a file of its own, called from [`Constraints::rows`].
+//! `m = 8`, `4 m + 3 m = 56` with viscous friction, within
+//! [`crate::constraints::rows::MAX_POINT_ROWS`]), so the reference solvers, the MVC and the
+//! learners see them without knowing where each row came from. A new kind of constraint is a
+//! producer of rows in a file of its own, called from [`Constraints::rows`].
+//!
+//! The model's joint drives enter through equation (7)'s coefficients (armature in `c` and
+//! `d`, Coulomb friction in `e` and its static band) and, for viscous friction, through the
+//! rows of [`super::viscous`], exact at the model's speed reference
+//! ([`crate::model::SpeedReference`]: the reference optimum once it is solved) or, without
+//! one, at the maximum velocity curve of the rows without the viscous terms.
 
 use super::error::ConstraintError;
 use super::joint_limits::{JointAcceleration, JointVelocity};
 use super::rows::{AccelBounds, Rows};
 use super::torque_box::{TorqueBox, padded_square};
 use super::zonotope::Zonotope;
-use crate::model::{MAX_DOF, Model, PathCoeffs};
+use crate::model::{MAX_DOF, Model, PathCoeffs, SpeedReference};
 use crate::path::{Path, PathPoint};
 
 /// The torque rows' producer of the actuation.
@@ -162,16 +169,69 @@ impl Constraints {
         &self.acc.0[..self.model.n()]
     }
 
+    /// Sets (or clears) the speed profile the viscous friction's rows are exact at, on this
+    /// builder's model (see [`Model::set_speed_reference`]).
+    pub fn set_speed_reference(&mut self, reference: Option<SpeedReference>) {
+        self.model.set_speed_reference(reference);
+    }
+
+    /// Whether the model has viscous friction (whose rows depend on a speed reference).
+    pub fn has_viscous(&self) -> bool {
+        self.model.drives().has_viscous()
+    }
+
     /// Constraint rows at `s`: the torque rows, then each joint's velocity and acceleration
     /// rows.
     pub fn rows(&mut self, s: f64, rows: &mut Rows) -> Result<(), ConstraintError> {
         self.eval_coeffs(s)?;
+        let n = self.coeffs.n;
+        let viscous_at = if self.coeffs.v[..n].iter().any(|&v| v != 0.0) {
+            Some(self.viscous_speed(s, rows)?)
+        } else {
+            None
+        };
         rows.count = 0;
+        self.torque_rows(s, viscous_at, rows)?;
+        self.joint_rows(s, rows)
+    }
+
+    /// The speed `sdot` at `s` the viscous rows are exact at: the model's speed reference
+    /// there, else the maximum velocity curve of the rows without the viscous terms (written
+    /// into `rows` to find it), else 1 where that is unbounded.
+    fn viscous_speed(&mut self, s: f64, rows: &mut Rows) -> Result<f64, ConstraintError> {
+        if let Some(r) = self.model.speed_reference() {
+            return Ok(r.at(s).sqrt());
+        }
+        rows.count = 0;
+        self.torque_rows(s, None, rows)?;
+        self.joint_rows(s, rows)?;
+        let x = rows.velocity_range().x_hi;
+        Ok(if x.is_finite() && x > 0.0 {
+            x.sqrt()
+        } else if x > 0.0 {
+            1.0
+        } else {
+            1e-6
+        })
+    }
+
+    /// The torque rows at `s` (coefficients evaluated there), appended to `rows`.
+    fn torque_rows(
+        &self,
+        s: f64,
+        viscous_at: Option<f64>,
+        rows: &mut Rows,
+    ) -> Result<(), ConstraintError> {
         let limits = (&self.tau_min, &self.tau_max);
         match &self.kind {
-            Actuation::Square(b) => b.rows(&self.coeffs, limits, s, rows)?,
-            Actuation::Zonotope(z) => z.rows(&self.coeffs, limits, s, rows)?,
+            Actuation::Square(b) => b.rows(&self.coeffs, limits, s, viscous_at, rows),
+            Actuation::Zonotope(z) => z.rows(&self.coeffs, limits, s, rows),
         }
+    }
+
+    /// Each joint's velocity and acceleration rows at `s` (the point evaluated there),
+    /// appended to `rows`.
+    fn joint_rows(&self, s: f64, rows: &mut Rows) -> Result<(), ConstraintError> {
         if self.has_joint_limits() {
             // q'(s), q''(s): the path's own derivatives in joint space, through the inverse
             // kinematics in task space.
@@ -199,12 +259,16 @@ impl Constraints {
     }
 
     /// Generalized force `w = c u + d x + e` the actuators must produce for `sddot = u` at
-    /// `sdot^2 = x` (at the last evaluated `s`).
+    /// `sdot^2 = x` (at the last evaluated `s`), with the viscous friction `v sqrt(x)` where
+    /// the model has it (exact: no row's bound).
     pub fn required_force(&self, u: f64, x: f64) -> [f64; MAX_DOF] {
         let c = &self.coeffs;
         let mut w = [0.0; MAX_DOF];
         for i in 0..c.n {
             w[i] = c.c[i] * u + c.d[i] * x + c.e[i];
+            if c.v[i] != 0.0 {
+                w[i] += c.v[i] * x.max(0.0).sqrt();
+            }
         }
         w
     }

@@ -19,8 +19,8 @@
 //! (an active-set method warm-started from the previous tick, fixed-size, no heap).
 //!
 //! Files, bottom up: [`rows`] (the rows and what they alone give), [`error`], one producer of
-//! rows per kind of constraint ([`torque_box`], [`zonotope`], [`joint_limits`]: velocity and
-//! acceleration), [`builder`] ([`Constraints`]: the rows of a model along a path, from the
+//! rows per kind of constraint ([`viscous`]: a torque bound with a viscous friction term,
+//! [`torque_box`], [`zonotope`], [`joint_limits`]: velocity and acceleration), [`builder`] ([`Constraints`]: the rows of a model along a path, from the
 //! producers), [`torque_qp`] (the redundant case's torque allocation, clarabel),
 //! [`allocation`] (the same allocation, active set).
 
@@ -31,6 +31,7 @@ pub mod joint_limits;
 pub mod rows;
 pub mod torque_box;
 pub mod torque_qp;
+pub mod viscous;
 pub mod zonotope;
 
 pub use allocation::TorqueAllocator;

@@ -1,9 +1,16 @@
 //! Torque rows of a square actuation (`m = n`): `tau = B^-1 (c u + d x + e)` inside the box
 //! `tau_min <= tau <= tau_max`, two rows per actuator, `+-(B^-1 c)_i u + +-(B^-1 d)_i x <=
 //! tau_max_i - (B^-1 e)_i` (and the lower bound's). For a serial arm `B = I`.
+//!
+//! With joint drives (`B = I`): a joint's static friction band (`band_i`, at a joint that
+//! rests along the path) tightens both of its rows by `band_i`, so that they hold whichever
+//! way the friction acts; its viscous term `v_i sdot` makes each of its rows one with
+//! `+-v_i sqrt(x)`, whose rows [`super::viscous`] writes (exact at the speed given, or left
+//! out where none is given: only for an estimate of the maximum velocity curve).
 
 use super::error::ConstraintError;
 use super::rows::Rows;
+use super::viscous;
 use crate::model::{MAX_DOF, PathCoeffs};
 use nalgebra::SMatrix;
 
@@ -29,12 +36,14 @@ pub(super) fn padded_square(c: &PathCoeffs) -> SMatrix<f64, MAX_DOF, MAX_DOF> {
 }
 
 impl TorqueBox {
-    /// The rows at `s` (coefficients `c` of equation (7) there) into `rows`.
+    /// The rows at `s` (coefficients `c` of equation (7) there) into `rows`; the viscous
+    /// terms' rows exact at `sdot = viscous_at` (`None`: the viscous terms left out).
     pub fn rows(
         &self,
         c: &PathCoeffs,
         (tau_min, tau_max): (&[f64; MAX_DOF], &[f64; MAX_DOF]),
         s: f64,
+        viscous_at: Option<f64>,
         rows: &mut Rows,
     ) -> Result<(), ConstraintError> {
         let (n, m) = (c.n, c.m);
@@ -56,10 +65,29 @@ impl TorqueBox {
                 dst[..n].copy_from_slice(&sol.as_slice()[..n]);
             }
         }
-        // At most 2 m <= 16 rows: always within a `Rows`' capacity.
+        // At most 2 m <= 16 rows, or 4 m with viscous friction: always within a `Rows`'
+        // capacity beside the joint limits' 3 m.
         for i in 0..m {
-            rows.push(ci[i], di[i], tau_max[i] - ei[i]);
-            rows.push(-ci[i], -di[i], ei[i] - tau_min[i]);
+            let (band, v) = if self.identity {
+                (c.band[i], c.v[i])
+            } else {
+                (0.0, 0.0)
+            };
+            let (hi, lo) = if band != 0.0 {
+                (tau_max[i] - ei[i] - band, ei[i] - band - tau_min[i])
+            } else {
+                (tau_max[i] - ei[i], ei[i] - tau_min[i])
+            };
+            match viscous_at {
+                Some(y0) if v != 0.0 => {
+                    viscous::push_rows(rows, (ci[i], di[i], hi), v, y0);
+                    viscous::push_rows(rows, (-ci[i], -di[i], lo), -v, y0);
+                }
+                _ => {
+                    rows.push(ci[i], di[i], hi);
+                    rows.push(-ci[i], -di[i], lo);
+                }
+            }
         }
         Ok(())
     }

@@ -26,13 +26,11 @@
 //!
 //! Evaluation never allocates: per-call buffers live in an [`Arm3dWorkspace`].
 
-use super::coeffs::MAX_DOF;
+use super::coeffs::{MAX_DOF, MassMatrix};
 use super::spatial::{Force, Mat3, Motion, Pose, SpatialInertia, Transform, Vec3, skew};
 use super::urdf::{ChainSpec, JointKind, JointLimits, JointModel, UrdfLoadError, parse_chain_str};
 use nalgebra::{Cholesky, SMatrix, SVector};
 
-/// A joint-space matrix, [`MAX_DOF`] square; the first `n` rows and columns are used.
-pub type MassMatrix = SMatrix<f64, MAX_DOF, MAX_DOF>;
 /// A geometric Jacobian `[v; w]`, `6 x MAX_DOF`; the first `n` columns are used.
 pub type Jacobian = SMatrix<f64, 6, MAX_DOF>;
 

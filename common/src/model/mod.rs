@@ -16,12 +16,16 @@
 //!
 //! Files, bottom up (each imports only the ones before it):
 //! - [`kinematics`]: two-link inverse kinematics, [`KinematicsError`], angle wrapping;
-//! - [`coeffs`]: [`PathCoeffs`] (equation (7) at one `s`), [`GenPoint`], [`MAX_DOF`];
+//! - [`coeffs`]: [`PathCoeffs`] (equation (7) at one `s`), [`GenPoint`], [`MAX_DOF`],
+//!   [`MassMatrix`];
+//! - [`drives`]: the joint drives every joint-space kind shares ([`Drives`]: armature,
+//!   Coulomb and viscous friction) and the speed profile the viscous rows are exact at
+//!   ([`SpeedReference`]);
 //! - [`chain`]: a planar serial chain: forward kinematics, Jacobian, RNEA, energy;
 //! - [`serial`]: a fully actuated planar arm ([`SerialArm`]) and its forward dynamics;
 //! - [`dual_arm`]: the paper's two arms holding one payload ([`DualArm`]);
 //! - [`robot`]: the seam a robot kind implements ([`Robot`]) and [`Model`], the one type the
-//!   rest of the crate uses;
+//!   rest of the crate uses (the kind and its drives);
 //! - [`path_check`]: whether a whole path is reachable and away from singular poses;
 //! - [`spatial`]: 3D rigid-body algebra (Featherstone's spatial vectors) on nalgebra types;
 //! - [`urdf`]: a serial chain read from URDF, fixed joints merged ([`UrdfLoadError`]);
@@ -41,6 +45,7 @@
 pub mod arm3d;
 pub mod chain;
 pub mod coeffs;
+pub mod drives;
 pub mod dual_arm;
 pub mod kinds;
 pub mod kinematics;
@@ -51,9 +56,10 @@ pub mod spatial;
 pub mod tool_path;
 pub mod urdf;
 
-pub use arm3d::{Arm3d, Arm3dWorkspace, DEFAULT_GRAVITY, Jacobian, MassMatrix};
+pub use arm3d::{Arm3d, Arm3dWorkspace, DEFAULT_GRAVITY, Jacobian};
 pub use chain::{Chain, Link};
-pub use coeffs::{GenPoint, MAX_DOF, PathCoeffs};
+pub use coeffs::{GenPoint, MAX_DOF, MassMatrix, PathCoeffs};
+pub use drives::{Drives, DrivesError, SpeedReference};
 pub use dual_arm::{DualArm, DualArmCache, DualArmParams};
 pub use kinds::planar::PlanarArm;
 pub use kinds::spatial::{Arm3dSpace, SpatialArm};
@@ -62,7 +68,7 @@ pub use kinematics::{
     wrap_angle,
 };
 pub use path_check::{check_path_kinematics, singularity_margin};
-pub use robot::{Drawing, MAX_DRAWN_SEGMENTS, Model, ModelWorkspace, Robot};
+pub use robot::{Drawing, FrictionState, MAX_DRAWN_SEGMENTS, Model, ModelWorkspace, Robot};
 pub use serial::{PathSpace, SerialArm, SerialWorkspace};
 pub use spatial::{Force, Motion, Pose, SpatialInertia, Transform};
 pub use tool_path::ToolPath;

@@ -11,11 +11,21 @@
 //! joints, generalized and path coordinates; its limits; what its path check measures; and
 //! its drawing for the viewer. The kinds are in `super::kinds` (one file each); a new kind is
 //! a file there and its table in the configuration schema.
+//!
+//! What every kind whose generalized coordinates are its joints shares lives in [`Model`]:
+//! the joint drives ([`Drives`]: armature and friction), added to the kind's inverse
+//! dynamics, mass matrix, forward dynamics, energy and path coefficients, and the speed
+//! profile the viscous friction's constraint rows are exact at ([`SpeedReference`]). Without
+//! drives every number is the kind's own, bit for bit (the terms are added only where they
+//! are non-zero).
 
-use super::coeffs::{GenPoint, MAX_DOF, PathCoeffs};
+use super::coeffs::{GenPoint, MAX_DOF, MassMatrix, PathCoeffs};
+use super::drives::{Drives, DrivesError, SpeedReference};
 use super::kinematics::KinematicsError;
 use crate::path::{Path, PathPoint};
+use nalgebra::{Cholesky, SVector};
 use std::any::Any;
+use std::sync::Arc;
 
 /// Most link segments a planar robot's [`Drawing`] holds.
 pub const MAX_DRAWN_SEGMENTS: usize = 8;
@@ -197,19 +207,44 @@ pub trait Robot: RobotObject + std::fmt::Debug + Send + Sync {
 
     /// Coefficients `c, d, e, B` of equation (7) at an evaluated path point (`out.n`, `out.m`
     /// set already); by default `c = ID(g, 0, g')`, `d = ID(g, g', g'')` without gravity,
-    /// `e = ID(g, 0, 0)`.
+    /// `e = ID(g, 0, 0)`. Returns the point's generalized coordinates (`g`, `g'`, `g''`).
     fn path_coeffs_at(
         &self,
         p: &PathPoint,
         s: f64,
         out: &mut PathCoeffs,
-    ) -> Result<(), KinematicsError> {
+    ) -> Result<GenPoint, KinematicsError> {
         let gp = self.gen_on_path(p, s)?;
         let z = [0.0; MAX_DOF];
         self.inverse_dynamics(&gp.g, &z, &gp.dg, 0.0, s, &mut out.c)?;
         self.inverse_dynamics(&gp.g, &gp.dg, &gp.ddg, 0.0, s, &mut out.d)?;
         self.inverse_dynamics(&gp.g, &z, &z, 1.0, s, &mut out.e)?;
-        self.input_matrix(&gp.g, s, &mut out.b)
+        self.input_matrix(&gp.g, s, &mut out.b)?;
+        Ok(gp)
+    }
+
+    /// The mass matrix `M(g)` into the first `n` rows and columns of `out` (the rest is left);
+    /// by default its columns `ID(g, 0, e_j)` without gravity. `ws` from
+    /// [`Robot::workspace`].
+    fn mass_matrix(
+        &self,
+        g: &[f64],
+        s: f64,
+        _ws: &mut ModelWorkspace,
+        out: &mut MassMatrix,
+    ) -> Result<(), KinematicsError> {
+        let n = self.n();
+        let z = [0.0; MAX_DOF];
+        let mut col = [0.0; MAX_DOF];
+        for j in 0..n {
+            let mut e = [0.0; MAX_DOF];
+            e[j] = 1.0;
+            self.inverse_dynamics(g, &z, &e, 0.0, s, &mut col)?;
+            for i in 0..n {
+                out[(i, j)] = col[i];
+            }
+        }
+        Ok(())
     }
 
     /// Forward dynamics: `gdd` from `g`, `gd` and the actuator torques, with `ws` from
@@ -319,106 +354,184 @@ pub trait Robot: RobotObject + std::fmt::Debug + Send + Sync {
     }
 }
 
-/// A robot model: one kind behind [`Robot`].
+/// A robot model: one kind behind [`Robot`], its joint drives, and the speed profile its
+/// viscous friction's rows are exact at (module docs).
 #[derive(Debug)]
-pub struct Model(Box<dyn Robot>);
+pub struct Model {
+    robot: Box<dyn Robot>,
+    drives: Drives,
+    speed: Option<Arc<SpeedReference>>,
+}
 
 impl Clone for Model {
     fn clone(&self) -> Self {
-        Self(self.0.clone_robot())
+        Self {
+            robot: self.robot.clone_robot(),
+            drives: self.drives,
+            speed: self.speed.clone(),
+        }
     }
 }
 
 impl PartialEq for Model {
     fn eq(&self, other: &Self) -> bool {
-        self.0.eq_robot(other.0.as_ref())
+        self.robot.eq_robot(other.robot.as_ref())
+            && self.drives == other.drives
+            && self.speed.as_deref() == other.speed.as_deref()
     }
 }
 
+/// How each joint's Coulomb friction acts over a step of the plant's stick-slip simulation
+/// ([`Model::forward_dynamics_stick`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FrictionState {
+    /// A slipping joint's direction of motion (`+1`, `-1`): its friction is `fc_i dir_i`.
+    pub dir: [f64; MAX_DOF],
+    /// Stuck joints: no acceleration, the friction whatever holds them.
+    pub stuck: [bool; MAX_DOF],
+}
+
 impl Model {
-    /// The model of a robot kind.
+    /// The model of a robot kind (no joint drives).
     pub fn new<R: Robot + 'static>(robot: R) -> Self {
-        Self(Box::new(robot))
+        Self {
+            robot: Box::new(robot),
+            drives: Drives::NONE,
+            speed: None,
+        }
+    }
+
+    /// The same model with joint drives (armature, friction): refused for a kind whose
+    /// generalized coordinates are not its joints, or whose actuators are not one per joint
+    /// (unless `drives` is all zero), and for values beyond the joint count.
+    pub fn with_drives(mut self, drives: Drives) -> Result<Self, DrivesError> {
+        if drives.is_none() {
+            self.drives = drives;
+            return Ok(self);
+        }
+        if !(self.gen_are_joints() && self.input_is_identity() && self.n() == self.m()) {
+            return Err(DrivesError::NotJoints);
+        }
+        let n = self.n();
+        for (what, v) in [
+            ("armature", &drives.armature),
+            ("coulomb", &drives.coulomb),
+            ("viscous", &drives.viscous),
+        ] {
+            if let Some(k) = (0..MAX_DOF).find(|&k| !(v[k].is_finite() && v[k] >= 0.0)) {
+                return Err(DrivesError::Value {
+                    what,
+                    joint: k,
+                    value: v[k],
+                });
+            }
+            if v[n..].iter().any(|&x| x != 0.0) {
+                return Err(DrivesError::Count {
+                    what,
+                    got: MAX_DOF,
+                    expected: n,
+                });
+            }
+        }
+        self.drives = drives;
+        Ok(self)
+    }
+
+    /// The joint drives.
+    pub fn drives(&self) -> &Drives {
+        &self.drives
+    }
+
+    /// Sets (or, with `None`, clears) the speed profile the viscous friction's constraint rows
+    /// are exact at; without one they are exact at the maximum velocity curve of the rows
+    /// without it (`crate::constraints::viscous`).
+    pub fn set_speed_reference(&mut self, reference: Option<SpeedReference>) {
+        self.speed = reference.map(Arc::new);
+    }
+
+    /// The speed profile the viscous friction's rows are exact at, if set.
+    pub fn speed_reference(&self) -> Option<&SpeedReference> {
+        self.speed.as_deref()
     }
 
     /// The kind behind it.
     pub fn robot(&self) -> &dyn Robot {
-        self.0.as_ref()
+        self.robot.as_ref()
     }
 
     /// The kind, if it is an `R`.
     pub fn kind<R: Robot + 'static>(&self) -> Option<&R> {
-        self.0.as_any().downcast_ref::<R>()
+        self.robot.as_any().downcast_ref::<R>()
     }
 
     /// The kind, if it is an `R`, to change its parameters (a test's, a tool's).
     pub fn kind_mut<R: Robot + 'static>(&mut self) -> Option<&mut R> {
-        self.0.as_any_mut().downcast_mut::<R>()
+        self.robot.as_any_mut().downcast_mut::<R>()
     }
 
     /// Number of equations `n` (= generalized coordinates).
     pub fn n(&self) -> usize {
-        self.0.n()
+        self.robot.n()
     }
 
     /// Number of actuators `m`.
     pub fn m(&self) -> usize {
-        self.0.m()
+        self.robot.m()
     }
 
     /// Number of measured joints.
     pub fn joints(&self) -> usize {
-        self.0.joints()
+        self.robot.joints()
     }
 
     /// Dimension a path for this model must have.
     pub fn path_dim(&self) -> usize {
-        self.0.path_dim()
+        self.robot.path_dim()
     }
 
     /// See [`Robot::path_is_gen`].
     pub fn path_is_gen(&self) -> bool {
-        self.0.path_is_gen()
+        self.robot.path_is_gen()
     }
 
     /// See [`Robot::wrapped_path_coords`].
     pub fn wrapped_path_coords(&self) -> &'static [usize] {
-        self.0.wrapped_path_coords()
+        self.robot.wrapped_path_coords()
     }
 
     /// See [`Robot::gen_are_joints`].
     pub fn gen_are_joints(&self) -> bool {
-        self.0.gen_are_joints()
+        self.robot.gen_are_joints()
     }
 
     /// See [`Robot::input_is_identity`].
     pub fn input_is_identity(&self) -> bool {
-        self.0.input_is_identity()
+        self.robot.input_is_identity()
     }
 
     /// Joint velocity limits (rad/s or m/s), one per joint, `None` where there is none.
     pub fn velocity_limits(&self) -> [Option<f64>; MAX_DOF] {
-        self.0.velocity_limits()
+        self.robot.velocity_limits()
     }
 
     /// Joint acceleration limits (rad/s^2 or m/s^2), as [`Model::velocity_limits`].
     pub fn acceleration_limits(&self) -> [Option<f64>; MAX_DOF] {
-        self.0.acceleration_limits()
+        self.robot.acceleration_limits()
     }
 
     /// Lower torque limits, N m.
     pub fn tau_min(&self) -> &[f64] {
-        self.0.tau_min()
+        self.robot.tau_min()
     }
 
     /// Upper torque limits, N m.
     pub fn tau_max(&self) -> &[f64] {
-        self.0.tau_max()
+        self.robot.tau_max()
     }
 
     /// A forward-dynamics workspace sized for this model.
     pub fn workspace(&self) -> ModelWorkspace {
-        self.0.workspace()
+        self.robot.workspace()
     }
 
     /// Check that a path fits this model.
@@ -429,7 +542,7 @@ impl Model {
                 got: path.dim(),
             });
         }
-        self.0.check_path_kind(path)
+        self.robot.check_path_kind(path)
     }
 
     /// Generalized coordinates `g(s)`, `g'(s)`, `g''(s)` for a path point at `s`.
@@ -440,10 +553,11 @@ impl Model {
                 got: p.dim,
             });
         }
-        self.0.gen_on_path(p, s)
+        self.robot.gen_on_path(p, s)
     }
 
-    /// Inverse dynamics in generalized coordinates: `M(g) gdd + C(g, gd) gd + gs * G(g)`.
+    /// Inverse dynamics in generalized coordinates: `M(g) gdd + C(g, gd) gd + gs * G(g)`, the
+    /// drives' armature in `M` (friction is not in it: [`Model::joint_torques`]).
     pub fn inverse_dynamics(
         &self,
         g: &[f64],
@@ -453,7 +567,54 @@ impl Model {
         s: f64,
         out: &mut [f64],
     ) -> Result<(), KinematicsError> {
-        self.0.inverse_dynamics(g, gd, gdd, gravity_scale, s, out)
+        self.robot
+            .inverse_dynamics(g, gd, gdd, gravity_scale, s, out)?;
+        if self.drives.has_armature() {
+            for i in 0..self.n() {
+                out[i] += self.drives.armature[i] * gdd[i];
+            }
+        }
+        Ok(())
+    }
+
+    /// The torques the actuators give for the motion `(g, gd, gdd)` under full gravity: the
+    /// inverse dynamics with armature, plus the joint friction (kinetic: none of the Coulomb
+    /// friction at a joint at rest, where it may be anything within `+-fc`).
+    pub fn joint_torques(
+        &self,
+        g: &[f64],
+        gd: &[f64],
+        gdd: &[f64],
+        s: f64,
+        out: &mut [f64],
+    ) -> Result<(), KinematicsError> {
+        self.inverse_dynamics(g, gd, gdd, 1.0, s, out)?;
+        if self.drives.has_friction() {
+            let n = self.n();
+            let mut f = [0.0; MAX_DOF];
+            self.drives.friction(n, gd, &mut f);
+            for i in 0..n {
+                out[i] += f[i];
+            }
+        }
+        Ok(())
+    }
+
+    /// The mass matrix `M(g)` with the armature on its diagonal, into `out` (the identity
+    /// outside the first `n` rows and columns).
+    pub fn mass_matrix(
+        &self,
+        g: &[f64],
+        s: f64,
+        ws: &mut ModelWorkspace,
+        out: &mut MassMatrix,
+    ) -> Result<(), KinematicsError> {
+        *out = MassMatrix::identity();
+        self.robot.mass_matrix(g, s, ws, out)?;
+        for i in 0..self.n() {
+            out[(i, i)] += self.drives.armature[i];
+        }
+        Ok(())
     }
 
     /// The input matrix `B(g)` (row-major `n x m`).
@@ -463,7 +624,7 @@ impl Model {
         s: f64,
         b: &mut [[f64; MAX_DOF]; MAX_DOF],
     ) -> Result<(), KinematicsError> {
-        self.0.input_matrix(g, s, b)
+        self.robot.input_matrix(g, s, b)
     }
 
     /// Coefficients `c, d, e, B` of equation (7) at `s`.
@@ -487,10 +648,18 @@ impl Model {
     ) -> Result<(), KinematicsError> {
         out.n = self.n();
         out.m = self.m();
-        self.0.path_coeffs_at(p, s, out)
+        let gp = self.robot.path_coeffs_at(p, s, out)?;
+        out.v = [0.0; MAX_DOF];
+        out.band = [0.0; MAX_DOF];
+        if !self.drives.is_none() {
+            self.drives.add_path_terms(&gp, out);
+        }
+        Ok(())
     }
 
-    /// Forward dynamics: `gdd` from `g`, `gd` and the actuator torques.
+    /// Forward dynamics: `gdd` from `g`, `gd` and the actuator torques, with the drives'
+    /// armature and friction (kinetic Coulomb friction: none at a joint at rest; the plant's
+    /// stick-slip is [`Model::forward_dynamics_stick`]). Without drives, the kind's own.
     pub fn forward_dynamics(
         &self,
         g: &[f64],
@@ -499,12 +668,111 @@ impl Model {
         ws: &mut ModelWorkspace,
         gdd: &mut [f64],
     ) -> Result<(), KinematicsError> {
-        self.0.forward_dynamics(g, gd, tau, ws, gdd)
+        if self.drives.is_none() {
+            return self.robot.forward_dynamics(g, gd, tau, ws, gdd);
+        }
+        let mut state = FrictionState {
+            dir: [0.0; MAX_DOF],
+            stuck: [false; MAX_DOF],
+        };
+        for i in 0..self.n() {
+            state.dir[i] = if gd[i] > 0.0 {
+                1.0
+            } else if gd[i] < 0.0 {
+                -1.0
+            } else {
+                0.0
+            };
+        }
+        let mut hold = [0.0; MAX_DOF];
+        self.forward_dynamics_stick(g, gd, tau, &state, ws, gdd, &mut hold)
     }
 
-    /// Total mechanical energy (J) at `g`, `gd`.
+    /// Forward dynamics with each joint's Coulomb friction as `state` says: a slipping joint's
+    /// friction is `fc_i dir_i` (plus the viscous `fv_i gd_i`), a stuck joint has no
+    /// acceleration. `(M + A) gdd = tau - h(g, gd) - f` with `gdd_i = 0` at the stuck joints;
+    /// `hold[i]` is the friction torque a stuck joint needs (`tau - h - f - (M + A) gdd` in its
+    /// row: its static friction holds it while `|hold[i]| <= fc_i`), 0 elsewhere. The
+    /// composite system is solved by Cholesky (the mass matrix with the stuck rows and
+    /// columns replaced by the identity).
+    #[expect(clippy::too_many_arguments, reason = "the state, its friction, two outputs")]
+    pub fn forward_dynamics_stick(
+        &self,
+        g: &[f64],
+        gd: &[f64],
+        tau: &[f64],
+        state: &FrictionState,
+        ws: &mut ModelWorkspace,
+        gdd: &mut [f64],
+        hold: &mut [f64],
+    ) -> Result<(), KinematicsError> {
+        let n = self.n();
+        let not_finite = KinematicsError::NotFinite {
+            what: "forward dynamics with joint drives",
+            s: f64::NAN,
+        };
+        let z = [0.0; MAX_DOF];
+        let mut h = [0.0; MAX_DOF];
+        self.robot.inverse_dynamics(g, gd, &z, 1.0, f64::NAN, &mut h)?;
+        let mut mass = MassMatrix::identity();
+        self.mass_matrix(g, f64::NAN, ws, &mut mass)?;
+        let d = &self.drives;
+        let mut rhs = [0.0; MAX_DOF];
+        for i in 0..n {
+            rhs[i] = tau[i] - h[i] - (d.coulomb[i] * state.dir[i] + d.viscous[i] * gd[i]);
+        }
+        let mut a = mass;
+        let mut b = SVector::<f64, MAX_DOF>::zeros();
+        for i in 0..n {
+            if state.stuck[i] {
+                for j in 0..MAX_DOF {
+                    a[(i, j)] = 0.0;
+                    a[(j, i)] = 0.0;
+                }
+                a[(i, i)] = 1.0;
+            } else {
+                b[i] = rhs[i];
+            }
+        }
+        let chol = Cholesky::new(a).ok_or(not_finite.clone())?;
+        let sol = chol.solve(&b);
+        if !sol.iter().all(|x| x.is_finite()) {
+            return Err(not_finite);
+        }
+        for i in 0..n {
+            gdd[i] = if state.stuck[i] { 0.0 } else { sol[i] };
+        }
+        for i in 0..n {
+            hold[i] = if state.stuck[i] {
+                let mut r = rhs[i];
+                for j in 0..n {
+                    r -= mass[(i, j)] * gdd[j];
+                }
+                r
+            } else {
+                0.0
+            };
+        }
+        Ok(())
+    }
+
+    /// The kinetic energy of the drives' rotors, `sum a_i gd_i^2 / 2`, J.
+    fn armature_energy(&self, gd: &[f64]) -> f64 {
+        let mut e = 0.0;
+        for i in 0..self.n() {
+            e += 0.5 * self.drives.armature[i] * gd[i] * gd[i];
+        }
+        e
+    }
+
+    /// Total mechanical energy (J) at `g`, `gd` (the rotors' with armature).
     pub fn energy(&self, g: &[f64], gd: &[f64]) -> Result<f64, KinematicsError> {
-        self.0.energy(g, gd)
+        let e = self.robot.energy(g, gd)?;
+        Ok(if self.drives.has_armature() {
+            e + self.armature_energy(gd)
+        } else {
+            e
+        })
     }
 
     /// [`Model::energy`] reusing (and filling) `ws`'s pose cache.
@@ -514,7 +782,12 @@ impl Model {
         gd: &[f64],
         ws: &mut ModelWorkspace,
     ) -> Result<f64, KinematicsError> {
-        self.0.energy_cached(g, gd, ws)
+        let e = self.robot.energy_cached(g, gd, ws)?;
+        Ok(if self.drives.has_armature() {
+            e + self.armature_energy(gd)
+        } else {
+            e
+        })
     }
 
     /// [`Model::joints_from_gen`] reusing (and filling) `ws`'s pose cache.
@@ -526,7 +799,7 @@ impl Model {
         q: &mut [f64],
         qd: &mut [f64],
     ) -> Result<(), KinematicsError> {
-        self.0.joints_from_gen_cached(g, gd, ws, q, qd)
+        self.robot.joints_from_gen_cached(g, gd, ws, q, qd)
     }
 
     /// Joint positions and velocities (what encoders report) from generalized coordinates.
@@ -537,27 +810,27 @@ impl Model {
         q: &mut [f64],
         qd: &mut [f64],
     ) -> Result<(), KinematicsError> {
-        self.0.joints_from_gen(g, gd, q, qd)
+        self.robot.joints_from_gen(g, gd, q, qd)
     }
 
     /// Path-space coordinates and their rates (`X`, `Xdot`: what `f(s)` describes) from the
     /// measured joints.
     pub fn path_coords_from_joints(&self, q: &[f64], qd: &[f64], x: &mut [f64], xd: &mut [f64]) {
-        self.0.path_coords_from_joints(q, qd, x, xd);
+        self.robot.path_coords_from_joints(q, qd, x, xd);
     }
 
     /// See [`Robot::drawing`].
     pub fn drawing(&self, q: &[f64]) -> Option<Drawing> {
-        self.0.drawing(q)
+        self.robot.drawing(q)
     }
 
     /// See [`Robot::tool_point`].
     pub fn tool_point(&self, q: &[f64]) -> Option<[f64; 3]> {
-        self.0.tool_point(q)
+        self.robot.tool_point(q)
     }
 
     /// See [`Robot::joint_names`].
     pub fn joint_names(&self) -> Vec<String> {
-        self.0.joint_names()
+        self.robot.joint_names()
     }
 }

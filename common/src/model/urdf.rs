@@ -15,11 +15,17 @@
 //!   are folded into the next moving joint's origin. Body `k`'s frame is the child link frame
 //!   of moving joint `k` (the URDF joint frame), where the joint axis is given.
 //! - Inertias: a link's mass must be finite and positive, and its inertia tensor (about the
-//!   centre of mass, in the `<inertial><origin>` frame) positive definite; a link with no
-//!   `<inertial>` (mass 0 and a zero tensor) is a frame-only link and contributes nothing.
-//!   Every moving body, with what is merged into it, must have positive mass; then the mass
-//!   matrix is positive definite at every configuration. Triangle inequalities of the
-//!   principal moments are not checked. The base's own mass is kept only for information.
+//!   centre of mass, in the `<inertial><origin>` frame) positive definite, with principal
+//!   moments `A, B, C` that satisfy the triangle inequalities `A + B >= C` (each order; a
+//!   rigid body's do, and MuJoCo's compiler refuses a file whose do not; a relative `1e-12` of
+//!   the trace is allowed for the rounding of the eigenvalues, so that a thin plate's `A + B =
+//!   C` passes); a link with no `<inertial>` (mass 0 and a zero tensor) is a frame-only link
+//!   and contributes nothing. Every moving body, with what is merged into it, must have
+//!   positive mass; then the mass matrix is positive definite at every configuration. The
+//!   base's own mass is kept only for information.
+//! - Joint dynamics: a moving joint's `<dynamics damping=".." friction=".."/>` (both optional,
+//!   finite and `>= 0`) is its viscous friction (N m s/rad, N s/m) and Coulomb friction (N m,
+//!   N), kept in [`JointModel`] for the model's drives ([`crate::model::Drives`]).
 //! - Limits: `effort` is required (finite, positive: N m, or N for prismatic), since the
 //!   time-optimal problem needs the actuator box; a joint without `<limit>` is an error.
 //!   `velocity` (rad/s or m/s) is kept when finite; it is `None` when URDF 1.2 omits it
@@ -74,6 +80,10 @@ pub struct JointModel {
     pub origin: Pose,
     /// Limits.
     pub limits: JointLimits,
+    /// Viscous friction from `<dynamics damping>`, N m s/rad (N s/m; 0 without it).
+    pub damping: f64,
+    /// Coulomb friction from `<dynamics friction>`, N m (N; 0 without it).
+    pub friction: f64,
 }
 
 /// The chain found in a URDF: what [`crate::model::arm3d::Arm3d`] is built from.
@@ -154,13 +164,24 @@ fn link_inertia(link: &urdf_rs::Link) -> Result<Option<(f64, Vec3, Mat3)>> {
     if mass == 0.0 {
         return Ok(None);
     }
-    let min_eigenvalue = ic.symmetric_eigenvalues().min();
+    let moments = ic.symmetric_eigenvalues();
+    let min_eigenvalue = moments.min();
     // The tensor is finite (checked above), so its eigenvalues are.
     if min_eigenvalue <= 0.0 {
         return Err(UrdfLoadError::InertiaNotPositiveDefinite {
             link: link.name.clone(),
             min_eigenvalue,
         });
+    }
+    let (a, b, c) = (moments[0], moments[1], moments[2]);
+    let slack = 1e-12 * (a + b + c);
+    for (x, y, z) in [(a, b, c), (b, c, a), (c, a, b)] {
+        if x + y < z - slack {
+            return Err(UrdfLoadError::InertiaTriangle {
+                link: link.name.clone(),
+                moments: [a, b, c],
+            });
+        }
     }
     let o = origin_pose(&inl.origin, "link", &link.name)?;
     Ok(Some((mass, o.pos, o.rot * ic * o.rot.transpose())))
@@ -454,11 +475,26 @@ fn joint_model(j: &urdf_rs::Joint, origin: Pose) -> Result<JointModel> {
             joint: j.name.clone(),
         });
     }
+    let (damping, friction) = match &j.dynamics {
+        Some(d) => (d.damping, d.friction),
+        None => (0.0, 0.0),
+    };
+    for (what, value) in [("damping", damping), ("friction", friction)] {
+        if !(value.is_finite() && value >= 0.0) {
+            return Err(UrdfLoadError::BadDynamics {
+                joint: j.name.clone(),
+                what,
+                value,
+            });
+        }
+    }
     Ok(JointModel {
         kind,
         axis: a / a.norm(),
         origin,
         limits: limits(j, kind)?,
+        damping,
+        friction,
     })
 }
 

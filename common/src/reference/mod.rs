@@ -17,14 +17,20 @@
 //! `T = sum_i 2 Delta_i / (sqrt(x_i) + sqrt(x_{i+1}))`. [`crate::socp`] solves the same discrete
 //! problem as a second-order cone program with clarabel as an independent check.
 //!
+//! With viscous joint friction the rows bound the friction by a linearization about a speed
+//! reference; [`exact`] solves again along the last optimum until the rows are exact along it.
+//!
 //! Files, bottom up: [`grid`] (the rows on the grid, [`ReferenceError`]), [`profile`] (what a
-//! solution is), [`reachability`] (the solver), [`socp`] (the independent check).
+//! solution is), [`reachability`] (the solver), [`socp`] (the independent check), [`exact`]
+//! (the optimum with the viscous friction's rows exact along it).
 
+pub mod exact;
 pub mod grid;
 pub mod profile;
 pub mod reachability;
 pub mod socp;
 
+pub use exact::{ExactSolve, solve_exact};
 pub use grid::{DEFAULT_GRID, GridRows, PointRows, ReferenceError, profile_time};
 pub use profile::{
     Arc, MVC_CONTACT_TOL, Profile, SWITCH_RUN, TorqueCheck, build_profile, check_torques,

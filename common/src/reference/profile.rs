@@ -227,10 +227,12 @@ pub fn check_torques(
             let (s, x) = check_point(profile, i, j, inner);
             let u = profile.sddot[seg];
             let tau = torque_at(cons, &mut qp, s, u, x)?;
-            // Violation: for square B directly from the box; for the zonotope from the rows
-            // (the QP cannot show it: it stays in the box), in units of generalized force.
+            // Violation: for square B directly from the box (every torque within a joint's
+            // static friction band of it, where one rests along the path); for the zonotope
+            // from the rows (the QP cannot show it: it stays in the box), in units of
+            // generalized force.
             let (viol, rel) = if cons.is_square() {
-                box_violation(&tau[..m], &tmin, &tmax)
+                box_violation(&tau[..m], &cons.coeffs().band[..m], &tmin, &tmax)
             } else {
                 zonotope_violation(cons, s, u, x)?
             };
@@ -286,13 +288,19 @@ fn torque_at(
     Ok(tau)
 }
 
-/// The largest violation of the box `[tmin, tmax]` by the torques `tau`: `(absolute,
+/// The largest violation of the box `[tmin, tmax]` by the torques `tau +- band`: `(absolute,
 /// relative to the limit)`.
-fn box_violation(tau: &[f64], tmin: &[f64], tmax: &[f64]) -> (f64, f64) {
+fn box_violation(tau: &[f64], band: &[f64], tmin: &[f64], tmax: &[f64]) -> (f64, f64) {
     let mut viol: f64 = 0.0;
     let mut rel: f64 = 0.0;
     for k in 0..tau.len() {
-        let v = (tau[k] - tmax[k]).max(tmin[k] - tau[k]).max(0.0);
+        let v = if band[k] != 0.0 {
+            (tau[k] + band[k] - tmax[k])
+                .max(tmin[k] - (tau[k] - band[k]))
+                .max(0.0)
+        } else {
+            (tau[k] - tmax[k]).max(tmin[k] - tau[k]).max(0.0)
+        };
         viol = viol.max(v);
         rel = rel.max(v / tmax[k].abs().max(tmin[k].abs()));
     }

@@ -14,6 +14,23 @@
 //! at 1 substep and 1.0e-8 s at 2, so the default is 2: the bound holds for every scenario of
 //! launch.toml (the test runs them all, both learners).
 //!
+//! Joint drives ([`crate::model::Drives`]): the armature is in the mass matrix and the viscous
+//! friction in the forward dynamics (smooth, integrated by RK4 as the rest). Coulomb friction
+//! is simulated as exact stick-slip (a switch model, per RK4 sub-step), not smoothed: a
+//! smooth `fc tanh(qd / eps)` creeps at rest under any load and, with an `eps` small enough
+//! to hold, is too stiff for RK4 at the plant's step, where a robot engineer expects a loaded
+//! joint at rest to stay put and not chatter. At the start of each sub-step a joint at rest
+//! (`qd_i = 0` exactly) is stuck: its acceleration is zero and its friction is whatever holds
+//! it, which the forward dynamics with the stuck joints held gives
+//! ([`Model::forward_dynamics_stick`]); where that exceeds `fc_i` the joint breaks away
+//! (the largest excess first, the rest solved again), slipping towards the net torque. A
+//! moving joint slips with `fc_i` against its direction at the sub-step's start, held over
+//! the sub-step (so the RK4 stages see a smooth right-hand side); a joint whose velocity
+//! reaches or crosses zero within the sub-step ends it at rest (`qd_i = 0`), and the next
+//! sub-step decides whether it sticks. A reversal is thus resolved to the sub-step (an error
+//! of at most one sub-step's velocity change), and a robot at rest under loads its static
+//! friction holds stays exactly at rest.
+//!
 //! The model's workspace keeps the last pose's arm states ([`crate::model::DualArmCache`]):
 //! the sample, the diagnostics and the energy after a tick, and the next tick's first RK4
 //! stage, evaluate the same pose, once.
@@ -36,7 +53,7 @@ use crate::config::{Config, ConfigError, MAX_DELAY_TICKS, PlantNoise};
 use crate::messages::{
     Diagnostics, FLAG_SATURATED, MAX_ACTUATORS, MAX_JOINTS, StateSample, TorqueCommand,
 };
-use crate::model::{MAX_DOF, Model, ModelWorkspace};
+use crate::model::{FrictionState, MAX_DOF, Model, ModelWorkspace};
 use crate::path::Path;
 
 /// Length of the command delay line.
@@ -302,6 +319,110 @@ impl PlantSim {
         Ok(a)
     }
 
+    /// Forward dynamics with the Coulomb friction of `state` (see the module docs).
+    fn accel_stick(
+        &mut self,
+        g: &[f64; MAX_DOF],
+        gd: &[f64; MAX_DOF],
+        state: &FrictionState,
+    ) -> Result<[f64; MAX_DOF], SimError> {
+        let mut a = [0.0; MAX_DOF];
+        let mut hold = [0.0; MAX_DOF];
+        let tau = self.acting;
+        let t = self.time;
+        self.model
+            .forward_dynamics_stick(
+                g,
+                gd,
+                &tau[..self.model.m()],
+                state,
+                &mut self.ws,
+                &mut a,
+                &mut hold,
+            )
+            .map_err(|e| SimError::Fault {
+                t,
+                what: e.to_string(),
+            })?;
+        Ok(a)
+    }
+
+    /// How each joint's Coulomb friction acts over the next sub-step from the current state
+    /// (module docs): a joint at rest is stuck unless the torque that holds it exceeds its
+    /// static friction, then it slips towards the net torque (the largest excess released
+    /// first, the others solved again); a moving joint slips against its motion.
+    fn friction_state(&mut self) -> Result<FrictionState, SimError> {
+        let n = self.model.n();
+        let fc = self.model.drives().coulomb;
+        let mut state = FrictionState {
+            dir: [0.0; MAX_DOF],
+            stuck: [false; MAX_DOF],
+        };
+        for i in 0..n {
+            if fc[i] == 0.0 {
+                continue;
+            }
+            if self.gd[i] > 0.0 {
+                state.dir[i] = 1.0;
+            } else if self.gd[i] < 0.0 {
+                state.dir[i] = -1.0;
+            } else {
+                state.stuck[i] = true;
+            }
+        }
+        let tau = self.acting;
+        let t = self.time;
+        for _ in 0..n {
+            if !state.stuck.iter().any(|&s| s) {
+                break;
+            }
+            let (mut a, mut hold) = ([0.0; MAX_DOF], [0.0; MAX_DOF]);
+            self.model
+                .forward_dynamics_stick(
+                    &self.g,
+                    &self.gd,
+                    &tau[..self.model.m()],
+                    &state,
+                    &mut self.ws,
+                    &mut a,
+                    &mut hold,
+                )
+                .map_err(|e| SimError::Fault {
+                    t,
+                    what: e.to_string(),
+                })?;
+            let mut worst: Option<(usize, f64)> = None;
+            for i in 0..n {
+                if state.stuck[i] {
+                    let ratio = hold[i].abs() / fc[i];
+                    if ratio > 1.0 && worst.is_none_or(|(_, r)| ratio > r) {
+                        worst = Some((i, ratio));
+                    }
+                }
+            }
+            let Some((i, _)) = worst else { break };
+            state.stuck[i] = false;
+            state.dir[i] = hold[i].signum();
+        }
+        Ok(state)
+    }
+
+    /// One RK4 sub-step of length `h` with Coulomb friction's stick-slip (module docs).
+    fn stick_slip_step(&mut self, h: f64) -> Result<(), SimError> {
+        let n = self.model.n();
+        let state = self.friction_state()?;
+        let (mut g, mut gd) = (self.g, self.gd);
+        rk4_step(&mut g, &mut gd, n, h, |g, gd| self.accel_stick(g, gd, &state))?;
+        let fc = self.model.drives().coulomb;
+        for i in 0..n {
+            if fc[i] != 0.0 && !state.stuck[i] && gd[i] * state.dir[i] <= 0.0 {
+                gd[i] = 0.0;
+            }
+        }
+        (self.g, self.gd) = (g, gd);
+        Ok(())
+    }
+
     /// Integrate one tick (RK4, `substeps` steps) under the held torque (the command of
     /// `delay_ticks` ticks ago, plus the ripple).
     pub fn tick(&mut self) -> Result<(), SimError> {
@@ -331,7 +452,12 @@ impl PlantSim {
             }
         }
         let h = self.dt() / self.cfg.substeps.max(1) as f64;
+        let stick_slip = self.model.drives().has_coulomb();
         for _ in 0..self.cfg.substeps.max(1) {
+            if stick_slip {
+                self.stick_slip_step(h)?;
+                continue;
+            }
             let (mut g, mut gd) = (self.g, self.gd);
             rk4_step(&mut g, &mut gd, n, h, |g, gd| self.accel(g, gd))?;
             (self.g, self.gd) = (g, gd);

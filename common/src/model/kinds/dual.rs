@@ -96,8 +96,18 @@ impl Robot for DualArm {
         p: &PathPoint,
         s: f64,
         out: &mut PathCoeffs,
-    ) -> Result<(), KinematicsError> {
-        self.path_coeffs(&p.x[..3], &p.dx[..3], &p.ddx[..3], s, out)
+    ) -> Result<GenPoint, KinematicsError> {
+        self.path_coeffs(&p.x[..3], &p.dx[..3], &p.ddx[..3], s, out)?;
+        let mut gp = GenPoint {
+            n: 3,
+            g: [0.0; MAX_DOF],
+            dg: [0.0; MAX_DOF],
+            ddg: [0.0; MAX_DOF],
+        };
+        gp.g[..3].copy_from_slice(&p.x[..3]);
+        gp.dg[..3].copy_from_slice(&p.dx[..3]);
+        gp.ddg[..3].copy_from_slice(&p.ddx[..3]);
+        Ok(gp)
     }
 
     fn forward_dynamics(

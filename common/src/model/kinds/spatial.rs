@@ -7,7 +7,7 @@
 //! heap), its forward dynamics the one in the [`ModelWorkspace`].
 
 use crate::model::arm3d::{Arm3d, Arm3dWorkspace, Jacobian};
-use crate::model::coeffs::{GenPoint, MAX_DOF, PathCoeffs};
+use crate::model::coeffs::{GenPoint, MAX_DOF, MassMatrix, PathCoeffs};
 use crate::model::kinematics::{KinematicsError, SINGULAR_SIN_Q2};
 use crate::model::robot::{Drawing, Model, ModelWorkspace, Robot};
 use crate::model::spatial::{Pose, Vec3};
@@ -160,9 +160,28 @@ impl Robot for SpatialArm {
         p: &PathPoint,
         s: f64,
         out: &mut PathCoeffs,
-    ) -> Result<(), KinematicsError> {
+    ) -> Result<GenPoint, KinematicsError> {
         let gp = self.gen_on_path(p, s)?;
-        self.coeffs_of(&gp, s, out)
+        self.coeffs_of(&gp, s, out)?;
+        Ok(gp)
+    }
+
+    /// By CRBA.
+    fn mass_matrix(
+        &self,
+        g: &[f64],
+        _s: f64,
+        ws: &mut ModelWorkspace,
+        out: &mut MassMatrix,
+    ) -> Result<(), KinematicsError> {
+        let n = self.arm.n();
+        let mut m = MassMatrix::identity();
+        match ws.get_mut::<Arm3dWorkspace>() {
+            Some(w) => self.arm.mass_matrix(w, g, &mut m),
+            None => self.arm.mass_matrix(&mut Arm3dWorkspace::default(), g, &mut m),
+        }
+        out.view_mut((0, 0), (n, n)).copy_from(&m.view((0, 0), (n, n)));
+        Ok(())
     }
 
     fn forward_dynamics(

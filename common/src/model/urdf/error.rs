@@ -98,6 +98,19 @@ pub enum UrdfLoadError {
          {min_eigenvalue} kg m^2)"
     )]
     InertiaNotPositiveDefinite { link: String, min_eigenvalue: f64 },
+    /// Principal moments of inertia that no rigid body has.
+    #[error(
+        "link `{link}`: the principal moments of inertia {moments:?} kg m^2 violate the triangle \
+         inequality (each two must add up to at least the third, as a rigid body's do)"
+    )]
+    InertiaTriangle { link: String, moments: [f64; 3] },
+    /// A joint's `<dynamics>` value out of range.
+    #[error("joint `{joint}`: <dynamics {what}> = {value} must be finite and >= 0")]
+    BadDynamics {
+        joint: String,
+        what: &'static str,
+        value: f64,
+    },
     /// A moving body without mass.
     #[error("joint `{joint}` moves link `{link}`, which (with its fixed children) has no mass")]
     MasslessBody { joint: String, link: String },
