@@ -50,6 +50,10 @@ enum Command {
         /// the grid (`joints`; serial arms only).
         #[arg(long, requires = "json")]
         joints: bool,
+        /// With --json: add the joint path, the coefficients of equation (7) at every grid
+        /// point, the limits and the joint drives.
+        #[arg(long, requires = "json")]
+        detail: bool,
     },
 }
 
@@ -84,20 +88,36 @@ fn emit(text: &str) -> Result<()> {
 
 fn run(cli: Cli) -> Result<Status> {
     match cli.command {
-        Some(Command::Plan { grid, json, joints }) => {
+        Some(Command::Plan {
+            grid,
+            json,
+            joints,
+            detail,
+        }) => {
             let cfg = cli.experiment.load().context("loading the configuration")?;
             let scenario = cli.experiment.scenario_in(&cfg);
             cfg.scenario(&scenario)?;
             let grid = grid.unwrap_or(cfg.reference.grid);
-            let profile = crate::plan::solve(&cfg, &scenario, grid)?;
+            let path = cfg.path(&scenario)?;
+            let solved =
+                crate::plan::solve_model(cfg.model(&scenario, false)?, &path, grid, &scenario)?;
+            let profile = &solved.profile;
             if json {
-                let mut report = crate::plan::PlanReport::new(&scenario, grid, &profile);
+                let mut report = crate::plan::PlanReport::new(&scenario, grid, profile);
                 if joints {
                     report.joints = Some(crate::plan::joint_path(&cfg, &scenario, &profile.s)?);
                 }
+                if detail {
+                    report.detail = Some(crate::plan::PlanDetail::new(&solved, &path)?);
+                }
                 emit(&(serde_json::to_string(&report)? + "\n"))?;
             } else {
-                emit(&crate::plan::report(&scenario, grid, &profile))?;
+                emit(&crate::plan::report(
+                    &scenario,
+                    grid,
+                    profile,
+                    &solved.solve_times,
+                ))?;
             }
             Ok(Status::Success)
         }
