@@ -24,7 +24,7 @@ use common::learning::TrialOutcome;
 use common::learning::{History, TrialEnd, TrialRecord};
 use common::sim::Allocation;
 use common::sim::plant_sim;
-use controller::experiment::{Experiment, Flow, learn, run_in_process};
+use controller::experiment::{Experiment, Flow, Identification, TrialRun, learn, run_in_process};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
@@ -129,10 +129,14 @@ fn torque_change(scenario: &str, learner: LearnerKind) -> Result<(f64, u64, u64)
     learn(
         &mut lrn,
         &mut history,
+        Identification {
+            identifier: None,
+            path: &exp.path,
+        },
         exp.trials,
         false,
         exp.profile.time,
-        |trial, plan| {
+        |trial, plan, _| {
             plant.reset_on_path(&path, path.s0(), trial)?;
             active.begin_plan(trial, plan);
             clarabel.begin_plan(trial, plan);
@@ -167,7 +171,7 @@ fn torque_change(scenario: &str, learner: LearnerKind) -> Result<(f64, u64, u64)
             } else {
                 TrialEnd::Stopped
             };
-            Ok(Some(TrialRecord::new(outcome, end)))
+            Ok(Some(TrialRun::new(TrialRecord::new(outcome, end), &active)))
         },
         |_, _, _| Ok(Flow::Continue),
     )?;

@@ -84,6 +84,11 @@ impl ControllerCore {
         }
     }
 
+    /// The trial controller (between trials: its log, a new model).
+    pub fn controller_mut(&mut self) -> &mut TrialController {
+        &mut self.ctrl
+    }
+
     /// Starts trial `trial` with `plan`.
     pub fn begin(&mut self, trial: u32, plan: &Plan) {
         self.ctrl.begin_plan(trial, plan);

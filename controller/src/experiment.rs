@@ -8,14 +8,18 @@
 //! tests check.
 //!
 //! The trial loop ([`learn`]): trial `k` runs the learner's plan; after it the table row is
-//! taken (before the update, as [`Learner::table_row`] requires), the learner updates, and the
+//! taken (before the update, as [`Learner::table_row`] requires), the learner updates, the
+//! identification ([`common::learning::identify`]) adds the trial's samples and may replace
+//! the model (the learner and the trial controller then work on the identified one), and the
 //! loop stops after `trials` trials or when the learner has converged (unless told to run
 //! them all).
 
 use anyhow::{Context, Result};
 use common::config::{Config, ExperimentArgs, RunArgs};
 use common::constraints::Constraints;
-use common::learning::{History, LawContext, Learner, LearnerKind, Plan, TrialRecord};
+use common::learning::{
+    History, Identifier, LawContext, Learner, LearnerKind, Plan, TrialLog, TrialRecord,
+};
 use common::messages::MAX_JOINTS;
 use common::model::{MAX_DOF, Model};
 use common::path::Path;
@@ -86,7 +90,16 @@ impl Experiment {
         ctrl.set_path_tolerance(self.cfg.path_tolerance(&self.scenario));
         ctrl.set_allocation(self.allocation)
             .with_context(|| format!("the torque allocation of scenario `{}`", self.scenario))?;
+        // Every sample of a trial, for the identification: the trial's longest run plus its
+        // first sample.
+        ctrl.set_log_capacity(usize::try_from(self.max_ticks).unwrap_or(usize::MAX).saturating_add(1));
         Ok(ctrl)
+    }
+
+    /// The identification of the controller's model from the trials (`None` for a kind it
+    /// does not parameterise: the dual arm, the planar arms).
+    pub fn identifier(&self) -> Option<Identifier> {
+        Identifier::new(&self.model, 1.0 / self.cfg.loop_.rate_hz)
     }
 
     fn constraints(&self) -> Result<Constraints> {
@@ -166,20 +179,55 @@ pub enum Flow {
     Stop,
 }
 
+/// One trial as the loop gets it back: its record and the samples it logged.
+#[derive(Debug)]
+pub struct TrialRun {
+    /// The record.
+    pub record: TrialRecord,
+    /// The trial controller's log of the trial ([`TrialController::log`]).
+    pub log: TrialLog,
+}
+
+impl TrialRun {
+    /// The record and a copy of `ctrl`'s log (taken between trials).
+    pub fn new(record: TrialRecord, ctrl: &TrialController) -> Self {
+        Self {
+            record,
+            log: ctrl.log().clone(),
+        }
+    }
+}
+
+/// What the trial loop identifies from: the identification (`None`: the nominal model
+/// throughout) and the path, for the identified model's constraints.
+#[derive(Debug)]
+pub struct Identification<'a> {
+    /// The identification of the run.
+    pub identifier: Option<Identifier>,
+    /// The path.
+    pub path: &'a Path,
+}
+
 /// The trial loop shared by the process and the in-process runner: from the trial after the
 /// last in `history` up to `trials`, stopping at convergence unless `all_trials`. `run`
-/// executes one trial (`trial`, the plan; `None`: interrupted, nothing recorded, the loop
-/// ends); `after` sees each record with the updated learner and history. Each record and
-/// table row carries its percent above `optimal_time_s` (the reference optimum).
+/// executes one trial (`trial`, the plan, and the model to run it on when the identification
+/// has just replaced it: the trial controller takes it before the trial; `None`:
+/// interrupted, nothing recorded, the loop ends); `after` sees each record with the updated
+/// learner and history. Each record and table row carries its percent above
+/// `optimal_time_s` (the reference optimum), and, where the model is identified, what the
+/// identification made of the trials so far.
+#[expect(clippy::too_many_arguments, reason = "the loop's inputs, one each")]
 pub fn learn(
     learner: &mut Learner,
     history: &mut History,
+    mut ident: Identification<'_>,
     trials: u32,
     all_trials: bool,
     optimal_time_s: f64,
-    mut run: impl FnMut(u32, &Plan) -> Result<Option<TrialRecord>>,
+    mut run: impl FnMut(u32, &Plan, Option<&Model>) -> Result<Option<TrialRun>>,
     mut after: impl FnMut(&TrialRecord, &Learner, &History) -> Result<Flow>,
 ) -> Result<()> {
+    let mut new_model: Option<Model> = None;
     loop {
         let trial = u32::try_from(history.trials.len())
             .unwrap_or(u32::MAX)
@@ -190,15 +238,26 @@ pub fn learn(
         let plan = learner
             .plan()
             .with_context(|| format!("the plan of trial {trial}"))?;
-        let Some(record) = run(trial, &plan)? else {
+        let Some(TrialRun { record, log }) = run(trial, &plan, new_model.take().as_ref())? else {
             return Ok(());
         };
-        let record = record.with_gap(optimal_time_s);
+        let mut record = record.with_gap(optimal_time_s);
         let mut row = learner.table_row(&record.outcome);
         row.gap_percent = record.gap_percent;
         row.failed = record.failed().then(|| record.end.describe().to_string());
         if record.learnable() {
             learner.update(&record.outcome);
+        }
+        if let Some(id) = ident.identifier.as_mut() {
+            // Every trial's samples are measurements, a failed trial's too.
+            let (report, adopted) = id.add_trial(&log);
+            record.identification = Some(report);
+            if let Some(model) = adopted {
+                let cons = Constraints::new(model.clone(), ident.path.clone())
+                    .context("the constraints of the identified model")?;
+                learner.adopt_model(cons);
+                new_model = Some(model);
+            }
         }
         history.rows.push(row);
         history.trials.push(record);
@@ -221,10 +280,18 @@ pub fn run_in_process(exp: &Experiment) -> Result<Vec<TrialRecord>> {
     learn(
         &mut learner,
         &mut history,
+        Identification {
+            identifier: exp.identifier(),
+            path: &exp.path,
+        },
         exp.trials,
         false,
         exp.profile.time,
-        |trial, plan| {
+        |trial, plan, model| {
+            if let Some(model) = model {
+                ctrl.set_model(model.clone())
+                    .with_context(|| format!("the identified model before trial {trial}"))?;
+            }
             let (outcome, end) = run_trial_end(
                 &mut plant,
                 &mut ctrl,
@@ -235,7 +302,7 @@ pub fn run_in_process(exp: &Experiment) -> Result<Vec<TrialRecord>> {
                 |_, _| {},
             )
             .with_context(|| format!("in-process trial {trial}"))?;
-            Ok(Some(TrialRecord::new(outcome, end)))
+            Ok(Some(TrialRun::new(TrialRecord::new(outcome, end), &ctrl)))
         },
         |_, _, _| Ok(Flow::Continue),
     )?;

@@ -27,7 +27,7 @@
 //! disk while the next trial runs), the trial's telemetry, a progress line.
 
 use crate::core::{ControllerCore, Step};
-use crate::experiment::{Experiment, Flow, learn};
+use crate::experiment::{Experiment, Flow, Identification, TrialRun, learn};
 use crate::scene::robot_event;
 use crate::state::{LearningState, StateWriter};
 use crate::telemetry::{Event, Telemetry, Tick};
@@ -132,10 +132,25 @@ pub fn run_session(
     let learned = learn(
         learner,
         history,
+        Identification {
+            identifier: exp.identifier(),
+            path: &exp.path,
+        },
         exp.trials,
         options.all_trials,
         after.optimal,
-        |trial, plan| session.trial(trial, plan),
+        |trial, plan, model| {
+            if let Some(model) = model {
+                session
+                    .core
+                    .controller_mut()
+                    .set_model(model.clone())
+                    .with_context(|| format!("the identified model before trial {trial}"))?;
+            }
+            Ok(session
+                .trial(trial, plan)?
+                .map(|record| TrialRun::new(record, session.core.controller_mut())))
+        },
         |record, learner, history| after.after(record, learner, history),
     );
     // The loop is over: the rest (the plant's stop and shutdown, the last state, the ports'

@@ -42,6 +42,13 @@ pub trait LearningLaw: std::fmt::Debug + Send {
     /// it was read back.
     fn attach(&mut self, _constraints: Constraints) {}
 
+    /// Plans on `constraints` from now on: the rows of the model the identification adopted
+    /// in place of the one before ([`crate::learning::identify`]). A law that plans on the
+    /// model re-plans from the new one's optimum; one that does not keeps what it learned of
+    /// the switch points (the trial controller integrates and tracks on the new model). Either
+    /// way it is not converged until a trial on the new model says so.
+    fn adopt_model(&mut self, constraints: Constraints);
+
     /// The whole state, as JSON (what the learning state file holds).
     fn state(&self) -> serde_json::Value;
 

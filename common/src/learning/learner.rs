@@ -75,6 +75,11 @@ impl Learner {
     pub fn attach(&mut self, constraints: Constraints) {
         self.0.attach(constraints);
     }
+
+    /// Plans on the identified model's `constraints` from now on ([`LearningLaw::adopt_model`]).
+    pub fn adopt_model(&mut self, constraints: Constraints) {
+        self.0.adopt_model(constraints);
+    }
 }
 
 impl Clone for Learner {

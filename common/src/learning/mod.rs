@@ -3,11 +3,14 @@
 //!
 //! Files, bottom up (each imports only the ones before it): [`sequence`] (phases, sequences,
 //! plans), [`error`], [`table`] (the paper's table), [`outcome`] (trial outcome, record and
-//! history), [`law`] (the seam a law implements, and the list of laws), [`paper`] (the paper's
-//! law), [`seeded`] (the seeded learner), [`learner`] (the law of a run, and what builds each
-//! kind).
+//! history), [`drives`] (armature and friction added to a robot kind), [`identify`] (what
+//! the model got wrong, fitted to the trials' samples: shared by every law), [`law`] (the seam
+//! a law implements, and the list of laws), [`paper`] (the paper's law), [`seeded`] (the
+//! seeded learner), [`learner`] (the law of a run, and what builds each kind).
 
+pub mod drives;
 pub mod error;
+pub mod identify;
 pub mod law;
 pub mod learner;
 pub mod outcome;
@@ -16,7 +19,9 @@ pub mod seeded;
 pub mod sequence;
 pub mod table;
 
+pub use drives::{Drives, WithDrives};
 pub use error::LawError;
+pub use identify::{IdentReport, Identifier, LoggedSample, TrialLog};
 pub use law::{LearnerKind, LearningLaw};
 pub use learner::{LawContext, Learner};
 pub use outcome::{History, TrialEnd, TrialOutcome, TrialRecord};

@@ -1,6 +1,7 @@
 //! What a trial produced and how it is recorded: the same types from the in-process runner and
 //! from the processes, in the learning state and in the summary.
 
+use super::identify::IdentReport;
 use super::table::TableRow;
 use serde::{Deserialize, Serialize};
 
@@ -154,6 +155,10 @@ pub struct TrialRecord {
     /// Percent above the reference optimum (the controller's model), `100 (t / t_opt - 1)`.
     #[serde(default)]
     pub gap_percent: Option<f64>,
+    /// What the identification made of the trials up to this one (`None`: the model's kind
+    /// is not identified; [`crate::learning::identify`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub identification: Option<IdentReport>,
 }
 
 impl TrialRecord {
@@ -168,6 +173,7 @@ impl TrialRecord {
             outcome,
             end,
             gap_percent: None,
+            identification: None,
         }
     }
 

@@ -793,6 +793,19 @@ impl LearningLaw for PaperLaw {
         }
     }
 
+    /// The law does not plan on the model (the trial controller integrates its sequences on
+    /// the new one): it keeps its switch points, forgets the measured slope of the final
+    /// error (measured on the old model's motions) and is not converged until a trial on
+    /// the new model says so.
+    fn adopt_model(&mut self, _constraints: crate::constraints::Constraints) {
+        self.converged = false;
+        match &mut self.stage {
+            Stage::Single { pair, .. } => pair.prev = None,
+            Stage::Split(sp) => sp.b.prev = None,
+            Stage::Floor(_) => {}
+        }
+    }
+
     fn state(&self) -> serde_json::Value {
         serde_json::to_value(self).unwrap_or(serde_json::Value::Null)
     }

@@ -210,6 +210,23 @@ impl SeededLearner {
         self.memo.get_mut().clear();
     }
 
+    /// Plans on `cons` (the identified model's rows) from now on: its optimum is the next
+    /// plan, and what was learned on the model before (the planned end, the torque margin and
+    /// its window, the secant's last trial) starts again from the path's end and the whole
+    /// torque box, since it compensated the very errors the new model no longer has.
+    pub fn adopt_model(&mut self, cons: Constraints) {
+        self.cons = Some(cons);
+        self.memo.get_mut().clear();
+        self.last_gain = None;
+        self.state = SeededState {
+            target: self.sf,
+            limit_scale: 1.0,
+            backoff_window: None,
+            history: None,
+            converged: false,
+        };
+    }
+
     /// The learned state.
     pub fn state(&self) -> &SeededState {
         &self.state
@@ -453,6 +470,10 @@ impl LearningLaw for SeededLearner {
 
     fn attach(&mut self, constraints: Constraints) {
         SeededLearner::attach(self, constraints);
+    }
+
+    fn adopt_model(&mut self, constraints: Constraints) {
+        SeededLearner::adopt_model(self, constraints);
     }
 
     fn state(&self) -> serde_json::Value {

@@ -213,6 +213,15 @@ impl Arm3d {
         &self.inertias[k]
     }
 
+    /// The same arm with body `k`'s inertia (in its frame) replaced by `inertia`: an
+    /// identified model ([`crate::learning::identify`]); `k >= n` leaves the arm.
+    pub fn with_body_inertia(mut self, k: usize, inertia: SpatialInertia) -> Self {
+        if k < self.n {
+            self.inertias[k] = inertia;
+        }
+        self
+    }
+
     /// A workspace for this arm's algorithms.
     pub fn workspace(&self) -> Arm3dWorkspace {
         Arm3dWorkspace::default()

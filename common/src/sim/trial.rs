@@ -24,7 +24,9 @@ use super::observer::StateObserver;
 use super::projector::PathProjector;
 use crate::config::{DEFAULT_PATH_TOLERANCE, MAX_DELAY_TICKS};
 use crate::constraints::{AccelBounds, Constraints, Rows, TorqueAllocator, TorqueQp};
-use crate::learning::{MAX_PHASES, Phase, Plan, Sequence, TrialEnd, TrialOutcome, phase_target};
+use crate::learning::{
+    MAX_PHASES, Phase, Plan, Sequence, TrialEnd, TrialLog, TrialOutcome, phase_target,
+};
 use crate::messages::{MAX_ACTUATORS, StateSample, TorqueCommand};
 use crate::model::{MAX_DOF, Model};
 use crate::path::Path;
@@ -180,6 +182,155 @@ pub struct TrialController {
     first_seq: Option<u64>,
     /// The failure that ended the trial, and why (set once).
     failure: Option<(TrialEnd, String)>,
+    /// The trial's samples, for the identification between trials (allocated before the
+    /// trial: [`TrialController::set_log_capacity`]).
+    log: TrialLog,
+    /// The joints' missing inertia, estimated during the trial ([`DriveLag`]).
+    lag: DriveLag,
+}
+
+/// The inertia the model lacks on each joint, estimated within a trial from the measured
+/// motion (beyond the paper). Per tick: the torque residual of the model, `r = tau_applied -
+/// ID(q, qd, qdd)` at the tick's middle with its mean acceleration (the samples' velocity
+/// difference), and per joint the least-squares `dI_j = sum r_j qdd_j / sum qdd_j^2`. Where
+/// the model underestimates a joint's inertia (a motor's armature it was not told of), the
+/// residual on that joint is `dI_j qdd_j`: the bang-bang law's torque and the tracking
+/// feedback, both computed through the model's inertia, are too weak there by that much, the
+/// joint lags, the projection onto the path holds `s` back with it, and the feedback pulls
+/// every other joint back to wait for it until the motion stalls. Once the estimate is
+/// significant ([`DriveLag::engaged`]) the joint's generalized force gets `dI_j` times its
+/// desired acceleration (the path's `q' u + q'' sdot^2` plus the feedback's), which restores
+/// the joint's own bandwidth. Between trials the identification ([`crate::learning::identify`])
+/// puts the missing inertia into the model itself, and the estimate starts again at zero each
+/// trial, so a trial's torques never depend on the trials before it.
+///
+/// Significant: the residual's RMS is above [`LAG_RESIDUAL`] of the joint's torque range, the
+/// estimate explains at least [`LAG_CORRELATION`] of its square, and it is positive. On an
+/// exact plant the residual is the finite differences' alone (about 1e-6 of the range), so it
+/// never engages and the commands are the same bits as without it. Only for serial arms on
+/// joint-space paths (generalized coordinates = joints = path coordinates, `B = I`).
+#[derive(Debug, Clone, Copy)]
+struct DriveLag {
+    on: bool,
+    prev: Option<([f64; MAX_DOF], [f64; MAX_DOF], f64)>,
+    rq: [f64; MAX_DOF],
+    qq: [f64; MAX_DOF],
+    rr: [f64; MAX_DOF],
+    count: u32,
+    extra: [f64; MAX_DOF],
+}
+
+/// RMS residual (fraction of the torque range) below which [`DriveLag`] stays off.
+pub const LAG_RESIDUAL: f64 = 0.01;
+
+/// Share of the residual's square the inertia estimate must explain for [`DriveLag`].
+pub const LAG_CORRELATION: f64 = 0.8;
+
+/// Ticks of a trial before [`DriveLag`] may engage.
+pub const LAG_MIN_TICKS: u32 = 5;
+
+impl DriveLag {
+    fn new(model: &Model) -> Self {
+        Self {
+            on: model.path_is_gen()
+                && model.gen_are_joints()
+                && model.input_is_identity()
+                && model.n() == model.m()
+                && model.path_dim() == model.n(),
+            prev: None,
+            rq: [0.0; MAX_DOF],
+            qq: [0.0; MAX_DOF],
+            rr: [0.0; MAX_DOF],
+            count: 0,
+            extra: [0.0; MAX_DOF],
+        }
+    }
+
+    fn reset(&mut self) {
+        *self = Self {
+            on: self.on,
+            ..Self::new_off()
+        };
+    }
+
+    fn new_off() -> Self {
+        Self {
+            on: false,
+            prev: None,
+            rq: [0.0; MAX_DOF],
+            qq: [0.0; MAX_DOF],
+            rr: [0.0; MAX_DOF],
+            count: 0,
+            extra: [0.0; MAX_DOF],
+        }
+    }
+
+    /// Whether any joint's estimate is in force.
+    fn engaged(&self) -> bool {
+        self.extra.iter().any(|e| *e > 0.0)
+    }
+
+    /// One sample: the tick since the previous one, unless it is skipped (a contact, no
+    /// torques, a gap in time). No allocation.
+    fn observe(&mut self, model: &Model, sample: &StateSample, dt: f64, skip: bool) {
+        if !self.on {
+            return;
+        }
+        let n = model.n();
+        let (Ok(q), Ok(qd), Ok(tau)) = (
+            sample.positions(),
+            sample.velocities(),
+            sample.applied_torques(),
+        ) else {
+            self.prev = None;
+            return;
+        };
+        if q.len() != n || tau.len() != n {
+            self.prev = None;
+            return;
+        }
+        let mut qa = [0.0; MAX_DOF];
+        let mut qda = [0.0; MAX_DOF];
+        qa[..n].copy_from_slice(q);
+        qda[..n].copy_from_slice(qd);
+        let prev = self.prev.replace((qa, qda, sample.plant_time));
+        let Some((q0, qd0, t0)) = prev else { return };
+        if skip || (sample.plant_time - t0 - dt).abs() > 0.25 * dt {
+            return;
+        }
+        let (mut qm, mut qdm, mut qdd) = ([0.0; MAX_DOF], [0.0; MAX_DOF], [0.0; MAX_DOF]);
+        for i in 0..n {
+            qm[i] = 0.5 * (q0[i] + qa[i]);
+            qdm[i] = 0.5 * (qd0[i] + qda[i]);
+            qdd[i] = (qda[i] - qd0[i]) / dt;
+        }
+        let mut id = [0.0; MAX_DOF];
+        if model
+            .inverse_dynamics(&qm, &qdm, &qdd, 1.0, 0.0, &mut id)
+            .is_err()
+        {
+            return;
+        }
+        self.count += 1;
+        let hi = model.tau_max();
+        for i in 0..n {
+            let r = tau[i] - id[i];
+            if !(r.is_finite() && qdd[i].is_finite()) {
+                continue;
+            }
+            self.rq[i] += r * qdd[i];
+            self.qq[i] += qdd[i] * qdd[i];
+            self.rr[i] += r * r;
+            let range = hi[i].abs().max(1e-12);
+            let rms = (self.rr[i] / f64::from(self.count)).sqrt() / range;
+            let ok = self.count >= LAG_MIN_TICKS
+                && self.qq[i] > 0.0
+                && self.rq[i] > 0.0
+                && rms > LAG_RESIDUAL
+                && self.rq[i] * self.rq[i] >= LAG_CORRELATION * self.qq[i] * self.rr[i];
+            self.extra[i] = if ok { self.rq[i] / self.qq[i] } else { 0.0 };
+        }
+    }
 }
 
 /// Default phase-plane feedback gain: an error in `sdot^2` decays over 1/40 of `s`.
@@ -211,7 +362,6 @@ impl TrialController {
         let s0 = path.s0();
         let seq = Sequence::single(s0, s0).map_err(|e| SimError::Message(e.to_string()))?;
         Ok(Self {
-            cons,
             qp,
             projector: PathProjector::new(path.clone(), margin).with_wrapped(wrapped),
             rows: Rows::default(),
@@ -250,7 +400,46 @@ impl TrialController {
             measured_dev: 0.0,
             first_seq: None,
             failure: None,
+            log: TrialLog::default(),
+            lag: DriveLag::new(cons.model()),
+            cons,
         })
+    }
+
+    /// Logs up to `samples` state samples per trial for the identification (the buffer is
+    /// allocated here, before the trials: logging never allocates on the tick). Default 0:
+    /// no log.
+    pub fn set_log_capacity(&mut self, samples: usize) {
+        self.log = TrialLog::with_capacity(samples);
+    }
+
+    /// The last trial's samples (what the identification learns from).
+    pub fn log(&self) -> &TrialLog {
+        &self.log
+    }
+
+    /// Runs the next trials on `model` (the identified one, [`crate::learning::identify`]):
+    /// its constraint rows, its plans, its torques. The torque solver, the observer and the
+    /// settings stay; the plan rows are computed again as the next plan reaches them.
+    pub fn set_model(&mut self, model: Model) -> Result<(), SimError> {
+        let path = self.cons.path().clone();
+        let cons = Constraints::new(model, path.clone())?;
+        let kind = self.allocation().unwrap_or_default();
+        self.qp = if cons.is_square() {
+            None
+        } else {
+            Some(Redundant::new(kind, &cons)?)
+        };
+        self.lag = DriveLag::new(cons.model());
+        self.nominal = Nominal::new(&path);
+        self.cons = cons;
+        Ok(())
+    }
+
+    /// The joints' missing inertia estimated so far in this trial, per joint (0 where the
+    /// estimate is not in force; [`DriveLag`]).
+    pub fn lag_inertia(&self) -> &[f64] {
+        &self.lag.extra[..self.cons.model().n()]
     }
 
     /// The largest distance from the path a trial may reach, path units (default
@@ -391,6 +580,8 @@ impl TrialController {
         self.measured_dev = 0.0;
         self.first_seq = None;
         self.failure = None;
+        self.log.clear();
+        self.lag.reset();
         // The drives hold the robot at rest until the first command acts.
         self.u_hist = [0.0; MAX_DELAY_TICKS as usize + 1];
         self.u_head = 0;
@@ -460,6 +651,9 @@ impl TrialController {
     pub fn step(&mut self, sample: &StateSample) -> Result<(TorqueCommand, TickInfo), SimError> {
         let est = self.estimate(sample)?;
         let ev = self.events(sample, &est)?;
+        self.log.push(sample, ev.contact);
+        self.lag
+            .observe(self.cons.model(), sample, self.dt, ev.contact);
         let target = self.target(&est, &ev)?;
         let w = self.generalized_force(&est, &target)?;
         let tau = self.allocate(&w, target.s)?;
@@ -805,6 +999,15 @@ impl TrialController {
                 .map_err(|e| SimError::Constraints(e.into()))?;
             for k in 0..d {
                 w[k] += f[k];
+            }
+            if self.lag.engaged() {
+                // The inertia the model lacks, times the joint's desired acceleration: the
+                // path's at the target and the feedback's ([`DriveLag`]).
+                let x2 = target.x2;
+                for k in 0..d {
+                    let qdd = p.dx[k] * target.u + p.ddx[k] * x2 + corr[k];
+                    w[k] += self.lag.extra[k] * qdd;
+                }
             }
         }
         Ok(w)
