@@ -92,7 +92,11 @@ impl Experiment {
             .with_context(|| format!("the torque allocation of scenario `{}`", self.scenario))?;
         // Every sample of a trial, for the identification: the trial's longest run plus its
         // first sample.
-        ctrl.set_log_capacity(usize::try_from(self.max_ticks).unwrap_or(usize::MAX).saturating_add(1));
+        ctrl.set_log_capacity(
+            usize::try_from(self.max_ticks)
+                .unwrap_or(usize::MAX)
+                .saturating_add(1),
+        );
         Ok(ctrl)
     }
 

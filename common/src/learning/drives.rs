@@ -206,13 +206,15 @@ impl Robot for WithDrives {
         let n = self.n();
         let zero = [0.0; MAX_DOF];
         let mut h = [0.0; MAX_DOF];
-        self.inner.inverse_dynamics(g, gd, &zero, 1.0, 0.0, &mut h)?;
+        self.inner
+            .inverse_dynamics(g, gd, &zero, 1.0, 0.0, &mut h)?;
         let mut mass = SMatrix::<f64, MAX_DOF, MAX_DOF>::identity();
         let mut col = [0.0; MAX_DOF];
         for j in 0..n {
             let mut e = [0.0; MAX_DOF];
             e[j] = 1.0;
-            self.inner.inverse_dynamics(g, &zero, &e, 0.0, 0.0, &mut col)?;
+            self.inner
+                .inverse_dynamics(g, &zero, &e, 0.0, 0.0, &mut col)?;
             for i in 0..n {
                 mass[(i, j)] = col[i];
             }

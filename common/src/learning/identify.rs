@@ -5,11 +5,26 @@
 //! ## What is fitted
 //! Rigid-body dynamics are linear in the inertial parameters, `tau = Y(q, qd, qdd) pi`: per
 //! body of a 3D arm its mass `m`, first moment `m c` and rotational inertia about its joint
-//! frame (10 numbers). To them come, per joint, the drives ([`super::drives`]): armature (a column
-//! `qdd_i`), Coulomb friction (`sign(qd_i)`) and viscous friction (`qd_i`). The regressor's
-//! rigid columns come from the model's own inverse dynamics by linearity: column `j` is the
-//! inverse dynamics of the same arm with every inertial parameter zero but `pi_j = 1`
-//! (`tau(e_j)`, exact, no second RNEA written).
+//! frame. We fit two numbers per body on that linear structure: `a_b`, a scale of the body's
+//! whole nominal inertia (mass, first moment and rotational inertia together: its centre of
+//! mass kept), and `b_b`, a scale of its nominal rotational inertia about the centre of mass
+//! added on top, so the body's inertia is `a_b I_b + b_b Ic_b`: physically consistent exactly
+//! when `a_b > 0` and `a_b + b_b > 0`. To them come, per joint, the drives
+//! ([`super::drives`]): armature (a column `qdd_i`), Coulomb friction (`sign(qd_i)`) and
+//! viscous friction (`qd_i`). The regressor's rigid columns come from the model's own inverse
+//! dynamics by linearity: column `a_b` is the inverse dynamics of the arm with body `b`'s
+//! nominal inertia and every other body massless, column `b_b` the same with body `b`'s
+//! rotational inertia about its centre of mass alone (exact, no second RNEA written).
+//!
+//! Why not all ten parameters per body: one path's trials excite few of the 60 of a 6-DOF
+//! arm (the base's inertia about its own axis, a wrist's about the others), and a free fit of
+//! all of them from the first trials (26 ticks of a trial that left the path at once) came
+//! out physically inconsistent until the ridge held it near the nominal model: a 20 % mass
+//! error was identified as 0.9 %. The per-body scales are well excited by any motion that
+//! lifts the arm, always consistent, and leave the centres of mass where the model has them
+//! (a plant whose centres of mass differ is fitted in the least-squares sense, and what the
+//! scales cannot express stays in the residual, which the rule below sees). The same columns,
+//! by the same linearity, extend to the full ten per body where the trials excite them.
 //!
 //! ## The samples
 //! A sample carries the torque held over the tick that ended with it (`StateSample::
@@ -22,9 +37,9 @@
 //! share of its own torque range.
 //!
 //! ## The fit
-//! Least squares regularised toward the nominal parameters (ridge: `RIDGE` of each column's
-//! own excitation, so what the paths do not excite stays at the model's value, and drives at
-//! zero), solved by Cholesky. A fit that is not physically consistent (a body's mass or its
+//! Least squares regularised toward the nominal parameters (ridge: [`RIDGE`] of each column's
+//! own excitation plus [`RIDGE_FLOOR`] of the most excited one's, so what the trials do not
+//! excite stays at the model's value, and the drives at zero), solved by Cholesky. A fit that is not physically consistent (a body's mass or its
 //! inertia about its centre of mass not positive, a negative armature or friction) is fitted
 //! again with ten times the ridge, up to [`MAX_RIDGE_STEPS`] times; one that stays so is not
 //! used.
@@ -33,12 +48,12 @@
 //! After each trial, with all the trials' ticks so far: the residual of the model in use
 //! (the nominal one, or the last one adopted) is its weighted RMS torque error, as a fraction
 //! of the torque ranges. The fit replaces it only if that residual is above
-//! [`RESIDUAL_FLOOR`] (0.2 % of the torque range) **and** the fit removes at least
+//! [`RESIDUAL_FLOOR`] (0.05 % of the torque range) **and** the fit removes at least
 //! [`EXPLAINED`] of its squared residual. On an exact plant (the plant simulates the
 //! controller's model) the residual is the finite differences' alone: the plant integrates
 //! the held torque with RK4, and the mean acceleration over a tick is exact, so what remains
 //! is the midpoint state's second-order error, about 1e-6 of the torque range on arm6
-//! (measured, `common/tests/identify.rs`): 2000 times below the floor, so the rule cannot fire
+//! (measured, `tests/tests/identify.rs`, which asserts it is below 1 % of the floor), so the rule cannot fire
 //! and the nominal model's bits are untouched. Noise raises the residual of every model
 //! alike, so the fit cannot remove it: the second condition keeps noise from firing.
 //!
@@ -49,20 +64,24 @@
 
 use super::drives::{Drives, WithDrives, friction_sign};
 use crate::messages::{FLAG_FAULT, FLAG_STOPPING, FLAG_WATCHDOG, StateSample};
-use crate::model::spatial::{Mat3, Vec3, skew};
+use crate::model::spatial::{Vec3, skew};
 use crate::model::{MAX_DOF, Model, SpatialArm, SpatialInertia};
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
 /// Ridge weight, relative to each column's own excitation (the diagonal of `Y^T Y`).
-pub const RIDGE: f64 = 1e-3;
+pub const RIDGE: f64 = 1e-2;
+
+/// Ridge weight every column gets, relative to the most excited column's excitation: what a
+/// trial barely excites stays at the model's value (module docs).
+pub const RIDGE_FLOOR: f64 = 1e-3;
 
 /// Ridge steps (x10 each) tried for a physically consistent fit.
 pub const MAX_RIDGE_STEPS: usize = 6;
 
 /// Weighted RMS torque residual (fraction of the torque ranges) below which the model in use
 /// is kept (module docs).
-pub const RESIDUAL_FLOOR: f64 = 2e-3;
+pub const RESIDUAL_FLOOR: f64 = 5e-4;
 
 /// Share of the squared residual a fit must remove to replace the model in use.
 pub const EXPLAINED: f64 = 0.75;
@@ -160,75 +179,52 @@ struct Tick {
     tau: [f64; MAX_DOF],
 }
 
-/// How a kind's inertial parameters are laid out.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Layout {
-    /// 3D bodies: `m, h (3), ibar xx yy zz xy xz yz`.
-    Spatial,
+/// Rigid parameters per body: the body's scale `a_b` (its whole nominal inertia: mass, first
+/// moment and rotational inertia together, the centre of mass kept) and the scale `b_b` of
+/// its rotational inertia about the centre of mass added on top (module docs).
+const PER_BODY: usize = 2;
+
+/// The nominal bodies of `model` (its inertias, and their rotational inertias about the
+/// centre of mass as inertias of their own), if its kind is identified here.
+fn nominal_bodies(model: &Model) -> Option<Vec<(SpatialInertia, SpatialInertia)>> {
+    let k = model.kind::<SpatialArm>()?;
+    let mut bodies = Vec::with_capacity(k.arm.n());
+    for b in 0..k.arm.n() {
+        let i = *k.arm.body_inertia(b);
+        if !(i.mass > 0.0) {
+            return None;
+        }
+        let sh = skew(&i.h);
+        let ic = i.ibar + sh * sh / i.mass;
+        let rot = SpatialInertia {
+            mass: 0.0,
+            h: Vec3::zeros(),
+            ibar: ic,
+        };
+        bodies.push((i, rot));
+    }
+    Some(bodies)
 }
 
-impl Layout {
-    fn per_body(self) -> usize {
-        match self {
-            Layout::Spatial => 10,
-        }
+/// The inertia `a body + b rot`.
+fn combine(body: &SpatialInertia, rot: &SpatialInertia, a: f64, b: f64) -> SpatialInertia {
+    SpatialInertia {
+        mass: a * body.mass,
+        h: body.h * a,
+        ibar: body.ibar * a + rot.ibar * b,
     }
 }
 
-/// The rigid parameters of `model`, if its kind has a layout here.
-fn rigid_params(model: &Model) -> Option<(Layout, Vec<f64>)> {
-    if let Some(k) = model.kind::<SpatialArm>() {
-        let mut p = Vec::with_capacity(10 * k.arm.n());
-        for b in 0..k.arm.n() {
-            let i = k.arm.body_inertia(b);
-            let ib = &i.ibar;
-            p.extend([
-                i.mass,
-                i.h.x,
-                i.h.y,
-                i.h.z,
-                ib[(0, 0)],
-                ib[(1, 1)],
-                ib[(2, 2)],
-                ib[(0, 1)],
-                ib[(0, 2)],
-                ib[(1, 2)],
-            ]);
-        }
-        return Some((Layout::Spatial, p));
+/// `model` (a [`SpatialArm`]) with body `k`'s inertia from `inertia(k)`.
+fn with_bodies(model: &Model, inertia: impl Fn(usize) -> SpatialInertia) -> Option<Model> {
+    let k = model.kind::<SpatialArm>()?;
+    let mut arm = k.arm.clone();
+    for b in 0..arm.n() {
+        arm = arm.with_body_inertia(b, inertia(b));
     }
-    None
-}
-
-/// `model` with the rigid parameters `p` (its layout's), or why they are not physical.
-fn with_rigid_params(model: &Model, p: &[f64]) -> Result<Model, String> {
-    if let Some(k) = model.kind::<SpatialArm>() {
-        let mut arm = k.arm.clone();
-        for b in 0..arm.n() {
-            let v = &p[10 * b..10 * b + 10];
-            let ibar = Mat3::new(v[4], v[7], v[8], v[7], v[5], v[9], v[8], v[9], v[6]);
-            let inertia = SpatialInertia {
-                mass: v[0],
-                h: Vec3::new(v[1], v[2], v[3]),
-                ibar,
-            };
-            if !(inertia.mass > 0.0) {
-                return Err(format!("body {b}: mass {} kg", inertia.mass));
-            }
-            let sh = skew(&inertia.h);
-            let ic = ibar + sh * sh / inertia.mass;
-            if nalgebra::Cholesky::new(ic).is_none() {
-                return Err(format!(
-                    "body {b}: inertia about its centre of mass not positive"
-                ));
-            }
-            arm = arm.with_body_inertia(b, inertia);
-        }
-        let mut out = k.clone();
-        out.arm = arm;
-        return Ok(Model::new(out));
-    }
-    Err("this kind of robot has no inertial parameters to identify".into())
+    let mut out = k.clone();
+    out.arm = arm;
+    Some(Model::new(out))
 }
 
 /// What one identification after a trial found (the summary's `identification` of a trial).
@@ -269,12 +265,14 @@ struct Fit {
 #[derive(Debug, Clone)]
 pub struct Identifier {
     nominal: Model,
-    layout: Layout,
+    /// Per body its nominal inertia and rotational inertia about its centre of mass.
+    bodies: Vec<(SpatialInertia, SpatialInertia)>,
     n: usize,
     dt: f64,
     /// Nominal parameters: rigid, then armature, Coulomb, viscous per joint.
     prior: Vec<f64>,
-    /// The model with one rigid parameter 1 and all others 0, per rigid parameter.
+    /// Per rigid parameter, the model with that parameter 1 and all others 0 (one body's
+    /// nominal inertia, or its rotational inertia about its centre of mass, alone).
     units: Vec<Model>,
     /// `1 / tau_max_i`.
     weights: [f64; MAX_DOF],
@@ -299,13 +297,24 @@ impl Identifier {
         if !(dt.is_finite() && dt > 0.0) {
             return None;
         }
-        let (layout, rigid) = rigid_params(model)?;
+        let bodies = nominal_bodies(model)?;
         let n = model.n();
-        let mut units = Vec::with_capacity(rigid.len());
-        for j in 0..rigid.len() {
-            let mut e = vec![0.0; rigid.len()];
-            e[j] = 1.0;
-            units.push(unit_model(model, &e)?);
+        let mut units = Vec::with_capacity(PER_BODY * n);
+        let mut rigid = Vec::with_capacity(PER_BODY * n);
+        for b in 0..n {
+            for (j, prior) in [(0, 1.0), (1, 0.0)] {
+                let one = |k: usize| {
+                    if k != b {
+                        SpatialInertia::ZERO
+                    } else if j == 0 {
+                        bodies[k].0
+                    } else {
+                        bodies[k].1
+                    }
+                };
+                units.push(with_bodies(model, one)?);
+                rigid.push(prior);
+            }
         }
         let mut weights = [0.0; MAX_DOF];
         for (i, w) in weights.iter_mut().enumerate().take(n) {
@@ -317,7 +326,7 @@ impl Identifier {
         let p = prior.len();
         Some(Self {
             nominal: model.clone(),
-            layout,
+            bodies,
             n,
             dt,
             prior,
@@ -394,9 +403,12 @@ impl Identifier {
     fn describe(&self, report: &mut IdentReport) {
         let n = self.n;
         let params = self.in_use.as_ref().map_or(&self.prior, |f| &f.params);
-        let per = self.layout.per_body();
-        let rigid = per * n;
-        let mass = |p: &[f64]| (0..n).map(|b| p[per * b]).sum::<f64>();
+        let rigid = PER_BODY * n;
+        let mass = |p: &[f64]| {
+            (0..n)
+                .map(|b| p[PER_BODY * b] * self.bodies[b].0.mass)
+                .sum::<f64>()
+        };
         let m0 = mass(&self.prior);
         report.mass_ratio = if m0 > 0.0 { mass(params) / m0 } else { 1.0 };
         report.armature = params[rigid..rigid + n].to_vec();
@@ -427,7 +439,10 @@ impl Identifier {
                 t.qdd[i] = (b.qd[i] - a.qd[i]) / self.dt;
             }
             let ok = (0..n).all(|i| {
-                t.q[i].is_finite() && t.qd[i].is_finite() && t.qdd[i].is_finite() && t.tau[i].is_finite()
+                t.q[i].is_finite()
+                    && t.qd[i].is_finite()
+                    && t.qdd[i].is_finite()
+                    && t.tau[i].is_finite()
             });
             if ok && self.regressor(&t, &mut y) {
                 self.ticks.push(t);
@@ -509,9 +524,12 @@ impl Identifier {
         }
     }
 
-    /// The ridge fit toward the prior, more ridge until it is physically consistent.
+    /// The ridge fit toward the prior, more ridge until it is physically consistent. The
+    /// drives' parameters are kept non-negative as an active set: one that comes out negative
+    /// is held at zero and the rest fitted again.
     fn fit(&self) -> Result<Fit, String> {
         let p = self.prior.len();
+        let rigid = self.units.len();
         let scale = (0..p).map(|j| self.yty[(j, j)]).fold(0.0, f64::max);
         if !(scale > 0.0 && scale.is_finite()) {
             return Err("the ticks excite no parameter".into());
@@ -519,22 +537,44 @@ impl Identifier {
         let mut ridge = RIDGE;
         let mut why = String::new();
         for _ in 0..MAX_RIDGE_STEPS {
-            let mut a = self.yty.clone();
-            let mut b = self.ytt.clone();
-            for j in 0..p {
-                let l = ridge * self.yty[(j, j)] + 1e-12 * scale;
-                a[(j, j)] += l;
-                b[j] += l * self.prior[j];
+            let mut held = vec![false; p];
+            let mut params = Vec::new();
+            for _ in 0..=(p - rigid) {
+                let mut a = self.yty.clone();
+                let mut b = self.ytt.clone();
+                for j in 0..p {
+                    if held[j] {
+                        for k in 0..p {
+                            a[(j, k)] = 0.0;
+                            a[(k, j)] = 0.0;
+                        }
+                        a[(j, j)] = 1.0;
+                        b[j] = 0.0;
+                        continue;
+                    }
+                    let l = ridge * self.yty[(j, j)] + RIDGE_FLOOR * scale;
+                    a[(j, j)] += l;
+                    b[j] += l * self.prior[j];
+                }
+                let Some(chol) = a.cholesky() else {
+                    params.clear();
+                    why = "the normal equations are singular".into();
+                    break;
+                };
+                params = chol.solve(&b).iter().copied().collect();
+                let negative: Vec<usize> = (rigid..p).filter(|&j| params[j] < 0.0).collect();
+                if negative.is_empty() {
+                    break;
+                }
+                for j in negative {
+                    held[j] = true;
+                }
             }
-            let Some(chol) = a.cholesky() else {
-                ridge *= 10.0;
-                why = "the normal equations are singular".into();
-                continue;
-            };
-            let params: Vec<f64> = chol.solve(&b).iter().copied().collect();
-            match self.model_of(&params) {
-                Ok(model) => return Ok(Fit { params, model }),
-                Err(e) => why = e,
+            if !params.is_empty() {
+                match self.model_of(&params) {
+                    Ok(model) => return Ok(Fit { params, model }),
+                    Err(e) => why = e,
+                }
             }
             ridge *= 10.0;
         }
@@ -544,11 +584,29 @@ impl Identifier {
     /// The model of a full parameter vector.
     fn model_of(&self, params: &[f64]) -> Result<Model, String> {
         let n = self.n;
-        let rigid = self.layout.per_body() * n;
-        let inner = with_rigid_params(&self.nominal, &params[..rigid])?;
+        let rigid = PER_BODY * n;
+        for b in 0..n {
+            let (a, r) = (params[PER_BODY * b], params[PER_BODY * b + 1]);
+            if !(a > 0.0 && a + r > 0.0) {
+                return Err(format!(
+                    "body {b}: scale {a:.3} of its inertia, {:.3} of its rotational inertia (not \
+                     positive)",
+                    a + r
+                ));
+            }
+        }
+        let inner = with_bodies(&self.nominal, |b| {
+            let (body, rot) = &self.bodies[b];
+            combine(body, rot, params[PER_BODY * b], params[PER_BODY * b + 1])
+        })
+        .ok_or("the model is not a 3D arm")?;
         let mut drives = Drives::NONE;
         for i in 0..n {
-            let (a, c, v) = (params[rigid + i], params[rigid + n + i], params[rigid + 2 * n + i]);
+            let (a, c, v) = (
+                params[rigid + i],
+                params[rigid + n + i],
+                params[rigid + 2 * n + i],
+            );
             if !(a >= -1e-9 && c >= -1e-9 && v >= -1e-9) {
                 return Err(format!(
                     "joint {i}: armature {a:.3e}, Coulomb {c:.3e}, viscous {v:.3e} (negative)"
@@ -560,27 +618,4 @@ impl Identifier {
         }
         WithDrives::model(inner, drives).ok_or_else(|| "drives on a kind without joints".into())
     }
-}
-
-/// The model with the rigid parameters `e` and no other mass, for a regressor column (no
-/// physical check: a unit parameter alone is not a body).
-fn unit_model(model: &Model, e: &[f64]) -> Option<Model> {
-    if let Some(k) = model.kind::<SpatialArm>() {
-        let mut arm = k.arm.clone();
-        for b in 0..arm.n() {
-            let v = &e[10 * b..10 * b + 10];
-            arm = arm.with_body_inertia(
-                b,
-                SpatialInertia {
-                    mass: v[0],
-                    h: Vec3::new(v[1], v[2], v[3]),
-                    ibar: Mat3::new(v[4], v[7], v[8], v[7], v[5], v[9], v[8], v[9], v[6]),
-                },
-            );
-        }
-        let mut out = k.clone();
-        out.arm = arm;
-        return Some(Model::new(out));
-    }
-    None
 }
