@@ -191,7 +191,7 @@ fn nominal_bodies(model: &Model) -> Option<Vec<(SpatialInertia, SpatialInertia)>
     let mut bodies = Vec::with_capacity(k.arm.n());
     for b in 0..k.arm.n() {
         let i = *k.arm.body_inertia(b);
-        if !(i.mass > 0.0) {
+        if i.mass.is_nan() || i.mass <= 0.0 {
             return None;
         }
         let sh = skew(&i.h);
@@ -370,7 +370,7 @@ impl Identifier {
         let mut adopted = None;
         if self.ticks.len() < 2 {
             report.note = Some("no ticks to identify from".into());
-        } else if !(residual_in_use > RESIDUAL_FLOOR) {
+        } else if residual_in_use.is_nan() || residual_in_use <= RESIDUAL_FLOOR {
             report.note = Some(format!(
                 "the model in use explains the torques within {residual_in_use:.2e} of their \
                  ranges (floor {RESIDUAL_FLOOR:.0e}): kept"
