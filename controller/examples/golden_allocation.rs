@@ -23,7 +23,7 @@ use common::learning::LearnerKind;
 use common::learning::{GoldenTrial, History, TrialEnd, TrialRecord};
 use common::sim::Allocation;
 use common::sim::plant_sim;
-use controller::experiment::{Experiment, Flow, learn, run_in_process};
+use controller::experiment::{Experiment, Flow, Identification, TrialRun, learn, run_in_process};
 use std::path::PathBuf;
 
 fn experiment(scenario: &str, learner: LearnerKind) -> Result<Experiment> {
@@ -79,10 +79,14 @@ fn torque_change(scenario: &str, learner: LearnerKind) -> Result<(f64, u64, u64)
     learn(
         &mut lrn,
         &mut history,
+        Identification {
+            identifier: None,
+            path: &exp.path,
+        },
         exp.trials,
         false,
         exp.profile.time,
-        |trial, plan| {
+        |trial, plan, _| {
             plant.reset_on_path(&path, path.s0(), trial)?;
             active.begin_plan(trial, plan);
             clarabel.begin_plan(trial, plan);
@@ -117,7 +121,7 @@ fn torque_change(scenario: &str, learner: LearnerKind) -> Result<(f64, u64, u64)
             } else {
                 TrialEnd::Stopped
             };
-            Ok(Some(TrialRecord::new(outcome, end)))
+            Ok(Some(TrialRun::new(TrialRecord::new(outcome, end), &active)))
         },
         |_, _, _| Ok(Flow::Continue),
     )?;
