@@ -10,7 +10,17 @@
 //! `max_path_deviation`, ...), and `loop` with `ticks`, `late_commands`, `tick_to_command_us`,
 //! `controller_compute_us` (the controller's own work per tick, to the command built),
 //! `controller_tick_us` (to the command sent) and `plant_tick_us` (the simulation's tick)
-//! (each with `p50`, `p99`, `max`, ...).
+//! (each with `p50`, `p99`, `max`, ...), and `plant_measured`.
+//!
+//! A launch against a user's plant (`launch --plant external`) has no plant report: its
+//! summary has `loop.plant_measured = false`, and the plant's own figures are `null` in the
+//! file (`loop.ticks`, `late_commands`, `refused_commands`, `stale_commands`,
+//! `watchdog_trips`, `faults`, `overruns`, `tick_to_command_us`, `plant_tick_us`, and the
+//! plant's entries of `allocations`, `rt` and `wake`; `tick_period_us` is absent), while the
+//! controller's (`controller_compute_us`, `controller_tick_us`, `controller_spin_window`,
+//! its `allocations`, `rt` and `wake`), the trials, the times and the plant's own optimum
+//! (`plant_optimal_time_s`, where the scenario states the plant's model) are there as for
+//! a local launch. Read back ([`Summary::read`]), those `null`s hold their defaults (zero).
 
 use crate::config::{Mode, PlantNoise};
 use crate::learning::LearnerKind;
@@ -331,27 +341,39 @@ impl std::fmt::Display for WakeReport {
 /// The loop figures of a run (the plant's clock, the controller's compute).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct LoopSummary {
-    /// Tick rate, Hz.
+    /// Whether the plant's own figures were measured (its report was read): false for a
+    /// launch against a user's plant (`launch --plant external`), whose summary file has
+    /// them `null` (module docs); here they then hold their defaults.
+    #[serde(default = "measured")]
+    pub plant_measured: bool,
+    /// Tick rate, Hz (the configuration's, for a user's plant).
     pub rate_hz: f64,
     /// Ticks integrated.
+    #[serde(default)]
     pub ticks: u64,
     /// Ticks without a fresh command.
+    #[serde(default)]
     pub late_commands: u64,
     /// Commands refused.
+    #[serde(default)]
     pub refused_commands: u64,
     /// Commands dropped as more than `bridge.max_late_ticks` ticks late.
     #[serde(default)]
     pub stale_commands: u64,
     /// Watchdog trips.
+    #[serde(default)]
     pub watchdog_trips: u64,
     /// Plant faults.
+    #[serde(default)]
     pub faults: u64,
     /// Realtime deadlines skipped.
+    #[serde(default)]
     pub overruns: u64,
     /// Realtime only: the tick period, us.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub tick_period_us: Option<Percentiles>,
     /// From a sample's publication to its command's arrival (measured by the plant), us.
+    #[serde(default)]
     pub tick_to_command_us: Percentiles,
     /// From the controller's wake-up on a sample to its command built, us: the controller's
     /// own work per tick (the publish and notification are in `controller_tick_us`).
@@ -375,6 +397,69 @@ pub struct LoopSummary {
     pub wake: PerProcess<WakeReport>,
 }
 
+fn measured() -> bool {
+    true
+}
+
+/// The keys of `loop` that only the plant measures (`null` in a summary without them).
+const PLANT_LOOP_KEYS: [&str; 9] = [
+    "ticks",
+    "late_commands",
+    "refused_commands",
+    "stale_commands",
+    "watchdog_trips",
+    "faults",
+    "overruns",
+    "tick_to_command_us",
+    "plant_tick_us",
+];
+
+/// The keys of `loop` with an entry per process (the plant's is `null` without it).
+const PER_PROCESS_KEYS: [&str; 3] = ["allocations", "rt", "wake"];
+
+/// `loop` as the summary file has it: the plant's figures `null` where it was not measured.
+fn loop_out<S: serde::Serializer>(lp: &LoopSummary, s: S) -> Result<S::Ok, S::Error> {
+    use serde::ser::Error as _;
+    let mut v = serde_json::to_value(lp).map_err(S::Error::custom)?;
+    if !lp.plant_measured
+        && let Some(map) = v.as_object_mut()
+    {
+        for key in PLANT_LOOP_KEYS {
+            map.insert(key.to_string(), serde_json::Value::Null);
+        }
+        for key in PER_PROCESS_KEYS {
+            if let Some(per) = map.get_mut(key).and_then(|p| p.as_object_mut()) {
+                per.insert("plant".to_string(), serde_json::Value::Null);
+            }
+        }
+    }
+    v.serialize(s)
+}
+
+/// `loop` from a summary file: a `null` figure of the plant's (not measured) reads as its
+/// default.
+fn loop_in<'de, D: serde::Deserializer<'de>>(d: D) -> Result<LoopSummary, D::Error> {
+    use serde::de::Error as _;
+    let mut v = serde_json::Value::deserialize(d)?;
+    if let Some(map) = v.as_object_mut() {
+        map.retain(|_, value| !value.is_null());
+        for key in PER_PROCESS_KEYS {
+            if let Some(per) = map.get_mut(key).and_then(|p| p.as_object_mut())
+                && per.get("plant").is_some_and(serde_json::Value::is_null)
+            {
+                let default = match key {
+                    "allocations" => serde_json::to_value(AllocReport::default()),
+                    "rt" => serde_json::to_value(RtStatus::default()),
+                    _ => serde_json::to_value(WakeReport::default()),
+                }
+                .map_err(D::Error::custom)?;
+                per.insert("plant".to_string(), default);
+            }
+        }
+    }
+    serde_json::from_value(v).map_err(D::Error::custom)
+}
+
 /// The processes of a run.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Processes {
@@ -382,7 +467,8 @@ pub struct Processes {
     pub instance: String,
     /// The launcher's pid.
     pub launch_pid: u32,
-    /// The plant's pid.
+    /// The plant's pid (a user's plant: the process iceoryx2 names as the trial service's
+    /// server; 0 where it cannot tell).
     pub plant_pid: u32,
     /// The controller's pid.
     pub controller_pid: u32,
@@ -427,7 +513,7 @@ pub struct Summary {
     /// Every trial.
     pub trials: Vec<TrialRecord>,
     /// The loop figures.
-    #[serde(rename = "loop")]
+    #[serde(rename = "loop", serialize_with = "loop_out", deserialize_with = "loop_in")]
     pub loop_: LoopSummary,
     /// Telemetry.
     pub telemetry: TelemetryReport,
@@ -456,6 +542,7 @@ impl Summary {
             resumed_trials: c.resumed_trials,
             trials: c.trials.clone(),
             loop_: LoopSummary {
+                plant_measured: true,
                 rate_hz: p.rate_hz,
                 ticks: k.ticks,
                 late_commands: k.late_commands,
@@ -488,6 +575,65 @@ impl Summary {
         }
     }
 
+    /// The summary of a launch against a user's plant (`launch --plant external`): the
+    /// controller's report alone, at the configured `mode` and `rate_hz`; the plant's own
+    /// figures not measured (module docs).
+    pub fn without_plant(
+        c: &ControllerReport,
+        mode: Mode,
+        rate_hz: f64,
+        processes: Processes,
+    ) -> Self {
+        Self {
+            scenario: c.scenario.clone(),
+            mode,
+            learner: c.learner,
+            optimal_time_s: c.optimal_time_s,
+            learned_time_s: c.learned_time_s,
+            learned_trial: c.learned_trial,
+            gap_percent: c.gap_percent,
+            plant_optimal_time_s: c.plant_optimal_time_s,
+            plant_gap_percent: c.plant_gap_percent,
+            noise_seed: c.plant_noise.as_ref().map(|n| n.seed),
+            plant_noise: c.plant_noise.clone(),
+            converged: c.converged,
+            trials_used: c.trials.len(),
+            resumed_trials: c.resumed_trials,
+            trials: c.trials.clone(),
+            loop_: LoopSummary {
+                plant_measured: false,
+                rate_hz,
+                ticks: 0,
+                late_commands: 0,
+                refused_commands: 0,
+                stale_commands: 0,
+                watchdog_trips: 0,
+                faults: 0,
+                overruns: 0,
+                tick_period_us: None,
+                tick_to_command_us: Percentiles::default(),
+                controller_compute_us: c.compute_us,
+                controller_tick_us: c.tick_us,
+                plant_tick_us: Percentiles::default(),
+                controller_spin_window: c.spin_window,
+                allocations: PerProcess {
+                    plant: AllocReport::default(),
+                    controller: c.allocations,
+                },
+                rt: PerProcess {
+                    plant: RtStatus::default(),
+                    controller: c.rt.clone(),
+                },
+                wake: PerProcess {
+                    plant: WakeReport::default(),
+                    controller: c.wake,
+                },
+            },
+            telemetry: c.telemetry.clone(),
+            processes,
+        }
+    }
+
     /// Reads a summary file.
     pub fn read(path: &std::path::Path) -> anyhow::Result<Self> {
         use anyhow::Context as _;
@@ -495,5 +641,82 @@ impl Summary {
             .with_context(|| format!("reading the summary {}", path.display()))?;
         serde_json::from_str(&text)
             .with_context(|| format!("parsing the summary {}", path.display()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn controller_report() -> ControllerReport {
+        ControllerReport {
+            pid: 7,
+            scenario: "paper-line".to_string(),
+            mode: Mode::Lockstep,
+            learner: LearnerKind::Paper,
+            instance: "lab".to_string(),
+            optimal_time_s: 0.5,
+            learned_time_s: Some(0.51),
+            learned_trial: Some(3),
+            gap_percent: Some(2.0),
+            plant_optimal_time_s: Some(0.55),
+            plant_gap_percent: Some(-7.3),
+            plant_noise: None,
+            converged: true,
+            resumed_trials: 0,
+            trials: Vec::new(),
+            compute_us: Percentiles {
+                count: 100,
+                p50: 3.0,
+                ..Percentiles::default()
+            },
+            tick_us: Percentiles::default(),
+            allocations: AllocReport::default(),
+            spin_window: None,
+            telemetry: TelemetryReport {
+                sink: "off".to_string(),
+                rrd: None,
+                dropped: 0,
+                rrd_lost: None,
+            },
+            rt: RtStatus::default(),
+            wake: WakeReport::default(),
+            end: ControllerEnd::Done,
+        }
+    }
+
+    /// Without the plant's report the plant's figures are `null` in the file, the
+    /// controller's are there, and the file reads back with the flag.
+    #[test]
+    fn a_summary_without_the_plant_has_its_figures_null_and_reads_back() {
+        let processes = Processes {
+            instance: "lab".to_string(),
+            launch_pid: 1,
+            plant_pid: 0,
+            controller_pid: 7,
+        };
+        let s = Summary::without_plant(&controller_report(), Mode::Lockstep, 1000.0, processes);
+        let v = serde_json::to_value(&s).expect("json");
+        let lp = &v["loop"];
+        assert_eq!(lp["plant_measured"], serde_json::json!(false));
+        for key in PLANT_LOOP_KEYS {
+            assert!(lp[key].is_null(), "loop.{key}: {}", lp[key]);
+        }
+        for key in PER_PROCESS_KEYS {
+            assert!(lp[key]["plant"].is_null(), "loop.{key}.plant");
+            assert!(lp[key]["controller"].is_object(), "loop.{key}.controller");
+        }
+        assert!(lp.get("tick_period_us").is_none());
+        assert_eq!(lp["controller_compute_us"]["p50"], serde_json::json!(3.0));
+        assert_eq!(v["plant_optimal_time_s"], serde_json::json!(0.55));
+        let back: Summary = serde_json::from_value(v).expect("reads back");
+        assert_eq!(back, s);
+        // A summary with the plant's figures keeps them.
+        let mut with = s.clone();
+        with.loop_.plant_measured = true;
+        with.loop_.ticks = 42;
+        let v = serde_json::to_value(&with).expect("json");
+        assert_eq!(v["loop"]["ticks"], serde_json::json!(42));
+        assert_eq!(serde_json::from_value::<Summary>(v).expect("back"), with);
     }
 }

@@ -12,14 +12,18 @@
 //! - [`state`]: the persisted learning state (`--resume`);
 //! - [`session`]: the IPC session: ports, wall clock, telemetry and meter around the core;
 //! - [`process`]: the controller process (the `controller` binary and `launch controller`);
+//! - [`check_plant`]: `launch check-plant`: a plant's conformance to the protocol, rule by
+//!   rule (the controller's ports and trial controller against the plant of an instance);
 //! - [`launcher`]: `launch`: starts the plant and the controller as OS processes, stops them,
-//!   writes the summary; the one module that runs the plant's code (the `plant` role);
+//!   writes the summary (or, `--plant external`, runs the controller against a plant already
+//!   serving); the one module that runs the plant's code (the `plant` role);
 //! - [`cli`]: the `launch` command line;
 //! - [`latency`]: the `latency` benchmark (round trips against bare iceoryx2 and sockets, and
 //!   `launch` runs through [`cli`]).
 
 #[cfg(feature = "bridge")]
 pub mod bridge;
+pub mod check_plant;
 pub mod cli;
 pub mod core;
 pub mod experiment;

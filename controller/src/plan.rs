@@ -11,17 +11,20 @@ pub fn solve(cfg: &Config, scenario: &str, grid: usize) -> Result<Profile> {
     solve_for(cfg, scenario, grid, false)
 }
 
-/// Whether the plant of `scenario` differs from the controller's model (a mismatch, or
-/// noise, delay or ripple).
+/// Whether the plant of `scenario` differs from the controller's model (its own model
+/// `plant_robot`, a mismatch, or noise, delay or ripple).
 pub fn plant_differs(cfg: &Config, scenario: &str) -> Result<bool> {
     let sc = cfg.scenario(scenario)?;
-    Ok(sc.plant_mismatch != common::config::Mismatch::default() || sc.plant_noise.any())
+    Ok(sc.plant_robot.is_some()
+        || sc.plant_mismatch != common::config::Mismatch::default()
+        || sc.plant_noise.any())
 }
 
 /// Where the plant of `scenario` differs from the controller's model: the plant's own
-/// optimum, s (the reference optimum of the plant's model, the mismatch applied, plus the
-/// command delay, during which the robot is held at rest; noise and ripple have no optimum of
-/// their own).
+/// optimum, s (the reference optimum of the plant's model, `plant_robot` or `robot` with the
+/// mismatch applied, plus the command delay, during which the robot is held at rest; noise
+/// and ripple have no optimum of their own). Any plant whose model the scenario states has
+/// one: this project's simulated plant, or a user's (`launch --plant external`).
 pub fn plant_optimal_time(cfg: &Config, scenario: &str, grid: usize) -> Result<Option<f64>> {
     if !plant_differs(cfg, scenario)? {
         return Ok(None);
@@ -34,7 +37,8 @@ pub fn plant_optimal_time(cfg: &Config, scenario: &str, grid: usize) -> Result<O
 }
 
 /// The reference optimum of `scenario` for the controller's model (`plant = false`) or the
-/// plant's own (`true`: the mismatch applied; noise and ripple have no optimum of their own).
+/// plant's own (`true`: `plant_robot` when given, the mismatch applied; noise and ripple
+/// have no optimum of their own).
 pub fn solve_for(cfg: &Config, scenario: &str, grid: usize, plant: bool) -> Result<Profile> {
     let model = cfg.model(scenario, plant)?;
     let path = cfg.path(scenario)?;

@@ -146,8 +146,8 @@ impl Config {
         self.scenarios.get(name).ok_or_else(|| self.unknown(name))
     }
 
-    /// The robot model of a scenario: the controller's (`plant = false`) or the plant's
-    /// (with the mismatch applied).
+    /// The robot model of a scenario: the controller's (`plant = false`: `robot`) or the
+    /// plant's (`plant_robot` when given, else `robot`, with the mismatch applied).
     pub fn model(&self, name: &str, plant: bool) -> Result<Model, ConfigError> {
         let sc = self.scenario(name)?;
         let mm = if plant {
@@ -155,7 +155,12 @@ impl Config {
         } else {
             Mismatch::default()
         };
-        Ok(match &sc.robot {
+        // The key the errors name: the table the model is built from.
+        let (robot, key) = match (&sc.plant_robot, plant) {
+            (Some(r), true) => (r, "plant_robot"),
+            _ => (&sc.robot, "robot"),
+        };
+        Ok(match robot {
             RobotConfig::PaperDualArm => {
                 let mut p = DualArmParams::paper();
                 p.payload_mass *= mm.payload_mass_scale;
@@ -178,7 +183,7 @@ impl Config {
                 let mut arm =
                     SerialArm::uniform(lengths, &masses, tau_max, *gravity).ok_or_else(|| {
                         ConfigError::Range {
-                            key: format!("scenarios.{name}.robot"),
+                            key: format!("scenarios.{name}.{key}"),
                             value: format!("{} links", lengths.len()),
                             expected: "1..=8 links with one mass and limit each".into(),
                         }
@@ -215,7 +220,7 @@ impl Config {
             } => {
                 let mut arm = self
                     .urdf_arm(
-                        &format!("scenarios.{name}.robot"),
+                        &format!("scenarios.{name}.{key}"),
                         file,
                         tip.as_deref(),
                         *gravity,
@@ -228,7 +233,7 @@ impl Config {
                     arm = arm
                         .with_payload(mass, p.com)
                         .ok_or_else(|| ConfigError::Range {
-                            key: format!("scenarios.{name}.robot.payload"),
+                            key: format!("scenarios.{name}.{key}.payload"),
                             value: format!("mass {mass} kg, com {:?} m", p.com),
                             expected: "a finite mass >= 0 and a finite centre of mass".into(),
                         })?;
@@ -237,7 +242,7 @@ impl Config {
                     SpaceConfig::Joint => Arm3dSpace::Joint,
                     SpaceConfig::Task => {
                         let seed = ik_seed.as_deref().ok_or_else(|| ConfigError::Range {
-                            key: format!("scenarios.{name}.robot.ik_seed"),
+                            key: format!("scenarios.{name}.{key}.ik_seed"),
                             value: "missing".into(),
                             expected: format!(
                                 "{} joint values near the path's start pose (a task-space path \
@@ -247,7 +252,7 @@ impl Config {
                         })?;
                         if seed.len() != arm.n() || !seed.iter().all(|v| v.is_finite()) {
                             return Err(ConfigError::Range {
-                                key: format!("scenarios.{name}.robot.ik_seed"),
+                                key: format!("scenarios.{name}.{key}.ik_seed"),
                                 value: format!("{seed:?}"),
                                 expected: format!("{} finite joint values", arm.n()),
                             });

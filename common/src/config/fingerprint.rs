@@ -1,6 +1,7 @@
 //! The fingerprint of what a scenario's plant simulates: the robot (its table and, for a
-//! URDF robot, the file's text), the path, the plant's noise and mismatch, and the tick rate
-//! with the integrator's sub-steps. The controller sends it with every reset; a plant that
+//! URDF robot, the file's text), the path, the plant model (its noise and mismatch, and its
+//! `plant_robot` with that URDF's text when the scenario gives one), and the tick rate with
+//! the integrator's sub-steps. The controller sends it with every reset; a plant that
 //! knows its own refuses a reset whose fingerprint differs and answers with its own, so both
 //! sides can say which part differs (two hosts with two different `launch.toml` scenarios
 //! would otherwise run, and learn nonsense, as long as the start poses agree).
@@ -68,14 +69,21 @@ impl Config {
     /// The fingerprint of scenario `name`'s plant (module docs).
     pub fn fingerprint(&self, name: &str) -> Result<Fingerprint, ConfigError> {
         let sc = self.scenario(name)?;
-        let urdf = match &sc.robot {
+        let urdf = |robot: &RobotConfig| match robot {
             RobotConfig::Urdf { file, .. } => self.urdf_text(file).unwrap_or_default(),
             _ => String::new(),
         };
+        // The plant's own model, when it has one, with its URDF's text: a scenario without
+        // `plant_robot` hashes the same bytes as before the key existed.
+        let plant_robot = sc.plant_robot.as_ref().map_or_else(Vec::new, |r| {
+            let mut bytes = serde_json::to_vec(r).unwrap_or_default();
+            bytes.extend_from_slice(urdf(r).as_bytes());
+            bytes
+        });
         Ok(Fingerprint([
-            part(&sc.robot, urdf.as_bytes()),
+            part(&sc.robot, urdf(&sc.robot).as_bytes()),
             part(&sc.path, &[]),
-            part(&(&sc.plant_noise, &sc.plant_mismatch), &[]),
+            part(&(&sc.plant_noise, &sc.plant_mismatch), &plant_robot),
             part(&(self.loop_.rate_hz, self.loop_.substeps), &[]),
         ]))
     }
@@ -108,6 +116,22 @@ mod tests {
         assert_eq!(
             line.differing(&f.0),
             vec!["the clock (tick rate and integrator steps)"]
+        );
+        // A plant_robot is the plant model's part, and only when given.
+        let mut heavier = cfg.clone();
+        let sc = heavier.scenarios.get_mut("arm3-joint").expect("arm3-joint");
+        let mut robot = sc.robot.clone();
+        if let crate::config::RobotConfig::Serial { masses, .. } = &mut robot {
+            masses[0] *= 1.1;
+        }
+        sc.plant_robot = Some(robot);
+        let (a, b) = (
+            cfg.fingerprint("arm3-joint").expect("arm3"),
+            heavier.fingerprint("arm3-joint").expect("heavier"),
+        );
+        assert_eq!(
+            a.differing(&b.0),
+            vec!["the plant model (its mismatch and noise)"]
         );
     }
 }

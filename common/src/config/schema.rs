@@ -666,7 +666,19 @@ pub struct Scenario {
     pub robot: RobotConfig,
     /// The path.
     pub path: PathConfig,
-    /// The plant's deviation from the model (none by default).
+    /// The plant's own model, when it is not `robot` (optional; the same keys as `robot`):
+    /// the robot a user's plant simulates or drives (their simulator's model, a robot's
+    /// identified parameters) while the controller learns with `robot`. The plant's own
+    /// optimum (`plant_optimal_time_s` in the reports and the summary) is solved for it, so
+    /// the table says how far from the plant's optimum the learner got, for any plant. The
+    /// simulated plant of this project simulates it too (a model error to learn against
+    /// without another simulator), and it is part of the plant's fingerprint. It must drive
+    /// the same joints and actuators as `robot` and start at the same joint pose (checked);
+    /// `plant_mismatch` then scales it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plant_robot: Option<RobotConfig>,
+    /// The plant's deviation from the model (none by default): scales `plant_robot` when
+    /// given, else `robot`.
     #[serde(default)]
     pub plant_mismatch: Mismatch,
     /// The plant's measurement noise, command delay and torque ripple (none by default).

@@ -258,3 +258,75 @@ fn unknown_scenario_lists_the_known_ones() {
     let err = cfg.scenario("paper-lin").expect_err("unknown");
     assert!(err.to_string().contains("paper-line"), "{err}");
 }
+
+/// A scenario's `plant_robot`: the plant's own model (the same keys as `robot`), built for
+/// the plant only, checked like `robot` (its values named under `plant_robot`), and refused
+/// where the controller could not drive it from its own start pose.
+#[test]
+fn a_plant_robot_is_the_plants_model_and_is_checked_against_robot() {
+    let arm = |masses: &str, lengths: &str, space: &str| {
+        format!(
+            "{{ kind = \"serial\", lengths = {lengths}, masses = {masses}, tau_max = [60.0, \
+             40.0, 20.0], space = \"{space}\", gravity = 9.81 }}"
+        )
+    };
+    let scenario = |plant: &str, space: &str, path: &str| {
+        format!(
+            "{DEFAULT_CONFIG}\n[scenarios.own]\nrobot = {}\nplant_robot = {plant}\npath = \
+             {path}\n",
+            arm("[2.0, 1.5, 1.0]", "[0.5, 0.4, 0.3]", space)
+        )
+    };
+    let joint_path = "{ kind = \"spline\", waypoints = [[0.0, 0.3, -0.2], [0.5, 0.6, 0.1], \
+                      [1.0, 0.2, 0.6]] }";
+    let heavier = arm("[2.4, 1.5, 1.0]", "[0.5, 0.4, 0.3]", "joint");
+    let cfg = Config::from_toml(&scenario(&heavier, "joint", joint_path), "x.toml")
+        .expect("a heavier plant_robot");
+    let (ours, plant) = (
+        cfg.model("own", false).expect("robot"),
+        cfg.model("own", true).expect("plant_robot"),
+    );
+    // Held at the start, the heavier first link needs more torque than the model says.
+    let g = [0.0, 0.3, -0.2];
+    let mut w_ours = [0.0; crate::model::MAX_DOF];
+    let mut w_plant = [0.0; crate::model::MAX_DOF];
+    let zero = [0.0; 3];
+    ours.inverse_dynamics(&g, &zero, &zero, 1.0, f64::NAN, &mut w_ours)
+        .expect("robot's dynamics");
+    plant
+        .inverse_dynamics(&g, &zero, &zero, 1.0, f64::NAN, &mut w_plant)
+        .expect("plant_robot's dynamics");
+    assert!(w_plant[0].abs() > w_ours[0].abs() * 1.01, "{w_ours:?} {w_plant:?}");
+
+    // A value out of range is named under plant_robot.
+    let bad = arm("[-1.0, 1.5, 1.0]", "[0.5, 0.4, 0.3]", "joint");
+    let err = Config::from_toml(&scenario(&bad, "joint", joint_path), "x.toml")
+        .expect_err("a negative mass");
+    assert!(
+        err.to_string().contains("scenarios.own.plant_robot.masses[0]"),
+        "{err}"
+    );
+    // Another number of joints cannot be driven by the controller's commands.
+    let two = "{ kind = \"serial\", lengths = [0.5, 0.4], masses = [2.0, 1.5], tau_max = \
+               [60.0, 40.0], space = \"joint\", gravity = 9.81 }";
+    let err = Config::from_toml(&scenario(two, "joint", joint_path), "x.toml")
+        .expect_err("two joints");
+    let msg = err.to_string();
+    assert!(msg.contains("scenarios.own.plant_robot"), "{msg}");
+    assert!(msg.contains("3 joints"), "{msg}");
+    // Other link lengths along a task-space path start at another joint pose: refused,
+    // naming the start pose.
+    let task_path = "{ kind = \"line\", start = [0.6, 0.5, 0.3], end = [0.3, 0.7, 0.6] }";
+    let longer = arm("[2.0, 1.5, 1.0]", "[0.55, 0.4, 0.3]", "task");
+    let err = Config::from_toml(&scenario(&longer, "task", task_path), "x.toml")
+        .expect_err("another start pose");
+    let msg = err.to_string();
+    assert!(
+        msg.contains("scenarios.own.plant_robot") && msg.contains("start pose"),
+        "{msg}"
+    );
+    // The same lengths in task space are accepted.
+    let same = arm("[2.4, 1.5, 1.0]", "[0.5, 0.4, 0.3]", "task");
+    Config::from_toml(&scenario(&same, "task", task_path), "x.toml")
+        .expect("a heavier plant_robot in task space");
+}

@@ -14,7 +14,9 @@
 use super::error::ConfigError;
 use super::schema::{Config, RobotConfig};
 use crate::learning::LawError;
-use crate::model::{KinematicsError, check_path_kinematics};
+use crate::messages::MAX_JOINTS;
+use crate::model::{KinematicsError, MAX_DOF, Model, check_path_kinematics};
+use crate::path::Path;
 use std::fmt::Display;
 use std::ops::RangeInclusive;
 
@@ -27,6 +29,19 @@ pub const LINKS: RangeInclusive<usize> = 1..=8;
 /// Samples of a scenario's path checked for reach and singularities (every local minimum
 /// of the distance from a singular pose is refined between them).
 const PATH_CHECK_SAMPLES: usize = 400;
+/// How far a `plant_robot`'s joint pose at the path's start may be from `robot`'s, rad
+/// (the plant's reset takes a pose within 1e-6 rad of its own start).
+const START_POSE_TOL: f64 = 1e-7;
+
+/// The joint positions of `model` at the start of `path`, at rest.
+fn start_pose(model: &Model, path: &Path) -> Result<Vec<f64>, KinematicsError> {
+    let s0 = path.s0();
+    let gp = model.gen_on_path(&path.at(s0), s0)?;
+    let mut q = [0.0; MAX_JOINTS];
+    let mut qd = [0.0; MAX_JOINTS];
+    model.joints_from_gen(&gp.g, &[0.0; MAX_DOF], &mut q, &mut qd)?;
+    Ok(q[..model.joints()].to_vec())
+}
 
 /// `Ok` when `ok`, else the range error naming `key`, the value and what is expected.
 pub fn check(key: &str, value: impl Display, ok: bool, expected: &str) -> Result<(), ConfigError> {
@@ -319,14 +334,75 @@ impl Config {
         Ok(())
     }
 
-    /// The costly checks of scenario `name`: its model built and its path followed.
+    /// The costly checks of scenario `name`: its model built and its path followed (and
+    /// the same for its `plant_robot`, which must also drive the same joints and actuators
+    /// from the same start pose).
     fn follow_scenario(&self, name: &str) -> Result<(), ConfigError> {
-        let model = self.model(name, false)?;
+        self.follow_model(name, false)?;
+        if self.scenario(name)?.plant_robot.is_some() {
+            self.check_plant_robot(name)?;
+        }
+        Ok(())
+    }
+
+    /// `plant_robot` against `robot`: the same joints and actuators, its path followed, and
+    /// the same joint pose at the path's start (the controller resets the plant to its own
+    /// start pose, and the plant must be there).
+    fn check_plant_robot(&self, name: &str) -> Result<(), ConfigError> {
+        let key = format!("scenarios.{name}.plant_robot");
+        let (ours, theirs) = (self.model(name, false)?, self.model(name, true)?);
+        for (what, a, b) in [
+            ("joints", ours.joints(), theirs.joints()),
+            ("actuators", ours.m(), theirs.m()),
+        ] {
+            check(
+                &key,
+                format!("{b} {what}"),
+                a == b,
+                &format!("the {a} {what} of scenarios.{name}.robot"),
+            )?;
+        }
+        self.follow_model(name, true)?;
+        let path = self.path(name)?;
+        let (q_ours, q_theirs) = (start_pose(&ours, &path), start_pose(&theirs, &path));
+        let (q_ours, q_theirs) = match (q_ours, q_theirs) {
+            (Ok(a), Ok(b)) => (a, b),
+            (Err(e), _) | (_, Err(e)) => {
+                return Err(ConfigError::Unfollowable {
+                    key: format!("scenarios.{name}.path"),
+                    detail: e.to_string(),
+                });
+            }
+        };
+        let worst = q_ours
+            .iter()
+            .zip(&q_theirs)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        check(
+            &key,
+            format!("a start pose {worst:.3e} rad from robot's"),
+            worst <= START_POSE_TOL,
+            &format!(
+                "the start pose of scenarios.{name}.robot on the path (within {START_POSE_TOL:e} \
+                 rad: the controller resets the plant there; a plant_robot of other kinematics \
+                 needs a joint-space path)"
+            ),
+        )
+    }
+
+    /// The model of scenario `name` (`plant`: its plant's) built and its path followed.
+    fn follow_model(&self, name: &str, plant: bool) -> Result<(), ConfigError> {
+        let model = self.model(name, plant)?;
         let path = self.path(name)?;
         model.check_path(&path).map_err(|e| ConfigError::Range {
             key: format!("scenarios.{name}.path"),
             value: format!("{} coordinates", path.dim()),
-            expected: e.to_string(),
+            expected: if plant {
+                format!("{e} (for plant_robot)")
+            } else {
+                e.to_string()
+            },
         })?;
         // Reachable and away from singular poses everywhere on [s0, sf], also between the
         // samples (the check refines every local minimum of the distance from a singularity).
@@ -336,6 +412,9 @@ impl Config {
                 && let Some(j) = model.joint_names().get(*joint)
             {
                 detail.push_str(&format!(" (URDF joint `{j}`)"));
+            }
+            if plant {
+                detail.push_str(" (for plant_robot)");
             }
             ConfigError::Unfollowable {
                 key: format!("scenarios.{name}.path"),
@@ -420,6 +499,16 @@ impl Config {
                 "(0, 1] path units",
             )?;
         }
+        check_serial(name, "robot", &sc.robot)?;
+        if let Some(robot) = &sc.plant_robot {
+            check_serial(name, "plant_robot", robot)?;
+        }
+        Ok(())
+    }
+}
+
+/// The values of a serial arm's table `scenarios.NAME.TABLE` (nothing for other robots).
+fn check_serial(name: &str, table: &str, robot: &RobotConfig) -> Result<(), ConfigError> {
         if let RobotConfig::Serial {
             lengths,
             masses,
@@ -428,7 +517,7 @@ impl Config {
             velocity_limits,
             acceleration_limits,
             ..
-        } = &sc.robot
+        } = robot
         {
             for (key, values) in [
                 ("velocity_limits", velocity_limits),
@@ -436,14 +525,14 @@ impl Config {
             ] {
                 let Some(values) = values else { continue };
                 check(
-                    &format!("scenarios.{name}.robot.{key}"),
+                    &format!("scenarios.{name}.{table}.{key}"),
                     format!("{} values", values.len()),
                     values.len() == lengths.len(),
                     "one per link",
                 )?;
                 for (k, v) in values.iter().enumerate() {
                     check(
-                        &format!("scenarios.{name}.robot.{key}[{k}]"),
+                        &format!("scenarios.{name}.{table}.{key}[{k}]"),
                         v,
                         v.is_finite() && *v > 0.0,
                         "finite and > 0",
@@ -452,14 +541,14 @@ impl Config {
             }
             let n = lengths.len();
             check(
-                &format!("scenarios.{name}.robot.lengths"),
+                &format!("scenarios.{name}.{table}.lengths"),
                 n,
                 LINKS.contains(&n),
                 "1..=8 links",
             )?;
             for (key, len) in [("masses", masses.len()), ("tau_max", tau_max.len())] {
                 check(
-                    &format!("scenarios.{name}.robot.{key}"),
+                    &format!("scenarios.{name}.{table}.{key}"),
                     len,
                     len == n,
                     "one per link",
@@ -472,7 +561,7 @@ impl Config {
             ] {
                 for (k, v) in values.iter().enumerate() {
                     check(
-                        &format!("scenarios.{name}.robot.{key}[{k}]"),
+                        &format!("scenarios.{name}.{table}.{key}[{k}]"),
                         v,
                         v.is_finite() && *v > 0.0,
                         "> 0",
@@ -480,7 +569,7 @@ impl Config {
                 }
             }
             check(
-                &format!("scenarios.{name}.robot.gravity"),
+                &format!("scenarios.{name}.{table}.gravity"),
                 gravity,
                 gravity.is_finite() && *gravity >= 0.0,
                 ">= 0",
@@ -488,4 +577,3 @@ impl Config {
         }
         Ok(())
     }
-}

@@ -124,7 +124,9 @@
 //! (config, node, dead-node cleanup, signals), [`doorbell`] (a launch's futex words for the
 //! wake-ups), [`wait`] (waiting, newest sample, publish, notify), [`plant_ports`] and
 //! [`controller_ports`] (the two sides' bundles), [`bridge_ports`] (the small bundles a
-//! bridge to another host uses in place of the absent peer).
+//! bridge to another host uses in place of the absent peer), [`probe`] (a service's
+//! existence, the trial server's process, a wake-up counter: what a launch against a user's
+//! plant and its conformance check ask without taking part in the loop).
 
 pub mod bridge_ports;
 pub mod controller_ports;
@@ -134,6 +136,7 @@ pub mod kind;
 pub mod node;
 pub mod observe;
 pub mod plant_ports;
+pub mod probe;
 pub mod services;
 pub mod wait;
 
@@ -148,11 +151,13 @@ pub use node::{
     remove_private_domain_shm, termination_flag, termination_requested,
 };
 pub use plant_ports::{CommandWait, PendingRequest, PlantPorts};
+pub use probe::{WakeCounter, WakeCounts, service_exists, trial_server_pids};
 pub use services::{
     CommandService, DiagnosticsService, EVENT_COMMAND, EVENT_STATE, EVENT_TRIAL_REQUEST,
     EVENT_TRIAL_RESPONSE, InstanceServices, IpcNode, OBSERVE_SUBSCRIBERS, StateService,
     TrialService, WakeService, command_service, controller_wake_service, diagnostics_service,
-    observe_diagnostics_service, observe_state_service, plant_wake_service, service_name,
+    observe_diagnostics_service, observe_state_service, plant_wake_service, requested_qos,
+    service_name,
     state_service, trial_served, trial_service,
 };
 pub use wait::SpinWindow;

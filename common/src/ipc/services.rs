@@ -125,6 +125,52 @@ const OBSERVE_DIAGNOSTICS_QOS: PubSubQos = PubSubQos {
     nodes: OBSERVE_NODES,
 };
 
+impl PubSubQos {
+    /// In words, for a user whose plant created the service itself.
+    fn text(&self, payload: &str) -> String {
+        format!(
+            "publish-subscribe of {payload}, history >= {}, subscriber buffer >= {}, safe \
+             overflow, room for {} publisher(s), {} subscriber(s) and {} nodes",
+            self.history, self.buffer, self.publishers, self.subscribers, self.nodes
+        )
+    }
+}
+
+/// What the opener of `kind`'s service asks of an existing one, in words: a plant that
+/// creates the service itself must offer at least this (iceoryx2 refuses to open a service
+/// that offers less, or another payload type).
+pub fn requested_qos(kind: ServiceKind) -> String {
+    fn payload<T>(name: &str) -> String {
+        format!(
+            "{name} ({} bytes, alignment {})",
+            core::mem::size_of::<T>(),
+            core::mem::align_of::<T>()
+        )
+    }
+    let state = payload::<StateSample>("tol::StateSample.v1");
+    let diagnostics = payload::<Diagnostics>("tol::Diagnostics.v1");
+    match kind {
+        ServiceKind::State => STATE_QOS.text(&state),
+        ServiceKind::Command => {
+            COMMAND_QOS.text(&payload::<TorqueCommand>("tol::TorqueCommand.v1"))
+        }
+        ServiceKind::Diagnostics => DIAGNOSTICS_QOS.text(&diagnostics),
+        ServiceKind::ObserveState => OBSERVE_STATE_QOS.text(&state),
+        ServiceKind::ObserveDiagnostics => OBSERVE_DIAGNOSTICS_QOS.text(&diagnostics),
+        ServiceKind::Trial => format!(
+            "request-response of {} / {}, safe overflow both ways, no fire-and-forget \
+             requests, 2 active requests per client, 1 loaned request, response buffer >= 2, 1 \
+             borrowed response, room for 1 server, 4 clients and {MAX_NODES} nodes",
+            payload::<TrialRequest>("tol::TrialRequest.v2"),
+            payload::<TrialResponse>("tol::TrialResponse.v2"),
+        ),
+        ServiceKind::ControllerWake | ServiceKind::PlantWake => format!(
+            "event, event ids up to {EVENT_ID_MAX}, no deadline, no notifier created / dropped \
+             / dead events, room for 4 notifiers, 4 listeners and {MAX_NODES} nodes"
+        ),
+    }
+}
+
 fn open_error(name: &ServiceName, e: impl fmt::Display) -> IpcError {
     let detail = e.to_string();
     let hint = if detail.contains("DoesNotSupportRequested")

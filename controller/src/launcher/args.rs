@@ -21,6 +21,28 @@ pub struct LaunchArgs {
     pub bridge: Option<BridgeSpec>,
     /// `--plant-host`: run the plant and its host's bridge (no controller).
     pub plant_host: bool,
+    /// `--plant`: this project's simulated plant, started by the launch, or a user's plant
+    /// already serving the instance.
+    pub plant: PlantChoice,
+    /// `--shutdown-plant` (with `--plant external`): send the user's plant `REQ_SHUTDOWN` at
+    /// the end; without it the plant keeps running.
+    pub shutdown_plant: bool,
+    /// `--plant-timeout` (with `--plant external`): the longest wait for the plant to serve
+    /// the instance before the controller starts.
+    pub plant_timeout: std::time::Duration,
+}
+
+/// Which plant a launch drives (`--plant`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+#[value(rename_all = "lowercase")]
+pub enum PlantChoice {
+    /// This project's simulated plant, started by the launch (or, with `--bridge`, on the
+    /// plant's host).
+    #[default]
+    Sim,
+    /// A plant already serving the instance (a user's simulator, a robot's driver): the
+    /// launch starts the controller only, and leaves the plant running.
+    External,
 }
 
 /// The programs to start: `program args...` for each role.

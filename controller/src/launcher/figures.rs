@@ -12,8 +12,12 @@ fn per_tick(n: u64, ticks: u64) -> f64 {
     }
 }
 
-/// The loop figures printed after the controller's table.
+/// The loop figures printed after the controller's table (against a user's plant, the
+/// controller's side only: [`without_plant_text`]).
 pub fn summary_text(s: &Summary) -> String {
+    if !s.loop_.plant_measured {
+        return without_plant_text(s);
+    }
     let mut out = counts_line(s);
     out += &latency_rows(&s.loop_);
     out += &allocations_line(&s.loop_);
@@ -113,6 +117,49 @@ fn threads_lines(lp: &LoopSummary) -> String {
         } else {
             lp.wake.plant.to_string()
         },
+        lp.wake.controller
+    );
+    out
+}
+
+/// The loop figures of a launch against a user's plant: what the controller measures on its
+/// side, and what only the plant could.
+fn without_plant_text(s: &Summary) -> String {
+    let lp = &s.loop_;
+    let row = |name: &str, q: &Percentiles| {
+        format!(
+            "  {name:<18} p50 {:8.1} us   p99 {:8.1} us   max {:8.1} us   ({} samples)\n",
+            q.p50, q.p99, q.max, q.count
+        )
+    };
+    let mut out = format!(
+        "loop ({}, {} Hz, the plant not this launch's): the controller's side; the plant's own \
+         figures (ticks, late and refused commands, watchdog trips, faults, tick -> command, \
+         its simulation tick, its allocations and CPU) are its own to measure (null in the \
+         summary)\n",
+        s.mode.name(),
+        lp.rate_hz
+    );
+    out += &row("controller compute", &lp.controller_compute_us);
+    out += &row("controller tick", &lp.controller_tick_us);
+    let ca = &lp.allocations.controller;
+    if ca.measured {
+        out += &format!(
+            "  heap allocations   controller: ours {} in {} ticks, iceoryx2 {:.2} per command \
+             sent, TrialController::step {:.2} per tick\n",
+            ca.ours,
+            ca.ticks,
+            per_tick(ca.ipc_send, ca.sends),
+            per_tick(ca.lib, ca.ticks),
+        );
+    }
+    out += &spin_window_line(lp);
+    out += &format!(
+        "  control thread     controller {} (loop.cpus); wake-ups {}\n",
+        lp.rt
+            .controller
+            .cpu
+            .map_or_else(|| "unpinned".to_string(), |c| format!("CPU {c}")),
         lp.wake.controller
     );
     out

@@ -2,9 +2,11 @@
 //! writes the summary (see the module docs of [`super`] for the life cycle).
 
 use super::args::{
-    LaunchArgs, Programs, Status, already_served, bridge_args, experiment_args, signal_node,
+    LaunchArgs, PlantChoice, Programs, Status, already_served, bridge_args, experiment_args,
+    signal_node,
 };
 use super::child::{ChildProc, POLL};
+use super::external::run_external;
 use super::figures::summary_text;
 use super::hold;
 use super::plant_host::run_plant_host;
@@ -50,7 +52,7 @@ pub fn dispatch_role(args: &[OsString], program: &str) -> Option<std::process::E
 }
 
 /// The controller's (and the launch's) exit status when the experiment learned no motion.
-const NOT_LEARNED: i32 = common::runtime::EXIT_NOT_LEARNED as i32;
+pub(super) const NOT_LEARNED: i32 = common::runtime::EXIT_NOT_LEARNED as i32;
 
 /// The descriptors each process of a launch may hold at once (the launcher about 30, the
 /// plant and the controller about 70, a bridge more), with room to spare.
@@ -79,6 +81,9 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
     common::runtime::ensure_open_files(OPEN_FILES, "launch")?;
     if args.plant_host {
         return run_plant_host(args, programs);
+    }
+    if args.plant == PlantChoice::External {
+        return run_external(args, programs);
     }
     let cfg = load_config(args)?;
     let remote = args.bridge.is_some();
@@ -130,7 +135,7 @@ pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
 /// The run's configuration: its own scenario (the whole file is checked beside the
 /// experiment's build), with `--bridge` applied and checked, and the bridge's credentials
 /// file read.
-fn load_config(args: &LaunchArgs) -> Result<Config> {
+pub(super) fn load_config(args: &LaunchArgs) -> Result<Config> {
     let mut cfg = args
         .experiment
         .load_own()
@@ -150,15 +155,24 @@ fn load_config(args: &LaunchArgs) -> Result<Config> {
 /// file in depth (on a second thread, 7-10 ms, beside the experiment's build and its
 /// reference solve, the instance's locks and the launcher's iceoryx2 node, which leave
 /// nothing behind if the check fails) and the experiment ([`prepare`]).
-fn check_and_prepare(
+pub(super) fn check_and_prepare(
     cfg: Config,
     args: &LaunchArgs,
     remote: bool,
 ) -> Result<(Experiment, InstanceLock, ipc::IpcNode)> {
+    // The processes of the instance that must not be running already: a launch's own, and
+    // for a launch against a user's plant only the controller (the plant is theirs).
+    let roles: &[&str] = if args.plant == PlantChoice::External {
+        &["controller"]
+    } else if remote {
+        &["controller", "bridge-controller"]
+    } else {
+        &["plant", "controller"]
+    };
     let whole = cfg.clone();
     let (checked, prepared) = std::thread::scope(|s| {
         let checked = s.spawn(|| whole.validate());
-        let prepared = prepare(cfg, args, remote);
+        let prepared = prepare(cfg, args, roles);
         (checked.join(), prepared)
     });
     match checked {
@@ -169,15 +183,19 @@ fn check_and_prepare(
 }
 
 /// Where the plant and the controller write their reports.
-struct ReportPaths {
-    plant: PathBuf,
-    controller: PathBuf,
+pub(super) struct ReportPaths {
+    pub(super) plant: PathBuf,
+    pub(super) controller: PathBuf,
 }
 
 /// Creates the output directory and checks everything the run will write: a run must not
 /// end in an error that was known before it started (the controller checks its own outputs
 /// again before the robot moves). Removes the reports of an earlier run of the instance.
-fn check_outputs(exp: &Experiment, args: &LaunchArgs, instance: &str) -> Result<ReportPaths> {
+pub(super) fn check_outputs(
+    exp: &Experiment,
+    args: &LaunchArgs,
+    instance: &str,
+) -> Result<ReportPaths> {
     let out_dir = PathBuf::from(&exp.cfg.output.dir);
     std::fs::create_dir_all(&out_dir)
         .with_context(|| format!("creating the output directory {}", out_dir.display()))?;
@@ -253,7 +271,9 @@ impl ChildArgs {
                 reports.plant.display().to_string(),
             ],
         );
-        let controller = controller_args(common_args, args, exp, &reports.controller, remote);
+        // A local plant is shut down by the controller at its end (step 4 of the module
+        // docs); a remote one through the bridges, by the launcher.
+        let controller = controller_args(common_args, args, exp, &reports.controller, !remote);
         Self {
             plant,
             bridge,
@@ -264,13 +284,14 @@ impl ChildArgs {
 }
 
 /// The controller's arguments: `common_args` and the learner, the trials, the telemetry
-/// sink, its report and the run's flags.
-fn controller_args(
+/// sink, its report and the run's flags (`shutdown_plant`: it shuts the plant down at its
+/// end).
+pub(super) fn controller_args(
     common_args: Vec<String>,
     args: &LaunchArgs,
     exp: &Experiment,
     report: &Path,
-    remote: bool,
+    shutdown_plant: bool,
 ) -> Vec<String> {
     let mut controller_args = common_args;
     controller_args.extend([
@@ -289,9 +310,7 @@ fn controller_args(
     if args.run.all_trials {
         controller_args.push("--all-trials".to_string());
     }
-    // A local plant is shut down by the controller at its end (step 4 of the module docs);
-    // a remote one through the bridges, by the launcher.
-    if !remote {
+    if shutdown_plant {
         controller_args.push("--shutdown-plant".to_string());
     }
     controller_args
@@ -568,7 +587,7 @@ fn status_of(
 }
 
 /// Prints the summary, and writes it to the `--summary` file if one was given.
-fn write_summary(args: &LaunchArgs, summary: Summary) -> Result<()> {
+pub(super) fn write_summary(args: &LaunchArgs, summary: Summary) -> Result<()> {
     out!("{}", summary_text(&summary));
     if let Some(path) = &args.summary {
         write_json(path, &summary)
@@ -623,7 +642,7 @@ fn explain_status(
 fn prepare(
     cfg: Config,
     args: &LaunchArgs,
-    remote: bool,
+    roles: &[&str],
 ) -> Result<(Experiment, InstanceLock, ipc::IpcNode)> {
     let exp = Experiment::new(cfg, &args.experiment, &args.run)?;
     exp.cfg
@@ -636,11 +655,6 @@ fn prepare(
     // two launches started together cannot both pass; the plant's and the controller's locks
     // must be free too (a plant or controller started by hand on this instance).
     let lock = InstanceLock::acquire(instance, "launch")?;
-    let roles: &[&str] = if remote {
-        &["controller", "bridge-controller"]
-    } else {
-        &["plant", "controller"]
-    };
     for role in roles {
         InstanceLock::check_free(instance, role)?;
     }
@@ -692,7 +706,7 @@ fn shutdown_plant(
 }
 
 /// The report of the `who` at `path`, or `None` (named on stderr) if it is missing or unreadable.
-fn read_report<T: serde::de::DeserializeOwned>(path: &Path, who: &str) -> Option<T> {
+pub(super) fn read_report<T: serde::de::DeserializeOwned>(path: &Path, who: &str) -> Option<T> {
     let text = match std::fs::read_to_string(path) {
         Ok(t) => t,
         Err(e) => {

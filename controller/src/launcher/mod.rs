@@ -42,15 +42,20 @@
 //! - `launch --plant-host [--bridge listen=tcp/HOST:PORT]` (the plant's host, [`run_plant_host`])
 //!   starts the plant and `launch bridge --side plant`, restarts a bridge that exits, and ends
 //!   with the plant.
+//!
+//! With a user's plant: `launch --plant external` (`external`) runs the controller side only
+//! against a plant already serving the instance (`launch check-plant`,
+//! [`crate::check_plant`], checks such a plant against the protocol, rule by rule).
 
 mod args;
 mod child;
+mod external;
 mod figures;
 mod hold;
 mod launch;
 mod plant_host;
 
-pub use args::{LaunchArgs, Programs, Status};
+pub use args::{LaunchArgs, PlantChoice, Programs, Status};
 pub use figures::summary_text;
 pub use launch::{dispatch_role, run};
 pub use plant_host::run_plant_host;
