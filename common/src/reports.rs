@@ -513,7 +513,11 @@ pub struct Summary {
     /// Every trial.
     pub trials: Vec<TrialRecord>,
     /// The loop figures.
-    #[serde(rename = "loop", serialize_with = "loop_out", deserialize_with = "loop_in")]
+    #[serde(
+        rename = "loop",
+        serialize_with = "loop_out",
+        deserialize_with = "loop_in"
+    )]
     pub loop_: LoopSummary,
     /// Telemetry.
     pub telemetry: TelemetryReport,

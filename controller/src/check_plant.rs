@@ -48,8 +48,8 @@ use anyhow::{Context, Result, bail};
 use common::config::{ExperimentArgs, Mode, RunArgs};
 use common::ipc::{self, ControllerPorts, IpcNode, ServiceKind, WakeCounter, WakeCounts};
 use common::messages::{
-    ERR_MISMATCH, FLAG_LATE, FLAG_STOPPING, FLAG_WATCHDOG, MAX_JOINTS, StateSample,
-    TorqueCommand, TrialKind, TrialResponse, error_text,
+    ERR_MISMATCH, FLAG_LATE, FLAG_STOPPING, FLAG_WATCHDOG, MAX_JOINTS, StateSample, TorqueCommand,
+    TrialKind, TrialResponse, error_text,
 };
 use common::outln;
 use std::time::{Duration, Instant};
@@ -311,8 +311,9 @@ fn open_refusal(detail: &str) -> String {
 
 /// A sample's largest joint speed, rad/s (`inf` if it carries none that are finite).
 fn speed(s: &StateSample) -> f64 {
-    s.velocities()
-        .map_or(f64::INFINITY, |qd| qd.iter().fold(0.0, |m, v| m.max(v.abs())))
+    s.velocities().map_or(f64::INFINITY, |qd| {
+        qd.iter().fold(0.0, |m, v| m.max(v.abs()))
+    })
 }
 
 /// How a lockstep or realtime trial's stepping went.
@@ -330,6 +331,10 @@ struct StepStats {
     first_echo_break: Option<String>,
     /// The saturating command's sample: its applied torque on joint 0, and the limit.
     saturated: Option<(f64, f64)>,
+    /// Realtime: samples braked by the plant (commands this check sent too late).
+    braked: u64,
+    /// Every sample received, tick 0 first.
+    seen: Vec<StateSample>,
 }
 
 /// The check's side of the loop: the controller's ports, a wake-up counter, the trial
@@ -354,6 +359,8 @@ struct Probe<'a> {
     delay: usize,
     /// The plant stopped answering.
     gone: bool,
+    /// Realtime: samples this check missed (it looked too late).
+    missed: u64,
 }
 
 impl<'a> Probe<'a> {
@@ -381,6 +388,7 @@ impl<'a> Probe<'a> {
             hi: plant.tau_max()[..m].to_vec(),
             delay: sc.plant_noise.delay_ticks.max(sc.command_delay_ticks) as usize,
             gone: false,
+            missed: 0,
         })
     }
 
@@ -466,6 +474,8 @@ impl<'a> Probe<'a> {
 
     /// The trial rules; whether they all passed.
     fn trials(&mut self, v: &mut Verdicts) -> Result<bool> {
+        // The plan begun before the plant starts ticking (it takes milliseconds).
+        let mut core = self.new_core(1)?;
         let before = self.drain()?;
         let Some(tick0) = self.reset_and_start(1, before, Some(v))? else {
             for rule in &TRIAL_RULES[3..] {
@@ -473,7 +483,6 @@ impl<'a> Probe<'a> {
             }
             return Ok(false);
         };
-        let mut core = self.new_core(1)?;
         let (stats, last) = self.drive(&mut core, 1, tick0, DRIVE_TICKS, true)?;
         let mut ok = self.step_rules(&stats, v);
         ok &= self.stop_rule(1, &last, v)?;
@@ -678,7 +687,10 @@ impl<'a> Probe<'a> {
         ticks: u64,
         saturate: bool,
     ) -> Result<(StepStats, StateSample)> {
-        let mut stats = StepStats::default();
+        let mut stats = StepStats {
+            seen: vec![tick0],
+            ..StepStats::default()
+        };
         let mut sample = tick0;
         let mut sent: Vec<Vec<f64>> = Vec::new();
         let mut arrived = Instant::now();
@@ -699,7 +711,7 @@ impl<'a> Probe<'a> {
             }
             self.ports.send_command(&command)?;
             sent.push(self.clamped(&command.tau[..self.lo.len()]));
-            if sent.len() > self.delay + 2 {
+            if sent.len() > self.delay + 3 + self.exp.cfg.bridge.max_late_ticks as usize {
                 sent.remove(0);
             }
             let Some(mut next) = self.next_sample(trial, Some(sample.seq), self.timeout)? else {
@@ -719,7 +731,8 @@ impl<'a> Probe<'a> {
                 stats.breaks += 1;
                 stats.first_break.get_or_insert(problem);
             }
-            self.echo(&mut stats, &next, &sent, saturating);
+            self.echo(&mut stats, &sample, &next, &sent, saturating);
+            stats.seen.push(next);
             stats.answered += 1;
             sample = next;
         }
@@ -737,17 +750,22 @@ impl<'a> Probe<'a> {
         let ticks = next.seq.saturating_sub(prev.seq);
         let dt = next.plant_time - prev.plant_time;
         let mut problem = None;
-        if ticks != 1 {
+        if ticks != 1 && self.mode == Mode::Lockstep {
             problem = Some(format!(
                 "after seq {} came seq {} ({} ticks on)",
                 prev.seq, next.seq, ticks
             ));
-        } else if (dt - self.dt).abs() > TIME_TOL {
+        } else if (dt - ticks as f64 * self.dt).abs() > TIME_TOL * ticks as f64 {
             problem = Some(format!(
                 "seq {} is {dt} s of plant time after seq {}, not {} s",
-                next.seq, prev.seq, self.dt
+                next.seq,
+                prev.seq,
+                ticks as f64 * self.dt
             ));
         }
+        // Realtime: samples this check did not see in time (the newest overwrote them) are
+        // its own lateness, not the plant's; counted, not failed.
+        self.missed += ticks.saturating_sub(1);
         if self.mode == Mode::Lockstep
             && let Some(extra) = self.next_sample(trial, Some(next.seq), EXTRA_WAIT)?
         {
@@ -760,8 +778,24 @@ impl<'a> Probe<'a> {
         Ok(problem)
     }
 
-    /// Checks `next`'s applied torques against the commands `sent` (the newest last).
-    fn echo(&self, stats: &mut StepStats, next: &StateSample, sent: &[Vec<f64>], saturating: bool) {
+    /// Checks `next`'s applied torques against the commands `sent` (the newest last). In
+    /// realtime a command that came late is applied late or not at all (the plant holds the
+    /// last torque, `FLAG_LATE`, and brakes after `loop.hold_ticks`, `FLAG_STOPPING`): a late
+    /// sample may echo an older command or hold `prev`'s torque, and a braking one is not
+    /// checked.
+    fn echo(
+        &self,
+        stats: &mut StepStats,
+        prev: &StateSample,
+        next: &StateSample,
+        sent: &[Vec<f64>],
+        saturating: bool,
+    ) {
+        let realtime_late = self.mode == Mode::Realtime && next.has(FLAG_LATE);
+        if self.mode == Mode::Realtime && next.has(FLAG_STOPPING) {
+            stats.braked += 1;
+            return;
+        }
         let Ok(applied) = next.applied_torques() else {
             stats.echo_breaks += 1;
             stats
@@ -776,16 +810,23 @@ impl<'a> Probe<'a> {
                     .zip(b)
                     .all(|(x, y)| (x - y).abs() <= 1e-9 * y.abs().max(1.0))
         };
-        if saturating {
+        if saturating && !realtime_late {
             stats.saturated = applied.first().map(|a| (*a, self.hi[0]));
         }
-        if !sent.iter().rev().take(self.delay + 1).any(|c| close(applied, c)) {
+        let window = if realtime_late {
+            self.delay + 2 + self.exp.cfg.bridge.max_late_ticks as usize
+        } else {
+            self.delay + 1
+        };
+        let held = realtime_late && prev.applied_torques().is_ok_and(|p| close(applied, p));
+        if !held && !sent.iter().rev().take(window).any(|c| close(applied, c)) {
             stats.echo_breaks += 1;
             stats.first_echo_break.get_or_insert(format!(
-                "seq {}: tau_applied {:?} for the command {:?}",
+                "seq {} (flags {:#x}): tau_applied {:?} for the command {:?}",
                 next.seq,
+                next.flags,
                 applied,
-                sent.last().map(Vec::as_slice).unwrap_or_default()
+                sent.last().map(Vec::as_slice).unwrap_or_default(),
             ));
         }
     }
@@ -822,9 +863,12 @@ impl<'a> Probe<'a> {
                     rule,
                     stats.breaks == 0 && on_rate && stats.answered > 0,
                     format!(
-                        "{} samples, median interval {:.3} ms{}",
+                        "{} samples, median interval {:.3} ms ({} samples missed and {} braked \
+                         because this check answered late: not the plant's){}",
                         stats.answered,
                         1e3 * median,
+                        self.missed,
+                        stats.braked,
                         stats
                             .first_break
                             .as_ref()
@@ -832,13 +876,15 @@ impl<'a> Probe<'a> {
                             .unwrap_or_default()
                     ),
                     format!(
-                        "a sample every {ms} ms (median within 10 %), each seq one more than the \
-                         last, plant_time {ms} ms later"
+                        "a sample every {ms} ms (median within 10 %), its plant_time {ms} ms per \
+                         seq later than the last"
                     ),
                 )
             }
         };
-        let sat = stats.saturated.map_or(true, |(a, hi)| (a - hi).abs() <= 1e-9 * hi.abs());
+        let sat = stats
+            .saturated
+            .map_or(true, |(a, hi)| (a - hi).abs() <= 1e-9 * hi.abs());
         let echo = v.add(
             "echo",
             stats.echo_breaks == 0 && stats.echoed > 0 && sat,
@@ -914,6 +960,7 @@ impl<'a> Probe<'a> {
     /// The hold-brake rule, on trial 2.
     fn hold_brake(&mut self, v: &mut Verdicts) -> Result<bool> {
         let rule = "hold-brake";
+        let mut core = self.new_core(2)?;
         let before = self.drain()?;
         let Some(tick0) = self.reset_and_start(2, before, None)? else {
             return Ok(v.add(
@@ -923,10 +970,9 @@ impl<'a> Probe<'a> {
                 "a second trial after the stop".to_string(),
             ));
         };
-        let mut core = self.new_core(2)?;
-        let (_, last) = self.drive(&mut core, 2, tick0, HOLD_DRIVE_TICKS, false)?;
+        let (stats, last) = self.drive(&mut core, 2, tick0, HOLD_DRIVE_TICKS, false)?;
         let pass = match self.mode {
-            Mode::Realtime => self.hold_brake_realtime(&last, v)?,
+            Mode::Realtime => self.hold_brake_realtime(&stats.seen, v)?,
             Mode::Lockstep => self.hold_brake_lockstep(&last, v)?,
         };
         // The trial's end: the robot is at rest, the plant holds it.
@@ -934,69 +980,117 @@ impl<'a> Probe<'a> {
         Ok(pass)
     }
 
-    /// Realtime: the samples after the last command, tick by tick.
-    fn hold_brake_realtime(&mut self, last: &StateSample, v: &mut Verdicts) -> Result<bool> {
+    /// Realtime: the samples of trial 2 (`seen`, from tick 0 to `last`, then those after it),
+    /// tick by tick. The hold is counted from the tick the last torque was applied on: that
+    /// tick is the first with the held torque after one with another torque; a sample this
+    /// check missed there leaves a range of ticks, and the rule passes if one of them fits.
+    fn hold_brake_realtime(&mut self, seen: &[StateSample], v: &mut Verdicts) -> Result<bool> {
         let (_, rest_tol) = self.tolerances();
         let hold = self.exp.cfg.loop_.hold_ticks;
         let watchdog = self.exp.cfg.loop_.watchdog_ticks;
-        let held = last.applied_torques().map(<[f64]>::to_vec).unwrap_or_default();
-        let (mut first_brake, mut first_watchdog) = (None, None);
-        let mut seen_ticks = Vec::new();
-        let mut hold_breaks = Vec::new();
-        let mut end = *last;
-        let deadline = Instant::now() + REST_WAIT;
         let start = Instant::now();
-        while let Some(s) = self.next_sample(last.trial, Some(end.seq), self.timeout)? {
-            let i = s.seq - last.seq;
-            seen_ticks.push(i);
-            let kept = s.applied_torques().is_ok_and(|a| {
-                a.len() == held.len()
-                    && a.iter()
-                        .zip(&held)
-                        .all(|(x, y)| (x - y).abs() <= 1e-9 * y.abs().max(1.0))
-            });
-            if i <= hold && (!kept || s.has(FLAG_STOPPING) || !s.has(FLAG_LATE)) {
-                hold_breaks.push(i);
-            }
-            if s.has(FLAG_STOPPING) && first_brake.is_none() {
-                first_brake = Some(i);
-            }
-            if s.has(FLAG_WATCHDOG) && first_watchdog.is_none() {
-                first_watchdog = Some(i);
-            }
-            end = s;
-            if (first_watchdog.is_some() && speed(&s) <= rest_tol) || Instant::now() > deadline {
+        let mut all = seen.to_vec();
+        let trial = all.last().map_or(2, |s| s.trial);
+        while let Some(s) = self.next_sample(trial, all.last().map(|s| s.seq), self.timeout)? {
+            all.push(s);
+            if (s.has(FLAG_WATCHDOG) && speed(&s) <= rest_tol) || start.elapsed() > REST_WAIT {
                 break;
             }
         }
-        let brake_ok = first_brake == Some(hold + 1)
-            || (first_brake == Some(hold + 2) && !seen_ticks.contains(&(hold + 1)));
-        let watchdog_ok = first_watchdog.is_some_and(|w| w <= watchdog + 1);
-        let at_rest = speed(&end);
-        let tick = |t: Option<u64>| t.map_or_else(|| "never".to_string(), |t| format!("tick {t}"));
+        let took = start.elapsed().as_secs_f64();
+        let expected = format!(
+            "the {hold} ticks after the last command's tick hold its torque flagged late \
+             (loop.hold_ticks = {hold}), braking (FLAG_STOPPING) from the next, the watchdog \
+             (FLAG_WATCHDOG) by {} ticks after it (loop.watchdog_ticks = {watchdog}), then at \
+             rest (below {rest_tol:.1e} rad/s)",
+            watchdog + 1
+        );
+        let same =
+            |a: &StateSample, b: &StateSample| a.applied_torques().ok() == b.applied_torques().ok();
+        let Some(b) = all.iter().position(|s| s.has(FLAG_STOPPING)) else {
+            return Ok(v.add(
+                "hold-brake",
+                false,
+                format!(
+                    "no braking (FLAG_STOPPING) in {took:.2} s after the last command ({} \
+                     samples)",
+                    all.len()
+                ),
+                expected,
+            ));
+        };
+        let brake = all[b].seq;
+        // The run of samples before the braking that hold one torque; the one before the run
+        // applied another (or the run starts at tick 0).
+        let mut first = b;
+        while first > 1 && same(&all[first - 1], &all[first - 2]) {
+            first -= 1;
+        }
+        let run_start = first.saturating_sub(1);
+        let held = &all[..b];
+        let applied_from = if run_start == 0 {
+            all[0].seq
+        } else {
+            all[run_start - 1].seq + 1
+        };
+        // A sample of the run not flagged late had a fresh command of the same torque (a
+        // saturated phase): the last torque was applied there or later.
+        let fresh_in_run = held[run_start..]
+            .iter()
+            .rposition(|s| !s.has(FLAG_LATE))
+            .map_or(run_start, |k| run_start + k);
+        let applied_by = held.get(fresh_in_run).map_or(brake, |s| s.seq);
+        let applied_from = if fresh_in_run > run_start {
+            applied_by
+        } else {
+            applied_from
+        };
+        // Held ticks are flagged as such (a tick after the last command's is late).
+        let unflagged: Vec<u64> = held
+            .iter()
+            .skip(fresh_in_run + 1)
+            .filter(|s| !s.has(FLAG_LATE))
+            .map(|s| s.seq)
+            .collect();
+        let fits = (applied_from..=applied_by).any(|a| brake == a + hold + 1);
+        let watchdog_at = all.iter().find(|s| s.has(FLAG_WATCHDOG)).map(|s| s.seq);
+        let watchdog_ok = watchdog_at.is_some_and(|w| w <= applied_by + watchdog + 1 && w >= brake);
+        let at_rest = all.last().map_or(f64::INFINITY, speed);
+        let ticks = |a: u64| {
+            if applied_from == applied_by {
+                format!("{}", a.saturating_sub(applied_by))
+            } else {
+                format!(
+                    "{}..={}",
+                    a.saturating_sub(applied_by),
+                    a.saturating_sub(applied_from)
+                )
+            }
+        };
         Ok(v.add(
             "hold-brake",
-            hold_breaks.is_empty() && brake_ok && watchdog_ok && at_rest <= rest_tol,
+            fits && unflagged.is_empty() && watchdog_ok && at_rest <= rest_tol,
             format!(
-                "after the last command: {}, braking from {}, the watchdog from {}, then {:.2e} \
-                 rad/s after {:.2} s",
-                if hold_breaks.is_empty() {
-                    format!("ticks 1..={hold} held its torque (late)")
+                "the last torque applied on seq {}, held{} to seq {}, braking from {} ticks \
+                 after it, the watchdog from {}, then {at_rest:.2e} rad/s after {took:.2} s",
+                if applied_from == applied_by {
+                    applied_by.to_string()
                 } else {
-                    format!("ticks {hold_breaks:?} did not hold its torque flagged late")
+                    format!("{applied_from}..={applied_by} (this check missed samples there)")
                 },
-                tick(first_brake),
-                tick(first_watchdog),
-                at_rest,
-                start.elapsed().as_secs_f64()
+                if unflagged.is_empty() {
+                    " flagged late".to_string()
+                } else {
+                    format!(" (not flagged late: seq {unflagged:?})")
+                },
+                brake - 1,
+                ticks(brake),
+                watchdog_at.map_or_else(
+                    || "never".to_string(),
+                    |w| format!("{} ticks after it", ticks(w))
+                ),
             ),
-            format!(
-                "ticks 1..={hold} hold the last torque flagged late (loop.hold_ticks = {hold}), \
-                 braking (FLAG_STOPPING) from tick {}, the watchdog (FLAG_WATCHDOG) by tick {} \
-                 (loop.watchdog_ticks = {watchdog}), then at rest (below {rest_tol:.1e} rad/s)",
-                hold + 1,
-                watchdog + 1
-            ),
+            expected,
         ))
     }
 
@@ -1009,7 +1103,8 @@ impl<'a> Probe<'a> {
         let quiet = start.elapsed();
         let mut end = first;
         while let Some(e) = end
-            && let Some(s) = self.next_sample(last.trial, Some(e.seq), Duration::from_millis(300))?
+            && let Some(s) =
+                self.next_sample(last.trial, Some(e.seq), Duration::from_millis(300))?
         {
             end = Some(s);
         }
@@ -1029,7 +1124,8 @@ impl<'a> Probe<'a> {
                 expected,
             ));
         };
-        let pass = quiet >= peer.mul_f64(0.8) && first.has(FLAG_WATCHDOG) && speed(&end) <= rest_tol;
+        let pass =
+            quiet >= peer.mul_f64(0.8) && first.has(FLAG_WATCHDOG) && speed(&end) <= rest_tol;
         Ok(v.add(
             "hold-brake",
             pass,
@@ -1101,7 +1197,10 @@ impl<'a> Probe<'a> {
                             1e3 * start.elapsed().as_secs_f64()
                         )
                     } else {
-                        format!("acknowledged, but still serving after {:.1} s", grace.as_secs_f64())
+                        format!(
+                            "acknowledged, but still serving after {:.1} s",
+                            grace.as_secs_f64()
+                        )
                     },
                     expected,
                 );

@@ -26,8 +26,9 @@
 //! fresh command the plant ticks at the deadline with the newest command of the trial: the
 //! tick is counted late and an older command is applied as the newest
 //! if it answers a sample at most [`bridge.max_late_ticks`](common::config::BridgeConfig::max_late_ticks)
-//! ticks old (across a network a command arrives a tick late at times; the plant uses it
-//! rather than nothing), while an older one is dropped (counted in `stale_commands`) and the
+//! ticks old and no fresher one was applied since it came (across a network a command
+//! arrives a tick late at times; the plant uses it rather than nothing, but never goes back
+//! to it after a newer command), while an older one is dropped (counted in `stale_commands`) and the
 //! last torque held, towards the watchdog. A command is never waited for. A deadline that has already passed by more than a period
 //! (the process was descheduled) is skipped and counted as an overrun instead of ticking
 //! twice in a row.
@@ -631,6 +632,10 @@ impl PlantLoop<'_> {
                     // published at the deadline.
                     self.timed_tick(Some(&fresh), true);
                     staged = true;
+                    // A late command kept from before answers an older sample than this
+                    // one: a later tick without a fresh command holds this one, never
+                    // goes back to that.
+                    *late = None;
                 }
             }
             // A trial request waits for the staged tick to go out (at most a period).

@@ -296,21 +296,25 @@ fn a_plant_robot_is_the_plants_model_and_is_checked_against_robot() {
     plant
         .inverse_dynamics(&g, &zero, &zero, 1.0, f64::NAN, &mut w_plant)
         .expect("plant_robot's dynamics");
-    assert!(w_plant[0].abs() > w_ours[0].abs() * 1.01, "{w_ours:?} {w_plant:?}");
+    assert!(
+        w_plant[0].abs() > w_ours[0].abs() * 1.01,
+        "{w_ours:?} {w_plant:?}"
+    );
 
     // A value out of range is named under plant_robot.
     let bad = arm("[-1.0, 1.5, 1.0]", "[0.5, 0.4, 0.3]", "joint");
     let err = Config::from_toml(&scenario(&bad, "joint", joint_path), "x.toml")
         .expect_err("a negative mass");
     assert!(
-        err.to_string().contains("scenarios.own.plant_robot.masses[0]"),
+        err.to_string()
+            .contains("scenarios.own.plant_robot.masses[0]"),
         "{err}"
     );
     // Another number of joints cannot be driven by the controller's commands.
     let two = "{ kind = \"serial\", lengths = [0.5, 0.4], masses = [2.0, 1.5], tau_max = \
                [60.0, 40.0], space = \"joint\", gravity = 9.81 }";
-    let err = Config::from_toml(&scenario(two, "joint", joint_path), "x.toml")
-        .expect_err("two joints");
+    let err =
+        Config::from_toml(&scenario(two, "joint", joint_path), "x.toml").expect_err("two joints");
     let msg = err.to_string();
     assert!(msg.contains("scenarios.own.plant_robot"), "{msg}");
     assert!(msg.contains("3 joints"), "{msg}");

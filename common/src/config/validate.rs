@@ -509,71 +509,71 @@ impl Config {
 
 /// The values of a serial arm's table `scenarios.NAME.TABLE` (nothing for other robots).
 fn check_serial(name: &str, table: &str, robot: &RobotConfig) -> Result<(), ConfigError> {
-        if let RobotConfig::Serial {
-            lengths,
-            masses,
-            tau_max,
-            gravity,
-            velocity_limits,
-            acceleration_limits,
-            ..
-        } = robot
-        {
-            for (key, values) in [
-                ("velocity_limits", velocity_limits),
-                ("acceleration_limits", acceleration_limits),
-            ] {
-                let Some(values) = values else { continue };
-                check(
-                    &format!("scenarios.{name}.{table}.{key}"),
-                    format!("{} values", values.len()),
-                    values.len() == lengths.len(),
-                    "one per link",
-                )?;
-                for (k, v) in values.iter().enumerate() {
-                    check(
-                        &format!("scenarios.{name}.{table}.{key}[{k}]"),
-                        v,
-                        v.is_finite() && *v > 0.0,
-                        "finite and > 0",
-                    )?;
-                }
-            }
-            let n = lengths.len();
+    if let RobotConfig::Serial {
+        lengths,
+        masses,
+        tau_max,
+        gravity,
+        velocity_limits,
+        acceleration_limits,
+        ..
+    } = robot
+    {
+        for (key, values) in [
+            ("velocity_limits", velocity_limits),
+            ("acceleration_limits", acceleration_limits),
+        ] {
+            let Some(values) = values else { continue };
             check(
-                &format!("scenarios.{name}.{table}.lengths"),
-                n,
-                LINKS.contains(&n),
-                "1..=8 links",
+                &format!("scenarios.{name}.{table}.{key}"),
+                format!("{} values", values.len()),
+                values.len() == lengths.len(),
+                "one per link",
             )?;
-            for (key, len) in [("masses", masses.len()), ("tau_max", tau_max.len())] {
+            for (k, v) in values.iter().enumerate() {
                 check(
-                    &format!("scenarios.{name}.{table}.{key}"),
-                    len,
-                    len == n,
-                    "one per link",
+                    &format!("scenarios.{name}.{table}.{key}[{k}]"),
+                    v,
+                    v.is_finite() && *v > 0.0,
+                    "finite and > 0",
                 )?;
             }
-            for (key, values) in [
-                ("lengths", lengths),
-                ("masses", masses),
-                ("tau_max", tau_max),
-            ] {
-                for (k, v) in values.iter().enumerate() {
-                    check(
-                        &format!("scenarios.{name}.{table}.{key}[{k}]"),
-                        v,
-                        v.is_finite() && *v > 0.0,
-                        "> 0",
-                    )?;
-                }
-            }
+        }
+        let n = lengths.len();
+        check(
+            &format!("scenarios.{name}.{table}.lengths"),
+            n,
+            LINKS.contains(&n),
+            "1..=8 links",
+        )?;
+        for (key, len) in [("masses", masses.len()), ("tau_max", tau_max.len())] {
             check(
-                &format!("scenarios.{name}.{table}.gravity"),
-                gravity,
-                gravity.is_finite() && *gravity >= 0.0,
-                ">= 0",
+                &format!("scenarios.{name}.{table}.{key}"),
+                len,
+                len == n,
+                "one per link",
             )?;
         }
-        Ok(())
+        for (key, values) in [
+            ("lengths", lengths),
+            ("masses", masses),
+            ("tau_max", tau_max),
+        ] {
+            for (k, v) in values.iter().enumerate() {
+                check(
+                    &format!("scenarios.{name}.{table}.{key}[{k}]"),
+                    v,
+                    v.is_finite() && *v > 0.0,
+                    "> 0",
+                )?;
+            }
+        }
+        check(
+            &format!("scenarios.{name}.{table}.gravity"),
+            gravity,
+            gravity.is_finite() && *gravity >= 0.0,
+            ">= 0",
+        )?;
     }
+    Ok(())
+}

@@ -157,8 +157,7 @@ pub use services::{
     EVENT_TRIAL_RESPONSE, InstanceServices, IpcNode, OBSERVE_SUBSCRIBERS, StateService,
     TrialService, WakeService, command_service, controller_wake_service, diagnostics_service,
     observe_diagnostics_service, observe_state_service, plant_wake_service, requested_qos,
-    service_name,
-    state_service, trial_served, trial_service,
+    service_name, state_service, trial_served, trial_service,
 };
 pub use wait::SpinWindow;
 

@@ -6,8 +6,8 @@
 use super::error::IpcError;
 use super::kind::ServiceKind;
 use super::node::ipc_config;
-use super::services::{IpcNode, TrialService, controller_wake_service, port_error, service_name};
 use super::services::{EVENT_STATE, EVENT_TRIAL_RESPONSE};
+use super::services::{IpcNode, TrialService, controller_wake_service, port_error, service_name};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::prelude::{CallbackProgression, MessagingPattern, ipc};
 use iceoryx2::service::Service as _;
