@@ -93,7 +93,11 @@ struct Verdict {
 
 /// The verdicts so far, printed as they come.
 #[derive(Debug, Default)]
-struct Verdicts(Vec<Verdict>);
+struct Verdicts {
+    all: Vec<Verdict>,
+    /// A rule was left unjudged because this check itself was too late (not a pass).
+    unjudged: bool,
+}
 
 impl Verdicts {
     fn add(&mut self, rule: &str, pass: bool, seen: String, expected: String) -> bool {
@@ -110,13 +114,13 @@ impl Verdicts {
             v.seen,
             v.expected
         );
-        self.0.push(v);
+        self.all.push(v);
         pass
     }
 
     fn skip(&mut self, rule: &str, why: &str) {
         outln!("SKIP {rule}: not checked ({why})");
-        self.0.push(Verdict {
+        self.all.push(Verdict {
             rule: rule.to_string(),
             pass: None,
             seen: String::new(),
@@ -125,7 +129,7 @@ impl Verdicts {
     }
 
     fn failed(&self) -> Vec<&str> {
-        self.0
+        self.all
             .iter()
             .filter(|v| v.pass == Some(false))
             .map(|v| v.rule.as_str())
@@ -187,6 +191,7 @@ pub fn check_plant(args: &CheckArgs) -> Result<bool> {
     }
     let mut probe = Probe::open(&node, &exp, &instance)?;
     let trials_ok = probe.trials(&mut verdicts)?;
+    verdicts.unjudged |= probe.unjudged;
     probe.wake_rule(&mut verdicts);
     if args.keep_plant {
         verdicts.skip("shutdown", "--keep-plant");
@@ -201,7 +206,20 @@ pub fn check_plant(args: &CheckArgs) -> Result<bool> {
 /// The closing line; whether every rule checked passed.
 fn finish(verdicts: &Verdicts) -> bool {
     let failed = verdicts.failed();
-    let checked = verdicts.0.iter().filter(|v| v.pass.is_some()).count();
+    let checked = verdicts.all.iter().filter(|v| v.pass.is_some()).count();
+    if verdicts.unjudged {
+        outln!(
+            "check-plant: {} of {checked} rules checked failed{}; a rule could not be judged \
+             (SKIP above): not a pass",
+            failed.len(),
+            if failed.is_empty() {
+                String::new()
+            } else {
+                format!(": {}", failed.join(", "))
+            }
+        );
+        return false;
+    }
     if failed.is_empty() {
         outln!("check-plant: all {checked} rules checked passed");
     } else {
@@ -361,6 +379,8 @@ struct Probe<'a> {
     gone: bool,
     /// Realtime: samples this check missed (it looked too late).
     missed: u64,
+    /// A rule could not be judged (this check too late on a busy host).
+    unjudged: bool,
 }
 
 impl<'a> Probe<'a> {
@@ -389,6 +409,7 @@ impl<'a> Probe<'a> {
             delay: sc.plant_noise.delay_ticks.max(sc.command_delay_ticks) as usize,
             gone: false,
             missed: 0,
+            unjudged: false,
         })
     }
 
@@ -960,135 +981,117 @@ impl<'a> Probe<'a> {
     /// The hold-brake rule, on trial 2.
     fn hold_brake(&mut self, v: &mut Verdicts) -> Result<bool> {
         let rule = "hold-brake";
-        let mut core = self.new_core(2)?;
-        let before = self.drain()?;
-        let Some(tick0) = self.reset_and_start(2, before, None)? else {
-            return Ok(v.add(
-                rule,
-                false,
-                "trial 2 could not be reset and started (see above)".to_string(),
-                "a second trial after the stop".to_string(),
-            ));
-        };
-        let (stats, last) = self.drive(&mut core, 2, tick0, HOLD_DRIVE_TICKS, false)?;
-        let pass = match self.mode {
-            Mode::Realtime => self.hold_brake_realtime(&stats.seen, v)?,
-            Mode::Lockstep => self.hold_brake_lockstep(&last, v)?,
-        };
-        // The trial's end: the robot is at rest, the plant holds it.
-        let _ = self.request(TrialKind::Stop, 2)?;
-        Ok(pass)
+        // Realtime: judged on a trial whose last command the plant applied fresh, with no
+        // braking before it (a check that answered late makes the plant hold and brake on its
+        // own); up to this many trials are tried on a busy host.
+        let tries = if self.mode == Mode::Realtime { 4 } else { 1 };
+        for k in 0..tries {
+            let trial = 2 + k;
+            let mut core = self.new_core(trial)?;
+            let before = self.drain()?;
+            let Some(tick0) = self.reset_and_start(trial, before, None)? else {
+                return Ok(v.add(
+                    rule,
+                    false,
+                    format!("trial {trial} could not be reset and started (see above)"),
+                    "a further trial after the stop".to_string(),
+                ));
+            };
+            let (stats, last) = self.drive(&mut core, trial, tick0, HOLD_DRIVE_TICKS, false)?;
+            let pass = match self.mode {
+                Mode::Lockstep => Some(self.hold_brake_lockstep(&last, v)?),
+                Mode::Realtime => {
+                    let clean = stats.braked == 0
+                        && !last.has(FLAG_LATE)
+                        && stats.seen.iter().all(|s| !s.has(FLAG_STOPPING));
+                    if clean {
+                        Some(self.hold_brake_realtime(&last, v)?)
+                    } else {
+                        None
+                    }
+                }
+            };
+            // The trial's end: the robot is brought to rest, the plant holds it.
+            let _ = self.request(TrialKind::Stop, trial)?;
+            if let Some(pass) = pass {
+                return Ok(pass);
+            }
+            outln!(
+                "check-plant: trial {trial}: this check's commands came late (the plant held \
+                 and braked on its own); trying again"
+            );
+        }
+        v.skip(
+            rule,
+            &format!(
+                "this check's own commands came late in {tries} trials: the host is too busy to \
+                 judge the plant's hold (run it again, or with loop.rt_priority)"
+            ),
+        );
+        // Not judged is not passed.
+        self.unjudged = true;
+        Ok(false)
     }
 
-    /// Realtime: the samples of trial 2 (`seen`, from tick 0 to `last`, then those after it),
-    /// tick by tick. The hold is counted from the tick the last torque was applied on: that
-    /// tick is the first with the held torque after one with another torque; a sample this
-    /// check missed there leaves a range of ticks, and the rule passes if one of them fits.
-    fn hold_brake_realtime(&mut self, seen: &[StateSample], v: &mut Verdicts) -> Result<bool> {
+    /// Realtime: the samples after `last`, whose command (the last one sent) the plant
+    /// applied fresh on `last`'s tick, tick by tick (a sample this check missed is left out:
+    /// braking first seen a tick after the one it should start on passes when that one was
+    /// not seen).
+    fn hold_brake_realtime(&mut self, last: &StateSample, v: &mut Verdicts) -> Result<bool> {
         let (_, rest_tol) = self.tolerances();
         let hold = self.exp.cfg.loop_.hold_ticks;
         let watchdog = self.exp.cfg.loop_.watchdog_ticks;
         let start = Instant::now();
-        let mut all = seen.to_vec();
-        let trial = all.last().map_or(2, |s| s.trial);
-        while let Some(s) = self.next_sample(trial, all.last().map(|s| s.seq), self.timeout)? {
-            all.push(s);
+        let mut after = Vec::new();
+        let mut newest = last.seq;
+        while let Some(s) = self.next_sample(last.trial, Some(newest), self.timeout)? {
+            after.push(s);
+            newest = s.seq;
             if (s.has(FLAG_WATCHDOG) && speed(&s) <= rest_tol) || start.elapsed() > REST_WAIT {
                 break;
             }
         }
         let took = start.elapsed().as_secs_f64();
         let expected = format!(
-            "the {hold} ticks after the last command's tick hold its torque flagged late \
-             (loop.hold_ticks = {hold}), braking (FLAG_STOPPING) from the next, the watchdog \
-             (FLAG_WATCHDOG) by {} ticks after it (loop.watchdog_ticks = {watchdog}), then at \
+            "the {hold} ticks after the last command's hold its torque flagged late \
+             (loop.hold_ticks = {hold}), braking (FLAG_STOPPING) from tick {} after it, the \
+             watchdog (FLAG_WATCHDOG) by tick {} (loop.watchdog_ticks = {watchdog}), then at \
              rest (below {rest_tol:.1e} rad/s)",
+            hold + 1,
             watchdog + 1
         );
-        let same =
-            |a: &StateSample, b: &StateSample| a.applied_torques().ok() == b.applied_torques().ok();
-        let Some(b) = all.iter().position(|s| s.has(FLAG_STOPPING)) else {
-            return Ok(v.add(
-                "hold-brake",
-                false,
-                format!(
-                    "no braking (FLAG_STOPPING) in {took:.2} s after the last command ({} \
-                     samples)",
-                    all.len()
-                ),
-                expected,
-            ));
-        };
-        let brake = all[b].seq;
-        // The run of samples before the braking that hold one torque; the one before the run
-        // applied another (or the run starts at tick 0).
-        let mut first = b;
-        while first > 1 && same(&all[first - 1], &all[first - 2]) {
-            first -= 1;
-        }
-        let run_start = first.saturating_sub(1);
-        let held = &all[..b];
-        let applied_from = if run_start == 0 {
-            all[0].seq
-        } else {
-            all[run_start - 1].seq + 1
-        };
-        // A sample of the run not flagged late had a fresh command of the same torque (a
-        // saturated phase): the last torque was applied there or later.
-        let fresh_in_run = held[run_start..]
+        let held = last.applied_torques().ok();
+        let at = |s: &StateSample| s.seq - last.seq;
+        let hold_breaks: Vec<u64> = after
             .iter()
-            .rposition(|s| !s.has(FLAG_LATE))
-            .map_or(run_start, |k| run_start + k);
-        let applied_by = held.get(fresh_in_run).map_or(brake, |s| s.seq);
-        let applied_from = if fresh_in_run > run_start {
-            applied_by
-        } else {
-            applied_from
-        };
-        // Held ticks are flagged as such (a tick after the last command's is late).
-        let unflagged: Vec<u64> = held
-            .iter()
-            .skip(fresh_in_run + 1)
-            .filter(|s| !s.has(FLAG_LATE))
-            .map(|s| s.seq)
+            .filter(|s| at(s) <= hold)
+            .filter(|s| {
+                s.applied_torques().ok() != held || s.has(FLAG_STOPPING) || !s.has(FLAG_LATE)
+            })
+            .map(at)
             .collect();
-        let fits = (applied_from..=applied_by).any(|a| brake == a + hold + 1);
-        let watchdog_at = all.iter().find(|s| s.has(FLAG_WATCHDOG)).map(|s| s.seq);
-        let watchdog_ok = watchdog_at.is_some_and(|w| w <= applied_by + watchdog + 1 && w >= brake);
-        let at_rest = all.last().map_or(f64::INFINITY, speed);
-        let ticks = |a: u64| {
-            if applied_from == applied_by {
-                format!("{}", a.saturating_sub(applied_by))
-            } else {
-                format!(
-                    "{}..={}",
-                    a.saturating_sub(applied_by),
-                    a.saturating_sub(applied_from)
-                )
-            }
-        };
+        let seen: Vec<u64> = after.iter().map(at).collect();
+        let first = |flag: u32| after.iter().find(|s| s.has(flag)).map(at);
+        let (first_brake, first_watchdog) = (first(FLAG_STOPPING), first(FLAG_WATCHDOG));
+        let brake_ok = first_brake == Some(hold + 1)
+            || (first_brake == Some(hold + 2) && !seen.contains(&(hold + 1)));
+        let watchdog_ok = first_watchdog.is_some_and(|w| w <= watchdog + 1);
+        let at_rest = after.last().map_or(f64::INFINITY, speed);
+        let tick = |t: Option<u64>| t.map_or_else(|| "never".to_string(), |t| format!("tick {t}"));
         Ok(v.add(
             "hold-brake",
-            fits && unflagged.is_empty() && watchdog_ok && at_rest <= rest_tol,
+            hold_breaks.is_empty() && brake_ok && watchdog_ok && at_rest <= rest_tol,
             format!(
-                "the last torque applied on seq {}, held{} to seq {}, braking from {} ticks \
-                 after it, the watchdog from {}, then {at_rest:.2e} rad/s after {took:.2} s",
-                if applied_from == applied_by {
-                    applied_by.to_string()
+                "after the last command (applied on seq {}): {}, braking from {}, the watchdog \
+                 from {}, then {at_rest:.2e} rad/s after {took:.2} s",
+                last.seq,
+                if hold_breaks.is_empty() {
+                    format!("ticks 1..={hold} held its torque flagged late")
                 } else {
-                    format!("{applied_from}..={applied_by} (this check missed samples there)")
+                    format!("ticks {hold_breaks:?} did not hold its torque flagged late")
                 },
-                if unflagged.is_empty() {
-                    " flagged late".to_string()
-                } else {
-                    format!(" (not flagged late: seq {unflagged:?})")
-                },
-                brake - 1,
-                ticks(brake),
-                watchdog_at.map_or_else(
-                    || "never".to_string(),
-                    |w| format!("{} ticks after it", ticks(w))
-                ),
+                tick(first_brake),
+                tick(first_watchdog),
             ),
             expected,
         ))
