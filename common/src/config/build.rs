@@ -147,8 +147,8 @@ impl Config {
         self.scenarios.get(name).ok_or_else(|| self.unknown(name))
     }
 
-    /// The robot model of a scenario: the controller's (`plant = false`) or the plant's
-    /// (with the mismatch applied).
+    /// The robot model of a scenario: the controller's (`plant = false`: `robot`) or the
+    /// plant's (`plant_robot` when given, else `robot`, with the mismatch applied).
     pub fn model(&self, name: &str, plant: bool) -> Result<Model, ConfigError> {
         let sc = self.scenario(name)?;
         self.validate_drives(name)?;
@@ -157,7 +157,12 @@ impl Config {
         } else {
             Mismatch::default()
         };
-        Ok(match &sc.robot {
+        // The key the errors name: the table the model is built from.
+        let (robot, key) = match (&sc.plant_robot, plant) {
+            (Some(r), true) => (r, "plant_robot"),
+            _ => (&sc.robot, "robot"),
+        };
+        Ok(match robot {
             RobotConfig::PaperDualArm { .. } => {
                 let mut p = DualArmParams::paper();
                 p.payload_mass *= mm.payload_mass_scale;
@@ -181,7 +186,7 @@ impl Config {
                 let mut arm =
                     SerialArm::uniform(lengths, &masses, tau_max, *gravity).ok_or_else(|| {
                         ConfigError::Range {
-                            key: format!("scenarios.{name}.robot"),
+                            key: format!("scenarios.{name}.{key}"),
                             value: format!("{} links", lengths.len()),
                             expected: "1..=8 links with one mass and limit each".into(),
                         }
@@ -205,7 +210,7 @@ impl Config {
                     SpaceConfig::Task => PathSpace::Task,
                 };
                 let n = arm.n();
-                let drives = self.drives(name, &sc.robot, n, None)?;
+                let drives = self.drives(name, robot, n, None)?;
                 self.with_drives(name, Model::planar(arm, space), drives)?
             }
             RobotConfig::Dh(table) => {
@@ -229,7 +234,7 @@ impl Config {
             } => {
                 let mut arm = self
                     .urdf_arm(
-                        &format!("scenarios.{name}.robot"),
+                        &format!("scenarios.{name}.{key}"),
                         file,
                         tip.as_deref(),
                         *gravity,
@@ -242,7 +247,7 @@ impl Config {
                     arm = arm
                         .with_payload(mass, p.com)
                         .ok_or_else(|| ConfigError::Range {
-                            key: format!("scenarios.{name}.robot.payload"),
+                            key: format!("scenarios.{name}.{key}.payload"),
                             value: format!("mass {mass} kg, com {:?} m", p.com),
                             expected: "a finite mass >= 0 and a finite centre of mass".into(),
                         })?;
@@ -251,7 +256,7 @@ impl Config {
                     SpaceConfig::Joint => Arm3dSpace::Joint,
                     SpaceConfig::Task => {
                         let seed = ik_seed.as_deref().ok_or_else(|| ConfigError::Range {
-                            key: format!("scenarios.{name}.robot.ik_seed"),
+                            key: format!("scenarios.{name}.{key}.ik_seed"),
                             value: "missing".into(),
                             expected: format!(
                                 "{} joint values near the path's start pose (a task-space path \
@@ -261,7 +266,7 @@ impl Config {
                         })?;
                         if seed.len() != arm.n() || !seed.iter().all(|v| v.is_finite()) {
                             return Err(ConfigError::Range {
-                                key: format!("scenarios.{name}.robot.ik_seed"),
+                                key: format!("scenarios.{name}.{key}.ik_seed"),
                                 value: format!("{seed:?}"),
                                 expected: format!("{} finite joint values", arm.n()),
                             });
@@ -278,7 +283,7 @@ impl Config {
                 };
                 let urdf: Vec<(f64, f64)> =
                     arm.joints().iter().map(|j| (j.friction, j.damping)).collect();
-                let drives = self.drives(name, &sc.robot, arm.n(), Some(&urdf))?;
+                let drives = self.drives(name, robot, arm.n(), Some(&urdf))?;
                 self.with_drives(name, Model::spatial(arm, space), drives)?
             }
         })
