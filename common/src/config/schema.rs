@@ -578,6 +578,7 @@ impl RobotConfig {
             | RobotConfig::Urdf {
                 armature, friction, ..
             } => (armature, friction),
+            RobotConfig::Dh(_) => (&None, &None),
         };
         let f = friction.as_ref();
         [

@@ -446,7 +446,7 @@ impl Config {
                     values.len() == lengths.len(),
                     "one per link",
                 )?,
-                RobotConfig::Urdf { .. } => {}
+                RobotConfig::Urdf { .. } | RobotConfig::Dh(_) => {}
             }
             for (k, v) in values.iter().enumerate() {
                 check(

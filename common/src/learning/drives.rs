@@ -181,16 +181,15 @@ impl Robot for WithDrives {
         p: &PathPoint,
         s: f64,
         out: &mut PathCoeffs,
-    ) -> Result<(), KinematicsError> {
-        self.inner.robot().path_coeffs_at(p, s, out)?;
-        let gp = self.inner.gen_on_path(p, s)?;
+    ) -> Result<GenPoint, KinematicsError> {
+        let gp = self.inner.robot().path_coeffs_at(p, s, out)?;
         let d = &self.drives;
         for i in 0..self.n() {
             out.c[i] += d.armature[i] * gp.dg[i];
             out.d[i] += d.armature[i] * gp.ddg[i];
             out.e[i] += d.coulomb[i] * friction_sign(gp.dg[i]);
         }
-        Ok(())
+        Ok(gp)
     }
 
     /// `(M + diag(arm)) gdd = tau - h - friction`, `M` column by column from the inner

@@ -218,6 +218,8 @@ impl DhTable {
                     velocity: self.velocity_limits.as_ref().map(|v| v[k]),
                     acceleration: None,
                 },
+                damping: 0.0,
+                friction: 0.0,
             });
             inertias.push(self.body_inertia(k, &frames[k])?);
         }
