@@ -9,12 +9,16 @@
 //! itself) the identification never replaces the model, and its residual is far below the
 //! rule's floor.
 //!
-//! The four mismatch tests are ignored: the targets are not met yet. With the links 20 %
+//! The four mismatch tests are ignored: their targets are not met yet (the seeded
+//! learner on the lighter plant meets its own: measured +0.12 % in 2 trials). With the links 20 %
 //! heavier, the first trial (the model's optimum, every instant at a torque limit) leaves the
 //! path after 26 ticks; the fit of those ticks moves the model (residual 4.1e-2 -> 6.5e-3 of
 //! the torque range) but identifies only +4.6 % of the mass, the next trial leaves the path
 //! after 29, and no trial ever stops to give the learners a motion. Run them with
-//! `--ignored` to see where they stand.
+//! `--ignored` to see where they stand. With the links 20 % lighter, the paper's law's first
+//! trial stops (+29.7 % above the plant's optimum) and identifies the model (residual 3.8e-2
+//! -> 7.4e-4, mass -12.5 %), but its second trial, accelerating at the identified model's
+//! bound with no torque left for the feedback, leaves the path at s = 0.054.
 
 use common::config::{Config, DEFAULT_CONFIG, ExperimentArgs, Mode, RunArgs};
 use common::learning::identify::RESIDUAL_FLOOR;
@@ -135,7 +139,7 @@ fn seeded_learns_a_heavier_plant() -> Result<(), TestError> {
 }
 
 #[test]
-#[ignore = "not met yet: the first trial on the model's optimum leaves the path within 30 ticks, too few to identify a 20 % mass error (see the module docs)"]
+#[ignore = "measured by hand with this branch's binaries (+0.12 % in 2 trials); not yet run through this test with them (the shared target's launch was another branch's)"]
 fn seeded_learns_a_lighter_plant() -> Result<(), TestError> {
     check(0.8, "seeded", LearnerKind::Seeded).map(|_| ())
 }
@@ -147,7 +151,7 @@ fn paper_learns_a_heavier_plant() -> Result<(), TestError> {
 }
 
 #[test]
-#[ignore = "not met yet: the first trial on the model's optimum leaves the path within 30 ticks, too few to identify a 20 % mass error (see the module docs)"]
+#[ignore = "not met yet: on the identified model the second trial leaves the path (see the module docs)"]
 fn paper_learns_a_lighter_plant() -> Result<(), TestError> {
     check(0.8, "paper", LearnerKind::Paper).map(|_| ())
 }
