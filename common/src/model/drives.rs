@@ -277,15 +277,23 @@ mod tests {
         );
         assert!(matches!(
             Drives::from_lists(1, None, Some(&[-1.0]), None),
-            Err(DrivesError::Value { what: "coulomb", .. })
+            Err(DrivesError::Value {
+                what: "coulomb",
+                ..
+            })
         ));
         assert!(Drives::from_lists(1, None, None, Some(&[f64::NAN])).is_err());
     }
 
     #[test]
     fn path_terms_and_friction_follow_the_signs() {
-        let d = Drives::from_lists(3, Some(&[0.1, 0.2, 0.3]), Some(&[1.0, 2.0, 3.0]), Some(&[0.5; 3]))
-            .expect("ok");
+        let d = Drives::from_lists(
+            3,
+            Some(&[0.1, 0.2, 0.3]),
+            Some(&[1.0, 2.0, 3.0]),
+            Some(&[0.5; 3]),
+        )
+        .expect("ok");
         let gp = GenPoint {
             n: 3,
             g: [0.0; MAX_DOF],
@@ -295,7 +303,7 @@ mod tests {
         let mut c = PathCoeffs::zeros(3, 3);
         d.add_path_terms(&gp, &mut c);
         assert_eq!(&c.c[..3], &[0.05, -0.4, 0.0]);
-        assert_eq!(&c.d[..3], &[0.1, 0.2, 1.2000000000000002]);
+        assert_eq!(&c.d[..3], &[0.1 * 1.0, 0.2 * 1.0, 0.3 * 4.0]);
         assert_eq!(&c.e[..3], &[1.0, -2.0, 0.0]);
         assert_eq!(&c.band[..3], &[0.0, 0.0, 3.0]);
         assert_eq!(&c.v[..3], &[0.25, -1.0, 0.0]);

@@ -6,10 +6,8 @@ use super::args::{
     signal_node,
 };
 use super::child::{ChildProc, POLL};
-use super::external::run_external;
 use super::figures::summary_text;
 use super::hold;
-use super::plant_host::run_plant_host;
 use crate::experiment::Experiment;
 use anyhow::{Context, Result, bail};
 use common::config::Config;
@@ -56,7 +54,7 @@ pub(super) const NOT_LEARNED: i32 = common::runtime::EXIT_NOT_LEARNED as i32;
 
 /// The descriptors each process of a launch may hold at once (the launcher about 30, the
 /// plant and the controller about 70, a bridge more), with room to spare.
-const OPEN_FILES: u64 = 256;
+pub(super) const OPEN_FILES: u64 = 256;
 
 /// How long the launcher waits for a bridge that is exiting before it sends the remote plant's
 /// shutdown through it.
@@ -73,18 +71,9 @@ fn launch_doorbell() -> Option<std::os::fd::RawFd> {
     })
 }
 
-/// Runs the experiment in two processes (with `--bridge`: the controller and the bridge to
-/// the plant's host; with `--plant-host`: [`run_plant_host`]).
-pub fn run(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
-    // Checked (and raised where the hard limit allows) before anything starts: the children
-    // inherit the limit, and each needs as many.
-    common::runtime::ensure_open_files(OPEN_FILES, "launch")?;
-    if args.plant_host {
-        return run_plant_host(args, programs);
-    }
-    if args.plant == PlantChoice::External {
-        return run_external(args, programs);
-    }
+/// Runs the experiment in two processes on this host (with `--bridge`: the controller and
+/// the bridge to the plant's host).
+pub(super) fn run_local(args: &LaunchArgs, programs: &Programs) -> Result<Status> {
     let cfg = load_config(args)?;
     let remote = args.bridge.is_some();
     // The instance's services, created on a thread of their own beside the checks and held

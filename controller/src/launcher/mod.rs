@@ -54,8 +54,10 @@ mod figures;
 mod hold;
 mod launch;
 mod plant_host;
+mod run;
 
 pub use args::{LaunchArgs, PlantChoice, Programs, Status};
 pub use figures::summary_text;
-pub use launch::{dispatch_role, run};
+pub use launch::dispatch_role;
 pub use plant_host::run_plant_host;
+pub use run::run;
