@@ -905,7 +905,7 @@ impl<'a> Probe<'a> {
         };
         let sat = stats
             .saturated
-            .map_or(true, |(a, hi)| (a - hi).abs() <= 1e-9 * hi.abs());
+            .is_none_or(|(a, hi)| (a - hi).abs() <= 1e-9 * hi.abs());
         let echo = v.add(
             "echo",
             stats.echo_breaks == 0 && stats.echoed > 0 && sat,
