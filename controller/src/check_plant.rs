@@ -613,36 +613,7 @@ impl<'a> Probe<'a> {
             );
             return Ok(None);
         };
-        let mut problems = Vec::new();
-        if s.plant_time != 0.0 {
-            problems.push(format!("plant_time {} s", s.plant_time));
-        }
-        if let Some(b) = last_before
-            && s.seq < b
-        {
-            problems.push(format!("seq {} below the plant's last {b}", s.seq));
-        }
-        if s.joint_count as usize != j || s.actuator_count as usize != m {
-            problems.push(format!(
-                "{} joints and {} actuators",
-                s.joint_count, s.actuator_count
-            ));
-        }
-        if let Err(e) = s.validate() {
-            problems.push(format!("a malformed sample: {e}"));
-        }
-        let seen = format!(
-            "tick 0: seq {}, plant_time {} s, {} joints, {} actuators{}",
-            s.seq,
-            s.plant_time,
-            s.joint_count,
-            s.actuator_count,
-            if problems.is_empty() {
-                String::new()
-            } else {
-                format!(" (wrong: {})", problems.join("; "))
-            }
-        );
+        let (problems, seen) = tick0_problems(&s, last_before, j, m);
         let Some(v) = v else {
             if !problems.is_empty() {
                 outln!("check-plant: trial {trial}: start: {seen}");
@@ -650,6 +621,12 @@ impl<'a> Probe<'a> {
             return Ok(problems.is_empty().then_some(s));
         };
         v.add("start", problems.is_empty(), seen, start_expected);
+        self.check_reset_pose(v, &s, j);
+        Ok(Some(s))
+    }
+
+    /// The `reset-pose` rule: tick 0 at the reset's pose, at rest.
+    fn check_reset_pose(&self, v: &mut Verdicts, s: &StateSample, j: usize) {
         let (pose_tol, rest_tol) = self.tolerances();
         let worst = s.positions().map_or(f64::INFINITY, |q| {
             q.iter()
@@ -657,14 +634,13 @@ impl<'a> Probe<'a> {
                 .map(|(a, b)| (a - b).abs())
                 .fold(0.0, f64::max)
         });
-        let moving = speed(&s);
+        let moving = speed(s);
         v.add(
             "reset-pose",
             worst <= pose_tol && moving <= rest_tol,
             format!("tick 0 {worst:.2e} rad from the reset's pose, at {moving:.2e} rad/s"),
             format!("within {pose_tol:.1e} rad of it, below {rest_tol:.1e} rad/s"),
         );
-        Ok(Some(s))
     }
 
     /// A refused request in words.
@@ -1211,4 +1187,45 @@ impl<'a> Probe<'a> {
         }
         Ok(())
     }
+}
+
+/// What is wrong with a trial's tick 0 (its plant time, its `seq` against the plant's last
+/// before the start, its joint and actuator counts, its values), and the sample in words.
+fn tick0_problems(
+    s: &StateSample,
+    last_before: Option<u64>,
+    j: usize,
+    m: usize,
+) -> (Vec<String>, String) {
+    let mut problems = Vec::new();
+    if s.plant_time != 0.0 {
+        problems.push(format!("plant_time {} s", s.plant_time));
+    }
+    if let Some(b) = last_before
+        && s.seq < b
+    {
+        problems.push(format!("seq {} below the plant's last {b}", s.seq));
+    }
+    if s.joint_count as usize != j || s.actuator_count as usize != m {
+        problems.push(format!(
+            "{} joints and {} actuators",
+            s.joint_count, s.actuator_count
+        ));
+    }
+    if let Err(e) = s.validate() {
+        problems.push(format!("a malformed sample: {e}"));
+    }
+    let seen = format!(
+        "tick 0: seq {}, plant_time {} s, {} joints, {} actuators{}",
+        s.seq,
+        s.plant_time,
+        s.joint_count,
+        s.actuator_count,
+        if problems.is_empty() {
+            String::new()
+        } else {
+            format!(" (wrong: {})", problems.join("; "))
+        }
+    );
+    (problems, seen)
 }

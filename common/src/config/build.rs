@@ -182,29 +182,15 @@ impl Config {
                 acceleration_limits,
                 ..
             } => {
-                let masses: Vec<f64> = masses.iter().map(|m| m * mm.link_mass_scale).collect();
-                let mut arm =
-                    SerialArm::uniform(lengths, &masses, tau_max, *gravity).ok_or_else(|| {
-                        ConfigError::Range {
-                            key: format!("scenarios.{name}.{key}"),
-                            value: format!("{} links", lengths.len()),
-                            expected: "1..=8 links with one mass and limit each".into(),
-                        }
-                    })?;
-                for k in 0..arm.chain.n {
-                    arm.chain.links[k].inertia *= mm.inertia_scale;
-                }
-                // Ranges and lengths are checked by `validate`.
-                for (src, dst) in [
-                    (velocity_limits, &mut arm.velocity),
-                    (acceleration_limits, &mut arm.acceleration),
-                ] {
-                    if let Some(v) = src {
-                        for (d, x) in dst.iter_mut().zip(v.iter().take(MAX_DOF)) {
-                            *d = Some(*x);
-                        }
-                    }
-                }
+                let arm = serial_arm(
+                    &format!("scenarios.{name}.{key}"),
+                    lengths,
+                    masses,
+                    tau_max,
+                    *gravity,
+                    [velocity_limits.as_deref(), acceleration_limits.as_deref()],
+                    &mm,
+                )?;
                 let space = match space {
                     SpaceConfig::Joint => PathSpace::Joint,
                     SpaceConfig::Task => PathSpace::Task,
@@ -215,7 +201,7 @@ impl Config {
             }
             RobotConfig::Dh(table) => {
                 let arm = table.arm().map_err(|e| ConfigError::Robot {
-                    key: format!("scenarios.{name}.robot.{}", e.key),
+                    key: format!("scenarios.{name}.{key}.{}", e.key),
                     detail: e.detail,
                 })?;
                 let arm = arm.with_body_scales(mm.link_mass_scale, mm.inertia_scale);
@@ -252,35 +238,7 @@ impl Config {
                             expected: "a finite mass >= 0 and a finite centre of mass".into(),
                         })?;
                 }
-                let space = match space {
-                    SpaceConfig::Joint => Arm3dSpace::Joint,
-                    SpaceConfig::Task => {
-                        let seed = ik_seed.as_deref().ok_or_else(|| ConfigError::Range {
-                            key: format!("scenarios.{name}.{key}.ik_seed"),
-                            value: "missing".into(),
-                            expected: format!(
-                                "{} joint values near the path's start pose (a task-space path \
-                                 starts its inverse kinematics there)",
-                                arm.n()
-                            ),
-                        })?;
-                        if seed.len() != arm.n() || !seed.iter().all(|v| v.is_finite()) {
-                            return Err(ConfigError::Range {
-                                key: format!("scenarios.{name}.{key}.ik_seed"),
-                                value: format!("{seed:?}"),
-                                expected: format!("{} finite joint values", arm.n()),
-                            });
-                        }
-                        let path = self.path(name)?;
-                        let tool = ToolPath::new(&arm, &path, seed).map_err(|e| {
-                            ConfigError::Unfollowable {
-                                key: format!("scenarios.{name}.path"),
-                                detail: e.to_string(),
-                            }
-                        })?;
-                        Arm3dSpace::Tool(Box::new(tool))
-                    }
-                };
+                let space = self.urdf_space(name, key, &arm, *space, ik_seed.as_deref())?;
                 let urdf: Vec<(f64, f64)> = arm
                     .joints()
                     .iter()
@@ -288,6 +246,46 @@ impl Config {
                     .collect();
                 let drives = self.drives(name, robot, arm.n(), Some(&urdf))?;
                 self.with_drives(name, Model::spatial(arm, space), drives)?
+            }
+        })
+    }
+
+    /// How a URDF arm's paths are read: joint space, or the tool's pose with the inverse
+    /// kinematics continued along the scenario's path from `ik_seed`.
+    fn urdf_space(
+        &self,
+        name: &str,
+        key: &str,
+        arm: &Arm3d,
+        space: SpaceConfig,
+        ik_seed: Option<&[f64]>,
+    ) -> Result<Arm3dSpace, ConfigError> {
+        Ok(match space {
+            SpaceConfig::Joint => Arm3dSpace::Joint,
+            SpaceConfig::Task => {
+                let seed = ik_seed.ok_or_else(|| ConfigError::Range {
+                    key: format!("scenarios.{name}.{key}.ik_seed"),
+                    value: "missing".into(),
+                    expected: format!(
+                        "{} joint values near the path's start pose (a task-space path \
+                         starts its inverse kinematics there)",
+                        arm.n()
+                    ),
+                })?;
+                if seed.len() != arm.n() || !seed.iter().all(|v| v.is_finite()) {
+                    return Err(ConfigError::Range {
+                        key: format!("scenarios.{name}.{key}.ik_seed"),
+                        value: format!("{seed:?}"),
+                        expected: format!("{} finite joint values", arm.n()),
+                    });
+                }
+                let path = self.path(name)?;
+                let tool =
+                    ToolPath::new(arm, &path, seed).map_err(|e| ConfigError::Unfollowable {
+                        key: format!("scenarios.{name}.path"),
+                        detail: e.to_string(),
+                    })?;
+                Arm3dSpace::Tool(Box::new(tool))
             }
         })
     }
@@ -394,4 +392,41 @@ impl Config {
             .and_then(|s| s.learning.trials)
             .unwrap_or(self.learning.trials)
     }
+}
+
+/// A planar serial arm of uniform rods from its table (`key`), with the plant's mismatch
+/// `mm` applied and the optional joint `[velocity, acceleration]` limits.
+fn serial_arm(
+    key: &str,
+    lengths: &[f64],
+    masses: &[f64],
+    tau_max: &[f64],
+    gravity: f64,
+    limits: [Option<&[f64]>; 2],
+    mm: &Mismatch,
+) -> Result<SerialArm, ConfigError> {
+    let masses: Vec<f64> = masses.iter().map(|m| m * mm.link_mass_scale).collect();
+    let mut arm = SerialArm::uniform(lengths, &masses, tau_max, gravity).ok_or_else(|| {
+        ConfigError::Range {
+            key: key.to_string(),
+            value: format!("{} links", lengths.len()),
+            expected: "1..=8 links with one mass and limit each".into(),
+        }
+    })?;
+    for k in 0..arm.chain.n {
+        arm.chain.links[k].inertia *= mm.inertia_scale;
+    }
+    // Ranges and lengths are checked by `validate`.
+    let [velocity_limits, acceleration_limits] = limits;
+    for (src, dst) in [
+        (velocity_limits, &mut arm.velocity),
+        (acceleration_limits, &mut arm.acceleration),
+    ] {
+        if let Some(v) = src {
+            for (d, x) in dst.iter_mut().zip(v.iter().take(MAX_DOF)) {
+                *d = Some(*x);
+            }
+        }
+    }
+    Ok(arm)
 }
