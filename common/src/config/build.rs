@@ -268,8 +268,11 @@ impl Config {
                         Arm3dSpace::Tool(Box::new(tool))
                     }
                 };
-                let urdf: Vec<(f64, f64)> =
-                    arm.joints().iter().map(|j| (j.friction, j.damping)).collect();
+                let urdf: Vec<(f64, f64)> = arm
+                    .joints()
+                    .iter()
+                    .map(|j| (j.friction, j.damping))
+                    .collect();
                 let drives = self.drives(name, &sc.robot, arm.n(), Some(&urdf))?;
                 self.with_drives(name, Model::spatial(arm, space), drives)?
             }

@@ -30,15 +30,16 @@ pub mod load;
 pub mod schema;
 pub mod validate;
 
+pub use build::SHIPPED_URDFS;
 pub use cli::{BridgeSpec, ExperimentArgs, RunArgs};
 pub use error::ConfigError;
 pub use fingerprint::{FINGERPRINT_NAMES, Fingerprint};
 pub use load::{Checked, DEFAULT_CONFIG};
 pub use schema::{
-    BridgeConfig, BridgeMode, Config, ControlRole, CpuPlacement, DEFAULT_PATH_TOLERANCE, IpcConfig,
-    LearningConfig, LearningOverride, LoopConfig, MAX_DELAY_TICKS, Mismatch, Mode, OutputConfig,
-    PathConfig, PayloadConfig, PlantNoise, ReferenceConfig, RobotConfig, Scenario, SpaceConfig,
-    ViewerConfig, WakeMode,
+    BridgeConfig, BridgeMode, Config, ControlRole, CpuPlacement, DEFAULT_PATH_TOLERANCE,
+    FrictionConfig, IpcConfig, LearningConfig, LearningOverride, LoopConfig, MAX_DELAY_TICKS,
+    Mismatch, Mode, OutputConfig, PathConfig, PayloadConfig, PlantNoise, ReferenceConfig,
+    RobotConfig, Scenario, SpaceConfig, ViewerConfig, WakeMode,
 };
 pub use validate::{
     GRID, TRIALS, endpoint_problem, parse_grid, parse_instance, parse_trials, valid_instance,

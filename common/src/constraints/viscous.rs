@@ -71,7 +71,10 @@ mod tests {
                     let lim = rows.accel_bounds(x);
                     let u = if a > 0.0 { lim.hi } else { lim.lo };
                     let exact = a * u + b * x + w * x.sqrt();
-                    assert!(exact <= g + 1e-12 * g.abs().max(1.0), "w {w} a {a} b {b} x {x}");
+                    assert!(
+                        exact <= g + 1e-12 * g.abs().max(1.0),
+                        "w {w} a {a} b {b} x {x}"
+                    );
                 }
                 let x0 = y0 * y0;
                 let lim = rows.accel_bounds(x0);

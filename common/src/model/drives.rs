@@ -193,10 +193,15 @@ impl Drives {
     }
 }
 
+/// The floor of a [`SpeedReference`], as a fraction of its largest `sdot^2`.
+pub const SPEED_FLOOR: f64 = 1e-6;
+
 /// A speed profile along the path, `x0(s) = sdot^2`, on a grid (linear between its points):
 /// where the rows of the viscous friction are exact (`crate::constraints::viscous`). Never
-/// below a floor (a millionth of its largest `sdot`, squared), since the rows' slope grows as
-/// `1 / sdot` (the profile's ends, at rest, sit on the floor).
+/// below a floor, a thousandth of its largest `sdot` (squared: [`SPEED_FLOOR`]): the rows'
+/// slope in `x` grows as `1 / sdot` and their bound at rest is off by `v sdot_floor / 2`, so
+/// the floor trades the rows' scaling (which a conic solver notices) against a margin at rest
+/// of a thousandth of the largest viscous torque (the profile's ends, at rest, sit on it).
 #[derive(Debug, Clone, PartialEq)]
 pub struct SpeedReference {
     s: Vec<f64>,
@@ -218,7 +223,11 @@ impl SpeedReference {
         }
         let x: Vec<f64> = x.iter().map(|v| v.max(0.0)).collect();
         let top = x.iter().copied().fold(0.0, f64::max);
-        let floor = if top > 0.0 { 1e-12 * top } else { 1e-12 };
+        let floor = if top > 0.0 {
+            SPEED_FLOOR * top
+        } else {
+            SPEED_FLOOR
+        };
         Some(Self {
             s: s.to_vec(),
             x,
@@ -277,15 +286,23 @@ mod tests {
         );
         assert!(matches!(
             Drives::from_lists(1, None, Some(&[-1.0]), None),
-            Err(DrivesError::Value { what: "coulomb", .. })
+            Err(DrivesError::Value {
+                what: "coulomb",
+                ..
+            })
         ));
         assert!(Drives::from_lists(1, None, None, Some(&[f64::NAN])).is_err());
     }
 
     #[test]
     fn path_terms_and_friction_follow_the_signs() {
-        let d = Drives::from_lists(3, Some(&[0.1, 0.2, 0.3]), Some(&[1.0, 2.0, 3.0]), Some(&[0.5; 3]))
-            .expect("ok");
+        let d = Drives::from_lists(
+            3,
+            Some(&[0.1, 0.2, 0.3]),
+            Some(&[1.0, 2.0, 3.0]),
+            Some(&[0.5; 3]),
+        )
+        .expect("ok");
         let gp = GenPoint {
             n: 3,
             g: [0.0; MAX_DOF],
@@ -295,7 +312,7 @@ mod tests {
         let mut c = PathCoeffs::zeros(3, 3);
         d.add_path_terms(&gp, &mut c);
         assert_eq!(&c.c[..3], &[0.05, -0.4, 0.0]);
-        assert_eq!(&c.d[..3], &[0.1, 0.2, 1.2000000000000002]);
+        assert_eq!(&c.d[..3], &[0.1, 0.2, 1.2]);
         assert_eq!(&c.e[..3], &[1.0, -2.0, 0.0]);
         assert_eq!(&c.band[..3], &[0.0, 0.0, 3.0]);
         assert_eq!(&c.v[..3], &[0.25, -1.0, 0.0]);
@@ -309,9 +326,9 @@ mod tests {
         let r = SpeedReference::new(&[0.0, 0.5, 1.0], &[0.0, 4.0, 0.0]).expect("valid");
         assert_eq!(r.at(0.5), 4.0);
         assert_eq!(r.at(0.25), 2.0);
-        assert_eq!(r.at(0.0), 4e-12);
-        assert_eq!(r.at(-1.0), 4e-12);
-        assert_eq!(r.at(2.0), 4e-12);
+        assert_eq!(r.at(0.0), 4e-6);
+        assert_eq!(r.at(-1.0), 4e-6);
+        assert_eq!(r.at(2.0), 4e-6);
         assert!(SpeedReference::new(&[0.0, 0.0], &[1.0, 1.0]).is_none());
         assert!(SpeedReference::new(&[0.0, 1.0], &[1.0]).is_none());
     }

@@ -695,7 +695,10 @@ impl Model {
     /// row: its static friction holds it while `|hold[i]| <= fc_i`), 0 elsewhere. The
     /// composite system is solved by Cholesky (the mass matrix with the stuck rows and
     /// columns replaced by the identity).
-    #[expect(clippy::too_many_arguments, reason = "the state, its friction, two outputs")]
+    #[expect(
+        clippy::too_many_arguments,
+        reason = "the state, its friction, two outputs"
+    )]
     pub fn forward_dynamics_stick(
         &self,
         g: &[f64],
@@ -713,7 +716,8 @@ impl Model {
         };
         let z = [0.0; MAX_DOF];
         let mut h = [0.0; MAX_DOF];
-        self.robot.inverse_dynamics(g, gd, &z, 1.0, f64::NAN, &mut h)?;
+        self.robot
+            .inverse_dynamics(g, gd, &z, 1.0, f64::NAN, &mut h)?;
         let mut mass = MassMatrix::identity();
         self.mass_matrix(g, f64::NAN, ws, &mut mass)?;
         let d = &self.drives;

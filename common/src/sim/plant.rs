@@ -412,7 +412,9 @@ impl PlantSim {
         let n = self.model.n();
         let state = self.friction_state()?;
         let (mut g, mut gd) = (self.g, self.gd);
-        rk4_step(&mut g, &mut gd, n, h, |g, gd| self.accel_stick(g, gd, &state))?;
+        rk4_step(&mut g, &mut gd, n, h, |g, gd| {
+            self.accel_stick(g, gd, &state)
+        })?;
         let fc = self.model.drives().coulomb;
         for i in 0..n {
             if fc[i] != 0.0 && !state.stuck[i] && gd[i] * state.dir[i] <= 0.0 {

@@ -178,9 +178,12 @@ impl Robot for SpatialArm {
         let mut m = MassMatrix::identity();
         match ws.get_mut::<Arm3dWorkspace>() {
             Some(w) => self.arm.mass_matrix(w, g, &mut m),
-            None => self.arm.mass_matrix(&mut Arm3dWorkspace::default(), g, &mut m),
+            None => self
+                .arm
+                .mass_matrix(&mut Arm3dWorkspace::default(), g, &mut m),
         }
-        out.view_mut((0, 0), (n, n)).copy_from(&m.view((0, 0), (n, n)));
+        out.view_mut((0, 0), (n, n))
+            .copy_from(&m.view((0, 0), (n, n)));
         Ok(())
     }
 

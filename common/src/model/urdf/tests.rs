@@ -375,3 +375,72 @@ proptest! {
         let _ = parse_chain_str(&xml, None);
     }
 }
+
+/// Principal moments that violate the triangle inequality are refused by link name (as
+/// MuJoCo's compiler does), also for a rotated tensor; a thin plate's `A + B = C` passes.
+#[test]
+fn inertia_triangle_inequality_is_enforced() {
+    let bad = good().replacen(r#"izz="0.02""#, r#"izz="0.031""#, 1);
+    assert!(matches!(
+        err(&bad, None),
+        UrdfLoadError::InertiaTriangle { link, moments } if link == "a" && (moments.iter().sum::<f64>() - 0.061).abs() < 1e-12
+    ));
+    // The same moments about rotated axes: positive definite, still no rigid body.
+    let rotated = good().replacen(
+        r#"<inertia ixx="0.01" ixy="0" ixz="0" iyy="0.02" iyz="0" izz="0.02"/>"#,
+        r#"<inertia ixx="0.0155" ixy="0.0055" ixz="0" iyy="0.0155" iyz="0" izz="0.032"/>"#,
+        1,
+    );
+    assert!(matches!(
+        err(&rotated, None),
+        UrdfLoadError::InertiaTriangle { link, .. } if link == "a"
+    ));
+    let plate = good().replacen(r#"izz="0.02""#, r#"izz="0.03""#, 1);
+    parse_chain_str(&plate, None).expect("a thin plate's moments are a rigid body's");
+    let msg = err(&bad, None).to_string();
+    assert!(
+        msg.contains("link `a`") && msg.contains("triangle"),
+        "{msg}"
+    );
+}
+
+/// A joint's `<dynamics>` is read as its damping and friction; negative or non-finite values
+/// are refused by joint name.
+#[test]
+fn joint_dynamics_are_read_and_checked() {
+    let with = |d: &str| {
+        good().replacen(
+            r#"<axis xyz="0 0 1"/>"#,
+            &format!(r#"<axis xyz="0 0 1"/><dynamics {d}/>"#),
+            1,
+        )
+    };
+    let c = parse_chain_str(&with(r#"damping="0.3" friction="1.2""#), None).expect("valid");
+    assert_eq!((c.joints[0].damping, c.joints[0].friction), (0.3, 1.2));
+    assert_eq!((c.joints[1].damping, c.joints[1].friction), (0.0, 0.0));
+    let c = parse_chain_str(&with(r#"friction="0.5""#), None).expect("valid");
+    assert_eq!((c.joints[0].damping, c.joints[0].friction), (0.0, 0.5));
+    assert_eq!(
+        err(&with(r#"damping="-0.1""#), None),
+        UrdfLoadError::BadDynamics {
+            joint: "j1".into(),
+            what: "damping",
+            value: -0.1
+        }
+    );
+    assert!(matches!(
+        err(&with(r#"friction="inf""#), None),
+        UrdfLoadError::BadDynamics { joint, what: "friction", .. } if joint == "j1"
+    ));
+}
+
+/// The URDFs shipped in the repository pass every check (the triangle inequality too).
+#[test]
+fn shipped_urdfs_load() {
+    for (name, text) in crate::config::SHIPPED_URDFS {
+        let c = parse_chain_str(text, None)
+            .or_else(|_| parse_chain_str(text, Some("tool0")))
+            .unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert!(!c.joints.is_empty(), "{name}");
+    }
+}
