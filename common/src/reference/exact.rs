@@ -58,7 +58,8 @@ pub fn solve_exact(cons: &mut Constraints, n: usize) -> Result<ExactSolve, Refer
         cons.set_speed_reference(Some(reference.clone()));
         let next = solve(cons)?;
         times.push(next.time);
-        if !(next.time < best.time) {
+        // No faster (or not a number): the last profile stays the optimum.
+        if next.time.partial_cmp(&best.time) != Some(std::cmp::Ordering::Less) {
             break;
         }
         let done = best.time - next.time <= TIME_TOL * next.time;
