@@ -14,6 +14,10 @@ and recomputes them with other implementations:
   discretization) and the URDF's velocity limits, on *our* grid and with *our* q, q', q'' at
   its points (a path object that returns them), timed by the same formula
   `sum 2 Delta / (sdot_i + sdot_i+1)`: the optimal time and profile against ours;
+- MuJoCo, where it is installed (`pip install mujoco`; optional): the URDF compiled by
+  MuJoCo, the payload a point mass on the tip's body, `dof_armature` and `dof_damping` set;
+  the coefficients from `mj_inverse` (`c = ID(q, 0, q') - g`, `d + v` and `4 d + 2 v` from
+  `ID(q, q', q'')` and `ID(q, 2 q', 4 q'')`, `e = g + fc sign(q')`) against ours;
 - with viscous friction (which toppra's rows cannot say): our optimum checked against the
   exact torque `rnea(q, q' sdot, q' sddot + q'' sdot^2) + fc sign(q') + fv q' sdot` at every
   grid point with the sddot of both intervals next to it (what the interpolation
@@ -37,6 +41,10 @@ try:
 except ImportError as e:  # a missing package is its own exit code: the caller says which
     print(f"missing package: {e}", file=sys.stderr)
     sys.exit(2)
+try:
+    import mujoco
+except ImportError:
+    mujoco = None
 
 
 class GridPath(toppra.interpolator.AbstractGeometricPath):
@@ -98,14 +106,53 @@ def coefficients(model, data, plan, fc, fv):
     return {k: np.array(v) for k, v in out.items()}
 
 
-def worst_relative(ours, ref):
+def mujoco_coefficients(urdf, tip, mass, com, plan, fc, fv):
+    """MuJoCo's c, d, e, v at the plan's grid points (mj_inverse, armature and damping)."""
+    det = plan["detail"]
+    spec = mujoco.MjSpec.from_file(urdf)
+    body = next(b for b in spec.bodies if b.name == tip)
+    body.add_body(
+        name="payload",
+        pos=list(map(float, com)),
+        mass=float(mass),
+        ipos=[0.0, 0.0, 0.0],
+        iquat=[1.0, 0.0, 0.0, 0.0],
+        inertia=[1e-20] * 3,
+        explicitinertial=True,
+    )
+    model = spec.compile()
+    model.dof_armature[:] = det["armature"]
+    model.dof_damping[:] = fv
+    data = mujoco.MjData(model)
+
+    def inverse(q, qd, qdd):
+        data.qpos[:], data.qvel[:], data.qacc[:] = q, qd, qdd
+        mujoco.mj_inverse(model, data)
+        return data.qfrc_inverse.copy()
+
+    out = {k: [] for k in ("c", "d", "e", "v")}
+    for q, dq, ddq in zip(det["q"], det["dq"], det["ddq"]):
+        q, dq, ddq = (np.asarray(v, dtype=float) for v in (q, dq, ddq))
+        zero = np.zeros_like(q)
+        g = inverse(q, zero, zero)
+        once = inverse(q, dq, ddq) - g  # d + v
+        twice = inverse(q, 2.0 * dq, 4.0 * ddq) - g  # 4 d + 2 v
+        v = (4.0 * once - twice) / 2.0
+        out["c"].append(inverse(q, zero, dq) - g)
+        out["d"].append(once - v)
+        out["e"].append(g + fc * np.sign(dq))
+        out["v"].append(v)
+    return {k: np.array(v) for k, v in out.items()}
+
+
+def worst_relative(ours, ref, floor=0.0):
     """max |ours - ref| / scale over every entry, the scale of a joint the largest |ref| of
-    that joint along the path, at least a millionth of the largest of every joint (a column
-    that is zero up to rounding, the gravity torque of a vertical axis, has no scale of its
-    own)."""
+    that joint along the path, at least a millionth of the largest of every joint and at least
+    `floor` (a column that is zero up to rounding, the gravity torque of a vertical axis or a
+    viscous term without friction, has no scale of its own)."""
     ours, ref = np.asarray(ours, dtype=float), np.asarray(ref, dtype=float)
     scale = np.max(np.abs(ref), axis=0)
-    scale = np.maximum(scale, 1e-6 * np.max(scale))
+    scale = np.maximum(scale, max(1e-6 * np.max(scale), floor))
     scale = np.where(scale > 0.0, scale, 1.0)
     return float(np.max(np.abs(ours - ref) / scale))
 
@@ -203,14 +250,29 @@ def check(args, name, plan):
     ref = coefficients(model, data, plan, fc, fv)
     result = {"case": name, "optimal_time_s": plan["optimal_time_s"]}
     result["solves"] = len(det["solve_times"])
-    result["coefficients_rel"] = max(worst_relative(det[k], ref[k]) for k in ref)
-    result["per_coefficient_rel"] = {k: worst_relative(det[k], ref[k]) for k in ref}
+    # A torque scale for the columns that are zero but for rounding (a vertical axis's gravity
+    # torque, a viscous term without friction, MuJoCo's d and v separated from two calls): a
+    # thousandth of the largest gravity torque.
+    floor = 1e-3 * float(np.max(np.abs(ref["e"])))
+    result["coefficients_rel"] = max(worst_relative(det[k], ref[k], floor) for k in ref)
+    result["per_coefficient_rel"] = {k: worst_relative(det[k], ref[k], floor) for k in ref}
     result["limits_agree"] = bool(
         np.array_equal(np.asarray(det["tau_max"]), model.effortLimit)
         and np.array_equal(np.asarray(det["velocity_limits"], dtype=float), model.velocityLimit)
     )
     result["joints_at_rest_on_grid"] = int(np.sum(np.asarray(det["dq"]) == 0.0))
     failures = []
+    if mujoco is not None:
+        mj = mujoco_coefficients(
+            args.urdf, args.tip, args.payload_mass, args.payload_com, plan, fc, fv
+        )
+        result["mujoco_coefficients_rel"] = max(
+            worst_relative(det[k], mj[k], floor) for k in mj
+        )
+        if result["mujoco_coefficients_rel"] > args.coeff_tol:
+            failures.append(
+                f"MuJoCo's coefficients differ by {result['mujoco_coefficients_rel']:.2e}"
+            )
     if result["coefficients_rel"] > args.coeff_tol:
         failures.append(f"coefficients differ by {result['coefficients_rel']:.2e} relative")
     if not result["limits_agree"]:
@@ -261,6 +323,7 @@ def main():
                 "time_rel",
                 "profile_rel",
                 "coefficients_rel",
+                "mujoco_coefficients_rel",
                 "exact_violation_rel",
                 "exact_peak_use",
                 "solves",

@@ -9,7 +9,8 @@
 //! 0.6.10 (the interpolation scheme, on our grid, with our q, q', q'' at its points):
 //!
 //! - every case: our coefficients `c, d, e, v` (and the static band) agree with pinocchio's to
-//!   [`COEFF_TOL`] relative;
+//!   [`COEFF_TOL`] relative, and with MuJoCo's (`mj_inverse` with `dof_armature` and
+//!   `dof_damping`) where `mujoco` is installed (optional: the script reports whether);
 //! - without viscous friction: toppra's optimal time agrees with ours to [`TIME_TOL`] relative;
 //! - with viscous friction (which toppra's rows cannot say): our optimum's exact torques (the
 //!   friction from `sdot`, pinocchio's RNEA) stay within the URDF's limits to [`FEASIBLE_TOL`]
@@ -153,6 +154,9 @@ fn arm6_with_drives_agrees_with_pinocchio_and_toppra() -> Result<(), TestError> 
     for (r, (name, drives)) in results.iter().zip(CASES) {
         assert_eq!(r["case"], name);
         assert!(num(r, "coefficients_rel")? <= COEFF_TOL, "{name}: {r}");
+        if let Some(mj) = r["mujoco_coefficients_rel"].as_f64() {
+            assert!(mj <= COEFF_TOL, "{name}: MuJoCo: {r}");
+        }
         if drives.contains("viscous") {
             assert!(
                 num(r, "exact_violation_rel")? <= FEASIBLE_TOL,
