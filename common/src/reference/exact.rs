@@ -58,7 +58,7 @@ pub fn solve_exact(cons: &mut Constraints, n: usize) -> Result<ExactSolve, Refer
         cons.set_speed_reference(Some(reference.clone()));
         let next = solve(cons)?;
         times.push(next.time);
-        // Not faster (or not a number): the last solve's rows were already exact enough.
+        // No faster (or not a number): the last profile stays the optimum.
         if next.time.partial_cmp(&best.time) != Some(std::cmp::Ordering::Less) {
             break;
         }
