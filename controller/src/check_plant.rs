@@ -25,7 +25,7 @@
 //!   limits (one command saturates the first joint on purpose), up to the scenario's command
 //!   delay (`plant_noise.delay_ticks`, `command_delay_ticks`) late.
 //! - `stop`: a stop of the moving robot is answered once the robot is at rest (the newest
-//!   sample then below 1e-3 rad/s), and accepted.
+//!   sample then below 1e-2 rad/s), and accepted.
 //! - `hold-brake`: commands stop in the middle of trial 2. Realtime: the next
 //!   `loop.hold_ticks` samples hold the last torque (flagged late), braking (`FLAG_STOPPING`)
 //!   starts on the one after, the watchdog (`FLAG_WATCHDOG`) latches by
@@ -56,8 +56,10 @@ use std::time::{Duration, Instant};
 
 /// How close tick 0 must be to the reset's pose, rad.
 const POSE_TOL: f64 = 1e-3;
-/// The largest joint speed that counts as at rest, rad/s.
-const REST_TOL: f64 = 1e-3;
+/// The largest joint speed that counts as at rest, rad/s: this project's plant ends its
+/// brake when every generalized speed is below 1e-4, which leaves the dual arm's joints up
+/// to about 1e-3 rad/s; 1e-2 rad/s (0.6 degree a second) is at rest for a robot.
+const REST_TOL: f64 = 1e-2;
 /// How close two plant times one tick apart must be to one tick, s.
 const TIME_TOL: f64 = 1e-9;
 /// Ticks of trial 1 driven before the stop.
