@@ -8,7 +8,7 @@
 use common::config::{Config, DEFAULT_CONFIG};
 use common::constraints::{Constraints, Rows};
 use common::model::{Drives, MAX_DOF, MassMatrix, Model, PathSpace, SerialArm};
-use common::path::{Line, Path, PathPoint, Shape};
+use common::path::{Line, Path, Shape};
 use common::reference::{GridRows, Reachability, check_torques, solve_exact, solve_socp};
 use common::sim::{PlantConfig, PlantSim};
 
@@ -434,7 +434,6 @@ fn the_plant_sticks_and_slips() {
     let v = sim.state().1[0];
     let expect = 1.0 / (inertia + arm_a) * 0.1;
     assert!((v - expect).abs() < 1e-9, "{v} vs {expect}");
-    let _ = PathPoint::zeros(1);
 }
 
 /// The 6-joint arm at rest under a torque within its static friction of the gravity torque
