@@ -2,8 +2,9 @@
 //! bodies: per joint a motor inertia (armature, reflected through the gear: `arm_i qdd_i`),
 //! Coulomb friction `fc_i sign(qd_i)` and viscous friction `fv_i qd_i`. What the
 //! identification ([`super::identify`]) finds where the model has none of them; when the model
-//! itself carries armature and friction, these become its own parameters and this wrapper
-//! goes away.
+//! itself carries armature and friction (as it now can), this wrapper
+//! should go: the identified drives then belong in the model's own ([`crate::model::Drives`],
+//! the same parameters), whose rows also carry the viscous term.
 //!
 //! Along a path (`qd = q' sdot`, `qdd = q' sddot + q'' sdot^2`, `sdot >= 0`) the armature adds
 //! `arm_i q'_i` to `c_i` and `arm_i q''_i` to `d_i`, and Coulomb friction `fc_i sign(q'_i)` to
@@ -16,7 +17,7 @@
 //! [`WithDrives::new`] refuses others.
 
 use crate::model::{
-    Drawing, GenPoint, KinematicsError, MAX_DOF, Model, ModelWorkspace, PathCoeffs, Robot,
+    Drawing, Drives, GenPoint, KinematicsError, MAX_DOF, Model, ModelWorkspace, PathCoeffs, Robot,
 };
 use crate::path::{Path, PathPoint};
 use nalgebra::{Cholesky, SMatrix, SVector};
@@ -36,37 +37,11 @@ pub fn friction_sign(v: f64) -> f64 {
     }
 }
 
-/// Drive parameters per joint.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Drives {
-    /// Motor inertia reflected to the joint, kg m^2 (or kg).
-    pub armature: [f64; MAX_DOF],
-    /// Coulomb friction, N m (or N).
-    pub coulomb: [f64; MAX_DOF],
-    /// Viscous friction, N m s/rad (or N s/m).
-    pub viscous: [f64; MAX_DOF],
-}
-
-impl Drives {
-    /// No armature, no friction.
-    pub const NONE: Self = Self {
-        armature: [0.0; MAX_DOF],
-        coulomb: [0.0; MAX_DOF],
-        viscous: [0.0; MAX_DOF],
-    };
-
-    /// Whether every parameter is zero.
-    pub fn is_none(&self) -> bool {
-        *self == Self::NONE
-    }
-
-    /// `tau_i += arm_i qdd_i + fc_i sign(qd_i) + fv_i qd_i` for the first `n` joints.
-    fn add_torque(&self, n: usize, gd: &[f64], gdd: &[f64], out: &mut [f64]) {
-        for i in 0..n {
-            out[i] += self.armature[i] * gdd[i]
-                + self.coulomb[i] * friction_sign(gd[i])
-                + self.viscous[i] * gd[i];
-        }
+/// `tau_i += arm_i qdd_i + fc_i sign(qd_i) + fv_i qd_i` for the first `n` joints.
+fn add_torque(d: &Drives, n: usize, gd: &[f64], gdd: &[f64], out: &mut [f64]) {
+    for i in 0..n {
+        out[i] +=
+            d.armature[i] * gdd[i] + d.coulomb[i] * friction_sign(gd[i]) + d.viscous[i] * gd[i];
     }
 }
 
@@ -162,7 +137,7 @@ impl Robot for WithDrives {
     ) -> Result<(), KinematicsError> {
         self.inner
             .inverse_dynamics(g, gd, gdd, gravity_scale, s, out)?;
-        self.drives.add_torque(self.n(), gd, gdd, out);
+        add_torque(&self.drives, self.n(), gd, gdd, out);
         Ok(())
     }
 

@@ -62,8 +62,9 @@
 //! mass cannot be built, and the dual arm is closed-chain: neither is identified
 //! ([`Identifier::new`] returns `None`), and their learning runs on the nominal model.
 
-use super::drives::{Drives, WithDrives, friction_sign};
+use super::drives::{WithDrives, friction_sign};
 use crate::messages::{FLAG_FAULT, FLAG_STOPPING, FLAG_WATCHDOG, StateSample};
+use crate::model::Drives;
 use crate::model::spatial::{Vec3, skew};
 use crate::model::{MAX_DOF, Model, SpatialArm, SpatialInertia};
 use nalgebra::{DMatrix, DVector};

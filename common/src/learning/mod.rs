@@ -19,7 +19,7 @@ pub mod seeded;
 pub mod sequence;
 pub mod table;
 
-pub use drives::{Drives, WithDrives};
+pub use drives::WithDrives;
 pub use error::LawError;
 pub use identify::{IdentReport, Identifier, LoggedSample, TrialLog};
 pub use law::{LearnerKind, LearningLaw};
